@@ -1,0 +1,109 @@
+"""batch
+=====
+
+What every subcommand shares when it runs over many assets: turning files, folders and globs into a list of
+inputs, naming outputs under ``--out-dir``, and deciding what an existing output means. The progress bar and
+summary table live in the CLI (``graspkit.cli._batch``); this module does no terminal output.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from graspkit.errors import InputError
+
+
+@dataclass
+class BatchInput:
+    """One input file of a batch and where its outputs go.
+
+    Attributes
+    ----------
+    path : the input file.
+    rel : the input's path relative to the folder or glob root it was found under (keeps outputs of
+        ``a/mug.obj`` and ``b/mug.obj`` apart).
+    """
+
+    path: Path
+    rel: Path
+
+    def output(self, out_dir: Path, suffix: str) -> Path:
+        """Output path for this input: ``out_dir/rel_without_suffix + suffix`` (suffix like ``.voxels.npz``)."""
+        return out_dir / self.rel.parent / (self.rel.stem + suffix)
+
+
+@dataclass
+class ItemResult:
+    """What happened to one input: status is "ok", "failed" or "skipped"."""
+
+    input: str
+    status: str
+    outputs: list[str] = field(default_factory=list)
+    message: str = ""
+    seconds: float = 0.0
+    metrics: dict = field(default_factory=dict)
+
+
+def _has_glob(s: str) -> bool:
+    return any(c in s for c in "*?[")
+
+
+def collect_inputs(specs: Sequence[str | os.PathLike], suffixes: Iterable[str]) -> list[BatchInput]:
+    """Expand files, folders (recursive) and globs into inputs whose suffix is in ``suffixes``.
+
+    A file named explicitly is kept whatever its suffix (so that the loader reports an unsupported format as a
+    per-file failure); files found in folders or by globs are filtered by suffix. Order is stable (sorted within
+    each spec) and duplicates are dropped.
+
+    Raises
+    ------
+    InputError : a spec matches nothing.
+    """
+    suffixes = tuple(s.lower() for s in suffixes)
+    out: list[BatchInput] = []
+    seen: set[Path] = set()
+
+    def add(p: Path, rel: Path) -> None:
+        key = p.resolve()
+        if key not in seen:
+            seen.add(key)
+            out.append(BatchInput(path=p, rel=rel))
+
+    for spec in specs:
+        s = os.fspath(spec)
+        p = Path(s)
+        if p.is_dir():
+            found = sorted(q for q in p.rglob("*") if q.is_file() and q.suffix.lower() in suffixes)
+            if not found:
+                raise InputError(f"{p}: folder holds no {'/'.join(suffixes)} files")
+            for q in found:
+                add(q, q.relative_to(p))
+        elif p.is_file():
+            add(p, Path(p.name))
+        elif _has_glob(s):
+            matches = sorted(Path(m) for m in glob.glob(s, recursive=True))
+            files = [m for m in matches if m.is_file() and m.suffix.lower() in suffixes]
+            if not files:
+                raise InputError(f"{s}: the pattern matches no {'/'.join(suffixes)} files")
+            for m in files:
+                add(m, Path(m.name))
+        else:
+            raise InputError(f"{s}: no such file or folder")
+    return out
+
+
+def output_state(outputs: Sequence[Path], force: bool, skip_existing: bool) -> str:
+    """Decide what to do with an item whose outputs may exist: "run", "skip", or "exists" (refuse).
+
+    All outputs present and ``skip_existing`` -> "skip"; any present without ``force`` -> "exists".
+    """
+    present = [o.exists() for o in outputs]
+    if skip_existing and outputs and all(present):
+        return "skip"
+    if any(present) and not force:
+        return "exists"
+    return "run"

@@ -1,0 +1,168 @@
+"""The batch runner every subcommand uses: progress with ETA, per-file failures, summary table and summary.json.
+
+Exit codes: 0 every input ok (or skipped), 1 some failed, 2 usage error (raised by Typer or ``usage_error``),
+130 interrupted.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from graspkit.batch import BatchInput, ItemResult, collect_inputs, output_state
+from graspkit.errors import GraspkitError
+
+log = logging.getLogger("graspkit")
+err_console = Console(stderr=True)
+
+#: worker(input, outputs, options) -> metrics dict; writes every path in outputs (atomically, with sidecars).
+Worker = Callable[[BatchInput, list[Path], dict], dict]
+
+
+def usage_error(message: str) -> typer.Exit:
+    """Print a one-line usage error and return the Exit(2) to raise."""
+    err_console.print(f"[bold red]error:[/] {message}")
+    return typer.Exit(code=2)
+
+
+def setup_logging(quiet: bool, verbose: bool = False) -> None:
+    from rich.logging import RichHandler
+
+    level = logging.DEBUG if verbose else (logging.ERROR if quiet else logging.WARNING)
+    root = logging.getLogger("graspkit")
+    root.handlers[:] = [RichHandler(console=err_console, show_time=False, show_path=False)]
+    root.setLevel(level)
+    root.propagate = False
+
+
+def _run_one(worker: Worker, item: BatchInput, outputs: list[Path], options: dict) -> ItemResult:
+    t0 = time.perf_counter()
+    try:
+        metrics = worker(item, outputs, options) or {}
+    except GraspkitError as exc:
+        return ItemResult(str(item.path), "failed", message=str(exc), seconds=time.perf_counter() - t0)
+    except MemoryError:
+        return ItemResult(str(item.path), "failed", message=f"{item.path}: out of memory", seconds=time.perf_counter() - t0)
+    except Exception as exc:  # noqa: BLE001 - one bad asset must never stop a batch; the failure is reported, not hidden
+        log.debug("internal error on %s", item.path, exc_info=True)
+        return ItemResult(
+            str(item.path), "failed", message=f"{item.path}: internal error {type(exc).__name__}: {exc} (rerun with --verbose)",
+            seconds=time.perf_counter() - t0,
+        )
+    return ItemResult(str(item.path), "ok", outputs=[str(o) for o in outputs], seconds=time.perf_counter() - t0, metrics=metrics)
+
+
+def run_batch(
+    name: str,
+    specs: Sequence[str],
+    suffixes: Sequence[str],
+    outputs_for: Callable[[BatchInput], list[Path]],
+    worker: Worker,
+    options: dict,
+    out_dir: Path,
+    force: bool = False,
+    skip_existing: bool = False,
+    jobs: int = 1,
+    quiet: bool = False,
+    as_json: bool = False,
+) -> int:
+    """Run ``worker`` over every input found in ``specs``; print progress and a summary; return the exit code."""
+    try:
+        items = collect_inputs(specs, suffixes)
+    except GraspkitError as exc:
+        raise usage_error(str(exc)) from None
+    if jobs < 1:
+        raise usage_error(f"--jobs must be at least 1, got {jobs}")
+    options = {**options, "command": [Path(sys.argv[0]).name, *sys.argv[1:]]}
+    results: list[ItemResult] = []
+    todo: list[tuple[BatchInput, list[Path]]] = []
+    for item in items:
+        outs = outputs_for(item)
+        state = output_state(outs, force, skip_existing)
+        if state == "skip":
+            results.append(ItemResult(str(item.path), "skipped", outputs=[str(o) for o in outs], message="outputs exist"))
+        elif state == "exists":
+            existing = next(o for o in outs if o.exists())
+            results.append(ItemResult(str(item.path), "failed", message=f"{existing}: exists; pass --force to overwrite or --skip-existing to resume"))
+        else:
+            todo.append((item, outs))
+
+    t_start = time.perf_counter()
+    interrupted = False
+    progress = Progress(
+        TextColumn(f"[bold]{name}[/]"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("eta"),
+        TimeRemainingColumn(), TextColumn("{task.description}"), console=err_console, disable=quiet or as_json, transient=False,
+    )
+    with progress:
+        task = progress.add_task("", total=len(todo))
+        try:
+            if jobs == 1 or len(todo) <= 1:
+                for item, outs in todo:
+                    progress.update(task, description=item.rel.as_posix())
+                    res = _run_one(worker, item, outs, options)
+                    results.append(res)
+                    if res.status == "failed":
+                        progress.console.print(f"[red]failed[/] {res.message}")
+                    progress.advance(task)
+            else:
+                with ProcessPoolExecutor(max_workers=jobs) as pool:
+                    futures = [pool.submit(_run_one, worker, item, outs, options) for item, outs in todo]
+                    for fut in as_completed(futures):
+                        res = fut.result()
+                        results.append(res)
+                        if res.status == "failed":
+                            progress.console.print(f"[red]failed[/] {res.message}")
+                        progress.advance(task)
+        except KeyboardInterrupt:
+            interrupted = True
+
+    summary = {
+        "command": name,
+        "out_dir": str(out_dir),
+        "wall_time_s": round(time.perf_counter() - t_start, 3),
+        "counts": {s: sum(r.status == s for r in results) for s in ("ok", "failed", "skipped")},
+        "interrupted": interrupted,
+        "items": [asdict(r) for r in sorted(results, key=lambda r: r.input)],
+    }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    from graspkit.meshio import write_bytes_atomic
+
+    write_bytes_atomic(out_dir / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
+    if as_json:
+        sys.stdout.write(json.dumps(summary, indent=2) + "\n")
+    elif not quiet:
+        _print_summary(name, results, summary)
+    if interrupted:
+        err_console.print("[yellow]interrupted[/]: finished outputs are kept; rerun with --skip-existing to resume")
+        return 130
+    return 1 if summary["counts"]["failed"] else 0
+
+
+def _print_summary(name: str, results: list[ItemResult], summary: dict) -> None:
+    table = Table(title=f"graspkit {name}: {summary['counts']['ok']} ok, {summary['counts']['failed']} failed, "
+                  f"{summary['counts']['skipped']} skipped in {summary['wall_time_s']:.1f} s")
+    table.add_column("input", overflow="fold")
+    table.add_column("status")
+    table.add_column("s", justify="right")
+    table.add_column("details", overflow="fold")
+    style = {"ok": "green", "failed": "red", "skipped": "yellow"}
+    for r in sorted(results, key=lambda r: r.input):
+        detail = r.message or ", ".join(f"{k}={_fmt(v)}" for k, v in list(r.metrics.items())[:4])
+        table.add_row(r.input, f"[{style[r.status]}]{r.status}[/]", f"{r.seconds:.2f}", detail)
+    err_console.print(table)
+    err_console.print(f"summary: {Path(summary['out_dir']) / 'summary.json'}")
+
+
+def _fmt(v: object) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)

@@ -1,0 +1,36 @@
+"""Options shared by every batch subcommand (Annotated types, so each command declares them in one line)."""
+
+from __future__ import annotations
+
+from enum import Enum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+BATCH = "Batch"
+
+
+class UnitsChoice(str, Enum):
+    auto = "auto"
+    m = "m"
+    cm = "cm"
+    mm = "mm"
+
+
+Inputs = Annotated[list[str], typer.Argument(help="Files, folders (searched recursively) or globs.", show_default=False)]
+OutDir = Annotated[Path, typer.Option("--out-dir", "-o", help="Folder for outputs and summary.json.", rich_help_panel=BATCH)]
+Force = Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.", rich_help_panel=BATCH)]
+SkipExisting = Annotated[bool, typer.Option("--skip-existing", help="Skip inputs whose outputs all exist (resume).", rich_help_panel=BATCH)]
+Jobs = Annotated[int, typer.Option("--jobs", "-j", help="Worker processes.", min=1, rich_help_panel=BATCH)]
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar or table.", rich_help_panel=BATCH)]
+AsJson = Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout.", rich_help_panel=BATCH)]
+Units = Annotated[UnitsChoice, typer.Option("--units", help="Units of the input files; auto converts cm/mm-sized assets.", case_sensitive=False)]
+Verbose = Annotated[bool, typer.Option("--verbose", "-v", help="Debug logging, tracebacks of internal errors.")]
+
+DEFAULT_OUT = Path("graspkit-out")
+
+
+def batch_kwargs(out_dir: Path, force: bool, skip_existing: bool, jobs: int, quiet: bool, as_json: bool) -> dict:
+    """The batch keyword arguments of ``run_batch`` from the shared options."""
+    return dict(out_dir=out_dir, force=force, skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json)

@@ -1,0 +1,49 @@
+"""The ``graspkit`` command: registers one thin module per subcommand. Importing it loads no torch, open3d or pxr."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from graspkit import __version__
+from graspkit.cli import contact, doctor, export, info, render, smooth, voxelize
+from graspkit.cli._batch import setup_logging
+
+app = typer.Typer(
+    name="graspkit",
+    help="Human hands for 3D assets: grasps for rigid objects, hand-induced deformation of soft ones. Offline, CPU.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"graspkit {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")] = False,
+    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Debug logging (tracebacks of internal errors).")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet-log", help="Only errors in the log.")] = False,
+) -> None:
+    """graspkit: run `graspkit COMMAND --help` for each pipeline."""
+    setup_logging(quiet=quiet, verbose=verbose)
+
+
+app.command("voxelize")(voxelize.command)
+app.command("contact")(contact.command)
+app.command("smooth")(smooth.command)
+app.command("render")(render.command)
+app.command("export")(export.command)
+app.command("info")(info.command)
+app.command("doctor")(doctor.command)
+
+
+def run() -> None:
+    """Console-script entry point."""
+    app()

@@ -1,0 +1,32 @@
+"""errors
+======
+
+The one small exception hierarchy of graspkit. Every message names the file (when there is one), what was
+wrong and what to do about it; the CLI maps these to a one-line error and an exit code.
+"""
+
+from __future__ import annotations
+
+
+class GraspkitError(Exception):
+    """Base class of every error graspkit raises on purpose."""
+
+
+class MeshError(GraspkitError):
+    """An input mesh could not be read or is unusable (empty, NaN, no faces, unknown format)."""
+
+
+class InputError(GraspkitError):
+    """An argument or input file is inconsistent (wrong shape, missing file, bad option value)."""
+
+
+class SchemaError(GraspkitError):
+    """A graspkit file (.npz/.json) is not of the expected schema or version."""
+
+
+class ExportError(GraspkitError):
+    """An output could not be written (unsupported format, existing file without --force)."""
+
+
+class DependencyError(GraspkitError):
+    """An optional dependency is missing or fails to import."""

@@ -1,0 +1,284 @@
+"""meshio
+======
+
+One loader for the mesh formats artists have (OBJ, PLY, STL, OFF, GLB/GLTF) that survives real assets, and
+atomic writers. Everything inside graspkit is in metres; ``units`` says how to read the file.
+
+Letters: V vertices, F faces, P points.
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+from graspkit.errors import ExportError, MeshError
+
+if TYPE_CHECKING:
+    import trimesh
+
+log = logging.getLogger(__name__)
+
+#: File endings the loader reads, lower case, with the dot.
+MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+
+Units = Literal["auto", "m", "cm", "mm"]
+
+#: Metres per file unit.
+UNIT_SCALE = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+
+#: With ``units="auto"``, a largest extent (read as metres) inside this range is taken as metres:
+#: from a 5 mm bead to a 2.5 m piece of furniture.
+PLAUSIBLE_EXTENT_M = (0.005, 2.5)
+
+#: With ``units="auto"``, an implausible size is read in the unit that brings the largest extent closest
+#: (in log scale) to this typical hand-held object size, in metres.
+TYPICAL_EXTENT_M = 0.15
+
+
+@dataclass
+class LoadedMesh:
+    """A mesh as loaded and repaired, with what was done to it.
+
+    Attributes
+    ----------
+    mesh : trimesh.Trimesh or None
+        The surface, in metres; None for a point cloud.
+    points : (P, 3) float64, metres
+        The vertices (for a point cloud: its points).
+    path : Path
+        Where it came from.
+    scale : float
+        Metres per file unit that was applied (1.0 when the file was in metres).
+    watertight : bool
+        Whether the repaired surface is closed and manifold.
+    repairs : list of str
+        Human-readable notes of every repair and warning, in order.
+    """
+
+    mesh: "trimesh.Trimesh | None"
+    points: np.ndarray
+    path: Path
+    scale: float = 1.0
+    watertight: bool = False
+    repairs: list[str] = field(default_factory=list)
+
+    @property
+    def is_point_cloud(self) -> bool:
+        return self.mesh is None
+
+    def require_mesh(self) -> "trimesh.Trimesh":
+        """Return the surface, or raise MeshError naming the file when this is a point cloud."""
+        if self.mesh is None:
+            raise MeshError(f"{self.path}: has no faces (a point cloud); this command needs a triangle mesh")
+        return self.mesh
+
+
+def resolve_scale(extent: float, units: Units, path: Path | str = "<mesh>") -> tuple[float, str | None]:
+    """Metres per file unit for a mesh whose largest bounding-box extent is ``extent`` file units.
+
+    Returns the scale and, when ``units="auto"`` converted, a note saying so.
+    """
+    if units != "auto":
+        if units not in UNIT_SCALE:
+            raise MeshError(f"{path}: unknown units {units!r}; use one of auto, m, cm, mm")
+        return UNIT_SCALE[units], None
+    lo, hi = PLAUSIBLE_EXTENT_M
+    if extent <= 0 or lo <= extent <= hi:
+        return 1.0, None
+    best = min(UNIT_SCALE, key=lambda u: abs(math.log(extent * UNIT_SCALE[u] / TYPICAL_EXTENT_M)))
+    if best == "m":
+        return 1.0, None
+    note = (
+        f"size {extent:.4g} only makes sense in {best} (largest extent {extent * UNIT_SCALE[best]:.3g} m); "
+        f"converted to metres (pass --units m to keep it as is)"
+    )
+    return UNIT_SCALE[best], note
+
+
+def _read_any(path: Path) -> object:
+    import trimesh
+
+    suffix = path.suffix.lower()
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise MeshError(f"{path}: cannot be read ({exc.strerror or exc}); check the path and its permissions") from exc
+    if not data.strip():
+        raise MeshError(f"{path}: the file is empty; re-export the asset")
+    file_type = suffix.lstrip(".")
+    kwargs: dict = {"file_type": file_type, "process": False}
+    if suffix == ".obj":
+        # A textured OBJ whose .mtl or image is missing must still load: geometry is all we need.
+        kwargs["skip_materials"] = True
+    if suffix == ".gltf":
+        # A .gltf references buffers beside it; let trimesh resolve them from the folder.
+        kwargs["resolver"] = trimesh.resolvers.FilePathResolver(path.parent)
+    try:
+        return trimesh.load(io.BytesIO(data), **kwargs)
+    except (ValueError, IndexError, KeyError, TypeError, AttributeError, UnicodeDecodeError, EOFError) as exc:
+        # trimesh's parsers raise a variety of exception types on malformed files.
+        raise MeshError(f"{path}: not a readable {file_type.upper()} mesh ({type(exc).__name__}: {exc})") from exc
+
+
+def _as_trimesh(obj: object, path: Path, repairs: list[str]) -> "trimesh.Trimesh | trimesh.PointCloud":
+    import trimesh
+
+    if isinstance(obj, trimesh.Scene):
+        geoms = [g for g in obj.dump(concatenate=False) if isinstance(g, (trimesh.Trimesh, trimesh.PointCloud))]
+        meshes = [g for g in geoms if isinstance(g, trimesh.Trimesh) and len(g.faces)]
+        if meshes:
+            if len(meshes) > 1:
+                repairs.append(f"scene of {len(meshes)} parts concatenated into one mesh")
+                log.warning("%s: scene of %d parts concatenated into one mesh", path, len(meshes))
+            return trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
+        clouds = [g for g in geoms if isinstance(g, trimesh.PointCloud)]
+        if clouds:
+            return trimesh.PointCloud(np.concatenate([c.vertices for c in clouds]))
+        raise MeshError(f"{path}: contains no geometry; re-export the asset with its meshes")
+    if isinstance(obj, trimesh.Trimesh):
+        if len(obj.faces) == 0:
+            if len(obj.vertices):
+                return trimesh.PointCloud(obj.vertices)
+            raise MeshError(f"{path}: contains no vertices and no faces; re-export the asset")
+        return obj
+    if isinstance(obj, trimesh.PointCloud):
+        return obj
+    raise MeshError(f"{path}: holds a {type(obj).__name__}, not a mesh or point cloud")
+
+
+def repair_mesh(mesh: "trimesh.Trimesh", repairs: list[str] | None = None) -> "trimesh.Trimesh":
+    """Merge UV-seam duplicates, drop degenerate/duplicate faces, make winding consistent and normals outward.
+
+    Works on a copy; appends a note to ``repairs`` for each change.
+    """
+    import trimesh
+
+    notes = repairs if repairs is not None else []
+    m = trimesh.Trimesh(vertices=np.asarray(mesh.vertices, dtype=np.float64), faces=np.asarray(mesh.faces), process=False)
+    n_v = len(m.vertices)
+    # Positions alone decide identity: texture seams and split normals are not geometry.
+    m.merge_vertices(merge_tex=True, merge_norm=True)
+    if len(m.vertices) < n_v:
+        notes.append(f"merged {n_v - len(m.vertices)} duplicate vertices (UV seams)")
+    n_f = len(m.faces)
+    m.update_faces(m.nondegenerate_faces())
+    if len(m.faces) < n_f:
+        notes.append(f"removed {n_f - len(m.faces)} degenerate faces")
+    n_f = len(m.faces)
+    m.update_faces(m.unique_faces())
+    if len(m.faces) < n_f:
+        notes.append(f"removed {n_f - len(m.faces)} duplicate faces")
+    m.remove_unreferenced_vertices()
+    if len(m.faces) == 0:
+        return m
+    was_winding = m.is_winding_consistent
+    trimesh.repair.fix_winding(m)
+    if not was_winding and m.is_winding_consistent:
+        notes.append("made face winding consistent")
+    if m.is_watertight:
+        if m.volume < 0:
+            m.invert()
+            notes.append("flipped inward-facing normals")
+    return m
+
+
+def load_mesh(path: str | os.PathLike, units: Units = "auto", repair: bool = True, allow_points: bool = False) -> LoadedMesh:
+    """Load a mesh (or, with ``allow_points``, a point cloud) from any supported file, in metres.
+
+    Parameters
+    ----------
+    path : path of an .obj, .ply, .stl, .off, .glb or .gltf file.
+    units : how to read coordinates: "m", "cm", "mm", or "auto" (convert when the size only makes sense in cm or mm).
+    repair : merge duplicate vertices, remove degenerate and duplicate faces, fix winding and normals.
+    allow_points : accept a file without faces and return it as a point cloud instead of raising.
+
+    Raises
+    ------
+    MeshError : the file is missing, empty, unreadable, of an unknown format, has NaN/Inf coordinates or no faces.
+    """
+    import trimesh
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in MESH_SUFFIXES:
+        raise MeshError(f"{path}: unsupported extension {suffix or '(none)'!r}; use one of {', '.join(MESH_SUFFIXES)}")
+    if not path.is_file():
+        raise MeshError(f"{path}: no such file")
+    repairs: list[str] = []
+    geom = _as_trimesh(_read_any(path), path, repairs)
+    verts = np.asarray(geom.vertices, dtype=np.float64)
+    if verts.size == 0:
+        raise MeshError(f"{path}: contains no vertices; re-export the asset")
+    if not np.isfinite(verts).all():
+        bad = int((~np.isfinite(verts)).any(axis=1).sum())
+        raise MeshError(f"{path}: {bad} vertices have NaN or infinite coordinates; fix or re-export the asset")
+    extent = float((verts.max(axis=0) - verts.min(axis=0)).max())
+    scale, note = resolve_scale(extent, units, path)
+    if note:
+        repairs.append(note)
+        log.warning("%s: %s", path, note)
+    if isinstance(geom, trimesh.PointCloud):
+        if not allow_points:
+            raise MeshError(f"{path}: has no faces (a point cloud); this command needs a triangle mesh")
+        return LoadedMesh(mesh=None, points=verts * scale, path=path, scale=scale, repairs=repairs)
+    mesh = trimesh.Trimesh(vertices=verts * scale, faces=np.asarray(geom.faces), process=False)
+    if repair:
+        mesh = repair_mesh(mesh, repairs)
+        if len(mesh.faces) == 0:
+            raise MeshError(f"{path}: every face is degenerate; nothing is left to use")
+    watertight = bool(mesh.is_watertight)
+    if not watertight:
+        repairs.append("not watertight (kept as is; volume-based steps fall back or refuse)")
+    return LoadedMesh(mesh=mesh, points=np.asarray(mesh.vertices), path=path, scale=scale, watertight=watertight, repairs=repairs)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# atomic writing
+
+
+class atomic_path:
+    """Context manager yielding a temporary path beside ``final`` (same suffix); renamed onto it on success.
+
+    An interrupt or error leaves no half-written file: the temporary is removed and ``final`` is untouched.
+    """
+
+    def __init__(self, final: str | os.PathLike):
+        self.final = Path(final)
+        self.tmp = self.final.with_name(f".{self.final.stem}.{os.getpid()}.tmp{self.final.suffix}")
+
+    def __enter__(self) -> Path:
+        self.final.parent.mkdir(parents=True, exist_ok=True)
+        return self.tmp
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None and self.tmp.exists():
+            os.replace(self.tmp, self.final)
+        elif self.tmp.exists():
+            self.tmp.unlink()
+
+
+def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; returns the path."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+    return Path(path)
+
+
+def save_mesh(mesh: "trimesh.Trimesh", path: str | os.PathLike) -> Path:
+    """Write a mesh atomically in the format its suffix names (.obj .ply .stl .off .glb), vertex order kept."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".obj", ".ply", ".stl", ".off", ".glb"):
+        raise ExportError(f"{path}: cannot write {suffix!r} meshes; use .obj, .ply, .stl, .off or .glb")
+    data = mesh.export(file_type=suffix.lstrip("."))
+    if isinstance(data, str):
+        data = data.encode()
+    return write_bytes_atomic(path, data)

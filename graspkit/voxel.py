@@ -1,0 +1,179 @@
+"""voxel
+=====
+
+The voxel hierarchy of DVQ-VAE-2 (section IV.A, Mesh UFormer inputs): the mesh is voxel-clustered at sizes
+{0, O/16, O/8}, where O is the object size, giving L meshes M_1..M_L (M_1 the input itself), and KD-tree
+nearest neighbours give the point-to-point mapping T_l from every vertex of M_l to a vertex of M_{l+1}.
+
+Definition of O (the paper leaves it open): the largest extent of the axis-aligned bounding box, in metres.
+A 10 cm mug thus gets 6.25 mm and 12.5 mm voxels.
+
+Letters: V_l vertices of level l, F_l its faces.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from graspkit.errors import InputError, SchemaError
+from graspkit.meshio import atomic_path
+
+if TYPE_CHECKING:
+    import trimesh
+
+SCHEMA = "graspkit.voxel_hierarchy"
+SCHEMA_VERSION = 1
+
+
+@dataclass
+class HierarchyConfig:
+    """How the hierarchy is built."""
+
+    #: Voxel sizes as fractions of the object size O; 0 keeps the input mesh (the paper: {0, 1/16, 1/8}).
+    fractions: tuple[float, ...] = (0.0, 1.0 / 16.0, 1.0 / 8.0)
+
+
+@dataclass
+class Level:
+    """One level of the hierarchy.
+
+    vertices : (V_l, 3) float64, metres
+    faces : (F_l, 3) int64
+    normals : (V_l, 3) float64, unit vertex normals (area-weighted face normals)
+    voxel_size : float, metres (0 for the input mesh)
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray
+    voxel_size: float
+
+
+@dataclass
+class VoxelHierarchy:
+    """Meshes M_1..M_L and mappings T_1..T_{L-1}.
+
+    maps[l] : (V_l,) int64, index into levels[l + 1].vertices of the nearest vertex (T_l: M_l -> M_{l+1}).
+    object_size : O in metres (largest bounding-box extent).
+    """
+
+    levels: list[Level]
+    maps: list[np.ndarray]
+    object_size: float
+    config: HierarchyConfig = field(default_factory=HierarchyConfig)
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the versioned ``.npz`` atomically."""
+        arrays: dict[str, np.ndarray] = {
+            "schema": np.array(SCHEMA),
+            "schema_version": np.array(SCHEMA_VERSION),
+            "object_size": np.array(self.object_size),
+            "voxel_sizes": np.array([lv.voxel_size for lv in self.levels]),
+            "fractions": np.array(self.config.fractions),
+        }
+        for i, lv in enumerate(self.levels):
+            arrays[f"level{i}_vertices"] = lv.vertices
+            arrays[f"level{i}_faces"] = lv.faces
+            arrays[f"level{i}_normals"] = lv.normals
+        for i, m in enumerate(self.maps):
+            arrays[f"map{i}"] = m
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as f:
+                np.savez_compressed(f, **arrays)
+        return Path(path)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "VoxelHierarchy":
+        """Read a hierarchy written by :meth:`save`; raises SchemaError for any other file."""
+        data = _load_npz(path, SCHEMA, SCHEMA_VERSION)
+        sizes = data["voxel_sizes"]
+        levels = [
+            Level(data[f"level{i}_vertices"], data[f"level{i}_faces"], data[f"level{i}_normals"], float(sizes[i]))
+            for i in range(len(sizes))
+        ]
+        maps = [data[f"map{i}"] for i in range(len(sizes) - 1)]
+        return cls(levels, maps, float(data["object_size"]), HierarchyConfig(tuple(float(x) for x in data["fractions"])))
+
+
+def _load_npz(path: str | os.PathLike, schema: str, version: int) -> dict[str, np.ndarray]:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except (OSError, ValueError) as exc:
+        raise SchemaError(f"{path}: not a readable .npz file ({exc})") from exc
+    found = str(data.get("schema", "none"))
+    if found != schema:
+        raise SchemaError(f"{path}: holds {found!r}, expected a {schema!r} file")
+    if int(data["schema_version"]) > version:
+        raise SchemaError(f"{path}: schema version {int(data['schema_version'])} is newer than this graspkit reads ({version}); upgrade graspkit")
+    return data
+
+
+def object_size(vertices: np.ndarray) -> float:
+    """O: the largest extent of the axis-aligned bounding box of (V, 3) metres."""
+    v = np.asarray(vertices)
+    return float((v.max(axis=0) - v.min(axis=0)).max())
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(V, 3) unit vertex normals: sum of adjacent face normals weighted by area; isolated vertices get 0."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # (F, 3), length = 2 * area
+    vn = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(vn, f[:, k], fn)
+    norm = np.linalg.norm(vn, axis=1, keepdims=True)
+    return np.divide(vn, norm, out=np.zeros_like(vn), where=norm > 0)
+
+
+def cluster_vertices(vertices: np.ndarray, faces: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vertex clustering: average the vertices in each voxel, drop faces that collapse.
+
+    Uses open3d's ``simplify_vertex_clustering`` (average contraction).
+
+    Returns (V', 3) float64 metres and (F', 3) int64.
+    """
+    from graspkit._deps import import_open3d
+
+    o3d = import_open3d()
+    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(vertices), o3d.utility.Vector3iVector(faces.astype(np.int32)))
+    out = mesh.simplify_vertex_clustering(voxel_size=voxel_size, contraction=o3d.geometry.SimplificationContraction.Average)
+    out.remove_degenerate_triangles()
+    out.remove_duplicated_triangles()
+    out.remove_unreferenced_vertices()
+    return np.asarray(out.vertices, dtype=np.float64), np.asarray(out.triangles, dtype=np.int64)
+
+
+def build_hierarchy(mesh: "trimesh.Trimesh", config: HierarchyConfig | None = None) -> VoxelHierarchy:
+    """Build the voxel hierarchy of a mesh (metres).
+
+    Level 0 is the mesh itself when the first fraction is 0; each mapping is the nearest vertex of the next,
+    coarser level (scipy cKDTree).
+    """
+    from scipy.spatial import cKDTree
+
+    config = config or HierarchyConfig()
+    fr = config.fractions
+    if not fr or any(b < a for a, b in zip(fr, fr[1:])) or fr[0] < 0:
+        raise InputError(f"voxel fractions must be non-negative and increasing, got {fr}")
+    verts = np.asarray(mesh.vertices, dtype=np.float64)
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    size = object_size(verts)
+    levels: list[Level] = []
+    for f in fr:
+        vs = f * size
+        if vs == 0:
+            v, fc = verts, faces
+        else:
+            v, fc = cluster_vertices(verts, faces, vs)
+            if len(v) == 0:
+                raise InputError(f"voxel size {vs:.4g} m collapses the whole mesh; use smaller fractions")
+        levels.append(Level(v, fc, vertex_normals(v, fc), vs))
+    maps = [cKDTree(levels[i + 1].vertices).query(levels[i].vertices)[1].astype(np.int64) for i in range(len(levels) - 1)]
+    return VoxelHierarchy(levels, maps, size, config)

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Set up graspkit on a fresh machine: system libraries for headless rendering, a virtual environment (.venv) with
+# graspkit (editable), its test extra and pyrender. Idempotent: running it again only checks.
+#   bash scripts/install.sh            # uses python3, creates .venv
+#   GRASPKIT_VENV=/path/to/venv bash scripts/install.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-python3}
+VENV=${GRASPKIT_VENV:-.venv}
+
+# OSMesa (software OpenGL) for `graspkit render` without a display.
+if ! ldconfig -p 2>/dev/null | grep -q libOSMesa; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    apt-get install -y -qq libosmesa6 >/dev/null 2>&1 || { apt-get update -qq && apt-get install -y -qq libosmesa6 >/dev/null; }
+  else
+    echo "install.sh: libOSMesa not found; install the system package libosmesa6 for graspkit render" >&2
+  fi
+fi
+
+[ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check -e ".[test]" 2>&1 | grep -v "^WARNING: Location" || true
+# pyrender pins PyOpenGL==3.1.0, which cannot create an OSMesa context with current Mesa; PyOpenGL>=3.1.7 comes from
+# graspkit's own dependencies, pyrender itself without its pins.
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps "pyrender==0.1.45" 2>&1 | grep -v "^WARNING: Location" || true
+"$VENV/bin/python" -c "import graspkit, pyrender, OpenGL; print('graspkit', graspkit.__version__, 'ready in', '$VENV')"
