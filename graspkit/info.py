@@ -59,5 +59,7 @@ def describe(path: str | os.PathLike) -> dict:
             m = lm.mesh
             out.update(faces=int(len(m.faces)), watertight=bool(m.is_watertight), winding_consistent=bool(m.is_winding_consistent),
                        volume_cm3=round(float(m.volume) * 1e6, 4) if m.is_watertight else None, area_cm2=round(float(m.area) * 1e4, 4))
+            repaired = load_mesh(path, units="m", repair=True)
+            out.update(watertight_after_repair=repaired.watertight, repairs=repaired.repairs)
         return out
     raise InputError(f"{path}: graspkit does not know this kind of file (meshes, .npz and .json)")

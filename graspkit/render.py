@@ -23,7 +23,7 @@ if TYPE_CHECKING:
 
 #: Distinct colours (RGBA 0-1) for parts in order: object, then hands.
 PALETTE = [
-    (0.75, 0.75, 0.78, 1.0),  # object: light grey
+    (0.62, 0.64, 0.68, 1.0),  # object: grey
     (0.91, 0.65, 0.52, 1.0),  # hand: skin
     (0.40, 0.62, 0.86, 1.0),  # blue
     (0.55, 0.78, 0.45, 1.0),  # green
@@ -83,7 +83,7 @@ def render_views(meshes: Sequence["trimesh.Trimesh"], config: RenderConfig | Non
     if up is None:
         raise InputError(f"up axis must be 'z' or 'y', got {cfg.up!r}")
     colors = cfg.colors or PALETTE
-    scene = pyrender.Scene(bg_color=cfg.background, ambient_light=(0.35, 0.35, 0.35))
+    scene = pyrender.Scene(bg_color=cfg.background, ambient_light=(0.25, 0.25, 0.25))
     for k, m in enumerate(meshes):
         vc = vertex_colors[k] if vertex_colors is not None and k < len(vertex_colors) else None
         tm = trimesh.Trimesh(np.asarray(m.vertices), np.asarray(m.faces), process=False)
@@ -110,7 +110,7 @@ def render_views(meshes: Sequence["trimesh.Trimesh"], config: RenderConfig | Non
             direction = np.cos(e) * (np.cos(a) * side + np.sin(a) * fwd) + np.sin(e) * up
             pose = _look_at(center + dist * direction, center, up)
             cam_node = scene.add(cam, pose=pose)
-            key = scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=3.0), pose=pose)
+            key = scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=2.2), pose=pose)
             fill_pose = _look_at(center + dist * (up + 0.3 * side), center, fwd)
             fill = scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=1.2), pose=fill_pose)
             color, _ = renderer.render(scene)

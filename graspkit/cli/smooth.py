@@ -20,6 +20,11 @@ def _outputs(item: BatchInput, out_dir: Path) -> list[Path]:
     return [item.output(out_dir, ".smooth" + suffix)]
 
 
+def _mask_for(item: BatchInput, mask_dir: Path) -> Path:
+    """The contact output of this input in ``mask_dir``: same relative path, suffix .contact.npz."""
+    return mask_dir / item.rel.parent / (item.rel.stem + ".contact.npz")
+
+
 def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     import numpy as np
     import trimesh
@@ -38,7 +43,11 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         ref = load_mesh(opts["reference"], units=opts["units"], repair=False).require_mesh()
         mask = displaced_mask(ref.vertices, mesh.vertices, opts["min_displacement"], opts["rings"], mesh)
         inputs.append(Path(opts["reference"]))
-    elif opts["mask"]:
+    elif opts["mask"] or opts["mask_dir"]:
+        mask_file = Path(opts["mask"]) if opts["mask"] else _mask_for(item, Path(opts["mask_dir"]))
+        if not mask_file.is_file():
+            raise InputError(f"{mask_file}: no mask for {item.path} (expected beside the other outputs of `graspkit contact`)")
+        opts = {**opts, "mask": mask_file}
         with np.load(opts["mask"]) as z:
             key = next((k for k in ("mask", "level0_penetrated") if k in z.files), None)
             if key is None:
@@ -68,6 +77,7 @@ def command(
     iterations: Annotated[int, typer.Option("--iterations", "-n", help="lambda/mu pairs.", min=0)] = 10,
     reference: Annotated[Optional[str], typer.Option("--reference", help="Rest mesh (same vertex order): smooth only the displaced region.")] = None,
     mask: Annotated[Optional[str], typer.Option("--mask", help=".npz with a boolean 'mask' (or a .contact.npz): smooth only these vertices.")] = None,
+    mask_dir: Annotated[Optional[str], typer.Option("--mask-dir", help="Folder of `graspkit contact` outputs: each input uses its own NAME.contact.npz.")] = None,
     min_displacement: Annotated[float, typer.Option("--min-displacement", help="With --reference: displaced means moved more than this, metres.")] = 1e-4,
     rings: Annotated[int, typer.Option("--rings", help="Grow the region by this many rings of neighbours.", min=0)] = 2,
     units: c.Units = c.UnitsChoice.auto,
@@ -81,14 +91,16 @@ def command(
     """Taubin-smooth each mesh (vertex order kept): MESH -> OUT/MESH.smooth.EXT; reports the Laplacian objective and volume before/after."""
     from graspkit.meshio import MESH_SUFFIXES
 
-    if reference and mask:
-        raise usage_error("give --reference or --mask, not both")
+    if sum(x is not None for x in (reference, mask, mask_dir)) > 1:
+        raise usage_error("give one of --reference, --mask, --mask-dir")
+    if mask_dir and not Path(mask_dir).is_dir():
+        raise usage_error(f"{mask_dir}: no such folder")
     for p in (reference, mask):
         if p and not Path(p).is_file():
             raise usage_error(f"{p}: no such file")
     code = run_batch(
         "smooth", inputs, MESH_SUFFIXES, lambda it: _outputs(it, out_dir), _worker,
-        {"units": units.value, "lamb": lamb, "mu": mu, "iterations": iterations, "reference": reference, "mask": mask,
+        {"units": units.value, "lamb": lamb, "mu": mu, "iterations": iterations, "reference": reference, "mask": mask, "mask_dir": mask_dir,
          "min_displacement": min_displacement, "rings": rings},
         **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json),
     )

@@ -1,0 +1,89 @@
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import run_cli, sphere
+from graspkit.batch import collect_inputs, output_state
+from graspkit.errors import InputError
+
+
+def _folder(tmp_path, n=3, broken=True):
+    d = tmp_path / "assets"
+    (d / "sub").mkdir(parents=True)
+    for i in range(n):
+        sphere(0.03 + 0.01 * i, subdivisions=2).export(d / ("sub" if i == 0 else ".") / f"ball{i}.obj")
+    if broken:
+        (d / "broken.obj").write_text("v 0 0 0\nv nan 1 0\nv 0 1 0\nf 1 2 3\n")
+    (d / "notes.txt").write_text("not a mesh")
+    return d
+
+
+def test_collect_inputs_folder_glob_file(tmp_path):
+    d = _folder(tmp_path)
+    items = collect_inputs([d], [".obj"])
+    assert sorted(i.rel.as_posix() for i in items) == ["ball1.obj", "ball2.obj", "broken.obj", "sub/ball0.obj"]
+    items = collect_inputs([str(d / "*.obj"), d / "ball1.obj"], [".obj"])  # duplicates dropped
+    assert len(items) == 3
+    with pytest.raises(InputError, match="no such file"):
+        collect_inputs([tmp_path / "missing"], [".obj"])
+    with pytest.raises(InputError, match="matches no"):
+        collect_inputs([str(tmp_path / "*.stl")], [".stl"])
+
+
+def test_output_state(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert output_state([a, b], force=False, skip_existing=True) == "run"
+    a.write_text("x")
+    assert output_state([a, b], force=False, skip_existing=True) == "exists"
+    assert output_state([a, b], force=True, skip_existing=False) == "run"
+    b.write_text("x")
+    assert output_state([a, b], force=False, skip_existing=True) == "skip"
+
+
+def test_broken_file_fails_alone_exit_1_and_summary(tmp_path):
+    d = _folder(tmp_path)
+    out = tmp_path / "out"
+    res = run_cli(["voxelize", d, "-o", out, "--quiet"])
+    assert res.exit_code == 1
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["counts"] == {"ok": 3, "failed": 1, "skipped": 0}
+    failed = [i for i in summary["items"] if i["status"] == "failed"]
+    assert "broken.obj" in failed[0]["message"] and "NaN" in failed[0]["message"]
+    assert (out / "sub" / "ball0.voxels.npz").is_file() and (out / "ball2.voxels.npz").is_file()
+    # each output has its provenance sidecar with the input's hash
+    prov = json.loads((out / "ball1.voxels.npz.prov.json").read_text())
+    assert prov["inputs"][0]["sha256"] and prov["graspkit_version"] and prov["config"]["fractions"]
+    assert not list(out.rglob(".*tmp*"))
+
+
+def test_existing_outputs_refused_skipped_or_forced(tmp_path):
+    d = _folder(tmp_path, n=2, broken=False)
+    out = tmp_path / "out"
+    assert run_cli(["voxelize", d, "-o", out, "-q"]).exit_code == 0
+    before = (out / "ball1.voxels.npz").stat().st_mtime_ns
+    res = run_cli(["voxelize", d, "-o", out, "-q"])
+    assert res.exit_code == 1  # refuses to overwrite
+    assert (out / "ball1.voxels.npz").stat().st_mtime_ns == before
+    res = run_cli(["voxelize", d, "-o", out, "--skip-existing", "--json"])
+    assert res.exit_code == 0 and json.loads(res.stdout)["counts"]["skipped"] == 2
+    res = run_cli(["voxelize", d, "-o", out, "--force", "-q"])
+    assert res.exit_code == 0 and (out / "ball1.voxels.npz").stat().st_mtime_ns > before
+
+
+def test_jobs_in_parallel_same_result(tmp_path):
+    d = _folder(tmp_path, n=3, broken=True)
+    r1 = run_cli(["voxelize", d, "-o", tmp_path / "o1", "-q"])
+    r2 = run_cli(["voxelize", d, "-o", tmp_path / "o2", "-q", "--jobs", "2"])
+    assert r1.exit_code == r2.exit_code == 1
+    for name in ("ball1.voxels.npz", "sub/ball0.voxels.npz"):
+        a, b = np.load(tmp_path / "o1" / name), np.load(tmp_path / "o2" / name)
+        assert np.array_equal(a["level2_vertices"], b["level2_vertices"])
+
+
+def test_usage_errors_exit_2(tmp_path):
+    assert run_cli(["voxelize", tmp_path / "missing.obj"]).exit_code == 2
+    assert run_cli(["voxelize"]).exit_code == 2
+    assert run_cli(["contact", tmp_path]).exit_code == 2

@@ -1,0 +1,102 @@
+"""Every subcommand through the CLI, and the import budget of --help."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+
+from conftest import SAMPLES, run_cli
+
+HEAVY = ("torch", "open3d", "pxr", "pybullet", "pyrender")
+
+
+@pytest.mark.parametrize("args", [["--help"], ["voxelize", "--help"], ["contact", "--help"], ["smooth", "--help"],
+                                  ["render", "--help"], ["export", "--help"], ["info", "--help"], ["doctor", "--help"]])
+def test_help_imports_no_heavy_module(args):
+    code = (
+        "import sys\nfrom graspkit.cli.main import app\n"
+        f"try:\n    app({args!r})\nexcept SystemExit:\n    pass\n"
+        f"heavy = [m for m in {HEAVY!r} if m in sys.modules]\nsys.stderr.write('HEAVY=' + ','.join(heavy))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert "HEAVY=" in out.stderr
+    assert out.stderr.split("HEAVY=")[-1].strip() == "", out.stderr
+
+
+def test_version():
+    res = run_cli(["--version"])
+    assert res.exit_code == 0 and "graspkit" in res.stdout
+
+
+def test_pipeline_on_samples(tmp_path):
+    out = tmp_path / "out"
+    toy, hand = SAMPLES / "toy.obj", SAMPLES / "hand_proxy.ply"
+    assert run_cli(["voxelize", toy, "-o", out, "-q"]).exit_code == 0
+    res = run_cli(["contact", out / "toy.voxels.npz", hand, "-o", out, "-q", "--json"])
+    assert res.exit_code == 0, res.stdout
+    metrics = json.loads(res.stdout)["items"][0]["metrics"]
+    assert metrics["n_penetrated"] > 50 and 3.0 < metrics["max_depth_mm"] < 20.0
+    z = np.load(out / "toy.contact.npz")
+    assert int(z["n_levels"]) == 3 and z["level1_penetrated"].any()
+    ply = trimesh.load(out / "toy.contact.ply", process=False)
+    assert len(ply.vertices) == len(z["level0_depth"]) and ply.visual.kind == "vertex"
+    res = run_cli(["smooth", toy, "--mask", out / "toy.contact.npz", "-o", out, "-q", "--json"])
+    assert res.exit_code == 0
+    sm = json.loads(res.stdout)["items"][0]["metrics"]
+    assert sm["n_smoothed"] > metrics["n_penetrated"] and sm["volume_after_cm3"] == pytest.approx(sm["volume_before_cm3"], rel=0.01)
+    smoothed = trimesh.load(out / "toy.smooth.obj", process=False)
+    original = trimesh.load(toy, process=False)
+    moved = np.linalg.norm(smoothed.vertices - original.vertices, axis=1) > 1e-9
+    assert moved.sum() <= sm["n_smoothed"]
+    assert run_cli(["render", out / "toy.contact.ply", "--size", "64", "-o", out, "-q"]).exit_code == 0
+    assert (out / "toy.contact.png").stat().st_size > 1000
+    assert run_cli(["export", toy, "--hand", hand, "-f", "usda", "-f", "glb", "-o", out, "-q"]).exit_code == 0
+    assert (out / "toy.usda").is_file() and (out / "toy.glb").is_file()
+    for f in ("toy.voxels.npz", "toy.contact.npz", "toy.smooth.obj", "toy.contact.png", "toy.usda"):
+        assert (out / (f + ".prov.json")).is_file(), f
+    res = run_cli(["info", out / "toy.voxels.npz", out / "toy.contact.npz", toy, out / "toy.usda.prov.json", "--json"])
+    assert res.exit_code == 0
+    info = json.loads(res.stdout)
+    assert info[0]["schema"] == "graspkit.voxel_hierarchy" and info[1]["method"] == "paper" and info[2]["watertight"]
+
+
+def test_contact_object_to_hand(tmp_path):
+    res = run_cli(["contact", SAMPLES / "toy.obj", SAMPLES / "hand_proxy.ply", "--method", "object-to-hand", "-o", tmp_path, "--json"])
+    assert res.exit_code == 0
+    z = np.load(tmp_path / "toy.contact.npz")
+    assert str(z["method"]) == "object-to-hand" and z["level0_penetrated"].any()
+
+
+def test_smooth_with_reference_moves_only_displaced_region(tmp_path):
+    toy = trimesh.load(SAMPLES / "toy.obj", process=False)
+    bumped = toy.copy()
+    rng = np.random.default_rng(0)
+    sel = np.flatnonzero(toy.vertices[:, 2] > 0.3)  # nothing that high: no region
+    assert len(sel) == 0
+    sel = np.argsort(toy.vertices[:, 1])[:30]  # the 30 front-most vertices
+    bumped.vertices[sel] += rng.normal(scale=0.001, size=(30, 3))
+    bumped.export(tmp_path / "bumped.obj")
+    res = run_cli(["smooth", tmp_path / "bumped.obj", "--reference", SAMPLES / "toy.obj", "-o", tmp_path / "o", "--json"])
+    assert res.exit_code == 0
+    out = trimesh.load(tmp_path / "o" / "bumped.smooth.obj", process=False)
+    moved = np.linalg.norm(out.vertices - bumped.vertices, axis=1) > 1e-12
+    assert 30 <= moved.sum() < 400
+
+
+def test_info_bad_file(tmp_path):
+    p = tmp_path / "x.bin"
+    p.write_bytes(b"abc")
+    assert run_cli(["info", p]).exit_code == 1
+
+
+def test_doctor_json():
+    res = run_cli(["doctor", "--json"])
+    data = json.loads(res.stdout[res.stdout.index("{"):])
+    assert {c["name"] for c in data["checks"]} == {"open3d", "pybullet", "usd", "render"}
+    assert all(c["ok"] for c in data["checks"]), data["checks"]
+    assert res.exit_code == 0

@@ -1,0 +1,61 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from conftest import sphere
+from graspkit.errors import ExportError
+from graspkit.export import ExportScene, export_scene
+
+
+def _scene():
+    obj = trimesh.creation.box((0.1, 0.06, 0.04))
+    hands = [sphere(0.02, (0.07, 0, 0), 2), sphere(0.02, (-0.07, 0, 0), 2)]
+    deformed = obj.copy()
+    deformed.vertices[0] += [0.001, 0, 0]
+    return ExportScene(object=obj, hands=hands, deformed=deformed)
+
+
+@pytest.mark.parametrize("suffix", [".usda", ".usdc", ".usdz"])
+def test_usd_read_back_with_pxr(tmp_path, suffix):
+    from pxr import Usd, UsdGeom
+
+    sc = _scene()
+    path = export_scene(sc, tmp_path / f"scene{suffix}")
+    stage = Usd.Stage.Open(str(path))
+    assert UsdGeom.GetStageMetersPerUnit(stage) == 1.0
+    assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z
+    assert stage.GetDefaultPrim().GetPath() == "/World"
+    obj = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Object"))
+    assert np.allclose(np.array(obj.GetPointsAttr().Get()), sc.object.vertices, atol=1e-7)
+    idx = np.array(obj.GetFaceVertexIndicesAttr().Get()).reshape(-1, 3)
+    assert np.array_equal(idx, sc.object.faces)
+    assert len(obj.GetNormalsAttr().Get()) == len(sc.object.vertices)
+    deformed = UsdGeom.Mesh(stage.GetPrimAtPath("/World/ObjectDeformed"))
+    assert np.allclose(np.array(deformed.GetPointsAttr().Get()), sc.deformed.vertices, atol=1e-7)
+    grasps = stage.GetPrimAtPath("/World/Grasps")
+    vset = grasps.GetVariantSets().GetVariantSet("grasp")
+    assert vset.GetVariantNames() == ["grasp_000", "grasp_001"]
+    for name, hand in zip(["grasp_000", "grasp_001"], sc.hands):
+        vset.SetVariantSelection(name)
+        pts = np.array(UsdGeom.Mesh(stage.GetPrimAtPath("/World/Grasps/Hand")).GetPointsAttr().Get())
+        assert np.allclose(pts, hand.vertices, atol=1e-7)
+
+
+def test_glb_read_back_with_trimesh_y_up(tmp_path):
+    sc = _scene()
+    path = export_scene(sc, tmp_path / "scene.glb")
+    back = trimesh.load(path)
+    assert set(back.geometry) == {"Object", "ObjectDeformed", "grasp_000", "grasp_001"}
+    obj = back.geometry["Object"]
+    # Z-up data rotated to glTF's Y-up: (x, y, z) -> (x, z, -y)
+    expected = np.c_[sc.object.vertices[:, 0], sc.object.vertices[:, 2], -sc.object.vertices[:, 1]]
+    assert np.allclose(np.sort(obj.vertices, axis=0), np.sort(expected, axis=0), atol=1e-6)
+    hand = back.geometry["grasp_000"]
+    assert np.allclose(hand.bounds.mean(axis=0), [0.07, 0, 0], atol=1e-3)
+
+
+def test_unknown_format(tmp_path):
+    with pytest.raises(ExportError, match="available"):
+        export_scene(_scene(), tmp_path / "scene.fbx")

@@ -1,0 +1,133 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from conftest import MESSY, YCB, requires_shared, sphere
+from graspkit.errors import MeshError
+from graspkit.meshio import atomic_path, load_mesh, resolve_scale, save_mesh
+
+
+@requires_shared()
+def test_textured_obj_without_texture_loads_and_seams_merge():
+    lm = load_mesh(MESSY / "mustard_textured_seams.obj")
+    assert lm.watertight
+    assert len(lm.mesh.vertices) == 7866  # the published mesh has 10983 seam-split vertices
+    assert any("UV seams" in r for r in lm.repairs)
+    assert lm.mesh.volume > 0
+
+
+@requires_shared()
+def test_ycb_objects_load_in_metres():
+    for p in sorted(YCB.glob("*.obj")):
+        lm = load_mesh(p)
+        assert lm.scale == 1.0, p
+        assert 0.05 < lm.mesh.extents.max() < 0.35, p
+        assert lm.watertight, p
+
+
+@pytest.mark.parametrize(
+    "name,content,msg",
+    [
+        ("empty.obj", b"", "empty"),
+        ("garbage.ply", b"this is not a ply file\x00\x01", "not a readable"),
+        ("nan.obj", b"v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", "NaN"),
+        ("inf.obj", b"v 0 0 0\nv inf 0 0\nv 0 1 0\nf 1 2 3\n", "NaN or infinite"),
+        ("nofaces.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\n", "no faces"),
+        ("mesh.xyz", b"0 0 0\n", "unsupported extension"),
+    ],
+)
+def test_bad_input_is_one_line_mesh_error(tmp_path, name, content, msg):
+    p = tmp_path / name
+    p.write_bytes(content)
+    with pytest.raises(MeshError) as err:
+        load_mesh(p)
+    text = str(err.value)
+    assert msg in text and str(p) in text and "\n" not in text
+
+
+def test_missing_file_is_mesh_error(tmp_path):
+    with pytest.raises(MeshError, match="no such file"):
+        load_mesh(tmp_path / "nope.obj")
+
+
+def test_degenerate_and_duplicate_faces_removed_winding_fixed(tmp_path):
+    s = sphere(0.05, subdivisions=2)
+    faces = s.faces.copy()
+    faces[::7] = faces[::7, ::-1]  # flip some faces: inconsistent winding
+    v = np.vstack([s.vertices, s.vertices[:1]])  # a duplicate vertex
+    extra = np.array([[0, 0, 1], [faces[3][0], faces[3][1], faces[3][2]]])  # degenerate + duplicate
+    m = trimesh.Trimesh(v, np.vstack([faces, extra]), process=False)
+    p = tmp_path / "broken.ply"
+    m.export(p)
+    lm = load_mesh(p)
+    assert lm.watertight and lm.mesh.is_winding_consistent
+    assert len(lm.mesh.faces) == len(s.faces)
+    assert lm.mesh.volume == pytest.approx(s.volume, rel=1e-6)  # PLY stores float32
+
+
+@pytest.mark.parametrize("unit,factor", [("cm", 100.0), ("mm", 1000.0)])
+def test_units_auto_converts_cm_and_mm(tmp_path, unit, factor):
+    s = sphere(0.05, subdivisions=2)  # 10 cm ball
+    s.apply_scale(factor)
+    p = tmp_path / f"ball_{unit}.stl"
+    s.export(p)
+    lm = load_mesh(p, units="auto")
+    assert lm.mesh.extents.max() == pytest.approx(0.10, rel=1e-3)
+    assert any("converted to metres" in r for r in lm.repairs)
+    kept = load_mesh(p, units="m")
+    assert kept.mesh.extents.max() == pytest.approx(0.10 * factor, rel=1e-3)
+    explicit = load_mesh(p, units=unit)
+    assert explicit.mesh.extents.max() == pytest.approx(0.10, rel=1e-3)
+
+
+def test_resolve_scale_keeps_plausible_metres():
+    assert resolve_scale(0.2, "auto")[0] == 1.0
+    assert resolve_scale(250.0, "auto")[0] == 0.001
+    assert resolve_scale(30.0, "auto")[0] == 0.01
+
+
+def test_multi_part_glb_concatenated_with_warning(tmp_path):
+    scene = trimesh.Scene([sphere(0.02, (0, 0, 0), 2), sphere(0.02, (0.1, 0, 0), 2)])
+    p = tmp_path / "two.glb"
+    scene.export(p)
+    lm = load_mesh(p)
+    assert any("2 parts concatenated" in r for r in lm.repairs)
+    assert lm.mesh.extents[0] == pytest.approx(0.14, rel=1e-3)
+
+
+def test_point_cloud_ply(tmp_path, rng):
+    pts = rng.normal(size=(50, 3)) * 0.05
+    p = tmp_path / "cloud.ply"
+    trimesh.PointCloud(pts).export(p)
+    with pytest.raises(MeshError, match="point cloud"):
+        load_mesh(p)
+    lm = load_mesh(p, allow_points=True)
+    assert lm.is_point_cloud and np.allclose(lm.points, pts, atol=1e-6)
+
+
+def test_non_watertight_kept_but_flagged(tmp_path):
+    s = sphere(0.05, subdivisions=2)
+    m = trimesh.Trimesh(s.vertices, s.faces[:-5], process=False)
+    p = tmp_path / "open.obj"
+    m.export(p)
+    lm = load_mesh(p)
+    assert not lm.watertight and any("not watertight" in r for r in lm.repairs)
+
+
+def test_save_mesh_atomic_and_keeps_vertex_order(tmp_path):
+    s = sphere(0.05, subdivisions=2)
+    out = save_mesh(s, tmp_path / "s.ply")
+    back = trimesh.load(out, process=False)
+    assert np.allclose(back.vertices, s.vertices)
+    assert not list(tmp_path.glob(".*tmp*"))
+
+
+def test_atomic_path_leaves_nothing_on_error(tmp_path):
+    final = tmp_path / "out.npz"
+    with pytest.raises(RuntimeError):
+        with atomic_path(final) as tmp:
+            tmp.write_bytes(b"half")
+            raise RuntimeError("interrupted")
+    assert not final.exists() and not list(tmp_path.iterdir())
