@@ -3,7 +3,7 @@
 #   voxel hierarchy -> contact map (every level) -> Taubin smoothing of the contact region -> previews -> USD + GLB.
 #
 #   commands/pipeline.sh OUT_DIR HAND_MESH OBJECT_OR_FOLDER...
-#   commands/pipeline.sh graspkit-out/demo samples/hand_proxy.ply samples/toy.obj
+#   commands/pipeline.sh graspkit-out/demo samples/hand.ply samples/toy.obj
 #
 # Resumable: rerun the same line after an interruption and finished outputs are skipped. A failed asset is reported
 # by its stage and the recipe goes on; the exit status is 1 when any stage had a failure.

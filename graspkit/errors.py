@@ -28,5 +28,9 @@ class ExportError(GraspkitError):
     """An output could not be written (unsupported format, existing file without --force)."""
 
 
+class ModelAssetError(GraspkitError):
+    """A hand model or weights file is missing, unreadable or inconsistent."""
+
+
 class DependencyError(GraspkitError):
     """An optional dependency is missing or fails to import."""

@@ -1,12 +1,9 @@
 """samples
 =======
 
-Procedural sample assets built with manifold3d booleans (exact, always watertight and manifold): a mug with a
-handle, a plush-like toy, and a simple capsule hand proxy pressing into the toy. ``scripts/build_samples.py`` writes
-them into ``samples/``; the functions are deterministic (no randomness).
-
-The capsule hand is a stand-in for the bundled hand model's mesh in samples/hand_proxy.ply; it has a palm and five
-fingers but no skinning: it exists so the geometric pipelines can be exercised on a closed hand-sized surface.
+Sample assets: a mug with a handle and a plush-like toy, built with manifold3d booleans (exact, always watertight
+and manifold), and the bundled hand pressing into the toy. ``scripts/build_samples.py`` writes them into
+``samples/``; the functions are deterministic (no randomness).
 """
 
 from __future__ import annotations
@@ -92,30 +89,23 @@ def make_toy(segments: int = 64) -> "trimesh.Trimesh":
     return trimesh.Trimesh(res.vertices, mesh.faces, process=False)
 
 
-def make_hand_proxy() -> "trimesh.Trimesh":
-    """A right-hand-sized capsule hand (palm 8.5 x 2.4 x 9 cm, five fingers) pressing its palm about 8 mm into the
-    front of :func:`make_toy`'s belly, fingers across it; Z-up, palm facing +y.
-    """
-    from manifold3d import Manifold, OpType
+#: The sample press: the bundled hand in its rest ("flat") pose, palm towards the toy (global_orient: +90 degrees about
+#: x maps the palm normal -z to +y), fingers across the belly, thumb up; transl found by a small search so the palm
+#: sinks 8-10 mm into the belly (the thumb tip reaches ~17 mm into the chin).
+HAND_PRESS = {"grasp": "flat", "global_orient": (np.pi / 2, 0.0, 0.0), "transl": (-0.080, -0.075, 0.080)}
 
-    y0 = -0.046  # palm-side plane of the hand before placement
-    r_palm = 0.012
-    palm = Manifold.batch_hull(
-        [Manifold.sphere(r_palm, 32).translate([x, y0 - r_palm, z]) for x in (-0.030, 0.030) for z in (0.020, 0.070)]
-    )
-    fingers = []
-    # (x at the knuckle, length of the two segments, radius): index, middle, ring, little
-    for x, (l1, l2), r in [(-0.027, (0.045, 0.040), 0.0085), (-0.009, (0.050, 0.045), 0.0090), (0.009, (0.047, 0.042), 0.0085), (0.027, (0.036, 0.032), 0.0075)]:
-        k = np.array([x, y0 - r_palm, 0.078])
-        mid = k + np.array([0.0, 0.010, l1])  # fingers curl slightly towards the toy
-        tip = mid + np.array([0.0, 0.016, l2])
-        fingers += [_capsule(k, mid, r), _capsule(mid, tip, r * 0.95)]
-    tk = np.array([-0.038, y0 - r_palm, 0.030])
-    tmid = tk + np.array([-0.030, 0.004, 0.020])
-    ttip = tmid + np.array([-0.020, 0.012, 0.020])
-    fingers += [_capsule(tk, tmid, 0.011), _capsule(tmid, ttip, 0.0095)]
-    hand = Manifold.batch_boolean([palm, *fingers], OpType.Add)
-    # Fingers along +x across the belly (rotation about y by 90 degrees), thumb up the chest, palm plane 8 mm inside
-    # the belly front (y = -0.040 * TOY_SCALE).
-    belly_y, belly_z = -0.040 * TOY_SCALE, 0.055 * TOY_SCALE
-    return to_trimesh(hand.rotate([0.0, 90.0, 0.0]).translate([-0.060, belly_y + 0.008 - y0, belly_z]))
+
+def make_hand_press():
+    """The bundled hand pressing into :func:`make_toy`: returns (GraspSet with one grasp, trimesh of the hand)."""
+    import torch
+
+    from graspkit.hand import HandModel, hand_model_info
+    from graspkit.hand.params import GraspSet
+
+    model = HandModel(dtype=torch.float64)
+    pose = model.canonical_pose(HAND_PRESS["grasp"])[None]
+    go = torch.tensor([HAND_PRESS["global_orient"]], dtype=torch.float64)
+    tr = torch.tensor([HAND_PRESS["transl"]], dtype=torch.float64)
+    out = model(hand_pose=pose, global_orient=go, transl=tr)
+    grasps = GraspSet.from_parts(hand_model_info(model), pose.numpy(), global_orient=go.numpy(), transl=tr.numpy(), grasp_type=[HAND_PRESS["grasp"]])
+    return grasps, model.to_trimesh(out)

@@ -1,4 +1,4 @@
-"""Write the bundled sample assets into samples/: mug.obj, toy.obj and hand_proxy.ply (deterministic).
+"""Write the bundled sample assets into samples/: mug.obj, toy.obj, hand.ply and hand_press.json (deterministic).
 
     python scripts/build_samples.py [--out samples]
 """
@@ -9,17 +9,19 @@ import argparse
 from pathlib import Path
 
 from graspkit.meshio import save_mesh
-from graspkit.samples import make_hand_proxy, make_mug, make_toy
+from graspkit.samples import make_hand_press, make_mug, make_toy
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "samples")
     args = ap.parse_args()
-    for name, fn in (("mug.obj", make_mug), ("toy.obj", make_toy), ("hand_proxy.ply", make_hand_proxy)):
-        mesh = fn()
+    grasps, hand = make_hand_press()
+    for name, mesh in (("mug.obj", make_mug()), ("toy.obj", make_toy()), ("hand.ply", hand)):
         save_mesh(mesh, args.out / name)
         print(f"{args.out / name}: {len(mesh.vertices)} vertices, watertight={mesh.is_watertight}")
+    grasps.save(args.out / "hand_press.json")
+    print(f"{args.out / 'hand_press.json'}: the 61-D parameters of hand.ply")
 
 
 if __name__ == "__main__":

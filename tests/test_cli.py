@@ -35,12 +35,12 @@ def test_version():
 
 def test_pipeline_on_samples(tmp_path):
     out = tmp_path / "out"
-    toy, hand = SAMPLES / "toy.obj", SAMPLES / "hand_proxy.ply"
+    toy, hand = SAMPLES / "toy.obj", SAMPLES / "hand.ply"
     assert run_cli(["voxelize", toy, "-o", out, "-q"]).exit_code == 0
     res = run_cli(["contact", out / "toy.voxels.npz", hand, "-o", out, "-q", "--json"])
     assert res.exit_code == 0, res.stdout
     metrics = json.loads(res.stdout)["items"][0]["metrics"]
-    assert metrics["n_penetrated"] > 50 and 3.0 < metrics["max_depth_mm"] < 20.0
+    assert metrics["n_penetrated"] > 50 and 5.0 < metrics["max_depth_mm"] < 25.0
     z = np.load(out / "toy.contact.npz")
     assert int(z["n_levels"]) == 3 and z["level1_penetrated"].any()
     ply = trimesh.load(out / "toy.contact.ply", process=False)
@@ -66,7 +66,7 @@ def test_pipeline_on_samples(tmp_path):
 
 
 def test_contact_object_to_hand(tmp_path):
-    res = run_cli(["contact", SAMPLES / "toy.obj", SAMPLES / "hand_proxy.ply", "--method", "object-to-hand", "-o", tmp_path, "--json"])
+    res = run_cli(["contact", SAMPLES / "toy.obj", SAMPLES / "hand.ply", "--method", "object-to-hand", "-o", tmp_path, "--json"])
     assert res.exit_code == 0
     z = np.load(tmp_path / "toy.contact.npz")
     assert str(z["method"]) == "object-to-hand" and z["level0_penetrated"].any()

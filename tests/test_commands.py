@@ -24,7 +24,7 @@ def test_pipeline_recipe_with_a_broken_asset(tmp_path):
     shutil.copy(SAMPLES / "mug.obj", assets / "mug.obj")
     (assets / "broken.stl").write_bytes(b"solid nothing\nendsolid nothing\n")
     out = tmp_path / "out"
-    cmd = ["bash", str(ROOT / "commands" / "pipeline.sh"), str(out), str(SAMPLES / "hand_proxy.ply"), str(assets)]
+    cmd = ["bash", str(ROOT / "commands" / "pipeline.sh"), str(out), str(SAMPLES / "hand.ply"), str(assets)]
     res = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=300)
     assert res.returncode == 1, res.stderr  # the broken asset fails, the others are done
     for f in ("voxels/toy.voxels.npz", "contact/toy.contact.npz", "smooth/toy.smooth.obj", "previews/toy.contact.png",

@@ -4,13 +4,14 @@ import numpy as np
 import trimesh
 
 from conftest import SAMPLES
-from graspkit.samples import make_hand_proxy, make_mug, make_toy
+from graspkit.hand.params import GraspSet
+from graspkit.samples import make_hand_press, make_mug, make_toy
 
 
 def test_committed_samples_match_their_generator():
-    for name, fn in (("mug.obj", make_mug), ("toy.obj", make_toy), ("hand_proxy.ply", make_hand_proxy)):
+    grasps, hand = make_hand_press()
+    for name, fresh in (("mug.obj", make_mug()), ("toy.obj", make_toy()), ("hand.ply", hand)):
         committed = trimesh.load(SAMPLES / name, process=False)
-        fresh = fn()
         assert committed.vertices.shape == fresh.vertices.shape, name
         assert np.allclose(committed.vertices, fresh.vertices, atol=1e-6), name  # OBJ text / PLY float32 rounding
 
@@ -31,3 +32,18 @@ def test_toy_is_closed_and_plush_sized():
     assert 5000 <= len(toy.vertices) <= 20000
     assert 0.2 < toy.extents.max() < 0.3
     assert toy.euler_number == 2  # one closed surface of genus 0
+
+
+def test_sample_hand_presses_into_the_toy():
+    from graspkit.contact import quantify_contact
+    from graspkit.voxel import vertex_normals
+
+    grasps, hand = make_hand_press()
+    assert np.allclose(GraspSet.load(SAMPLES / "hand_press.json").params, grasps.params)
+    toy = make_toy()
+    res = quantify_contact(toy.vertices, vertex_normals(toy.vertices, toy.faces), hand.vertices, hand.faces,
+                           vertex_normals(hand.vertices, hand.faces))
+    assert hand.is_watertight
+    assert res.penetrated.sum() > 100
+    # the palm sinks 8-10 mm into the belly: deep enough to deform, not through the toy
+    assert 0.006 < np.percentile(res.depth[res.penetrated], 95) < 0.012

@@ -1,0 +1,148 @@
+"""graspkit hand: write posed hands (from grasp files or canonical grasp names) as PLY/OBJ/GLB."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from graspkit.batch import BatchInput
+from graspkit.cli import _common as c
+from graspkit.cli._batch import err_console, run_batch, usage_error
+
+FORMATS = ("ply", "obj", "glb")
+#: Part colours (RGBA): palm, thumb, index, middle, ring, little.
+PART_COLORS = [(235, 190, 160, 255), (220, 80, 80, 255), (240, 170, 60, 255), (90, 170, 90, 255), (70, 130, 220, 255), (160, 90, 200, 255)]
+
+
+def _hand(opts: dict):
+    from graspkit.hand import load_hand_model
+
+    return load_hand_model(opts["hand"], side=opts["side"])
+
+
+def _mesh(model, out, i: int, parts: bool):
+    import numpy as np
+
+    mesh = model.to_trimesh(out, i)
+    if parts:
+        mesh.visual.vertex_colors = np.array(PART_COLORS, dtype=np.uint8)[model.asset.parts]
+    return mesh
+
+
+def _count(path: Path) -> int:
+    from graspkit.hand.params import GraspSet
+
+    return len(GraspSet.load(path))
+
+
+def _outputs(item: BatchInput, out_dir: Path, fmt: str) -> list[Path]:
+    from graspkit.errors import GraspkitError
+
+    try:
+        n = _count(item.path)
+    except GraspkitError:
+        n = 1  # the worker reports the error
+    if n == 1:
+        return [item.output(out_dir, f".hand.{fmt}")]
+    return [item.output(out_dir, f".hand_{i:03d}.{fmt}") for i in range(n)]
+
+
+def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
+    import torch
+
+    from graspkit.errors import InputError
+    from graspkit.hand.params import GraspSet
+    from graspkit.meshio import save_mesh
+    from graspkit.provenance import write_sidecar
+
+    t0 = time.perf_counter()
+    gs = GraspSet.load(item.path)
+    if len(gs) != len(outputs):
+        raise InputError(f"{item.path}: changed while running ({len(gs)} grasps)")
+    model = _hand(opts)
+    p = torch.as_tensor(gs.params, dtype=torch.float32)
+    out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+    for i, o in enumerate(outputs):
+        save_mesh(_mesh(model, out, i, opts["parts"]), o)
+        write_sidecar(o, [item.path], config={"hand": opts["hand"], "side": opts["side"], "grasp": i}, wall_time_s=time.perf_counter() - t0,
+                      command=opts["command"])
+    return {"grasps": len(gs)}
+
+
+def command(
+    params: Annotated[Optional[list[str]], typer.Argument(help="Grasp files (.json/.npz, 61-D layout), folders or globs.", show_default=False)] = None,
+    grasps: Annotated[Optional[list[str]], typer.Option("--grasp", "-g", help="A canonical grasp name (see --list); repeat.")] = None,
+    betas: Annotated[Optional[str], typer.Option("--betas", help="Comma-separated shape coefficients for --grasp hands (up to 10).")] = None,
+    parts: Annotated[bool, typer.Option("--parts", help="Colour the palm and each finger.")] = False,
+    fmt: Annotated[str, typer.Option("--format", "-f", help="ply, obj or glb.")] = "ply",
+    hand: Annotated[str, typer.Option("--hand", help="'bundled' or 'mano:PATH' to your own MANO_RIGHT.pkl.")] = "bundled",
+    side: Annotated[str, typer.Option("--side", help="right or left (mirrored).")] = "right",
+    list_grasps: Annotated[bool, typer.Option("--list", help="List the canonical grasp names and exit.")] = False,
+    out_dir: c.OutDir = c.DEFAULT_OUT,
+    force: c.Force = False,
+    skip_existing: c.SkipExisting = False,
+    jobs: c.Jobs = 1,
+    quiet: c.Quiet = False,
+    as_json: c.AsJson = False,
+) -> None:
+    """Write posed hands: each grasp file -> OUT/NAME.hand.FMT (one file per grasp), each --grasp NAME -> OUT/NAME.FMT."""
+    from graspkit.errors import GraspkitError
+
+    fmt = fmt.lower().lstrip(".")
+    if fmt not in FORMATS:
+        raise usage_error(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    if side not in ("right", "left"):
+        raise usage_error(f"--side must be right or left, got {side!r}")
+    opts = {"hand": hand, "side": side, "parts": parts}
+    if list_grasps or grasps:
+        try:
+            model = _hand(opts)
+        except GraspkitError as exc:
+            raise usage_error(str(exc)) from None
+        if list_grasps:
+            typer.echo("\n".join(model.canonical_pose_names))
+            raise typer.Exit(0)
+        code = _write_canonical(model, grasps or [], betas, opts, out_dir, fmt, force)
+        if not params:
+            raise typer.Exit(code)
+    if not params:
+        raise usage_error("give grasp files, or --grasp NAME (see --list)")
+    code = run_batch("hand", params, (".json", ".npz"), lambda it: _outputs(it, out_dir, fmt), _worker, opts,
+                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json))
+    raise typer.Exit(code)
+
+
+def _write_canonical(model, names: list[str], betas: str | None, opts: dict, out_dir: Path, fmt: str, force: bool) -> int:
+    import sys
+
+    import torch
+
+    from graspkit.errors import GraspkitError
+    from graspkit.meshio import save_mesh
+    from graspkit.provenance import write_sidecar
+
+    b = torch.zeros(1, 10)
+    if betas:
+        try:
+            vals = [float(x) for x in betas.split(",") if x.strip()]
+        except ValueError:
+            raise usage_error(f"--betas must be comma-separated numbers, got {betas!r}") from None
+        if len(vals) > 10:
+            raise usage_error(f"--betas takes at most 10 values, got {len(vals)}")
+        b[0, : len(vals)] = torch.tensor(vals)
+    failed = 0
+    for name in names:
+        path = out_dir / f"{name}.{fmt}"
+        try:
+            if path.exists() and not force:
+                raise GraspkitError(f"{path}: exists; pass --force to overwrite")
+            out = model(hand_pose=model.canonical_pose(name)[None], betas=b)
+            save_mesh(_mesh(model, out, 0, opts["parts"]), path)
+            write_sidecar(path, [], config={**opts, "grasp": name, "betas": b[0].tolist()}, command=sys.argv)
+        except GraspkitError as exc:
+            err_console.print(f"[bold red]error:[/] {exc}")
+            failed += 1
+    return 1 if failed else 0

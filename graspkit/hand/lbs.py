@@ -1,0 +1,87 @@
+"""lbs
+===
+
+Linear blend skinning for a MANO-layout hand, in torch: Rodrigues, forward kinematics along a joint tree, skinning.
+Follows the conventions of MANO / smplx (``smplx/lbs.py``): every joint rotation is relative to its parent, expressed
+in the rest frame, and applied about the joint's rest position; the root rotation (``global_orient``) is applied
+about the root joint, then ``transl`` is added.
+
+Letters: B batch, V vertices, J joints (16), K shape components.
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+def axis_angle_to_matrix(aa: torch.Tensor) -> torch.Tensor:
+    """Rodrigues: (..., 3) axis-angle (radians) -> (..., 3, 3) rotation matrices; differentiable at 0."""
+    theta2 = (aa * aa).sum(-1, keepdim=True)  # (..., 1)
+    theta = torch.sqrt(theta2 + 1e-24)
+    small = theta2 < 1e-12
+    # sin(t)/t and (1-cos t)/t^2 with Taylor expansions near zero, so gradients stay finite.
+    a = torch.where(small, 1 - theta2 / 6, torch.sin(theta) / theta)
+    b = torch.where(small, 0.5 - theta2 / 24, (1 - torch.cos(theta)) / torch.where(small, torch.ones_like(theta2), theta2))
+    x, y, z = aa.unbind(-1)
+    zero = torch.zeros_like(x)
+    K = torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], dim=-1).reshape(*aa.shape[:-1], 3, 3)  # (..., 3, 3)
+    eye = torch.eye(3, dtype=aa.dtype, device=aa.device).expand_as(K)
+    return eye + a[..., None] * K + b[..., None] * (K @ K)
+
+
+def matrix_to_axis_angle(R: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) rotations -> (..., 3) axis-angle (radians, angle in [0, pi]); for data preparation, not gradients."""
+    cos = ((R.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1)
+    angle = torch.acos(cos)
+    v = torch.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1)
+    sin = torch.sin(angle)
+    axis = v / (2 * sin.clamp_min(1e-12))[..., None]
+    # near pi: axis from the symmetric part
+    near_pi = angle > 3.14159 - 1e-3
+    if near_pi.any():
+        S = (R + R.transpose(-1, -2)) / 2 - cos[..., None, None] * torch.eye(3, dtype=R.dtype)
+        ax_pi = torch.nn.functional.normalize(S.diagonal(dim1=-2, dim2=-1).clamp_min(0).sqrt() * torch.sign(v + 1e-30), dim=-1)
+        axis = torch.where(near_pi[..., None], ax_pi, axis)
+    return torch.where((angle < 1e-8)[..., None], v / 2, axis * angle[..., None])
+
+
+def rigid_transforms(rot: torch.Tensor, joints: torch.Tensor, parents: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Forward kinematics.
+
+    rot : (B, J, 3, 3) local rotations (joint 0: the global orientation)
+    joints : (B, J, 3) rest joint positions, metres
+    parents : (J,) long, parents[0] = -1, every parent index smaller than its child
+    Returns posed joints (B, J, 3) and the (B, J, 4, 4) transforms that map rest points to posed points.
+    """
+    B, J = joints.shape[:2]
+    rel = joints.clone()
+    rel[:, 1:] = joints[:, 1:] - joints[:, parents[1:]]
+    local = torch.cat([rot, rel[..., None]], dim=-1)  # (B, J, 3, 4)
+    bottom = torch.tensor([0, 0, 0, 1], dtype=rot.dtype, device=rot.device).expand(B, J, 1, 4)
+    local = torch.cat([local, bottom], dim=-2)  # (B, J, 4, 4)
+    chain = [local[:, 0]]
+    for j in range(1, J):
+        chain.append(chain[int(parents[j])] @ local[:, j])
+    world = torch.stack(chain, dim=1)  # (B, J, 4, 4): rest-frame joint -> posed
+    posed_joints = world[..., :3, 3]
+    # subtract the rest joint position so the transform maps rest points (not joint-relative points)
+    offset = world[..., :3, :3] @ joints[..., None]  # (B, J, 3, 1)
+    skin = world.clone()
+    skin[..., :3, 3] = world[..., :3, 3] - offset[..., 0]
+    return posed_joints, skin
+
+
+def skin_vertices(v_rest: torch.Tensor, weights: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
+    """LBS: (B, V, 3) rest vertices, (V, J) weights, (B, J, 4, 4) transforms -> (B, V, 3) posed vertices."""
+    T = torch.einsum("vj,bjxy->bvxy", weights, transforms)  # (B, V, 4, 4)
+    return (T[..., :3, :3] @ v_rest[..., None])[..., 0] + T[..., :3, 3]
+
+
+def vertex_normals(verts: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
+    """(B, V, 3) unit area-weighted vertex normals of (B, V, 3) vertices with (F, 3) long faces."""
+    v0, v1, v2 = verts[:, faces[:, 0]], verts[:, faces[:, 1]], verts[:, faces[:, 2]]
+    fn = torch.cross(v1 - v0, v2 - v0, dim=-1)  # (B, F, 3)
+    vn = torch.zeros_like(verts)
+    for k in range(3):
+        vn = vn.index_add(1, faces[:, k], fn)
+    return torch.nn.functional.normalize(vn, dim=-1, eps=1e-12)

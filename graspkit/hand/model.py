@@ -1,0 +1,185 @@
+"""model
+=====
+
+``HandModel``: a batched, differentiable torch layer with MANO's interface over a :class:`HandAsset` (graspkit's
+bundled hand, or a user's own MANO through :meth:`HandModel.from_mano`).
+
+Conventions (those of MANO / smplx):
+
+* ``hand_pose`` (B, 45): axis-angle of joints 1..15, each relative to its parent, in the rest frame.
+* ``global_orient`` (B, 3): axis-angle of the wrist, applied about the *shaped rest wrist joint* J_0(beta);
+  ``transl`` (B, 3) is added afterwards. So ``v = R (v_rest - J_0) + J_0 + transl`` for a rigid hand.
+* ``betas`` (B, 10): shape coefficients, beta ~ N(0, I) gives plausible adult hands.
+* Left hands are mirror images of right hands across the canonical y = 0 plane (the thumb side flips): a left model
+  maps its parameters to right-hand ones (axis-angle (x, y, z) -> (-x, y, -z), translation y -> -y), poses the right
+  hand and mirrors the result, with faces re-wound so normals stay outward.
+
+Letters: B batch, V vertices, F faces, J = 16 joints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import torch
+
+from graspkit.errors import InputError
+from graspkit.hand import lbs
+from graspkit.hand.asset import KEYPOINT_ORDER, NUM_BETAS, NUM_JOINTS, PARENTS, HandAsset, load_bundled_asset
+
+Side = Literal["right", "left"]
+#: Mirror of the canonical frame for left hands (flip the thumb-side axis y).
+MIRROR = np.diag([1.0, -1.0, 1.0])
+#: What the mirror does to an axis-angle vector: det(S) * S @ omega.
+AA_MIRROR = np.array([-1.0, 1.0, -1.0])
+
+
+@dataclass
+class HandOutput:
+    """Posed hands, metres.
+
+    vertices : (B, V, 3)
+    joints : (B, 16, 3) MANO order
+    keypoints : (B, 21, 3) the field's 21-keypoint order (wrist, thumb, index, middle, ring, little; tips last in each)
+    vertex_normals : (B, V, 3) unit, outward
+    faces : (F, 3) long
+    """
+
+    vertices: torch.Tensor
+    joints: torch.Tensor
+    keypoints: torch.Tensor
+    vertex_normals: torch.Tensor
+    faces: torch.Tensor
+
+
+class HandModel(torch.nn.Module):
+    """MANO-layout hand layer.
+
+    Parameters
+    ----------
+    asset : the arrays (default: graspkit's bundled hand).
+    side : "right" or "left" (mirrored right hand).
+    dtype : torch.float32 or torch.float64.
+    use_pca, num_pca_comps, hands_components, hands_mean, flat_hand_mean : MANO's pose PCA option. With use_pca the
+        ``hand_pose`` argument holds ``num_pca_comps`` coefficients of ``hands_components`` (45, 45); unless
+        ``flat_hand_mean``, ``hands_mean`` (45,) is added to every pose (MANO's relaxed mean pose).
+    """
+
+    NUM_JOINTS = NUM_JOINTS
+    NUM_BETAS = NUM_BETAS
+
+    def __init__(
+        self,
+        asset: HandAsset | None = None,
+        side: Side = "right",
+        dtype: torch.dtype = torch.float32,
+        use_pca: bool = False,
+        num_pca_comps: int = 45,
+        hands_components: np.ndarray | None = None,
+        hands_mean: np.ndarray | None = None,
+        flat_hand_mean: bool = True,
+    ):
+        super().__init__()
+        asset = asset or load_bundled_asset()
+        if side not in ("right", "left"):
+            raise InputError(f"side must be 'right' or 'left', got {side!r}")
+        self.asset, self.side = asset, side
+        t = lambda a: torch.as_tensor(np.asarray(a), dtype=dtype)  # noqa: E731
+        self.register_buffer("v_template", t(asset.v_template))  # (V, 3)
+        self.register_buffer("shapedirs", t(asset.shapedirs[:, :, :NUM_BETAS]))  # (V, 3, K)
+        self.register_buffer("j_template", t(asset.j_template))  # (J, 3)
+        self.register_buffer("jointdirs", t(asset.jointdirs[:, :, :NUM_BETAS]))  # (J, 3, K)
+        self.register_buffer("weights", t(asset.weights))  # (V, J)
+        self.register_buffer("posedirs", t(asset.posedirs) if asset.posedirs is not None else None)  # (V, 3, 135)
+        faces = torch.as_tensor(asset.faces, dtype=torch.long)
+        self.register_buffer("faces", faces if side == "right" else faces[:, [0, 2, 1]].contiguous())
+        self.register_buffer("parents", torch.as_tensor(PARENTS))
+        self.register_buffer("tips", torch.as_tensor(asset.tips, dtype=torch.long))
+        self.register_buffer("keypoint_order", torch.as_tensor(KEYPOINT_ORDER))
+        self.use_pca, self.num_pca_comps, self.flat_hand_mean = use_pca, num_pca_comps, flat_hand_mean
+        comps = np.eye(45) if hands_components is None else np.asarray(hands_components)
+        self.register_buffer("hands_components", t(comps[:num_pca_comps]))  # (C, 45)
+        mean = np.zeros(45) if (flat_hand_mean or hands_mean is None) else np.asarray(hands_mean)
+        self.register_buffer("pose_mean", t(mean))  # (45,)
+        self.register_buffer("mirror", t(MIRROR))
+        self.register_buffer("aa_mirror", t(AA_MIRROR))
+
+    # ------------------------------------------------------------------------------------------------------------
+    @classmethod
+    def from_mano(cls, path, side: Side | None = None, use_pca: bool = False, num_pca_comps: int = 6, flat_hand_mean: bool = True,
+                  dtype: torch.dtype = torch.float32) -> "HandModel":
+        """A user's own ``MANO_RIGHT.pkl`` / ``MANO_LEFT.pkl`` (read without chumpy). MANO_LEFT is used as-is (no mirroring)."""
+        from graspkit.hand.mano import asset_from_mano
+
+        asset, extra = asset_from_mano(path)
+        model = cls(asset, side="right", dtype=dtype, use_pca=use_pca, num_pca_comps=num_pca_comps,
+                    hands_components=extra["hands_components"], hands_mean=extra["hands_mean"], flat_hand_mean=flat_hand_mean)
+        model.side = side or extra["side"]
+        return model
+
+    @property
+    def num_vertices(self) -> int:
+        return int(self.v_template.shape[0])
+
+    def _batch(self, x: torch.Tensor | None, n: int, name: str, B: int) -> torch.Tensor:
+        if x is None:
+            return torch.zeros(B, n, dtype=self.v_template.dtype, device=self.v_template.device)
+        x = torch.as_tensor(x, dtype=self.v_template.dtype, device=self.v_template.device)
+        if x.ndim == 1:
+            x = x[None]
+        if x.ndim != 2 or x.shape[1] != n:
+            raise InputError(f"{name} must be (B, {n}), got {tuple(x.shape)}")
+        return x.expand(B, n) if x.shape[0] == 1 and B > 1 else x
+
+    def forward(self, hand_pose=None, betas=None, global_orient=None, transl=None) -> HandOutput:
+        """Pose hands; every argument optional (zeros) and broadcast from batch 1. See the module docstring."""
+        n_pose = self.num_pca_comps if self.use_pca else 45
+        B = max([1] + [torch.as_tensor(x).reshape(-1, torch.as_tensor(x).shape[-1]).shape[0] for x in (hand_pose, betas, global_orient, transl) if x is not None])
+        hand_pose = self._batch(hand_pose, n_pose, "hand_pose", B)
+        betas = self._batch(betas, NUM_BETAS, "betas", B)
+        global_orient = self._batch(global_orient, 3, "global_orient", B)
+        transl = self._batch(transl, 3, "transl", B)
+        if self.use_pca:
+            hand_pose = hand_pose @ self.hands_components  # (B, 45)
+        hand_pose = hand_pose + self.pose_mean
+        if self.side == "left" and self.asset.meta.get("side", "right") == "right":
+            hand_pose = (hand_pose.reshape(B, 15, 3) * self.aa_mirror).reshape(B, 45)
+            global_orient = global_orient * self.aa_mirror
+            transl = transl * torch.diagonal(self.mirror)
+        v_shaped = self.v_template + torch.einsum("bk,vdk->bvd", betas, self.shapedirs)  # (B, V, 3)
+        j_rest = self.j_template + torch.einsum("bk,jdk->bjd", betas, self.jointdirs)  # (B, J, 3)
+        full = torch.cat([global_orient, hand_pose], dim=1).reshape(B, NUM_JOINTS, 3)
+        rot = lbs.axis_angle_to_matrix(full)  # (B, J, 3, 3)
+        if self.posedirs is not None:
+            eye = torch.eye(3, dtype=rot.dtype, device=rot.device)
+            feat = (rot[:, 1:] - eye).reshape(B, -1)  # (B, 135)
+            v_shaped = v_shaped + torch.einsum("bp,vdp->bvd", feat, self.posedirs)
+        joints, T = lbs.rigid_transforms(rot, j_rest, self.parents)
+        verts = lbs.skin_vertices(v_shaped, self.weights, T)
+        verts = verts + transl[:, None]
+        joints = joints + transl[:, None]
+        if self.side == "left" and self.asset.meta.get("side", "right") == "right":
+            verts = verts @ self.mirror
+            joints = joints @ self.mirror
+        keypoints = torch.cat([joints, verts[:, self.tips]], dim=1)[:, self.keypoint_order]  # (B, 21, 3)
+        normals = lbs.vertex_normals(verts, self.faces)
+        return HandOutput(verts, joints, keypoints, normals, self.faces)
+
+    def canonical_pose(self, name: str) -> torch.Tensor:
+        """(45,) hand_pose of a named canonical grasp (see ``canonical_pose_names``)."""
+        poses = self.asset.meta.get("canonical_poses", {})
+        if name not in poses:
+            raise InputError(f"unknown canonical grasp {name!r}; this hand has: {', '.join(sorted(poses)) or 'none'}")
+        return torch.as_tensor(poses[name], dtype=self.v_template.dtype)
+
+    @property
+    def canonical_pose_names(self) -> list[str]:
+        return sorted(self.asset.meta.get("canonical_poses", {}))
+
+    def to_trimesh(self, out: HandOutput, index: int = 0):
+        """One posed hand of a batch as a trimesh.Trimesh (metres)."""
+        import trimesh
+
+        return trimesh.Trimesh(out.vertices[index].detach().cpu().numpy().astype(np.float64), out.faces.cpu().numpy(), process=False)
