@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+import torch
 import trimesh
 
 from conftest import SAMPLES, run_cli
@@ -16,7 +17,8 @@ HEAVY = ("torch", "open3d", "pxr", "pybullet", "pyrender")
 
 
 @pytest.mark.parametrize("args", [["--help"], ["voxelize", "--help"], ["contact", "--help"], ["smooth", "--help"],
-                                  ["render", "--help"], ["export", "--help"], ["info", "--help"], ["doctor", "--help"]])
+                                  ["render", "--help"], ["export", "--help"], ["info", "--help"], ["doctor", "--help"],
+                                  ["hand", "--help"]])
 def test_help_imports_no_heavy_module(args):
     code = (
         "import sys\nfrom graspkit.cli.main import app\n"
@@ -100,3 +102,29 @@ def test_doctor_json():
     assert {c["name"] for c in data["checks"]} == {"open3d", "pybullet", "usd", "render"}
     assert all(c["ok"] for c in data["checks"]), data["checks"]
     assert res.exit_code == 0
+
+
+def test_hand_command_canonical_and_params(tmp_path):
+    from graspkit.hand import HandModel
+    from graspkit.hand.params import GraspSet
+
+    res = run_cli(["hand", "--list"])
+    assert res.exit_code == 0 and "pinch" in res.stdout.split()
+    assert run_cli(["hand", "-g", "pinch", "--parts", "-o", tmp_path, "-f", "ply"]).exit_code == 0
+    mesh = trimesh.load(tmp_path / "pinch.ply", process=False)
+    model = HandModel()
+    expected = model(hand_pose=model.canonical_pose("pinch")[None]).vertices[0].numpy()
+    assert np.allclose(mesh.vertices, expected, atol=1e-6)
+    assert len(np.unique(mesh.visual.vertex_colors[:, :3], axis=0)) == 6  # palm + five fingers
+    assert run_cli(["hand", "-g", "pinch", "-o", tmp_path]).exit_code == 1  # exists, no --force
+    # a two-grasp parameter file -> two meshes, as posed by the model
+    rng = np.random.default_rng(0)
+    gs = GraspSet.from_parts({"name": "graspkit-hand", "version": "1.0", "side": "right"}, rng.normal(size=(2, 45)) * 0.2,
+                             transl=rng.normal(size=(2, 3)) * 0.1)
+    gs.save(tmp_path / "g.json")
+    assert run_cli(["hand", tmp_path / "g.json", "-o", tmp_path / "o", "-f", "obj", "-q"]).exit_code == 0
+    m1 = trimesh.load(tmp_path / "o" / "g.hand_001.obj", process=False)
+    p = torch.as_tensor(gs.params, dtype=torch.float32)
+    ref = model(hand_pose=p[1:2, 13:58], transl=p[1:2, 58:61]).vertices[0].numpy()
+    assert np.allclose(m1.vertices, ref, atol=1e-5)
+    assert run_cli(["hand", "-g", "nonsense", "-o", tmp_path]).exit_code == 1

@@ -23,12 +23,16 @@ def _hand(opts: dict):
     return load_hand_model(opts["hand"], side=opts["side"])
 
 
-def _mesh(model, out, i: int, parts: bool):
+def _mesh(model, out, i: int, parts: bool, prior: bool = False):
     import numpy as np
 
     mesh = model.to_trimesh(out, i)
     if parts:
         mesh.visual.vertex_colors = np.array(PART_COLORS, dtype=np.uint8)[model.asset.parts]
+    elif prior:
+        colors = np.tile(np.array([235, 190, 160, 255], dtype=np.uint8), (len(mesh.vertices), 1))
+        colors[model.asset.contact_prior] = (200, 30, 30, 255)
+        mesh.visual.vertex_colors = colors
     return mesh
 
 
@@ -66,7 +70,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     p = torch.as_tensor(gs.params, dtype=torch.float32)
     out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
     for i, o in enumerate(outputs):
-        save_mesh(_mesh(model, out, i, opts["parts"]), o)
+        save_mesh(_mesh(model, out, i, opts["parts"], opts["prior"]), o)
         write_sidecar(o, [item.path], config={"hand": opts["hand"], "side": opts["side"], "grasp": i}, wall_time_s=time.perf_counter() - t0,
                       command=opts["command"])
     return {"grasps": len(gs)}
@@ -77,6 +81,7 @@ def command(
     grasps: Annotated[Optional[list[str]], typer.Option("--grasp", "-g", help="A canonical grasp name (see --list); repeat.")] = None,
     betas: Annotated[Optional[str], typer.Option("--betas", help="Comma-separated shape coefficients for --grasp hands (up to 10).")] = None,
     parts: Annotated[bool, typer.Option("--parts", help="Colour the palm and each finger.")] = False,
+    prior: Annotated[bool, typer.Option("--prior", help="Colour the contact-prior vertices red.")] = False,
     fmt: Annotated[str, typer.Option("--format", "-f", help="ply, obj or glb.")] = "ply",
     hand: Annotated[str, typer.Option("--hand", help="'bundled' or 'mano:PATH' to your own MANO_RIGHT.pkl.")] = "bundled",
     side: Annotated[str, typer.Option("--side", help="right or left (mirrored).")] = "right",
@@ -96,7 +101,7 @@ def command(
         raise usage_error(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     if side not in ("right", "left"):
         raise usage_error(f"--side must be right or left, got {side!r}")
-    opts = {"hand": hand, "side": side, "parts": parts}
+    opts = {"hand": hand, "side": side, "parts": parts, "prior": prior}
     if list_grasps or grasps:
         try:
             model = _hand(opts)
@@ -140,7 +145,7 @@ def _write_canonical(model, names: list[str], betas: str | None, opts: dict, out
             if path.exists() and not force:
                 raise GraspkitError(f"{path}: exists; pass --force to overwrite")
             out = model(hand_pose=model.canonical_pose(name)[None], betas=b)
-            save_mesh(_mesh(model, out, 0, opts["parts"]), path)
+            save_mesh(_mesh(model, out, 0, opts["parts"], opts["prior"]), path)
             write_sidecar(path, [], config={**opts, "grasp": name, "betas": b[0].tolist()}, command=sys.argv)
         except GraspkitError as exc:
             err_console.print(f"[bold red]error:[/] {exc}")

@@ -32,7 +32,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     mesh = load_mesh(item.path, units=opts["units"], repair=False).require_mesh()
     meshes = [mesh] + [load_mesh(h, units=opts["units"]).require_mesh() for h in opts["hands"]]
     colors = [_vertex_colors(item.path, len(mesh.vertices))]
-    cfg = RenderConfig(size=opts["size"], up=opts["up"], azimuths=tuple(opts["azimuths"]))
+    cfg = RenderConfig(size=opts["size"], up=opts["up"], azimuths=tuple(opts["azimuths"]), elevation=opts["elevation"])
     image = render_views(meshes, cfg, vertex_colors=colors)
     write_bytes_atomic(outputs[0], encode_png(image))
     write_sidecar(outputs[0], [item.path, *opts["hands"]], config=cfg, wall_time_s=time.perf_counter() - t0, command=opts["command"])
@@ -44,6 +44,7 @@ def command(
     hands: Annotated[Optional[list[str]], typer.Option("--hand", help="A hand (or any) mesh to draw with each input; repeat.")] = None,
     size: Annotated[int, typer.Option("--size", help="Pixels per view.", min=32, max=4096)] = 384,
     azimuths: Annotated[Optional[list[float]], typer.Option("--azimuth", help="View azimuths in degrees; repeat. Default 30, 150, 270.")] = None,
+    elevation: Annotated[float, typer.Option("--elevation", help="Camera elevation in degrees (negative: from below).")] = 25.0,
     up: Annotated[str, typer.Option("--up", help="Up axis of the data: z or y.")] = "z",
     units: c.Units = c.UnitsChoice.auto,
     out_dir: c.OutDir = c.DEFAULT_OUT,
@@ -63,7 +64,7 @@ def command(
             raise usage_error(f"{h}: no such file")
     code = run_batch(
         "render", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, ".png")], _worker,
-        {"units": units.value, "hands": list(hands or []), "size": size, "up": up, "azimuths": list(azimuths or (30.0, 150.0, 270.0))},
+        {"units": units.value, "hands": list(hands or []), "size": size, "up": up, "elevation": elevation, "azimuths": list(azimuths or (30.0, 150.0, 270.0))},
         **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json),
     )
     raise typer.Exit(code)

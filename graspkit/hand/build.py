@@ -38,10 +38,11 @@ HAND_TARGETS = ("r-hand-fingers-length-incr", "r-hand-scale-incr", "r-hand-finge
 
 
 #: Sampling ranges of the shape space. Phenotypes are anny's [0, 1] sliders; age 0.45-0.95 is adult (MakeHuman: 0.5 =
-#: 25 years, 1 = 90 years). Hand targets at +-0.5 stay within what MakeHuman's sliders show as natural hands.
-PHENOTYPE_RANGES = {"gender": (0.0, 1.0), "age": (0.45, 0.95), "muscle": (0.2, 0.8), "weight": (0.2, 0.8), "height": (0.15, 0.85),
+#: 25 years, 1 = 90 years). Heights and hand targets (+-0.3) are narrowed so that beta ~ N(0, I) spans adult hand
+#: lengths (wrist joint to middle fingertip about 17-22 cm, 5th-95th percentile); wider ranges give 14-26 cm hands.
+PHENOTYPE_RANGES = {"gender": (0.0, 1.0), "age": (0.45, 0.95), "muscle": (0.25, 0.75), "weight": (0.25, 0.75), "height": (0.3, 0.7),
                     "proportions": (0.3, 0.7)}
-TARGET_RANGE = (-0.5, 0.5)
+TARGET_RANGE = (-0.3, 0.3)
 
 #: Canonical grasp poses of the Feix taxonomy, degrees of (twist, spread, bend) per joint; joints not listed stay at 0.
 #: Authored for this hand and checked by eye in docs/hand/; they seed synthesis and are named in the CLI.
@@ -56,7 +57,7 @@ def _fingers(mcp, pip, dip, spread=(0, 0, 0, 0), names=("index", "middle", "ring
 
 CANONICAL_POSES = {
     "flat": {},
-    "medium_wrap": {**_fingers(55, 60, 35), "thumb1": [25, 15, 30], "thumb2": [0, 0, 20], "thumb3": [0, 0, 20]},
+    "medium_wrap": {**_fingers(45, 50, 30), "thumb1": [25, 15, 30], "thumb2": [0, 0, 20], "thumb3": [0, 0, 20]},
     "power_sphere": {**_fingers(35, 40, 25, (-12, -3, 6, 14)), "thumb1": [35, 25, 20], "thumb2": [0, 0, 15], "thumb3": [0, 0, 15]},
     "large_diameter": {**_fingers(30, 35, 20), "thumb1": [30, 30, 15], "thumb2": [0, 0, 10], "thumb3": [0, 0, 10]},
     "tripod": {**_fingers(40, 40, 20, names=("index", "middle")), **_fingers(60, 75, 45, names=("ring", "little")),

@@ -29,6 +29,10 @@ MANO_TIPS = (745, 317, 444, 556, 673)
 MANO_KEYS = ("v_template", "f", "weights", "shapedirs", "posedirs", "J_regressor", "kintree_table", "hands_components", "hands_mean")
 
 
+#: Data constructors a pickle may name (chumpy keeps sets and dicts of bookkeeping beside its arrays).
+_SAFE_BUILTINS = frozenset({"object", "set", "frozenset", "list", "dict", "tuple", "slice", "complex", "bytearray", "int", "float", "bool", "str"})
+
+
 class _ChumpyStandIn:
     """Replaces any chumpy class while unpickling; keeps the pickled state, whose ``x`` is the array."""
 
@@ -53,9 +57,15 @@ class _RestrictedUnpickler(pickle.Unpickler):
             import copyreg
 
             return copyreg._reconstructor
+        if module == "_codecs" and name == "encode":
+            import codecs
+
+            return codecs.encode  # how protocol-2 pickles written by Python 3 store array bytes
         if module == "__builtin__" or module == "builtins":
-            if name == "object":
-                return object
+            if name in _SAFE_BUILTINS:
+                import builtins
+
+                return getattr(builtins, name)
             raise pickle.UnpicklingError(f"builtin {name!r} is not allowed in a MANO file")
         if module.startswith("numpy"):
             module = module.replace("numpy.core", "numpy._core") if module.startswith("numpy.core") else module
