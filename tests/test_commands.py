@@ -51,3 +51,12 @@ def test_previews_recipe(tmp_path):
     assert (out / "mug.png").is_file()
     info = json.loads((out / "info.json").read_text())
     assert info[0]["watertight"] and info[0]["vertices"] == 2028
+
+
+def test_hand_pictures_recipe(tmp_path):
+    res = subprocess.run(["bash", str(ROOT / "commands" / "hand-pictures.sh"), str(tmp_path / "pics")], capture_output=True, text=True,
+                         env=_env(), timeout=600)
+    assert res.returncode == 0, res.stderr
+    names = {p.name for p in (tmp_path / "pics").glob("*.png")}
+    for n in ("rest", "parts", "contact_prior", "pinch", "medium_wrap", "disk"):
+        assert f"{n}_palm.png" in names and f"{n}_back.png" in names

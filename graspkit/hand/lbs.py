@@ -73,15 +73,23 @@ def rigid_transforms(rot: torch.Tensor, joints: torch.Tensor, parents: torch.Ten
 
 def skin_vertices(v_rest: torch.Tensor, weights: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
     """LBS: (B, V, 3) rest vertices, (V, J) weights, (B, J, 4, 4) transforms -> (B, V, 3) posed vertices."""
-    T = torch.einsum("vj,bjxy->bvxy", weights, transforms)  # (B, V, 4, 4)
-    return (T[..., :3, :3] @ v_rest[..., None])[..., 0] + T[..., :3, 3]
+    B, J = transforms.shape[:2]
+    # one GEMM for the whole batch: (V, J) @ (J, B * 12), then back to (B, V, 3, 4) blended rows
+    flat = transforms[:, :, :3, :].reshape(B, J, 12).permute(1, 0, 2).reshape(J, B * 12)
+    T = (weights @ flat).reshape(-1, B, 3, 4)  # (V, B, 3, 4), vertex-major as the GEMM wrote it
+    # elementwise in the GEMM's layout instead of B * V tiny matmuls (a slow batched GEMM on CPU); the cost is
+    # memory traffic, about 2/3 of the layer's forward time at B = 256 (benchmarks/bench_hand.py)
+    out = (T[..., :3] * v_rest.transpose(0, 1)[:, :, None, :]).sum(-1) + T[..., 3]  # (V, B, 3)
+    return out.transpose(0, 1)
 
 
 def vertex_normals(verts: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
     """(B, V, 3) unit area-weighted vertex normals of (B, V, 3) vertices with (F, 3) long faces."""
+    B, V = verts.shape[:2]
     v0, v1, v2 = verts[:, faces[:, 0]], verts[:, faces[:, 1]], verts[:, faces[:, 2]]
     fn = torch.cross(v1 - v0, v2 - v0, dim=-1)  # (B, F, 3)
-    vn = torch.zeros_like(verts)
-    for k in range(3):
-        vn = vn.index_add(1, faces[:, k], fn)
-    return torch.nn.functional.normalize(vn, dim=-1, eps=1e-12)
+    # one scatter for every corner of every face of every hand: index b * V + vertex
+    idx = (faces.reshape(1, -1) + V * torch.arange(B, device=verts.device)[:, None]).reshape(-1)  # (B * 3F,)
+    src = fn[:, :, None, :].expand(B, faces.shape[0], 3, 3).reshape(-1, 3)  # (B * 3F, 3)
+    vn = torch.zeros(B * V, 3, dtype=verts.dtype, device=verts.device).index_add(0, idx, src)
+    return torch.nn.functional.normalize(vn.reshape(B, V, 3), dim=-1, eps=1e-12)

@@ -19,7 +19,7 @@ Letters: B batch, V vertices, F faces, J = 16 joints.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -43,15 +43,22 @@ class HandOutput:
     vertices : (B, V, 3)
     joints : (B, 16, 3) MANO order
     keypoints : (B, 21, 3) the field's 21-keypoint order (wrist, thumb, index, middle, ring, little; tips last in each)
-    vertex_normals : (B, V, 3) unit, outward
     faces : (F, 3) long
+    vertex_normals : (B, V, 3) unit, outward; computed on first access (differentiable), since most callers
+        (keypoint losses, penetration tests on vertices) never need them and they cost more than the skinning
     """
 
     vertices: torch.Tensor
     joints: torch.Tensor
     keypoints: torch.Tensor
-    vertex_normals: torch.Tensor
     faces: torch.Tensor
+    _normals: torch.Tensor | None = field(default=None, repr=False)
+
+    @property
+    def vertex_normals(self) -> torch.Tensor:
+        if self._normals is None:
+            self._normals = lbs.vertex_normals(self.vertices, self.faces)
+        return self._normals
 
 
 class HandModel(torch.nn.Module):
@@ -148,8 +155,9 @@ class HandModel(torch.nn.Module):
             hand_pose = (hand_pose.reshape(B, 15, 3) * self.aa_mirror).reshape(B, 45)
             global_orient = global_orient * self.aa_mirror
             transl = transl * torch.diagonal(self.mirror)
-        v_shaped = self.v_template + torch.einsum("bk,vdk->bvd", betas, self.shapedirs)  # (B, V, 3)
-        j_rest = self.j_template + torch.einsum("bk,jdk->bjd", betas, self.jointdirs)  # (B, J, 3)
+        V, K = self.shapedirs.shape[0], self.shapedirs.shape[2]
+        v_shaped = self.v_template + (betas @ self.shapedirs.reshape(-1, K).T).reshape(B, V, 3)  # (B, V, 3)
+        j_rest = self.j_template + (betas @ self.jointdirs.reshape(-1, K).T).reshape(B, NUM_JOINTS, 3)  # (B, J, 3)
         full = torch.cat([global_orient, hand_pose], dim=1).reshape(B, NUM_JOINTS, 3)
         rot = lbs.axis_angle_to_matrix(full)  # (B, J, 3, 3)
         if self.posedirs is not None:
@@ -164,8 +172,7 @@ class HandModel(torch.nn.Module):
             verts = verts @ self.mirror
             joints = joints @ self.mirror
         keypoints = torch.cat([joints, verts[:, self.tips]], dim=1)[:, self.keypoint_order]  # (B, 21, 3)
-        normals = lbs.vertex_normals(verts, self.faces)
-        return HandOutput(verts, joints, keypoints, normals, self.faces)
+        return HandOutput(verts, joints, keypoints, self.faces)
 
     def canonical_pose(self, name: str) -> torch.Tensor:
         """(45,) hand_pose of a named canonical grasp (see ``canonical_pose_names``)."""
