@@ -55,7 +55,9 @@ def _open3d() -> str:
 
 
 def _pybullet() -> str:
-    import pybullet as pb
+    from graspkit.metrics.simulate import _pybullet as quiet_import
+
+    pb = quiet_import()
 
     cid = pb.connect(pb.DIRECT)
     pb.disconnect(cid)

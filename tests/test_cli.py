@@ -18,7 +18,7 @@ HEAVY = ("torch", "open3d", "pxr", "pybullet", "pyrender")
 
 @pytest.mark.parametrize("args", [["--help"], ["voxelize", "--help"], ["contact", "--help"], ["smooth", "--help"],
                                   ["render", "--help"], ["export", "--help"], ["info", "--help"], ["doctor", "--help"],
-                                  ["hand", "--help"]])
+                                  ["hand", "--help"], ["eval", "--help"]])
 def test_help_imports_no_heavy_module(args):
     code = (
         "import sys\nfrom graspkit.cli.main import app\n"
@@ -128,3 +128,20 @@ def test_hand_command_canonical_and_params(tmp_path):
     ref = model(hand_pose=p[1:2, 13:58], transl=p[1:2, 58:61]).vertices[0].numpy()
     assert np.allclose(m1.vertices, ref, atol=1e-5)
     assert run_cli(["hand", "-g", "nonsense", "-o", tmp_path]).exit_code == 1
+
+
+def test_eval_command_on_samples(tmp_path):
+    res = run_cli(["eval", SAMPLES / "hand_press.json", SAMPLES / "hand.ply", "--object", SAMPLES / "toy.obj", "--no-strict", "-o", tmp_path,
+                   "--json"])
+    assert res.exit_code == 0
+    summary = json.loads(res.stdout[res.stdout.index("{"):])
+    assert summary["n_grasps"] == 2 and summary["contact_ratio_pct[gtta]"] == 100.0
+    for k in ("penetration_volume_cm3[exact]", "penetration_volume_cm3[dvq]", "penetration_volume_cm3[gtta]", "sim_displacement_cm[gtta]",
+              "quality_index[dvq-volume+gtta-sim]"):
+        assert summary[k]["n"] == 2, k
+    # the json grasp file and its mesh are the same hand: identical metrics
+    assert summary["penetration_volume_cm3[exact]"]["std"] < 1e-3
+    assert summary["diversity[params61]"] is None  # one grasp file of one grasp: fewer than 20 clusters
+    rows = (tmp_path / "eval_grasps.csv").read_text().splitlines()
+    assert len(rows) == 3 and "penetration_volume_cm3[exact]" in rows[0]
+    assert (tmp_path / "hand_press.eval.json.prov.json").is_file()

@@ -1,0 +1,157 @@
+"""graspkit eval: the field's grasp metrics (protocol-labelled) for grasp files or hand meshes on one object."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from graspkit.batch import BatchInput
+from graspkit.cli import _common as c
+from graspkit.cli._batch import err_console, run_batch, usage_error
+
+SUFFIX = ".eval.json"
+GRASP_SUFFIXES = (".json", ".npz")
+
+
+def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
+    import numpy as np
+    import torch
+
+    from graspkit.evaluate import EvalConfig, evaluate_hand, prepare_object
+    from graspkit.meshio import MESH_SUFFIXES, load_mesh, write_bytes_atomic
+    from graspkit.provenance import sha256_file, write_sidecar
+
+    t0 = time.perf_counter()
+    cfg = EvalConfig(**opts["config"])
+    obj_mesh = load_mesh(opts["object"], units=opts["units"]).require_mesh()
+    obj = prepare_object(obj_mesh, cfg)
+    params = keypoints = None
+    types: list[str] = []
+    if item.path.suffix.lower() in MESH_SUFFIXES:
+        hand = load_mesh(item.path, units=opts["units"]).require_mesh()
+        hands = [(np.asarray(hand.vertices), np.asarray(hand.faces))]
+        types = [""]
+    else:
+        from graspkit.hand import load_hand_model
+        from graspkit.hand.params import GraspSet
+
+        gs = GraspSet.load(item.path)
+        model = load_hand_model(opts["hand"], side=gs.hand_model.get("side", "right"), dtype=torch.float64)
+        p = torch.as_tensor(gs.params, dtype=torch.float64)
+        with torch.no_grad():
+            out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+        faces = out.faces.numpy()
+        hands = [(out.vertices[i].numpy(), faces) for i in range(len(gs))]
+        params, keypoints, types = gs.params.tolist(), out.keypoints.numpy().tolist(), gs.grasp_type
+    records = [evaluate_hand(v, f, obj, cfg) for v, f in hands]
+    doc = {"schema": "graspkit.eval", "schema_version": 1, "source": str(item.path), "object": str(opts["object"]),
+           "object_sha256": sha256_file(opts["object"]), "grasp_type": types, "records": records, "params": params, "keypoints": keypoints}
+    write_bytes_atomic(outputs[0], (json.dumps(doc, indent=1, default=float) + "\n").encode())
+    write_sidecar(outputs[0], [item.path, opts["object"]], config=cfg, seed=cfg.seed, wall_time_s=time.perf_counter() - t0,
+                  command=opts["command"])
+    return {"grasps": len(records)}
+
+
+def command(
+    inputs: Annotated[list[str], typer.Argument(help="Grasp files (.json/.npz) or hand meshes: files, folders, globs.", show_default=False)],
+    obj: Annotated[str, typer.Option("--object", help="The object mesh the grasps hold.", show_default=False)],
+    protocols: Annotated[Optional[list[str]], typer.Option("--protocol", help="Penetration protocols: exact, dvq, gtta; repeat. Default all.")] = None,
+    no_sim: Annotated[bool, typer.Option("--no-sim", help="Skip the gtta simulation.")] = False,
+    no_strict: Annotated[bool, typer.Option("--no-strict", help="Skip the six-direction strict hold test.")] = False,
+    hand: Annotated[str, typer.Option("--hand", help="Hand model of grasp files: 'bundled' or 'mano:PATH'.")] = "bundled",
+    seed: Annotated[int, typer.Option("--seed", help="K-means seed.")] = 0,
+    units: c.Units = c.UnitsChoice.auto,
+    out_dir: c.OutDir = c.DEFAULT_OUT,
+    force: c.Force = False,
+    skip_existing: c.SkipExisting = False,
+    jobs: c.Jobs = 1,
+    quiet: c.Quiet = False,
+    as_json: c.AsJson = False,
+) -> None:
+    """Evaluate grasps on --object: OUT/NAME.eval.json per input, OUT/eval_grasps.csv and OUT/eval_summary.json for the run."""
+    from graspkit.meshio import MESH_SUFFIXES
+    from graspkit.metrics.penetration import PROTOCOLS
+
+    if not Path(obj).is_file():
+        raise usage_error(f"{obj}: no such object file")
+    protos = tuple(protocols or PROTOCOLS)
+    bad = [p for p in protos if p not in PROTOCOLS]
+    if bad:
+        raise usage_error(f"unknown --protocol {', '.join(bad)}; use {', '.join(PROTOCOLS)}")
+    config = {"volume_protocols": protos, "simulate_gtta": not no_sim, "simulate_strict": not no_strict, "seed": seed,
+              "cache_dir": str(out_dir / ".cache")}
+    suffixes = (*GRASP_SUFFIXES, *MESH_SUFFIXES)
+    code = run_batch("eval", inputs, suffixes, lambda it: [it.output(out_dir, SUFFIX)], _worker,
+                     {"object": obj, "units": units.value, "hand": hand, "config": config},
+                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet or as_json, False))
+    summary = _aggregate(inputs, suffixes, out_dir, obj, seed)
+    if as_json:
+        sys.stdout.write(json.dumps(summary, indent=2) + "\n")
+    elif not quiet:
+        _print(summary)
+    raise typer.Exit(code)
+
+
+def _aggregate(inputs, suffixes, out_dir: Path, obj: str, seed: int) -> dict:
+    import csv
+
+    import numpy as np
+
+    from graspkit.batch import collect_inputs
+    from graspkit.evaluate import aggregate
+    from graspkit.meshio import atomic_path, write_bytes_atomic
+    from graspkit.provenance import sha256_file
+
+    obj_hash = sha256_file(obj)
+    records, rows, params, keypoints = [], [], [], []
+    for item in collect_inputs(inputs, suffixes):
+        p = item.output(out_dir, SUFFIX)
+        if not p.is_file():
+            continue
+        doc = json.loads(p.read_text())
+        if doc.get("object_sha256") != obj_hash:
+            continue
+        for i, r in enumerate(doc["records"]):
+            records.append(r)
+            rows.append({"source": doc["source"], "index": i, "grasp_type": (doc["grasp_type"] or [""] * len(doc["records"]))[i], **r})
+        if doc["params"]:
+            params += doc["params"]
+            keypoints += doc["keypoints"]
+    summary = {"object": obj, **aggregate(records, np.array(params) if params else None, np.array(keypoints) if keypoints else None, seed)}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(out_dir / "eval_summary.json", (json.dumps(summary, indent=2) + "\n").encode())
+    if rows:
+        fields = list(dict.fromkeys(k for r in rows for k in r))
+        with atomic_path(out_dir / "eval_grasps.csv") as tmp:
+            with open(tmp, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=fields)
+                w.writeheader()
+                w.writerows(rows)
+    return summary
+
+
+def _print(summary: dict) -> None:
+    from rich.markup import escape
+    from rich.table import Table
+
+    t = Table(title=escape(f"graspkit eval: {summary['n_grasps']} grasps on {summary['object']}"))
+    t.add_column("metric [protocol]")
+    t.add_column("value", justify="right")
+    for k, v in summary.items():
+        if k in ("object", "n_grasps"):
+            continue
+        k = escape(k)  # the protocol labels are in [brackets]
+        if isinstance(v, dict) and "mean" in v:
+            t.add_row(k, "n/a" if v["mean"] is None else f"{v['mean']:.4g} +- {v['std']:.3g}")
+        elif isinstance(v, dict):
+            t.add_row(k, ", ".join(f"{a}={b:.4g}" if isinstance(b, float) else f"{a}={b}" for a, b in v.items()))
+        elif v is None:
+            t.add_row(k, "n/a (fewer grasps than clusters)")
+        else:
+            t.add_row(k, f"{v:.4g}" if isinstance(v, float) else str(v))
+    err_console.print(t)

@@ -1,0 +1,173 @@
+"""penetration
+===========
+
+Hand-object penetration volume and depth under three protocols, and the contact ratios of the peers.
+
+* ``exact`` (graspkit's default): volume of the boolean intersection of the watertight hand and the watertight object
+  (manifold3d). A non-watertight object falls back to the 1 mm grid on the real mesh (not its hull), labelled
+  ``exact-fallback-grid``.
+* ``dvq`` (Grasping Field / HALO / DVQ-VAE, the paper's Table 1): 1 mm grid over the intersection of the two bounding
+  boxes padded by one cell; points inside both the hand and the object's *convex hull* count (HALO
+  ``halo/utils/intersection.py:63-133``, DVQ ``gen_diverse_grasp_ho3d.py:77-147,270-272``).
+* ``gtta`` (ObMan / GraspTTA): the object's 5 mm *surface* voxels (trimesh ``voxelized``, never filled), centres tested
+  with ``hand.contains`` (GTTA ``gen_diverse_grasp_ho3d.py:19-29,116``).
+
+Depth is the deepest hand vertex inside the object (``max(0, -min signed distance)``), in cm, for every sample (fixing
+HALO's early returns that gave metres). Volumes are in cm^3. Inputs are metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from graspkit.errors import InputError
+
+#: dvq grid step, metres: 1 mm (DVQ ``gen_diverse_grasp_ho3d.py:272``; HALO ``evaluate.py:60``).
+DVQ_GRID_RES_M = 0.001
+#: gtta voxel pitch, metres: 5 mm (GTTA ``gen_diverse_grasp_ho3d.py:116``; ``metric/intersect.py:75``).
+GTTA_PITCH_M = 0.005
+#: GraspTTA contact distance, metres: a hand vertex within 5 mm of the object is in contact (GTTA ``:117-124``).
+GTTA_CONTACT_M = 0.005
+#: DVQ contact threshold on the grid volume, cm^3 (DVQ ``gen_diverse_grasp_ho3d.py:279-282``).
+DVQ_CONTACT_CM3 = 1e-8
+M3_TO_CM3 = 1e6
+
+PROTOCOLS = ("exact", "dvq", "gtta")
+
+
+@dataclass
+class PenetrationResult:
+    """One grasp's penetration: volume_cm3 and depth_cm under ``protocol`` (the protocol actually used)."""
+
+    volume_cm3: float
+    depth_cm: float
+    protocol: str
+
+
+class Solid:
+    """A closed triangle mesh with fast inside / signed-distance queries (open3d RaycastingScene). Metres."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray):
+        from graspkit._deps import import_open3d
+
+        self._o3d = o3d = import_open3d()
+        self.vertices = np.asarray(vertices, dtype=np.float64)
+        self.faces = np.asarray(faces, dtype=np.int64)
+        self.scene = o3d.t.geometry.RaycastingScene()
+        self.scene.add_triangles(o3d.core.Tensor(self.vertices.astype(np.float32)), o3d.core.Tensor(self.faces.astype(np.uint32)))
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """(P,) bool by ray parity (majority of 3 rays)."""
+        if len(points) == 0:
+            return np.zeros(0, dtype=bool)
+        t = self._o3d.core.Tensor(np.asarray(points, dtype=np.float32))
+        return self.scene.compute_occupancy(t, nsamples=3).numpy().astype(bool)
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """(P,) metres, negative inside."""
+        t = self._o3d.core.Tensor(np.asarray(points, dtype=np.float32))
+        return self.scene.compute_signed_distance(t, nsamples=3).numpy().astype(np.float64)
+
+    @property
+    def bounds(self) -> np.ndarray:
+        return np.stack([self.vertices.min(0), self.vertices.max(0)])
+
+
+def _grid_volume(hand: Solid, obj: Solid, res: float) -> float:
+    """cm^3 of the grid points (step ``res``) inside both solids, over the padded bounding-box intersection."""
+    lo = np.maximum(hand.bounds[0], obj.bounds[0]) - res
+    hi = np.minimum(hand.bounds[1], obj.bounds[1]) + res
+    if (hi <= lo).any():
+        return 0.0
+    axes = [np.arange(lo[k], hi[k] + 0.5 * res, res) for k in range(3)]
+    total = 0
+    # slab by slab along x: bounded memory for large overlaps
+    yy, zz = np.meshgrid(axes[1], axes[2], indexing="ij")
+    slab = np.stack([np.zeros(yy.size), yy.ravel(), zz.ravel()], axis=1)
+    for x in axes[0]:
+        slab[:, 0] = x
+        in_hand = hand.inside(slab)
+        if in_hand.any():
+            total += int(obj.inside(slab[in_hand]).sum())
+    return total * res**3 * M3_TO_CM3
+
+
+def _depth_cm(hand_vertices: np.ndarray, obj: Solid) -> float:
+    return float(max(0.0, -obj.signed_distance(hand_vertices).min()) * 100.0)
+
+
+def exact_volume(hand_v, hand_f, obj_v, obj_f) -> float | None:
+    """cm^3 of the boolean intersection (manifold3d), or None when either mesh is not a valid manifold."""
+    from manifold3d import Error, Manifold, Mesh
+
+    def man(v, f):
+        m = Manifold(Mesh(vert_properties=np.asarray(v, dtype=np.float32), tri_verts=np.asarray(f, dtype=np.uint32)))
+        return m if m.status() == Error.NoError else None
+
+    a, b = man(hand_v, hand_f), man(obj_v, obj_f)
+    if a is None or b is None:
+        return None
+    return float((a ^ b).volume()) * M3_TO_CM3
+
+
+def penetration(hand_v, hand_f, obj_v, obj_f, protocol: str = "exact", obj_watertight: bool = True, cache: dict | None = None) -> PenetrationResult:
+    """Penetration volume (cm^3) and depth (cm) of one hand against one object under ``protocol``.
+
+    ``cache`` (optional dict) keeps per-object structures (hull, ray scenes, voxels) between calls for one object.
+    """
+    import trimesh
+
+    if protocol not in PROTOCOLS:
+        raise InputError(f"unknown penetration protocol {protocol!r}; use one of {', '.join(PROTOCOLS)}")
+    cache = cache if cache is not None else {}
+    hand_v, hand_f = np.asarray(hand_v, np.float64), np.asarray(hand_f, np.int64)
+    hand = Solid(hand_v, hand_f)
+    if "obj" not in cache:
+        cache["obj"] = Solid(obj_v, obj_f)
+    obj = cache["obj"]
+    if protocol == "exact":
+        vol = exact_volume(hand_v, hand_f, obj_v, obj_f) if obj_watertight else None
+        if vol is not None:
+            return PenetrationResult(vol, _depth_cm(hand_v, obj), "exact")
+        return PenetrationResult(_grid_volume(hand, obj, DVQ_GRID_RES_M), _depth_cm(hand_v, obj), "exact-fallback-grid")
+    if protocol == "dvq":
+        if "hull" not in cache:
+            hull = trimesh.Trimesh(obj_v, obj_f, process=False).convex_hull
+            cache["hull"] = Solid(hull.vertices, hull.faces)
+        hull = cache["hull"]
+        s_min = hull.signed_distance(hand_v).min()
+        depth = float(max(0.0, -s_min) * 100.0)
+        if s_min > 0:
+            return PenetrationResult(0.0, 0.0, "dvq")
+        return PenetrationResult(_grid_volume(hand, hull, DVQ_GRID_RES_M), depth, "dvq")
+    # gtta
+    if "gtta_centres" not in cache:
+        cache["gtta_centres"] = trimesh.Trimesh(obj_v, obj_f, process=False).voxelized(GTTA_PITCH_M).points
+    centres = cache["gtta_centres"]
+    hand_tm = trimesh.Trimesh(hand_v, hand_f, process=False)
+    n_in = int(hand_tm.contains(centres).sum()) if len(centres) else 0
+    return PenetrationResult(n_in * GTTA_PITCH_M**3 * M3_TO_CM3, _depth_cm(hand_v, obj), "gtta")
+
+
+def contact_flags(hand_v, obj_v, obj_f, dvq_volume_cm3: float | None, cache: dict | None = None) -> dict[str, bool | None]:
+    """Whether a grasp is "in contact" under each peer's definition (docs/metrics.md):
+
+    gtta: any hand vertex inside the object or within 5 mm of it; halo: any hand vertex strictly inside the object's
+    convex hull; dvq: the dvq grid volume exceeds 1e-8 cm^3 (None when that volume was not computed).
+    """
+    import trimesh
+
+    cache = cache if cache is not None else {}
+    if "obj" not in cache:
+        cache["obj"] = Solid(obj_v, obj_f)
+    if "hull" not in cache:
+        hull = trimesh.Trimesh(obj_v, obj_f, process=False).convex_hull
+        cache["hull"] = Solid(hull.vertices, hull.faces)
+    sd = cache["obj"].signed_distance(hand_v)
+    return {
+        "gtta": bool(sd.min() <= GTTA_CONTACT_M),
+        "halo": bool(cache["hull"].signed_distance(hand_v).min() < 0),
+        "dvq": None if dvq_volume_cm3 is None else bool(dvq_volume_cm3 > DVQ_CONTACT_CM3),
+    }

@@ -1,0 +1,195 @@
+"""simulate
+========
+
+Simulation displacement with pybullet: does the object stay in the (static) hand under gravity?
+
+* ``gtta``: the peers' scene exactly (GTTA ``metric/simulate.py``, copied from ObMan; DVQ's copy sets the same values):
+  static concave-trimesh hand, the object convex-decomposed, 1 kg at its vertex mean, 35 steps of 1/240 s, 150 solver
+  iterations; displacement of the object's base position.
+* ``strict`` (graspkit): the same scene with friction 0.8, 1 s of simulated time, gravity from each of 6 directions; the
+  grasp *holds* when the object moves less than 2 cm in all six.
+
+Convex decomposition: pybullet's built-in V-HACD (``pybullet.vhacd``, V-HACD 2.x's algorithm compiled into pybullet)
+with GTTA's parameters; GTTA called the external ``testVHACD`` 2.x binary, whose parameter names these follow. A failed
+simulation is reported as a failure (NaN displacement, counted), never as a number.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from graspkit.errors import GraspkitError
+
+# --- gtta protocol constants (GTTA metric/simulate.py) ---
+#: Time step, s (``simulate.py:68,83``).
+TIME_STEP_S = 1.0 / 240.0
+#: Steps of the gtta protocol: 35 x 1/240 s = 0.146 s (``simulate.py:68,197-198``).
+GTTA_STEPS = 35
+#: Constraint solver iterations (``simulate.py:82``).
+SOLVER_ITERATIONS = 150
+#: Gravity magnitude, m/s^2 (``simulate.py:84``: setGravity(0, 9.8, 0) in GTTA's camera frame).
+GRAVITY_MS2 = 9.8
+#: gtta gravity direction in graspkit's frame. GTTA applied +y of a y-down camera frame after a random rotation of the
+#: object, so its direction relative to the object was arbitrary; graspkit uses world -z (Z-up assets) by default.
+GTTA_GRAVITY_DIR = (0.0, 0.0, -1.0)
+#: Hand lateral friction and restitution (``simulate.py:113-118``, defaults ``:69-70``).
+GTTA_HAND_FRICTION, HAND_RESTITUTION = 3.0, 0.0
+#: Object lateral friction and restitution (``simulate.py:177-183``).
+GTTA_OBJECT_FRICTION, OBJECT_RESTITUTION = 3.0, 0.5
+#: Object mass, kg, placed at the vertex mean (``simulate.py:127-175``).
+OBJECT_MASS_KG = 1.0
+#: V-HACD parameters (``simulate.py:227-263``); maxhulls has no pybullet counterpart.
+VHACD_PARAMS = dict(resolution=1000, concavity=0.001, planeDownsampling=4, convexhullDownsampling=4, alpha=0.05, beta=0.0, pca=0, mode=0,
+                    maxNumVerticesPerCH=64, minVolumePerCH=0.0001)
+
+# --- strict protocol constants (graspkit) ---
+#: Friction of hand and object: a rubbery skin on plastic, instead of GTTA's 3.0 (a coefficient that glues).
+STRICT_FRICTION = 0.8
+#: Simulated time, s: long enough for a slipping object to fall clear of the hand.
+STRICT_TIME_S = 1.0
+#: A grasp holds when the object moves less than this in every direction, metres.
+STRICT_HOLD_M = 0.02
+#: The six gravity directions.
+STRICT_DIRECTIONS = {"-z": (0, 0, -1), "+z": (0, 0, 1), "-x": (-1, 0, 0), "+x": (1, 0, 0), "-y": (0, -1, 0), "+y": (0, 1, 0)}
+
+
+class SimulationError(GraspkitError):
+    """pybullet failed (convex decomposition or the simulation itself)."""
+
+
+@dataclass
+class StrictResult:
+    """Displacement (m, NaN on failure) per gravity direction and whether the grasp holds in all six."""
+
+    displacement_m: dict[str, float] = field(default_factory=dict)
+    holds: bool = False
+    failed: bool = False
+
+
+@contextmanager
+def _quiet_stdout():
+    """Silence C-level writes to stdout (pybullet's V-HACD prints its whole manual and progress there)."""
+    import sys
+
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        _libc_fflush()  # C stdio buffers what it printed; flush it into /dev/null before restoring stdout
+        os.dup2(saved, 1)
+        os.close(devnull)
+        os.close(saved)
+
+
+def _libc_fflush() -> None:
+    import ctypes
+
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
+
+
+def _pybullet():
+    with _quiet_stdout():  # pybullet prints its build time on import
+        import pybullet
+
+    return pybullet
+
+
+def _write_obj(path: Path, v: np.ndarray, f: np.ndarray) -> None:
+    lines = [f"v {x:.9f} {y:.9f} {z:.9f}" for x, y, z in v] + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in f]
+    path.write_text("\n".join(lines) + "\n")
+
+
+class ObjectDecomposition:
+    """An object's convex decomposition (pybullet V-HACD), centred on its vertex mean; made once, reused per grasp."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, cache_dir: str | os.PathLike | None = None):
+        pb = _pybullet()
+
+        v = np.asarray(vertices, dtype=np.float64)
+        self.center = v.mean(axis=0)  # GTTA's "centre of mass" (simulate.py:127-129), computed on a copy
+        key = hashlib.sha256(np.ascontiguousarray(v).tobytes() + np.ascontiguousarray(faces).tobytes()).hexdigest()[:16]
+        self._tmp = None
+        if cache_dir is None:
+            self._tmp = tempfile.TemporaryDirectory(prefix="graspkit-vhacd-")
+            cache_dir = self._tmp.name
+        d = Path(cache_dir)
+        d.mkdir(parents=True, exist_ok=True)
+        self.path = d / f"{key}.vhacd.obj"
+        if not self.path.exists():
+            src = d / f"{key}.obj"
+            _write_obj(src, v - self.center, np.asarray(faces))
+            cid = pb.connect(pb.DIRECT)
+            try:
+                with _quiet_stdout():
+                    pb.vhacd(str(src), str(self.path), str(d / f"{key}.vhacd.log"), physicsClientId=cid, **VHACD_PARAMS)
+            finally:
+                pb.disconnect(cid)
+            if not self.path.exists() or self.path.stat().st_size == 0:
+                raise SimulationError(f"V-HACD produced no decomposition for the object ({src})")
+
+
+def _simulate(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir, friction_hand, friction_obj, steps) -> float:
+    pb = _pybullet()
+
+    cid = pb.connect(pb.DIRECT)
+    try:
+        pb.resetSimulation(physicsClientId=cid)
+        pb.setPhysicsEngineParameter(fixedTimeStep=TIME_STEP_S, numSolverIterations=SOLVER_ITERATIONS, physicsClientId=cid)
+        g = GRAVITY_MS2 * np.asarray(gravity_dir, dtype=np.float64) / np.linalg.norm(gravity_dir)
+        pb.setGravity(*g.tolist(), physicsClientId=cid)
+        hand_shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=np.asarray(hand_v, dtype=np.float64).tolist(),
+                                             indices=np.asarray(hand_f, dtype=np.int32).reshape(-1).tolist(),
+                                             flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=cid)
+        hand_body = pb.createMultiBody(baseMass=0, baseCollisionShapeIndex=hand_shape, physicsClientId=cid)
+        pb.changeDynamics(hand_body, -1, lateralFriction=friction_hand, restitution=HAND_RESTITUTION, physicsClientId=cid)
+        obj_shape = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(obj.path), physicsClientId=cid)
+        if obj_shape < 0:
+            raise SimulationError(f"pybullet could not load the decomposition {obj.path}")
+        body = pb.createMultiBody(baseMass=OBJECT_MASS_KG, baseCollisionShapeIndex=obj_shape, basePosition=obj.center.tolist(),
+                                  physicsClientId=cid)
+        pb.changeDynamics(body, -1, lateralFriction=friction_obj, restitution=OBJECT_RESTITUTION, physicsClientId=cid)
+        start = np.array(pb.getBasePositionAndOrientation(body, physicsClientId=cid)[0])
+        for _ in range(steps):
+            pb.stepSimulation(physicsClientId=cid)
+        end = np.array(pb.getBasePositionAndOrientation(body, physicsClientId=cid)[0])
+    except pb.error as exc:
+        raise SimulationError(f"pybullet failed: {exc}") from exc
+    finally:
+        pb.disconnect(cid)
+    disp = float(np.linalg.norm(end - start))
+    if not np.isfinite(disp):
+        raise SimulationError("the simulation diverged (non-finite position)")
+    return disp
+
+
+def gtta_displacement(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir=GTTA_GRAVITY_DIR) -> float:
+    """Displacement (m) of the object after 35 steps in the peers' scene."""
+    return _simulate(hand_v, hand_f, obj, gravity_dir, GTTA_HAND_FRICTION, GTTA_OBJECT_FRICTION, GTTA_STEPS)
+
+
+def strict_test(hand_v, hand_f, obj: ObjectDecomposition) -> StrictResult:
+    """graspkit's hold test: 1 s at friction 0.8 with gravity from each of six directions."""
+    res = StrictResult()
+    steps = int(round(STRICT_TIME_S / TIME_STEP_S))
+    for name, d in STRICT_DIRECTIONS.items():
+        try:
+            res.displacement_m[name] = _simulate(hand_v, hand_f, obj, d, STRICT_FRICTION, STRICT_FRICTION, steps)
+        except SimulationError:
+            res.displacement_m[name] = float("nan")
+            res.failed = True
+    vals = np.array(list(res.displacement_m.values()))
+    res.holds = bool(not res.failed and (vals < STRICT_HOLD_M).all())
+    return res

@@ -1,0 +1,126 @@
+"""Evaluation metrics against analytic cases (issue: graspkit eval)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from graspkit.metrics.diversity import canonical_keypoints_cm, kmeans_diversity
+from graspkit.metrics.penetration import DVQ_GRID_RES_M, GTTA_PITCH_M, contact_flags, penetration
+from graspkit.metrics.simulate import GTTA_STEPS, GRAVITY_MS2, TIME_STEP_S, ObjectDecomposition, gtta_displacement
+
+
+def _sphere(r, c=(0, 0, 0), sub=5):
+    s = trimesh.creation.icosphere(sub, r)
+    s.apply_translation(c)
+    return s
+
+
+def test_far_hand_zero_volume_no_contact_free_fall(tmp_path):
+    box = trimesh.creation.box((0.06, 0.06, 0.04))
+    hand = _sphere(0.02, (0.5, 0, 0), 3)
+    for proto in ("exact", "dvq", "gtta"):
+        r = penetration(hand.vertices, hand.faces, box.vertices, box.faces, proto)
+        assert r.volume_cm3 == 0.0 and r.depth_cm == 0.0, proto
+    flags = contact_flags(hand.vertices, box.vertices, box.faces, 0.0)
+    assert flags == {"gtta": False, "halo": False, "dvq": False}
+    d = gtta_displacement(hand.vertices, hand.faces, ObjectDecomposition(box.vertices, box.faces, tmp_path))
+    t = GTTA_STEPS * TIME_STEP_S
+    assert d == pytest.approx(0.5 * GRAVITY_MS2 * t**2, abs=0.005)  # 10.4 cm within a few mm (semi-implicit Euler: 10.7)
+
+
+def test_cube_inside_sphere_volumes():
+    a = 0.04
+    cube = trimesh.creation.box((a, a, a))
+    hand = _sphere(0.05)
+    exact = penetration(hand.vertices, hand.faces, cube.vertices, cube.faces, "exact").volume_cm3
+    assert exact == pytest.approx(a**3 * 1e6, rel=0.01)
+    # dvq (as the peers code it) returns 0 when no hand vertex is inside the object, even though the object sits
+    # wholly inside the hand: reproduced on purpose, listed in docs/metrics.md
+    assert penetration(hand.vertices, hand.faces, cube.vertices, cube.faces, "dvq").volume_cm3 == 0.0
+    # the other way round (the cube is the hand, inside a sphere object) dvq measures it, within one grid cell layer
+    ball = _sphere(0.05)
+    dvq = penetration(cube.vertices, cube.faces, ball.vertices, ball.faces, "dvq").volume_cm3
+    area_res = 6 * a * a * DVQ_GRID_RES_M * 1e6
+    assert abs(dvq - a**3 * 1e6) <= area_res
+    assert penetration(cube.vertices, cube.faces, ball.vertices, ball.faces, "exact").volume_cm3 == pytest.approx(a**3 * 1e6, rel=0.01)
+    # ... and gtta sees nothing there: no surface voxel of the sphere lies inside the cube (surface-shell counting)
+    assert penetration(cube.vertices, cube.faces, ball.vertices, ball.faces, "gtta").volume_cm3 == 0.0
+    # gtta counts the cube's 5 mm surface voxels whose centres lie in the hand: here all of them
+    centres = cube.voxelized(GTTA_PITCH_M).points
+    inside = np.linalg.norm(centres, axis=1) < 0.05
+    gtta = penetration(hand.vertices, hand.faces, cube.vertices, cube.faces, "gtta").volume_cm3
+    assert gtta == pytest.approx(inside.sum() * GTTA_PITCH_M**3 * 1e6)
+
+
+def test_sphere_overlapping_sphere_volumes():
+    r, d = 0.03, 0.04
+    hand, obj = _sphere(r), _sphere(r, (d, 0, 0))
+    h = r - d / 2
+    lens_cm3 = 2 * np.pi * h**2 * (3 * r - h) / 3 * 1e6
+    exact = penetration(hand.vertices, hand.faces, obj.vertices, obj.faces, "exact")
+    assert exact.volume_cm3 == pytest.approx(lens_cm3, rel=0.01)
+    assert exact.depth_cm == pytest.approx((2 * r - d) * 100, abs=0.02)  # the hand vertex deepest inside
+    dvq = penetration(hand.vertices, hand.faces, obj.vertices, obj.faces, "dvq").volume_cm3
+    lens_area = 2 * (2 * np.pi * r * h)  # the two spherical caps
+    assert abs(dvq - lens_cm3) <= lens_area * DVQ_GRID_RES_M * 1e6
+    centres = obj.voxelized(GTTA_PITCH_M).points
+    n_analytic = (np.linalg.norm(centres, axis=1) < r).sum()
+    gtta = penetration(hand.vertices, hand.faces, obj.vertices, obj.faces, "gtta").volume_cm3
+    assert abs(gtta / (GTTA_PITCH_M**3 * 1e6) - n_analytic) <= 0.02 * n_analytic + 1  # icosphere facets vs the true sphere
+
+
+def test_non_watertight_object_falls_back_to_grid():
+    r, d = 0.03, 0.04
+    hand, obj = _sphere(r), _sphere(r, (d, 0, 0))
+    res = penetration(hand.vertices, hand.faces, obj.vertices, obj.faces, "exact", obj_watertight=False)
+    assert res.protocol == "exact-fallback-grid" and res.volume_cm3 > 0
+
+
+def test_contact_definitions_differ_for_a_touching_hand():
+    box = trimesh.creation.box((0.06, 0.06, 0.04))
+    hand = _sphere(0.02, (0, 0, 0.02 + 0.02 + 0.003))  # 3 mm above the top face
+    flags = contact_flags(hand.vertices, box.vertices, box.faces, 0.0)
+    assert flags == {"gtta": True, "halo": False, "dvq": False}
+
+
+def test_palm_resting_on_box_does_not_move(tmp_path):
+    from graspkit.hand import HandModel
+
+    m = HandModel(dtype=torch.float64)
+    out = m(hand_pose=m.canonical_pose("flat")[None])
+    hv = out.vertices[0].numpy()
+    palm = m.asset.contact_prior[m.asset.parts[m.asset.contact_prior] == 0]
+    c = hv[palm].mean(axis=0)
+    half = 0.015
+    foot = (np.abs(hv[:, 0] - c[0]) < half + 0.005) & (np.abs(hv[:, 1] - c[1]) < half + 0.005)
+    top = hv[foot, 2].min()  # the palm's lowest point over the box: the box's top face touches it
+    box = trimesh.creation.box((2 * half, 2 * half, 0.03))
+    box.apply_translation([c[0], c[1], top - 0.015])
+    d = gtta_displacement(hv, out.faces.numpy(), ObjectDecomposition(box.vertices, box.faces, tmp_path), gravity_dir=(0, 0, 1))
+    assert d < 0.003  # vs 10.7 cm of free fall
+
+
+def test_kmeans_diversity_entropy_and_size(rng):
+    centres = rng.normal(size=(20, 8)) * 10
+    X = np.repeat(centres, 10, axis=0) + rng.normal(size=(200, 8)) * 0.01
+    d = kmeans_diversity(X, "test", seed=0)
+    assert 2.8 < d.entropy <= np.log(20) + 1e-9  # natural log, at most ln 20
+    assert kmeans_diversity(X, "test", seed=0).entropy == d.entropy  # seeded
+    assert kmeans_diversity(X[:10], "test") is None  # fewer samples than clusters
+
+
+def test_canonical_keypoints_are_rigid_invariant(rng):
+    from scipy.spatial.transform import Rotation
+
+    from graspkit.hand import HandModel
+
+    m = HandModel(dtype=torch.float64)
+    kp = m(hand_pose=torch.as_tensor(rng.normal(size=(3, 45)) * 0.2)).keypoints.numpy()
+    R = Rotation.from_rotvec(rng.normal(size=3)).as_matrix()
+    moved = kp @ R.T + rng.normal(size=3)
+    a, b = canonical_keypoints_cm(kp), canonical_keypoints_cm(moved)
+    assert np.allclose(a, b, atol=1e-8)
+    assert np.allclose(a.reshape(3, 21, 3)[:, 0], 0) and np.allclose(a.reshape(3, 21, 3)[:, 9, [0, 2]], 0, atol=1e-8)
