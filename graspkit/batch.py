@@ -64,6 +64,12 @@ def collect_inputs(specs: Sequence[str | os.PathLike], suffixes: Iterable[str]) 
     InputError : a spec matches nothing.
     """
     suffixes = tuple(s.lower() for s in suffixes)
+
+    def wanted(q: Path) -> bool:
+        # provenance sidecars and batch summaries are graspkit's own outputs, never inputs
+        name = q.name.lower()
+        return q.is_file() and q.suffix.lower() in suffixes and not name.endswith(".prov.json") and name != "summary.json"
+
     out: list[BatchInput] = []
     seen: set[Path] = set()
 
@@ -77,7 +83,7 @@ def collect_inputs(specs: Sequence[str | os.PathLike], suffixes: Iterable[str]) 
         s = os.fspath(spec)
         p = Path(s)
         if p.is_dir():
-            found = sorted(q for q in p.rglob("*") if q.is_file() and q.suffix.lower() in suffixes)
+            found = sorted(q for q in p.rglob("*") if wanted(q))
             if not found:
                 raise InputError(f"{p}: folder holds no {'/'.join(suffixes)} files")
             for q in found:
@@ -86,7 +92,7 @@ def collect_inputs(specs: Sequence[str | os.PathLike], suffixes: Iterable[str]) 
             add(p, Path(p.name))
         elif _has_glob(s):
             matches = sorted(Path(m) for m in glob.glob(s, recursive=True))
-            files = [m for m in matches if m.is_file() and m.suffix.lower() in suffixes]
+            files = [m for m in matches if wanted(m)]
             if not files:
                 raise InputError(f"{s}: the pattern matches no {'/'.join(suffixes)} files")
             for m in files:

@@ -60,3 +60,23 @@ def test_hand_pictures_recipe(tmp_path):
     names = {p.name for p in (tmp_path / "pics").glob("*.png")}
     for n in ("rest", "parts", "contact_prior", "pinch", "medium_wrap", "disk"):
         assert f"{n}_palm.png" in names and f"{n}_back.png" in names
+
+
+def test_eval_folder_recipe(tmp_path):
+    import numpy as np
+    import torch
+
+    from graspkit.hand import HandModel
+    from graspkit.synth.init import initial_placements
+
+    objects, grasps = tmp_path / "objects", tmp_path / "grasps"
+    objects.mkdir()
+    shutil.copy(SAMPLES / "mug.obj", objects / "mug.obj")
+    mug = trimesh.load(objects / "mug.obj")
+    initial_placements(mug, HandModel(dtype=torch.float64), 2, np.random.default_rng(0)).save(grasps / "mug.init.json")
+    res = subprocess.run(["bash", str(ROOT / "commands" / "eval-folder.sh"), str(grasps), str(objects), str(tmp_path / "out"), "--no-strict"],
+                         capture_output=True, text=True, env=_env(), timeout=600)
+    assert res.returncode == 0, res.stderr
+    summary = json.loads((tmp_path / "out" / "mug" / "eval_summary.json").read_text())
+    assert summary["n_grasps"] == 2 and summary["sim_displacement_cm[gtta]"]["n"] == 2
+    assert res.stdout.splitlines()[-1].startswith("mug")

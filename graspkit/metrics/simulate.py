@@ -101,8 +101,8 @@ def _libc_fflush() -> None:
 
 
 def _pybullet():
-    with _quiet_stdout():  # pybullet prints its build time on import
-        import pybullet
+    """The pybullet module (imported on first use; it writes one "pybullet build time" line to stderr)."""
+    import pybullet
 
     return pybullet
 
@@ -129,16 +129,21 @@ class ObjectDecomposition:
         d.mkdir(parents=True, exist_ok=True)
         self.path = d / f"{key}.vhacd.obj"
         if not self.path.exists():
-            src = d / f"{key}.obj"
+            # per-process temporary names, then an atomic rename: parallel workers never read a half-written file
+            tag = f"{key}.{os.getpid()}"
+            src, tmp_out = d / f"{tag}.obj", d / f"{tag}.vhacd.obj"
             _write_obj(src, v - self.center, np.asarray(faces))
             cid = pb.connect(pb.DIRECT)
             try:
                 with _quiet_stdout():
-                    pb.vhacd(str(src), str(self.path), str(d / f"{key}.vhacd.log"), physicsClientId=cid, **VHACD_PARAMS)
+                    pb.vhacd(str(src), str(tmp_out), str(d / f"{tag}.vhacd.log"), physicsClientId=cid, **VHACD_PARAMS)
             finally:
                 pb.disconnect(cid)
-            if not self.path.exists() or self.path.stat().st_size == 0:
-                raise SimulationError(f"V-HACD produced no decomposition for the object ({src})")
+                src.unlink(missing_ok=True)
+            if not tmp_out.exists() or tmp_out.stat().st_size == 0:
+                raise SimulationError(f"V-HACD produced no decomposition for the object (key {key})")
+            os.replace(tmp_out, self.path)
+        self.path = self.path.resolve()  # pybullet resolves relative paths against its own data folders
 
 
 def _simulate(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir, friction_hand, friction_obj, steps) -> float:
