@@ -41,17 +41,17 @@ def main() -> None:
     for B in (1, 64, 256):
         params = [torch.randn(B, n) * s for n, s in ((45, 0.3), (10, 1.0), (3, 0.5), (3, 0.05))]
 
-        def fwd():
+        def fwd(params=params):
             with torch.no_grad():
                 model(*params)
 
         leaves = [p.clone().requires_grad_() for p in params]
 
-        def fwd_bwd():
+        def fwd_bwd(leaves=leaves):
             out = model(*leaves)
             (out.vertices.square().sum() + out.keypoints.sum()).backward()
 
-        def fwd_bwd_normals():
+        def fwd_bwd_normals(leaves=leaves):
             out = model(*leaves)
             (out.vertices.square().sum() + out.vertex_normals.sum()).backward()
 

@@ -75,7 +75,6 @@ def _usd() -> str:
 
 
 def _render() -> str:
-    import numpy as np
     import trimesh
 
     from graspkit.render import RenderConfig, render_views

@@ -272,6 +272,14 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
     return Path(path)
 
 
+def save_npz_atomic(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> Path:
+    """Write a compressed ``.npz`` atomically; returns the path."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **arrays)
+    return Path(path)
+
+
 def save_mesh(mesh: "trimesh.Trimesh", path: str | os.PathLike) -> Path:
     """Write a mesh atomically in the format its suffix names (.obj .ply .stl .off .glb), vertex order kept."""
     path = Path(path)

@@ -66,7 +66,9 @@ def _look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
     return pose
 
 
-def render_views(meshes: Sequence["trimesh.Trimesh"], config: RenderConfig | None = None, vertex_colors: Sequence[np.ndarray | None] | None = None) -> np.ndarray:
+def render_views(
+    meshes: Sequence["trimesh.Trimesh"], config: RenderConfig | None = None, vertex_colors: Sequence[np.ndarray | None] | None = None
+) -> np.ndarray:
     """Render meshes from several views; returns (size, size * n_views, 3) uint8 RGB.
 
     ``vertex_colors`` (optional, per mesh) are (V, 4) uint8 colours that replace the flat colour of that mesh.

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from graspkit.errors import InputError, SchemaError
-from graspkit.meshio import atomic_path
+from graspkit.meshio import save_npz_atomic
 
 if TYPE_CHECKING:
     import trimesh
@@ -82,10 +82,7 @@ class VoxelHierarchy:
             arrays[f"level{i}_normals"] = lv.normals
         for i, m in enumerate(self.maps):
             arrays[f"map{i}"] = m
-        with atomic_path(path) as tmp:
-            with open(tmp, "wb") as f:
-                np.savez_compressed(f, **arrays)
-        return Path(path)
+        return save_npz_atomic(path, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "VoxelHierarchy":

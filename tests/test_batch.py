@@ -4,8 +4,8 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import run_cli, sphere
+
 from graspkit.batch import collect_inputs, output_state
 from graspkit.errors import InputError
 

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 import torch
 import trimesh
-
 from conftest import SAMPLES, run_cli
 
 HEAVY = ("torch", "open3d", "pxr", "pybullet", "pyrender")

@@ -9,7 +9,6 @@ import subprocess
 import sys
 
 import trimesh
-
 from conftest import ROOT, SAMPLES
 
 

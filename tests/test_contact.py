@@ -2,8 +2,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import box_top_at_zero, sphere
+
 from graspkit.contact import ContactConfig, depth_colors, quantify_contact
 from graspkit.voxel import vertex_normals
 

@@ -3,8 +3,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-
 from conftest import sphere
+
 from graspkit.errors import ExportError
 from graspkit.export import ExportScene, export_scene
 

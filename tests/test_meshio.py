@@ -3,8 +3,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-
 from conftest import MESSY, YCB, requires_shared, sphere
+
 from graspkit.errors import MeshError
 from graspkit.meshio import atomic_path, load_mesh, resolve_scale, save_mesh
 

@@ -9,7 +9,7 @@ import trimesh
 
 from graspkit.metrics.diversity import canonical_keypoints_cm, kmeans_diversity
 from graspkit.metrics.penetration import DVQ_GRID_RES_M, GTTA_PITCH_M, contact_flags, penetration
-from graspkit.metrics.simulate import GTTA_STEPS, GRAVITY_MS2, TIME_STEP_S, ObjectDecomposition, gtta_displacement
+from graspkit.metrics.simulate import GRAVITY_MS2, GTTA_STEPS, TIME_STEP_S, ObjectDecomposition, gtta_displacement
 
 
 def _sphere(r, c=(0, 0, 0), sub=5):

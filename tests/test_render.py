@@ -4,9 +4,9 @@ import io
 
 import numpy as np
 import trimesh
+from conftest import sphere
 from PIL import Image
 
-from conftest import sphere
 from graspkit.render import RenderConfig, encode_png, render_views
 
 

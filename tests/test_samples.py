@@ -2,8 +2,8 @@ from __future__ import annotations
 
 import numpy as np
 import trimesh
-
 from conftest import SAMPLES
+
 from graspkit.hand.params import GraspSet
 from graspkit.samples import make_hand_press, make_mug, make_toy
 

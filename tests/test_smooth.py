@@ -3,8 +3,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-
 from conftest import sphere
+
 from graspkit.errors import InputError
 from graspkit.smooth import TaubinConfig, displaced_mask, laplacian_objective, taubin_smooth
 

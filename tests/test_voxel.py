@@ -2,9 +2,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import sphere
 from scipy.spatial import cKDTree
 
-from conftest import sphere
 from graspkit.errors import InputError, SchemaError
 from graspkit.voxel import HierarchyConfig, VoxelHierarchy, build_hierarchy, object_size, vertex_normals
 

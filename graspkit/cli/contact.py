@@ -37,7 +37,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     import trimesh
 
     from graspkit.contact import ContactConfig, depth_colors, quantify_contact
-    from graspkit.meshio import atomic_path, load_mesh, save_mesh
+    from graspkit.meshio import load_mesh, save_mesh, save_npz_atomic
     from graspkit.provenance import write_sidecar
     from graspkit.voxel import VoxelHierarchy, vertex_normals
 
@@ -55,7 +55,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     cfg = ContactConfig(method=opts["method"], contact_threshold=opts["threshold"])
     arrays: dict[str, np.ndarray] = {"schema": np.array("graspkit.contact"), "schema_version": np.array(1), "method": np.array(cfg.method), "n_levels": np.array(len(levels))}
     first = None
-    for i, (v, f, n) in enumerate(levels):
+    for i, (v, _, n) in enumerate(levels):
         res = quantify_contact(v, n, hv, hf, hn, cfg)
         first = first or res
         arrays[f"level{i}_depth"] = res.depth
@@ -63,9 +63,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         arrays[f"level{i}_candidates"] = res.candidates
         arrays[f"level{i}_d_ij"] = res.d_ij
         arrays[f"level{i}_hand_contact"] = res.hand_contact
-    with atomic_path(outputs[0]) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
+    save_npz_atomic(outputs[0], arrays)
     v, f, _ = levels[0]
     colored = trimesh.Trimesh(v, f, process=False)
     colored.visual.vertex_colors = depth_colors(first.depth, first.penetrated)

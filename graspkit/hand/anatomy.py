@@ -56,10 +56,10 @@ def palm_frame(joints: np.ndarray) -> np.ndarray:
 
     joints : (16, 3) MANO-order rest joints.
     """
-    w, i, m, l = joints[0], joints[1], joints[4], joints[7]
+    w, i, m, little = joints[0], joints[1], joints[4], joints[7]
     x = m - w
     x /= np.linalg.norm(x)
-    s = i - l  # little -> index: towards the thumb
+    s = i - little  # little -> index: towards the thumb
     y = s - x * (s @ x)
     y /= np.linalg.norm(y)
     z = np.cross(x, y)  # right hand: x fingers, y thumb side, so z = x cross y is the back of the hand

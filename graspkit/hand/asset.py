@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from graspkit.errors import ModelAssetError, SchemaError
-from graspkit.meshio import atomic_path
+from graspkit.meshio import save_npz_atomic
 
 SCHEMA = "graspkit.hand_asset"
 SCHEMA_VERSION = 1
@@ -118,10 +118,7 @@ class HandAsset:
         arrays["schema"] = np.array(SCHEMA)
         arrays["schema_version"] = np.array(SCHEMA_VERSION)
         arrays["meta"] = np.array(json.dumps(self.meta, sort_keys=True))
-        with atomic_path(path) as tmp:
-            with open(tmp, "wb") as f:
-                np.savez_compressed(f, **arrays)
-        return Path(path)
+        return save_npz_atomic(path, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "HandAsset":

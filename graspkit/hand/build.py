@@ -127,9 +127,6 @@ def build_hand_asset(n_samples: int = 512, seed: int = 0, cache_dir: str | None 
 
     rng = np.random.default_rng(seed)
     verts, heads = _sample_hands(model, n_samples, rng)  # (N, V, 3), (N, 21, 3)
-    with torch.no_grad():
-        default = model()
-    dverts, dheads = default["rest_vertices"].numpy()[0], default["rest_bone_heads"].numpy()[0]
 
     # close the wrist: a centre vertex fanned over the boundary loop, skinned to the wrist
     loop = _boundary_loop(faces)
@@ -171,7 +168,7 @@ def build_hand_asset(n_samples: int = 512, seed: int = 0, cache_dir: str | None 
     # fingertip vertices: furthest along the distal phalanx among the vertices it dominates
     dominant = w21.argmax(axis=1)
     tips = []
-    for f_idx, bone in enumerate(DISTAL_BONES):
+    for bone in DISTAL_BONES:
         idx = np.flatnonzero(dominant == bone)
         dip = MANO_HEADS.index(bone)
         d = v_template[idx].mean(axis=0) - j_template[dip]

@@ -143,7 +143,8 @@ class HandModel(torch.nn.Module):
     def forward(self, hand_pose=None, betas=None, global_orient=None, transl=None) -> HandOutput:
         """Pose hands; every argument optional (zeros) and broadcast from batch 1. See the module docstring."""
         n_pose = self.num_pca_comps if self.use_pca else 45
-        B = max([1] + [torch.as_tensor(x).reshape(-1, torch.as_tensor(x).shape[-1]).shape[0] for x in (hand_pose, betas, global_orient, transl) if x is not None])
+        given = [torch.as_tensor(x) for x in (hand_pose, betas, global_orient, transl) if x is not None]
+        B = max([1] + [x.reshape(-1, x.shape[-1]).shape[0] for x in given])
         hand_pose = self._batch(hand_pose, n_pose, "hand_pose", B)
         betas = self._batch(betas, NUM_BETAS, "betas", B)
         global_orient = self._batch(global_orient, 3, "global_orient", B)

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from graspkit.errors import InputError, SchemaError
-from graspkit.meshio import atomic_path, write_bytes_atomic
+from graspkit.meshio import save_npz_atomic, write_bytes_atomic
 
 SCHEMA = "graspkit.grasps"
 SCHEMA_VERSION = 1
@@ -85,10 +85,7 @@ class GraspSet:
             arrays = {"schema": np.array(SCHEMA), "schema_version": np.array(SCHEMA_VERSION), "params": self.params,
                       "hand_model": np.array(json.dumps(self.hand_model)), "grasp_type": np.array(self.grasp_type)}
             arrays.update({f"metric_{k}": np.asarray(v, dtype=np.float64) for k, v in self.metrics.items()})
-            with atomic_path(path) as tmp:
-                with open(tmp, "wb") as f:
-                    np.savez_compressed(f, **arrays)
-            return path
+            return save_npz_atomic(path, arrays)
         raise InputError(f"{path}: grasp files are .json or .npz")
 
     @classmethod
