@@ -144,3 +144,25 @@ def test_eval_command_on_samples(tmp_path):
     rows = (tmp_path / "eval_grasps.csv").read_text().splitlines()
     assert len(rows) == 3 and "penetration_volume_cm3[exact]" in rows[0]
     assert (tmp_path / "hand_press.eval.json.prov.json").is_file()
+
+
+def test_eval_times_a_sampler_command(tmp_path):
+    import sys
+
+    script = tmp_path / "sampler.py"
+    script.write_text(
+        "import sys, numpy as np, trimesh, torch\n"
+        "from graspkit.hand import HandModel\nfrom graspkit.synth.init import initial_placements\n"
+        "obj, out, n = sys.argv[1], sys.argv[2], int(sys.argv[3])\n"
+        "gs = initial_placements(trimesh.load(obj), HandModel(dtype=torch.float64), n, np.random.default_rng(0))\n"
+        "gs.save(out + '/grasps.json')\n"
+    )
+    res = run_cli(["eval", "--sampler", f"{sys.executable} {script} {{object}} {{out}} {{n}}", "--n", "3", "--object", SAMPLES / "mug.obj",
+                   "--no-strict", "--no-sim", "--protocol", "exact", "-o", tmp_path / "out", "--json"])
+    assert res.exit_code == 0, res.stdout
+    summary = json.loads(res.stdout[res.stdout.index("{"):])
+    t = summary["time[sampler]"]
+    assert t["n_grasps"] == 3 and t["batch_s"] > 0 and t["per_grasp_s"] == pytest.approx(t["batch_s"] / 3) and t["warm_up_excluded"]
+    assert summary["n_grasps"] == 3
+    bad = run_cli(["eval", "--sampler", "false", "--object", SAMPLES / "mug.obj", "-o", tmp_path / "bad"])
+    assert bad.exit_code == 2

@@ -57,14 +57,49 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     return {"grasps": len(records)}
 
 
+def _run_sampler(template: str, obj: str, n: int, out_dir: Path) -> tuple[Path, dict]:
+    """Run a sampler command twice (a warm-up into a scratch folder, then the timed run into out_dir/sampled).
+
+    The template names ``{object}`` (the object file), ``{out}`` (a folder to write grasp files into) and ``{n}``.
+    Returns the folder and {"batch_s", "per_grasp_s", "n_grasps", "command"}.
+    """
+    import shlex
+    import subprocess
+    import tempfile
+
+    from graspkit.hand.params import GraspSet
+
+    def run(folder: Path) -> float:
+        folder.mkdir(parents=True, exist_ok=True)
+        cmd = template.format(object=shlex.quote(str(obj)), out=shlex.quote(str(folder)), n=n)
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, shell=True, capture_output=True, text=True)
+        dt = time.perf_counter() - t0
+        if proc.returncode != 0:
+            raise usage_error(f"sampler command failed ({proc.returncode}): {cmd}: {proc.stderr.strip()[-300:]}")
+        return dt
+
+    with tempfile.TemporaryDirectory(prefix="graspkit-warmup-") as warm:
+        run(Path(warm))  # warm-up: imports, caches, JIT; excluded from the timing
+    folder = out_dir / "sampled"
+    dt = run(folder)
+    files = [p for p in sorted(folder.rglob("*")) if p.suffix.lower() in GRASP_SUFFIXES and not p.name.endswith(".prov.json")]
+    n_grasps = sum(len(GraspSet.load(p)) for p in files)
+    if n_grasps == 0:
+        raise usage_error(f"the sampler wrote no grasp files into {folder}")
+    return folder, {"batch_s": dt, "per_grasp_s": dt / n_grasps, "n_grasps": n_grasps, "command": template, "warm_up_excluded": True}
+
+
 def command(
-    inputs: Annotated[list[str], typer.Argument(help="Grasp files (.json/.npz) or hand meshes: files, folders, globs.", show_default=False)],
     obj: Annotated[str, typer.Option("--object", help="The object mesh the grasps hold.", show_default=False)],
+    inputs: Annotated[Optional[list[str]], typer.Argument(help="Grasp files (.json/.npz) or hand meshes: files, folders, globs.", show_default=False)] = None,
     protocols: Annotated[Optional[list[str]], typer.Option("--protocol", help="Penetration protocols: exact, dvq, gtta; repeat. Default all.")] = None,
     no_sim: Annotated[bool, typer.Option("--no-sim", help="Skip the gtta simulation.")] = False,
     no_strict: Annotated[bool, typer.Option("--no-strict", help="Skip the six-direction strict hold test.")] = False,
     hand: Annotated[str, typer.Option("--hand", help="Hand model of grasp files: 'bundled' or 'mano:PATH'.")] = "bundled",
     seed: Annotated[int, typer.Option("--seed", help="K-means seed.")] = 0,
+    sampler: Annotated[Optional[str], typer.Option("--sampler", help="Shell command that writes grasp files: {object}, {out}, {n} are filled in; timed after a warm-up run, its grasps evaluated.")] = None,
+    n: Annotated[int, typer.Option("--n", help="With --sampler: grasps to ask for ({n}).", min=1)] = 20,
     units: c.Units = c.UnitsChoice.auto,
     out_dir: c.OutDir = c.DEFAULT_OUT,
     force: c.Force = False,
@@ -86,10 +121,17 @@ def command(
     config = {"volume_protocols": protos, "simulate_gtta": not no_sim, "simulate_strict": not no_strict, "seed": seed,
               "cache_dir": str(out_dir / ".cache")}
     suffixes = (*GRASP_SUFFIXES, *MESH_SUFFIXES)
+    timing = None
+    inputs = list(inputs or [])
+    if sampler:
+        folder, timing = _run_sampler(sampler, obj, n, out_dir)
+        inputs.append(str(folder))
+    if not inputs:
+        raise usage_error("give grasp files or --sampler")
     code = run_batch("eval", inputs, suffixes, lambda it: [it.output(out_dir, SUFFIX)], _worker,
                      {"object": obj, "units": units.value, "hand": hand, "config": config},
                      **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet or as_json, False))
-    summary = _aggregate(inputs, suffixes, out_dir, obj, seed)
+    summary = _aggregate(inputs, suffixes, out_dir, obj, seed, timing)
     if as_json:
         sys.stdout.write(json.dumps(summary, indent=2) + "\n")
     elif not quiet:
@@ -97,7 +139,7 @@ def command(
     raise typer.Exit(code)
 
 
-def _aggregate(inputs, suffixes, out_dir: Path, obj: str, seed: int) -> dict:
+def _aggregate(inputs, suffixes, out_dir: Path, obj: str, seed: int, timing: dict | None = None) -> dict:
     import csv
 
     import numpy as np
@@ -123,6 +165,8 @@ def _aggregate(inputs, suffixes, out_dir: Path, obj: str, seed: int) -> dict:
             params += doc["params"]
             keypoints += doc["keypoints"]
     summary = {"object": obj, **aggregate(records, np.array(params) if params else None, np.array(keypoints) if keypoints else None, seed)}
+    if timing:
+        summary["time[sampler]"] = timing
     out_dir.mkdir(parents=True, exist_ok=True)
     write_bytes_atomic(out_dir / "eval_summary.json", (json.dumps(summary, indent=2) + "\n").encode())
     if rows:
