@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 
 from graspkit import __version__
-from graspkit.cli import contact, doctor, eval, export, hand, info, render, smooth, voxelize
+from graspkit.cli import contact, doctor, eval, export, hand, info, render, smooth, synth, voxelize
 from graspkit.cli._batch import setup_logging
 
 app = typer.Typer(
@@ -42,6 +42,7 @@ app.command("render")(render.command)
 app.command("export")(export.command)
 app.command("hand")(hand.command)
 app.command("eval")(eval.command)
+app.command("synth")(synth.command)
 app.command("info")(info.command)
 app.command("doctor")(doctor.command)
 

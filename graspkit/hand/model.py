@@ -140,8 +140,12 @@ class HandModel(torch.nn.Module):
             raise InputError(f"{name} must be (B, {n}), got {tuple(x.shape)}")
         return x.expand(B, n) if x.shape[0] == 1 and B > 1 else x
 
-    def forward(self, hand_pose=None, betas=None, global_orient=None, transl=None) -> HandOutput:
-        """Pose hands; every argument optional (zeros) and broadcast from batch 1. See the module docstring."""
+    def forward(self, hand_pose=None, betas=None, global_orient=None, transl=None, vertex_ids: torch.Tensor | None = None) -> HandOutput:
+        """Pose hands; every argument optional (zeros) and broadcast from batch 1. See the module docstring.
+
+        ``vertex_ids`` (K,) long: skin only these vertices (``vertices`` is then (B, K, 3) and has no faces; keypoints are
+        still exact), for optimisers that need a subset of the surface.
+        """
         n_pose = self.num_pca_comps if self.use_pca else 45
         given = [torch.as_tensor(x) for x in (hand_pose, betas, global_orient, transl) if x is not None]
         B = max([1] + [x.reshape(-1, x.shape[-1]).shape[0] for x in given])
@@ -166,6 +170,15 @@ class HandModel(torch.nn.Module):
             feat = (rot[:, 1:] - eye).reshape(B, -1)  # (B, 135)
             v_shaped = v_shaped + torch.einsum("bp,vdp->bvd", feat, self.posedirs)
         joints, T = lbs.rigid_transforms(rot, j_rest, self.parents)
+        if vertex_ids is not None:
+            ids = torch.cat([torch.as_tensor(vertex_ids, dtype=torch.long), self.tips])
+            sub = lbs.skin_vertices(v_shaped[:, ids], self.weights[ids], T) + transl[:, None]
+            joints = joints + transl[:, None]
+            if self.side == "left" and self.asset.meta.get("side", "right") == "right":
+                sub, joints = sub @ self.mirror, joints @ self.mirror
+            K = len(ids) - 5
+            keypoints = torch.cat([joints, sub[:, K:]], dim=1)[:, self.keypoint_order]
+            return HandOutput(sub[:, :K], joints, keypoints, torch.zeros(0, 3, dtype=torch.long))
         verts = lbs.skin_vertices(v_shaped, self.weights, T)
         verts = verts + transl[:, None]
         joints = joints + transl[:, None]

@@ -26,12 +26,18 @@ class InitConfig:
     grasp_types: tuple[str, ...] = ("medium_wrap", "power_sphere", "large_diameter", "precision", "tripod", "pinch")
     #: Shape coefficients of the hand (0: the mean hand).
     betas: tuple[float, ...] = ()
+    #: Roll the hand so the fingers run across the object's major axis (they wrap around its girth); random roll when
+    #: False or where the approach is along that axis.
+    wrap_major_axis: bool = True
+    #: Random roll jitter around the wrapping direction, radians (+-25 degrees).
+    roll_jitter: float = 0.44
 
 
-def _rotation_palm_to(normal: np.ndarray, roll: float) -> np.ndarray:
-    """(3, 3) rotation taking the hand's palm normal (-z) to -normal and its finger axis (+x) to a tangent at ``roll``."""
+def _rotation_palm_to(normal: np.ndarray, roll: float, ref: np.ndarray | None = None) -> np.ndarray:
+    """(3, 3) rotation taking the hand's palm normal (-z) to -normal and its finger axis (+x) to a tangent at ``roll``
+    from the tangent ``normal x ref`` (``ref``: the object's major axis, or any axis not along the normal)."""
     n = normal / np.linalg.norm(normal)
-    a = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
+    a = ref if ref is not None and np.linalg.norm(np.cross(n, ref)) > 0.3 else (np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0]))
     t1 = np.cross(n, a)
     t1 /= np.linalg.norm(t1)
     t2 = np.cross(n, t1)
@@ -54,6 +60,8 @@ def initial_placements(mesh, model, n: int, rng: np.random.Generator, config: In
     if unknown:
         raise InputError(f"unknown grasp types {unknown}; the hand has {model.canonical_pose_names}")
     hull = mesh.convex_hull
+    hv = np.asarray(hull.vertices)
+    major = np.linalg.svd(hv - hv.mean(axis=0), full_matrices=False)[2][0]  # the object's longest principal axis
     pts, fidx = hull.sample(n, return_index=True, seed=int(rng.integers(2**31)))
     normals = hull.face_normals[fidx]
     asset = model.asset
@@ -71,7 +79,11 @@ def initial_placements(mesh, model, n: int, rng: np.random.Generator, config: In
             out = model(hand_pose=torch.as_tensor(pose, dtype=model.v_template.dtype)[None],
                         betas=torch.as_tensor(betas, dtype=model.v_template.dtype)[None])
         palm_c = out.vertices[0, palm_prior].numpy().astype(np.float64).mean(axis=0)
-        R = _rotation_palm_to(normals[i], rng.uniform(0, 2 * np.pi))
+        if cfg.wrap_major_axis:
+            roll = rng.choice([0.0, np.pi]) + rng.uniform(-cfg.roll_jitter, cfg.roll_jitter)
+            R = _rotation_palm_to(normals[i], roll, major)
+        else:
+            R = _rotation_palm_to(normals[i], rng.uniform(0, 2 * np.pi))
         target = pts[i] + cfg.standoff_m * normals[i]
         transl = target - (R @ (palm_c - j0) + j0)  # global_orient rotates about the rest wrist joint J0
         params[i] = np.concatenate([betas, Rotation.from_matrix(R).as_rotvec(), pose, transl])

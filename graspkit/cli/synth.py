@@ -1,0 +1,88 @@
+"""graspkit synth: optimise and physically validate grasps on each object (the slow, high-quality path)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from graspkit.batch import BatchInput
+from graspkit.cli import _common as c
+from graspkit.cli._batch import run_batch, usage_error
+
+SUFFIX = ".grasps.json"
+
+
+def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
+    import numpy as np
+
+    from graspkit.errors import MeshError
+    from graspkit.meshio import load_mesh, save_mesh
+    from graspkit.provenance import write_sidecar
+    from graspkit.synth.optimize import SynthConfig, synthesize
+
+    t0 = time.perf_counter()
+    lm = load_mesh(item.path, units=opts["units"])
+    mesh = lm.require_mesh()
+    if not lm.watertight:
+        raise MeshError(f"{item.path}: not watertight; synthesis needs a closed object (its signed distance field)")
+    cfg = SynthConfig(**opts["config"])
+    res = synthesize(mesh, opts["n"], seed=opts["seed"], config=cfg, cache_dir=opts["cache_dir"])
+    out = res.all_grasps if opts["keep_failed"] else res.grasps
+    if out is None:
+        from graspkit.hand import HandModel, hand_model_info
+        from graspkit.hand.params import GraspSet
+
+        out = GraspSet(np.zeros((0, 61)), hand_model_info(HandModel()), [], {})
+    out.save(outputs[0])
+    if opts["meshes"] and len(out):
+        import torch
+
+        from graspkit.hand import HandModel
+
+        model = HandModel(dtype=torch.float64)
+        p = torch.as_tensor(out.params)
+        with torch.no_grad():
+            posed = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+        for i in range(len(out)):
+            save_mesh(model.to_trimesh(posed, i), outputs[0].with_name(outputs[0].name.replace(SUFFIX, f".hand_{i:03d}.ply")))
+    extra = {"n_candidates": res.n_candidates, "n_accepted": res.n_accepted, "reject_reasons": res.reject_reasons,
+             "seconds_optimise": res.seconds_optimise, "seconds_validate": res.seconds_validate}
+    write_sidecar(outputs[0], [item.path], config=cfg, seed=opts["seed"], wall_time_s=time.perf_counter() - t0, command=opts["command"],
+                  extra=extra)
+    return {"accepted": res.n_accepted, "candidates": res.n_candidates, "yield_pct": 100.0 * res.n_accepted / max(res.n_candidates, 1),
+            "s_per_candidate": (res.seconds_optimise + res.seconds_validate) / max(res.n_candidates, 1)}
+
+
+def command(
+    inputs: c.Inputs,
+    n: Annotated[int, typer.Option("-n", help="Candidate grasps to optimise per object.", min=1)] = 32,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of placements, contacts and noise.")] = 0,
+    iterations: Annotated[int, typer.Option("--iterations", help="Optimiser iterations.", min=1)] = 300,
+    grasp_types: Annotated[Optional[list[str]], typer.Option("--type", help="Grasp types to draw (default: chosen from the object's size); repeat.")] = None,
+    no_hold: Annotated[bool, typer.Option("--no-hold", help="Accept without the six-direction strict hold test.")] = False,
+    keep_failed: Annotated[bool, typer.Option("--keep-failed", help="Write every candidate, with an 'accepted' metric.")] = False,
+    meshes: Annotated[bool, typer.Option("--meshes", help="Also write a PLY hand mesh per written grasp.")] = False,
+    units: c.Units = c.UnitsChoice.auto,
+    out_dir: c.OutDir = c.DEFAULT_OUT,
+    force: c.Force = False,
+    skip_existing: c.SkipExisting = False,
+    jobs: c.Jobs = 1,
+    quiet: c.Quiet = False,
+    as_json: c.AsJson = False,
+) -> None:
+    """Synthesize grasps on each object: optimise -n candidates, validate (penetration, contact, physics), write OUT/NAME.grasps.json."""
+    from graspkit.meshio import MESH_SUFFIXES
+    from graspkit.synth.optimize import TYPE_CONTACTS
+
+    bad = [t for t in grasp_types or [] if t not in TYPE_CONTACTS]
+    if bad:
+        raise usage_error(f"unknown --type {', '.join(bad)}; use {', '.join(TYPE_CONTACTS)}")
+    config = {"iterations": iterations, "require_hold": not no_hold, "grasp_types": tuple(grasp_types) if grasp_types else None}
+    code = run_batch("synth", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _worker,
+                     {"units": units.value, "n": n, "seed": seed, "config": config, "keep_failed": keep_failed, "meshes": meshes,
+                      "cache_dir": str(out_dir / ".cache")},
+                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json))
+    raise typer.Exit(code)

@@ -1,0 +1,303 @@
+"""optimize
+========
+
+Grasp synthesis by optimising a differentiable energy (after DexGraspNet and Liu et al. 2021, sized for a CPU;
+``../shared/notes/grasp-synthesis.md`` section 3), then validating every result in physics.
+
+Energy per grasp (all lengths in mm inside the energy so the weights are comparable):
+
+* ``dis``: SmoothL1 of the object SDF at the chosen contact vertices towards -1.5 mm (slightly inside: a squeeze);
+* ``fc``: force closure, ||sum n_i||^2 + ||sum (x_i - c)/L x n_i||^2 with unit object normals n_i at the contacts;
+* ``pen``: hand points inside the object (sum of depths, SDF grid); ``opn``: object points inside the hand's capsules;
+* ``spen``: self-collision between capsules of different fingers; ``lim``: joint-limit hinge (rad^2);
+* ``prior``: squared anatomical distance to the grasp type's canonical pose, sigma ``prior_sigma_rad``.
+
+Schedule: Adam with a cosine learning-rate decay and annealed Gaussian noise on the pose (a Langevin-flavoured
+exploration) for the first ``noise_frac`` of the iterations. Contacts are drawn per grasp from the palmar pads of the
+fingers the grasp type uses (plus palm pads for power grasps) and kept fixed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from graspkit.hand.anatomy import limit_violation, pose_to_angles
+from graspkit.hand.asset import FINGER_JOINTS, FINGERS
+
+#: Fingers (and palm) in contact per grasp type (Feix taxonomy; the thumb always opposes).
+TYPE_CONTACTS = {
+    "medium_wrap": ("thumb", "index", "middle", "ring", "little", "palm"),
+    "power_sphere": ("thumb", "index", "middle", "ring", "little", "palm"),
+    "large_diameter": ("thumb", "index", "middle", "ring", "little", "palm"),
+    "disk": ("thumb", "index", "middle", "ring", "little"),
+    "precision": ("thumb", "index", "middle", "ring"),
+    "tripod": ("thumb", "index", "middle"),
+    "pinch": ("thumb", "index"),
+    "lateral_pinch": ("thumb", "index"),
+}
+
+
+@dataclass
+class SynthConfig:
+    """Weights and schedule of the optimiser (defaults tuned on YCB-sized objects on this 2-core CPU)."""
+
+    #: Adam iterations.
+    iterations: int = 300
+    #: Initial Adam learning rate (radians for rotations and pose; translation is optimised in decimetres).
+    lr: float = 0.01
+    #: Energy weights.
+    w_dis: float = 5.0
+    w_fc: float = 20.0
+    w_pen: float = 2.0
+    w_opn: float = 0.5
+    w_spen: float = 1.0
+    w_lim: float = 200.0
+    w_prior: float = 0.5
+    #: Contact target: SDF at the contacts, mm (negative: inside; a 1.5 mm squeeze, the notes advise 2-5 mm "tightening",
+    #: since the physics test holds the hand static and only pre-squeezed contacts press on the object).
+    contact_target_mm: float = -1.5
+    #: Standard deviation of the type prior around the canonical pose, radians (notes: 0.15-0.3).
+    prior_sigma_rad: float = 0.3
+    #: Annealed exploration noise: initial std (radians) and the fraction of iterations it lasts.
+    noise_std: float = 0.01
+    noise_frac: float = 0.5
+    #: Object SDF grid resolution (cells per axis) and margin, metres.
+    sdf_resolution: int = 64
+    sdf_margin: float = 0.05
+    #: Hand vertices used for penetration (every k-th vertex) and object surface samples.
+    hand_stride: int = 2
+    object_points: int = 1024
+    #: Initial palm stand-off from the hull, metres, and pose noise, radians.
+    init_standoff_m: float = 0.015
+    init_pose_noise: float = 0.1
+    #: Acceptance: deepest hand vertex inside the object (cm), exact penetration volume (cm^3), strict hold test.
+    max_depth_cm: float = 0.3
+    max_volume_cm3: float = 2.0
+    require_hold: bool = True
+    #: Grasp types drawn for this object (None: from its size, see ``types_for_object``).
+    grasp_types: tuple[str, ...] | None = None
+
+
+def types_for_object(extents: np.ndarray) -> tuple[str, ...]:
+    """Grasp types by size (notes 3.2): minor extent < 3 cm pinch/precision; 3-7 cm tripod/precision; else power."""
+    minor = float(np.sort(extents)[0])
+    if minor < 0.03:
+        return ("pinch", "lateral_pinch", "precision", "tripod")
+    if minor < 0.07:
+        return ("tripod", "precision", "medium_wrap", "power_sphere")
+    return ("medium_wrap", "large_diameter", "power_sphere", "disk")
+
+
+@dataclass
+class SynthResult:
+    """Optimised and validated grasps of one object."""
+
+    grasps: object  # GraspSet of the accepted grasps (metrics inside)
+    n_candidates: int
+    n_accepted: int
+    reject_reasons: dict = field(default_factory=dict)
+    seconds_optimise: float = 0.0
+    seconds_validate: float = 0.0
+    all_grasps: object | None = None  # every candidate, accepted or not, with an "accepted" metric
+
+
+def contact_distance(sd_mm: torch.Tensor, mask: torch.Tensor, target_mm: float) -> torch.Tensor:
+    """(B,) SmoothL1 (beta 1 mm) of the contacts' SDF (B, K) in mm towards ``target_mm``, masked (B, K)."""
+    loss = torch.nn.functional.smooth_l1_loss(sd_mm, torch.full_like(sd_mm, target_mm), reduction="none")
+    return (loss * mask.to(sd_mm.dtype)).sum(1)
+
+
+def force_closure(x: torch.Tensor, n: torch.Tensor, center: torch.Tensor, size: float) -> torch.Tensor:
+    """(B,) ||sum n_i||^2 + ||sum ((x_i - c) / L) x n_i||^2 for contacts x (B, K, 3) with unit normals n (B, K, 3); masked
+    contacts carry n = 0. Zero when equal normal forces balance in net force and torque."""
+    r = (x - center) / size
+    return n.sum(1).square().sum(-1) + torch.cross(r, n, dim=-1).sum(1).square().sum(-1)
+
+
+class _Problem:
+    """Per-object, per-hand structures of the energy."""
+
+    def __init__(self, model, mesh, cfg: SynthConfig, rng: np.random.Generator):
+        from graspkit.synth.geometry import CapsuleProxy, SDFGrid
+
+        dt = model.v_template.dtype
+        self.model, self.cfg = model, cfg
+        self.sdf = SDFGrid.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), cfg.sdf_resolution, cfg.sdf_margin, dtype=dt)
+        self.center = torch.as_tensor(mesh.bounds.mean(axis=0), dtype=dt)
+        self.size = float(mesh.extents.max())
+        pts, _ = mesh.sample(cfg.object_points, return_index=True, seed=int(rng.integers(2**31)))
+        self.obj_points = torch.as_tensor(pts, dtype=dt)
+        self.caps = CapsuleProxy.from_model(model)
+        a = model.asset
+        self.hand_ids = torch.arange(0, model.num_vertices, cfg.hand_stride)
+        dom = a.weights.argmax(1)
+        prior = a.contact_prior
+        self.candidates = {}
+        for f_idx, finger in enumerate(FINGERS):
+            distal = FINGER_JOINTS[finger][2]
+            c = prior[(a.parts[prior] == f_idx + 1) & (dom[prior] == distal)]
+            self.candidates[finger] = c if len(c) else prior[a.parts[prior] == f_idx + 1]
+        self.candidates["palm"] = prior[a.parts[prior] == 0]
+        # capsule pairs on different fingers (the last four capsules are the palm's, left out)
+        finger_of = torch.arange(15) // 3
+        self.pairs = torch.tensor([(i, j) for i in range(15) for j in range(i + 1, 15) if finger_of[i] != finger_of[j]])
+
+    def contacts_for(self, types: list[str], rng: np.random.Generator) -> torch.Tensor:
+        """(B, 6) vertex ids (repeated when a type has fewer than 6 contacts) and (B, 6) mask."""
+        ids, mask = np.zeros((len(types), 6), dtype=np.int64), np.zeros((len(types), 6), dtype=bool)
+        for b, t in enumerate(types):
+            fingers = TYPE_CONTACTS[t]
+            for k, f in enumerate(fingers):
+                ids[b, k] = rng.choice(self.candidates[f])
+                mask[b, k] = True
+        return torch.as_tensor(ids), torch.as_tensor(mask)
+
+    def normals(self, x: torch.Tensor, eps: float = 1e-3) -> torch.Tensor:
+        """(B, K, 3) unit outward normals of the SDF by central differences (differentiable in x)."""
+        e = torch.eye(3, dtype=x.dtype) * eps
+        g = torch.stack([(self.sdf(x + e[k]) - self.sdf(x - e[k])) / (2 * eps) for k in range(3)], dim=-1)
+        return torch.nn.functional.normalize(g, dim=-1, eps=1e-9)
+
+    def energy(self, hp, go, tr, contact_ids, contact_mask, type_pose) -> dict[str, torch.Tensor]:
+        cfg = self.cfg
+        B = hp.shape[0]
+        ids = torch.cat([self.hand_ids, contact_ids.reshape(-1).unique()])
+        out = self.model(hand_pose=hp, global_orient=go, transl=tr, vertex_ids=ids)
+        hv = out.vertices[:, : len(self.hand_ids)]
+        lookup = {int(v): i for i, v in enumerate(ids.tolist())}
+        cidx = torch.tensor([[lookup[int(v)] for v in row] for row in contact_ids.tolist()])
+        x = torch.gather(out.vertices, 1, cidx[..., None].expand(B, cidx.shape[1], 3))  # (B, 6, 3)
+        m = contact_mask.to(hp.dtype)
+        sd_c = self.sdf(x) * 1000.0  # mm
+        e_dis = contact_distance(sd_c, contact_mask, cfg.contact_target_mm)
+        e_fc = force_closure(x, self.normals(x) * m[..., None], self.center, self.size)
+        e_pen = torch.relu(-self.sdf(hv) * 1000.0).sum(1)
+        tips = out.keypoints[:, [4, 8, 12, 16, 20]]
+        a, b = self.caps.segments(out.joints, tips)
+        e_opn = torch.relu(-self.caps.signed_distance(self.obj_points.expand(B, -1, -1), a, b) * 1000.0).sum(1)
+        mids = torch.stack([a, 0.5 * (a + b), b], dim=2)[:, :15]  # (B, 15, 3, 3) three spheres per finger capsule
+        pa, pb = mids[:, self.pairs[:, 0]], mids[:, self.pairs[:, 1]]  # (B, P, 3, 3)
+        d = (pa[:, :, :, None] - pb[:, :, None]).norm(dim=-1)  # (B, P, 3, 3)
+        rr = (self.caps.radius[self.pairs[:, 0]] + self.caps.radius[self.pairs[:, 1]])[None, :, None, None]
+        e_spen = torch.relu(rr - d).sum((1, 2, 3)) * 1000.0
+        frames, limits = self.model.asset.joint_frames, self.model.asset.limits
+        e_lim = limit_violation(hp, frames, limits)
+        ang = pose_to_angles(hp - type_pose, frames)
+        e_prior = (ang / cfg.prior_sigma_rad).square().sum((-1, -2))
+        terms = {"dis": e_dis, "fc": e_fc, "pen": e_pen, "opn": e_opn, "spen": e_spen, "lim": e_lim, "prior": e_prior}
+        terms["total"] = (cfg.w_dis * e_dis + cfg.w_fc * e_fc + cfg.w_pen * e_pen + cfg.w_opn * e_opn + cfg.w_spen * e_spen
+                          + cfg.w_lim * e_lim + cfg.w_prior * e_prior)
+        return terms
+
+
+def optimise(problem: _Problem, grasps, rng: np.random.Generator, log_every: int = 0) -> tuple[np.ndarray, dict]:
+    """Optimise a GraspSet of initial placements; returns (N, 61) parameters and the final energy terms (numpy)."""
+    cfg = problem.cfg
+    model = problem.model
+    dt = model.v_template.dtype
+    p = torch.as_tensor(grasps.params, dtype=dt)
+    hp = (p[:, 13:58] + torch.as_tensor(rng.normal(size=(len(p), 45)) * cfg.init_pose_noise, dtype=dt)).clone().requires_grad_()
+    go = p[:, 10:13].clone().requires_grad_()
+    tr_dm = (p[:, 58:61] * 10).clone().requires_grad_()  # decimetres: a comparable step size to radians
+    type_pose = torch.stack([model.canonical_pose(t) for t in grasps.grasp_type]).to(dt)
+    cids, cmask = problem.contacts_for(grasps.grasp_type, rng)
+    opt = torch.optim.Adam([hp, go, tr_dm], lr=cfg.lr)
+    gen = torch.Generator().manual_seed(int(rng.integers(2**31)))
+    for it in range(cfg.iterations):
+        for g_ in opt.param_groups:
+            g_["lr"] = cfg.lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * it / cfg.iterations)))
+        opt.zero_grad()
+        terms = problem.energy(hp, go, tr_dm / 10, cids, cmask, type_pose)
+        terms["total"].sum().backward()
+        opt.step()
+        if it < cfg.noise_frac * cfg.iterations:
+            scale = cfg.noise_std * (1 - it / (cfg.noise_frac * cfg.iterations))
+            with torch.no_grad():
+                hp.add_(torch.randn(hp.shape, generator=gen, dtype=dt) * scale)
+    with torch.no_grad():
+        terms = problem.energy(hp, go, tr_dm / 10, cids, cmask, type_pose)
+    params = torch.cat([p[:, :10], go.detach(), hp.detach(), tr_dm.detach() / 10], dim=1).numpy().astype(np.float64)
+    return params, {k: v.numpy() for k, v in terms.items()}
+
+
+def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, model=None, cache_dir: str | None = None,
+               progress=None) -> SynthResult:
+    """Synthesize ``n`` candidate grasps on ``mesh`` (metres, closed), validate them, return the accepted ones.
+
+    ``progress(stage, done, total)`` is called as work advances (for the CLI's progress bar).
+    """
+    from graspkit.hand import HandModel
+    from graspkit.hand.params import GraspSet
+    from graspkit.metrics.penetration import contact_flags, penetration
+    from graspkit.metrics.simulate import ObjectDecomposition, SimulationError, gtta_displacement, strict_test
+    from graspkit.synth.init import InitConfig, initial_placements
+
+    cfg = config or SynthConfig()
+    model = model or HandModel(dtype=torch.float32)
+    rng = np.random.default_rng(seed)
+    types = cfg.grasp_types or types_for_object(mesh.extents)
+    t0 = time.perf_counter()
+    problem = _Problem(model, mesh, cfg, rng)
+    init = initial_placements(mesh, model, n, rng, InitConfig(standoff_m=cfg.init_standoff_m, grasp_types=tuple(types)))
+    params, terms = optimise(problem, init, rng)
+    t_opt = time.perf_counter() - t0
+    if progress:
+        progress("optimised", n, n)
+    t1 = time.perf_counter()
+    p = torch.as_tensor(params, dtype=torch.float64)
+    model64 = HandModel(asset=model.asset, dtype=torch.float64)
+    with torch.no_grad():
+        out = model64(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+    faces = out.faces.numpy()
+    v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    decomposition = ObjectDecomposition(v, f, cache_dir)
+    cache: dict = {}
+    metrics = {k: np.full(n, np.nan) for k in ("penetration_volume_cm3[exact]", "penetration_depth_cm[exact]", "sim_displacement_cm[gtta]",
+                                                "holds[strict]", "contact[gtta]", "accepted", "energy")}
+    reasons = {"penetration": 0, "no_contact": 0, "does_not_hold": 0, "simulation_failed": 0}
+    for i in range(n):
+        hv = out.vertices[i].numpy()
+        pen = penetration(hv, faces, v, f, "exact", True, cache)
+        metrics["penetration_volume_cm3[exact]"][i] = pen.volume_cm3
+        metrics["penetration_depth_cm[exact]"][i] = pen.depth_cm
+        metrics["energy"][i] = float(terms["total"][i])
+        contact = contact_flags(hv, v, f, None, cache)["gtta"]
+        metrics["contact[gtta]"][i] = contact
+        ok = True
+        if pen.depth_cm > cfg.max_depth_cm or pen.volume_cm3 > cfg.max_volume_cm3:
+            reasons["penetration"] += 1
+            ok = False
+        elif not contact:
+            reasons["no_contact"] += 1
+            ok = False
+        if ok:
+            try:
+                metrics["sim_displacement_cm[gtta]"][i] = gtta_displacement(hv, faces, decomposition) * 100
+            except SimulationError:
+                reasons["simulation_failed"] += 1
+                ok = False
+        if ok and cfg.require_hold:
+            s = strict_test(hv, faces, decomposition)
+            metrics["holds[strict]"][i] = s.holds
+            if s.failed:
+                reasons["simulation_failed"] += 1
+                ok = False
+            elif not s.holds:
+                reasons["does_not_hold"] += 1
+                ok = False
+        metrics["accepted"][i] = ok
+        if progress:
+            progress("validated", i + 1, n)
+    t_val = time.perf_counter() - t1
+    from graspkit.hand import hand_model_info
+
+    everything = GraspSet(params, hand_model_info(model), list(init.grasp_type), metrics)
+    keep = metrics["accepted"] == 1
+    accepted = GraspSet(params[keep], hand_model_info(model), [t for t, k in zip(init.grasp_type, keep) if k],
+                        {k: a[keep] for k, a in metrics.items()}) if keep.any() else None
+    return SynthResult(accepted, n, int(keep.sum()), reasons, t_opt, t_val, everything)

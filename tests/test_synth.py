@@ -1,0 +1,79 @@
+"""Grasp synthesis: energy terms against hand-computed values, the optimiser lowers the energy, validation is real."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from graspkit.hand import HandModel
+from graspkit.synth.geometry import CapsuleProxy, SDFGrid
+from graspkit.synth.init import InitConfig, initial_placements
+from graspkit.synth.optimize import SynthConfig, _Problem, contact_distance, force_closure, optimise, synthesize, types_for_object
+
+
+def test_contact_distance_smooth_l1():
+    sd = torch.tensor([[-0.5, 0.5, 3.0]])  # mm
+    m = torch.tensor([[True, True, False]])
+    # |0| -> 0; |1.0| at beta 1 -> 0.5 * 1^2 = 0.5; the masked 3 mm contact is ignored
+    assert contact_distance(sd, m, -0.5).item() == pytest.approx(0.5)
+    assert contact_distance(torch.tensor([[2.5]]), torch.tensor([[True]]), -0.5).item() == pytest.approx(3.0 - 0.5)  # |x| - 0.5
+
+
+def test_force_closure_antipodal_vs_same_side():
+    c = torch.zeros(3)
+    x = torch.tensor([[[0.05, 0, 0], [-0.05, 0, 0]]])
+    n_out = x / 0.05  # outward normals of a sphere
+    assert force_closure(x, n_out, c, 0.1).item() == pytest.approx(0.0, abs=1e-12)
+    same = torch.tensor([[[0.05, 0, 0], [0.05, 0.001, 0]]])
+    n_same = torch.tensor([[[1.0, 0, 0], [1.0, 0, 0]]])
+    # net force (2, 0, 0) -> 4; torque: r2 x n = (0.5, 0.01, 0) x (1, 0, 0) = (0, 0, -0.01) -> 1e-4
+    assert force_closure(same, n_same, c, 0.1).item() == pytest.approx(4.0 + 1e-4, rel=1e-6)
+
+
+def test_sdf_grid_and_capsules():
+    s = trimesh.creation.icosphere(4, 0.05)
+    g = SDFGrid.from_mesh(s.vertices, s.faces, 48, 0.03, dtype=torch.float64)
+    pts = torch.tensor([[0.02, 0, 0], [0.07, 0, 0], [0, 0.0, -0.06], [0.2, 0, 0]], dtype=torch.float64)
+    assert torch.allclose(g(pts), torch.tensor([-0.03, 0.02, 0.01, 0.15], dtype=torch.float64), atol=1.5e-3)  # off the kink at the centre
+    model = HandModel(dtype=torch.float64)
+    caps = CapsuleProxy.from_model(model)
+    assert len(caps.radius) == 19 and (caps.radius > 0.003).all() and (caps.radius < 0.03).all()
+    out = model()
+    a, b = caps.segments(out.joints, out.keypoints[:, [4, 8, 12, 16, 20]])
+    # the hand's own joints lie inside its capsules, a point 10 cm away does not
+    assert (caps.signed_distance(out.joints, a, b) < 0).all()
+    assert caps.signed_distance(torch.tensor([[[0.0, 0.0, 0.3]]], dtype=torch.float64), a, b).item() > 0.2
+
+
+def test_types_for_object_by_size():
+    assert "pinch" in types_for_object(np.array([0.2, 0.05, 0.02]))
+    assert "medium_wrap" in types_for_object(np.array([0.2, 0.08, 0.08]))
+
+
+def test_optimiser_lowers_the_energy():
+    box = trimesh.creation.box((0.06, 0.06, 0.12))
+    model = HandModel()
+    cfg = SynthConfig(iterations=40)
+    rng = np.random.default_rng(0)
+    problem = _Problem(model, box, cfg, rng)
+    init = initial_placements(box, model, 4, rng, InitConfig(standoff_m=0.015, grasp_types=("medium_wrap",)))
+    cids, cmask = problem.contacts_for(init.grasp_type, np.random.default_rng(1))
+    p = torch.as_tensor(init.params, dtype=torch.float32)
+    tp = torch.stack([model.canonical_pose(t) for t in init.grasp_type])
+    before = problem.energy(p[:, 13:58], p[:, 10:13], p[:, 58:61], cids, cmask, tp)["total"]
+    params, terms = optimise(problem, init, np.random.default_rng(1))
+    assert terms["total"].mean() < 0.7 * before.mean().item()
+    assert params.shape == (4, 61) and np.isfinite(params).all()
+
+
+def test_synthesize_validates_with_real_physics(tmp_path):
+    box = trimesh.creation.box((0.05, 0.05, 0.10))
+    res = synthesize(box, 2, seed=0, config=SynthConfig(iterations=20, require_hold=True), cache_dir=str(tmp_path))
+    m = res.all_grasps.metrics
+    assert res.n_candidates == 2 and sum(res.reject_reasons.values()) + res.n_accepted == 2
+    assert np.isfinite(m["penetration_volume_cm3[exact]"]).all() and np.isfinite(m["penetration_depth_cm[exact]"]).all()
+    # an accepted grasp passed every gate: penetration bounds, contact and the strict hold test
+    for i in np.flatnonzero(m["accepted"] == 1):
+        assert m["penetration_depth_cm[exact]"][i] <= 0.3 and m["holds[strict]"][i] == 1 and m["contact[gtta]"][i] == 1
