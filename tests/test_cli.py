@@ -17,7 +17,7 @@ HEAVY = ("torch", "open3d", "pxr", "pybullet", "pyrender")
 
 @pytest.mark.parametrize("args", [["--help"], ["voxelize", "--help"], ["contact", "--help"], ["smooth", "--help"],
                                   ["render", "--help"], ["export", "--help"], ["info", "--help"], ["doctor", "--help"],
-                                  ["hand", "--help"], ["eval", "--help"]])
+                                  ["hand", "--help"], ["eval", "--help"], ["synth", "--help"]])
 def test_help_imports_no_heavy_module(args):
     code = (
         "import sys\nfrom graspkit.cli.main import app\n"
@@ -166,3 +166,21 @@ def test_eval_times_a_sampler_command(tmp_path):
     assert summary["n_grasps"] == 3
     bad = run_cli(["eval", "--sampler", "false", "--object", SAMPLES / "mug.obj", "-o", tmp_path / "bad"])
     assert bad.exit_code == 2
+
+
+def test_synth_command_writes_grasps_with_metrics(tmp_path):
+    from graspkit.hand.params import GraspSet
+
+    box = trimesh.creation.box((0.05, 0.05, 0.10))
+    box.export(tmp_path / "box.obj")
+    res = run_cli(["synth", tmp_path / "box.obj", "-n", "2", "--iterations", "10", "--keep-failed", "--meshes", "-o", tmp_path / "out", "--json"])
+    assert res.exit_code == 0, res.stdout
+    gs = GraspSet.load(tmp_path / "out" / "box.grasps.json")
+    assert len(gs) == 2 and "penetration_volume_cm3[exact]" in gs.metrics and "accepted" in gs.metrics
+    assert (tmp_path / "out" / "box.hand_001.ply").is_file()
+    prov = json.loads((tmp_path / "out" / "box.grasps.json.prov.json").read_text())
+    assert prov["n_candidates"] == 2 and prov["seed"] == 0
+    # an open mesh is refused with a one-line error, the batch reports it
+    s = trimesh.creation.icosphere(2, 0.04)
+    trimesh.Trimesh(s.vertices, s.faces[:-4]).export(tmp_path / "open.obj")
+    assert run_cli(["synth", tmp_path / "open.obj", "-n", "1", "-o", tmp_path / "o2", "-q"]).exit_code == 1
