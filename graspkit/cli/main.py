@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 
 from graspkit import __version__
-from graspkit.cli import contact, doctor, eval, export, hand, info, render, smooth, synth, voxelize
+from graspkit.cli import contact, deform, doctor, eval, export, hand, info, render, smooth, synth, voxelize
 from graspkit.cli._batch import setup_logging
 
 app = typer.Typer(
@@ -38,6 +38,7 @@ def main(
 app.command("voxelize")(voxelize.command)
 app.command("contact")(contact.command)
 app.command("smooth")(smooth.command)
+app.command("deform")(deform.command)
 app.command("render")(render.command)
 app.command("export")(export.command)
 app.command("hand")(hand.command)

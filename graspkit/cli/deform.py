@@ -1,0 +1,73 @@
+"""graspkit deform: press a hand into a soft object (Deformation Graph or surface ARAP; FEM comes next)."""
+
+from __future__ import annotations
+
+import time
+from enum import Enum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from graspkit.batch import BatchInput
+from graspkit.cli import _common as c
+from graspkit.cli._batch import run_batch, usage_error
+
+WRITABLE = (".obj", ".ply", ".stl", ".off", ".glb")
+
+
+class MethodChoice(str, Enum):
+    graph = "graph"
+    arap = "arap"
+
+
+def _outputs(item: BatchInput, out_dir: Path) -> list[Path]:
+    suffix = item.path.suffix.lower() if item.path.suffix.lower() in WRITABLE else ".ply"
+    return [item.output(out_dir, ".deformed" + suffix)]
+
+
+def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
+    import numpy as np
+    import trimesh
+
+    from graspkit.deform.api import DeformConfig, deform_object
+    from graspkit.meshio import load_mesh, save_mesh
+    from graspkit.provenance import write_sidecar
+
+    t0 = time.perf_counter()
+    obj = load_mesh(item.path, units=opts["units"], repair=False).require_mesh()  # vertex order kept
+    hand = load_mesh(opts["hand"], units=opts["units"]).require_mesh()
+    cfg = DeformConfig(method=opts["method"], smooth=opts["smooth"])
+    res = deform_object(np.asarray(obj.vertices), np.asarray(obj.faces), np.asarray(hand.vertices), np.asarray(hand.faces), cfg)
+    save_mesh(trimesh.Trimesh(res.vertices, obj.faces, process=False), outputs[0])
+    metrics = {"n_constraints": res.n_constraints, "contact_residual_mm": res.contact_residual_mm, "max_displacement_mm": res.max_displacement_mm,
+               "solve_s": res.seconds}
+    write_sidecar(outputs[0], [item.path, opts["hand"]], config=cfg, wall_time_s=time.perf_counter() - t0, command=opts["command"],
+                  extra={"metrics": metrics})
+    return metrics
+
+
+def command(
+    inputs: Annotated[list[str], typer.Argument(help="Object meshes (files, folders, globs), then the HAND mesh last.", show_default=False)],
+    method: Annotated[MethodChoice, typer.Option("--method", help="graph: Deformation Graph (Sumner 2007); arap: libigl surface ARAP.")] = MethodChoice.graph,
+    smooth: Annotated[bool, typer.Option("--smooth", help="Taubin-smooth the displaced region afterwards.")] = False,
+    units: c.Units = c.UnitsChoice.auto,
+    out_dir: c.OutDir = c.DEFAULT_OUT,
+    force: c.Force = False,
+    skip_existing: c.SkipExisting = False,
+    jobs: c.Jobs = 1,
+    quiet: c.Quiet = False,
+    as_json: c.AsJson = False,
+) -> None:
+    """Deform each OBJECT where HAND presses into it: OUT/NAME.deformed.EXT (same vertex order and faces as the input)."""
+    from graspkit.meshio import MESH_SUFFIXES
+
+    if len(inputs) < 2:
+        raise usage_error("give one or more OBJECTs and then the HAND mesh")
+    *objects, hand = inputs
+    if not Path(hand).is_file():
+        raise usage_error(f"{hand}: the HAND mesh (last argument) is not a file")
+    code = run_batch("deform", objects, MESH_SUFFIXES, lambda it: _outputs(it, out_dir), _worker,
+                     {"units": units.value, "hand": hand, "method": method.value, "smooth": smooth},
+                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json))
+    raise typer.Exit(code)

@@ -1,0 +1,47 @@
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+from scipy.spatial.transform import Rotation
+
+from conftest import SAMPLES, run_cli
+from graspkit.deform.arap import deform_arap
+from graspkit.deform.graph import GraphConfig, deform_graph
+from graspkit.deform.targets import contact_targets
+
+
+def test_deformation_graph_reproduces_a_rigid_motion():
+    s = trimesh.creation.icosphere(3, 0.05)
+    R, t = Rotation.from_rotvec([0.1, -0.2, 0.3]).as_matrix(), np.array([0.01, -0.02, 0.005])
+    moved = s.vertices @ R.T + t
+    idx = np.arange(0, len(s.vertices), 7)
+    out = deform_graph(s.vertices, idx, moved[idx], GraphConfig(n_nodes=60, w_anchor=0.0, iterations=8))
+    assert np.abs(out - moved).max() < 1e-6
+
+
+def test_targets_lie_on_the_hand_and_arap_meets_them():
+    toy = trimesh.load(SAMPLES / "toy.obj", process=False)
+    hand = trimesh.load(SAMPLES / "hand.ply", process=False)
+    ct = contact_targets(toy.vertices, toy.faces, hand.vertices, hand.faces)
+    assert len(ct.indices) > 100
+    dist = np.abs(trimesh.proximity.signed_distance(hand, ct.targets))
+    assert np.percentile(dist, 95) < 1e-3  # the ray hits lie on the hand surface
+    out = deform_arap(toy.vertices, toy.faces, ct.indices, ct.targets)
+    assert np.abs(out[ct.indices] - ct.targets).max() < 1e-9
+    far = np.linalg.norm(toy.vertices - ct.targets.mean(0), axis=1) > 0.15
+    assert np.linalg.norm(out[far] - toy.vertices[far], axis=1).max() < 1e-3  # the far side stays put
+    # the press pushes the belly in (towards +y, away from the hand), by up to the contact depth
+    d = out[ct.indices] - toy.vertices[ct.indices]
+    assert (d[:, 1] > 0).mean() > 0.9 and np.linalg.norm(d, axis=1).max() < 0.03
+
+
+def test_deform_command_each_method(tmp_path):
+    for method in ("graph", "arap"):
+        res = run_cli(["deform", SAMPLES / "toy.obj", SAMPLES / "hand.ply", "--method", method, "-o", tmp_path / method, "-q"])
+        assert res.exit_code == 0
+        out = trimesh.load(tmp_path / method / "toy.deformed.obj", process=False)
+        src = trimesh.load(SAMPLES / "toy.obj", process=False)
+        assert out.vertices.shape == src.vertices.shape and np.array_equal(out.faces, src.faces)
+        moved = np.linalg.norm(out.vertices - src.vertices, axis=1)
+        assert 0.004 < moved.max() < 0.03, method
+    assert run_cli(["deform", SAMPLES / "toy.obj", "-o", tmp_path]).exit_code == 2
