@@ -2,9 +2,9 @@ from __future__ import annotations
 
 import numpy as np
 import trimesh
+from conftest import SAMPLES, run_cli
 from scipy.spatial.transform import Rotation
 
-from conftest import SAMPLES, run_cli
 from graspkit.deform.arap import deform_arap
 from graspkit.deform.graph import GraphConfig, deform_graph
 from graspkit.deform.targets import contact_targets

@@ -129,7 +129,8 @@ def test_bad_shapes_raise():
 
 def test_vertex_subset_matches_full_forward(model64):
     g = torch.Generator().manual_seed(3)
-    hp, go, t = torch.randn(2, 45, generator=g, dtype=torch.float64) * 0.3, torch.randn(2, 3, generator=g, dtype=torch.float64), torch.randn(2, 3, generator=g, dtype=torch.float64)
+    hp = torch.randn(2, 45, generator=g, dtype=torch.float64) * 0.3
+    go, t = torch.randn(2, 3, generator=g, dtype=torch.float64), torch.randn(2, 3, generator=g, dtype=torch.float64)
     ids = torch.arange(0, model64.num_vertices, 7)
     full, sub = model64(hp, None, go, t), model64(hp, None, go, t, vertex_ids=ids)
     assert torch.allclose(sub.vertices, full.vertices[:, ids]) and torch.allclose(sub.keypoints, full.keypoints)
