@@ -72,28 +72,30 @@ def deform_graph(vertices: np.ndarray, constraint_idx: np.ndarray, targets: np.n
     edges = edges[edges[:, 0] != edges[:, 1]]
     cidx, cw = vidx[constraint_idx], vw[constraint_idx]
     x = np.concatenate([np.tile(np.eye(3).ravel(), (N, 1)), np.zeros((N, 3))], axis=1)  # (N, 12): A row-major, t
-    A_col = lambda j, k: 12 * j + np.array([k, 3 + k, 6 + k])  # noqa: E731  indices of column k of A_j
     for _ in range(cfg.iterations):
         A = x[:, :9].reshape(N, 3, 3)
         t = x[:, 9:]
         rows, cols, vals, res = [], [], [], []
         r0 = 0
-        # E_rot: column orthonormality, 6 residuals per node
+        # E_rot: column orthonormality, 6 residuals per node (3 dot products of column pairs, 3 squared norms - 1)
         s = np.sqrt(cfg.w_rot)
-        for j in range(N):
-            c = [A[j][:, k] for k in range(3)]
-            for a, b in ((0, 1), (0, 2), (1, 2)):
-                res.append(s * c[a] @ c[b])
-                rows += [r0] * 6
-                cols += list(A_col(j, a)) + list(A_col(j, b))
-                vals += list(s * c[b]) + list(s * c[a])
-                r0 += 1
-            for a in range(3):
-                res.append(s * (c[a] @ c[a] - 1))
-                rows += [r0] * 3
-                cols += list(A_col(j, a))
-                vals += list(2 * s * c[a])
-                r0 += 1
+        nodes = np.arange(N)
+        for a, b in ((0, 1), (0, 2), (1, 2)):
+            ca, cb = A[:, :, a], A[:, :, b]  # (N, 3)
+            ridx = r0 + nodes
+            res.append(s * (ca * cb).sum(1))
+            for i in range(3):
+                rows += [ridx, ridx]
+                cols += [12 * nodes + 3 * i + a, 12 * nodes + 3 * i + b]
+                vals += [s * cb[:, i], s * ca[:, i]]
+            r0 += N
+        for a in range(3):
+            ca = A[:, :, a]
+            ridx = r0 + nodes
+            res.append(s * ((ca * ca).sum(1) - 1))
+            for i in range(3):
+                rows.append(ridx), cols.append(12 * nodes + 3 * i + a), vals.append(2 * s * ca[:, i])
+            r0 += N
         # E_reg: neighbours agree, 3 residuals per directed edge
         s = np.sqrt(cfg.w_reg)
         j, kk = edges[:, 0], edges[:, 1]
