@@ -17,7 +17,7 @@ HEAVY = ("torch", "open3d", "pxr", "pybullet", "pyrender")
 
 @pytest.mark.parametrize("args", [["--help"], ["voxelize", "--help"], ["contact", "--help"], ["smooth", "--help"],
                                   ["render", "--help"], ["export", "--help"], ["info", "--help"], ["doctor", "--help"],
-                                  ["hand", "--help"], ["eval", "--help"], ["synth", "--help"], ["deform", "--help"]])
+                                  ["hand", "--help"], ["eval", "--help"], ["synth", "--help"], ["deform", "--help"], ["eval-deform", "--help"]])
 def test_help_imports_no_heavy_module(args):
     code = (
         "import sys\nfrom graspkit.cli.main import app\n"
@@ -184,3 +184,14 @@ def test_synth_command_writes_grasps_with_metrics(tmp_path):
     s = trimesh.creation.icosphere(2, 0.04)
     trimesh.Trimesh(s.vertices, s.faces[:-4]).export(tmp_path / "open.obj")
     assert run_cli(["synth", tmp_path / "open.obj", "-n", "1", "-o", tmp_path / "o2", "-q"]).exit_code == 1
+
+
+def test_eval_deform_command(tmp_path):
+    res = run_cli(["deform", SAMPLES / "toy.obj", SAMPLES / "hand.ply", "--method", "arap", "-o", tmp_path, "-q"])
+    assert res.exit_code == 0
+    res = run_cli(["eval-deform", tmp_path / "toy.deformed.obj", SAMPLES / "toy.obj", "--rest", SAMPLES / "toy.obj", "--hand", SAMPLES / "hand.ply",
+                   "--json", "-o", tmp_path / "t.json"])
+    assert res.exit_code == 0
+    rows = json.loads(res.stdout[res.stdout.index("{"):])
+    arap, rest = rows[str(tmp_path / "toy.deformed.obj")], rows[str(SAMPLES / "toy.obj")]
+    assert arap["contact_distance_mm"] < rest["contact_distance_mm"] and rest["chamfer_noncontact_mm"] == 0.0

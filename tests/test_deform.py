@@ -45,3 +45,21 @@ def test_deform_command_each_method(tmp_path):
         moved = np.linalg.norm(out.vertices - src.vertices, axis=1)
         assert 0.004 < moved.max() < 0.03, method
     assert run_cli(["deform", SAMPLES / "toy.obj", "-o", tmp_path]).exit_code == 2
+
+
+def test_deformation_metrics_on_known_cases():
+    from graspkit.metrics.deformation import deformation_metrics
+
+    toy = trimesh.load(SAMPLES / "toy.obj", process=False)
+    hand = trimesh.load(SAMPLES / "hand.ply", process=False)
+    none = deformation_metrics(toy.vertices, toy.faces, toy.vertices, hand.vertices, hand.faces, gt_v=toy.vertices)
+    assert none["chamfer_noncontact_mm"] == 0.0 and none["gt_error_max_mm"] == 0.0
+    assert none["penetration_max_mm"] > 5.0  # undeformed: the hand is 8-10 mm inside
+    ct = contact_targets(toy.vertices, toy.faces, hand.vertices, hand.faces)
+    pressed = toy.vertices.copy()
+    pressed[ct.indices] = ct.targets
+    m = deformation_metrics(toy.vertices, toy.faces, pressed, hand.vertices, hand.faces, gt_v=toy.vertices)
+    assert m["contact_distance_mm"] < 0.5 and m["contact_ratio_pct"] == 100.0
+    assert m["contact_distance_mm"] < none["contact_distance_mm"]
+    assert m["chamfer_noncontact_mm"] == 0.0  # only contact vertices moved
+    assert m["gt_error_max_mm"] > 5.0
