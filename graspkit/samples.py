@@ -91,8 +91,8 @@ def make_toy(segments: int = 64) -> "trimesh.Trimesh":
 
 #: The sample press: the bundled hand in its rest ("flat") pose, palm towards the toy (global_orient: +90 degrees about
 #: x maps the palm normal -z to +y), fingers across the belly, thumb up; transl found by a small search so the palm
-#: sinks 8-10 mm into the belly (the thumb tip reaches ~17 mm into the chin).
-HAND_PRESS = {"grasp": "flat", "global_orient": (np.pi / 2, 0.0, 0.0), "transl": (-0.080, -0.075, 0.080)}
+#: sinks 8-10 mm into the belly (95th percentile of the contact depth 9.6 mm, deepest 14 mm).
+HAND_PRESS = {"grasp": "flat", "global_orient": (np.pi / 2, 0.0, 0.0), "transl": (-0.070, -0.070, 0.090)}
 
 
 def make_hand_press():
