@@ -3,6 +3,7 @@
     python benchmarks/bench_hand.py [--repeats 20] [--threads N]
 
 Prints one JSON object, then a table. Target (issue): forward+backward of 256 hands under 30 ms on the 2-core machine.
+"one shape": all hands of the batch share their betas (as in synthesis), which takes the layer's two-GEMM skinning path.
 """
 
 from __future__ import annotations
@@ -55,14 +56,23 @@ def main() -> None:
             out = model(*leaves)
             (out.vertices.square().sum() + out.vertex_normals.sum()).backward()
 
-        rows.append({"batch": B, "forward_ms": round(_time(fwd, args.repeats), 3), "forward_backward_ms": round(_time(fwd_bwd, args.repeats), 3),
+        # one hand shape for the whole batch (synthesis)
+        shared_leaves = [p.clone().requires_grad_() for p in (params[0], params[1][:1], params[2], params[3])]
+
+        def fwd_bwd_shared(leaves=shared_leaves):
+            out = model(*leaves)
+            (out.vertices.square().sum() + out.keypoints.sum()).backward()
+
+        rows.append({"batch": B, "forward_backward_shared_shape_ms": round(_time(fwd_bwd_shared, args.repeats), 3),
+                     "forward_ms": round(_time(fwd, args.repeats), 3), "forward_backward_ms": round(_time(fwd_bwd, args.repeats), 3),
                      "forward_backward_with_normals_ms": round(_time(fwd_bwd_normals, args.repeats), 3)})
     result = {"benchmark": "hand_layer", "dtype": "float32", "vertices": model.num_vertices, "threads": torch.get_num_threads(),
               "torch": torch.__version__, "machine": platform.processor() or platform.machine(), "results": rows}
     print(json.dumps(result))
-    print(f"{'batch':>6} {'forward ms':>12} {'fwd+bwd ms':>12} {'+normals ms':>12}")
+    print(f"{'batch':>6} {'forward ms':>12} {'fwd+bwd ms':>12} {'+normals ms':>12} {'fwd+bwd, one shape ms':>22}")
     for r in rows:
-        print(f"{r['batch']:>6} {r['forward_ms']:>12.2f} {r['forward_backward_ms']:>12.2f} {r['forward_backward_with_normals_ms']:>12.2f}")
+        print(f"{r['batch']:>6} {r['forward_ms']:>12.2f} {r['forward_backward_ms']:>12.2f} {r['forward_backward_with_normals_ms']:>12.2f}"
+              f" {r['forward_backward_shared_shape_ms']:>22.2f}")
 
 
 if __name__ == "__main__":

@@ -134,3 +134,18 @@ def test_vertex_subset_matches_full_forward(model64):
     ids = torch.arange(0, model64.num_vertices, 7)
     full, sub = model64(hp, None, go, t), model64(hp, None, go, t, vertex_ids=ids)
     assert torch.allclose(sub.vertices, full.vertices[:, ids]) and torch.allclose(sub.keypoints, full.keypoints)
+
+
+def test_shared_shape_path_matches_general_path(model64):
+    from graspkit.hand import lbs
+
+    g = torch.Generator().manual_seed(5)
+    hp = torch.randn(3, 45, generator=g, dtype=torch.float64) * 0.3
+    b = torch.randn(1, 10, generator=g, dtype=torch.float64)
+    fast = model64(hand_pose=hp, betas=b)  # one shape for the batch: the two-GEMM path
+    slow = model64(hand_pose=hp, betas=b.expand(3, 10).clone() + 0.0)  # per-hand rows (equal values): the general path
+    assert torch.allclose(fast.vertices, slow.vertices, atol=1e-12)
+    T = torch.eye(4, dtype=torch.float64).expand(2, 16, 4, 4).clone()
+    T[:, :, :3, 3] = torch.randn(2, 16, 3, generator=g, dtype=torch.float64)
+    v = model64.v_template
+    assert torch.allclose(lbs.skin_shared_rest(v, model64.weights, T), lbs.skin_vertices(v.expand(2, -1, -1), model64.weights, T), atol=1e-12)

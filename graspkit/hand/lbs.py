@@ -93,3 +93,18 @@ def vertex_normals(verts: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
     src = fn[:, :, None, :].expand(B, faces.shape[0], 3, 3).reshape(-1, 3)  # (B * 3F, 3)
     vn = torch.zeros(B * V, 3, dtype=verts.dtype, device=verts.device).index_add(0, idx, src)
     return torch.nn.functional.normalize(vn.reshape(B, V, 3), dim=-1, eps=1e-12)
+
+
+def skin_shared_rest(v_rest: torch.Tensor, weights: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
+    """LBS when every hand of the batch has the same rest vertices (one shape, no pose correctives): two GEMMs.
+
+    v_rest (V, 3), weights (V, J), transforms (B, J, 4, 4) -> (B, V, 3). Uses
+    ``v'_i = sum_jc (w_vj v_vc) R_bjic + sum_j w_vj t_bji``, so the (V, J*3) matrix ``w_vj v_vc`` is built once and the batch
+    is a single (V, J*3) @ (J*3, B*3) product: no per-vertex blended matrix is ever formed.
+    """
+    B, J = transforms.shape[:2]
+    V = v_rest.shape[0]
+    P = (weights[:, :, None] * v_rest[:, None, :]).reshape(V, J * 3)  # (V, J*3)
+    R = transforms[:, :, :3, :3].permute(1, 3, 0, 2).reshape(J * 3, B * 3)  # [(j, c), (b, i)] = R_bjic
+    t = transforms[:, :, :3, 3].permute(1, 0, 2).reshape(J, B * 3)  # [j, (b, i)]
+    return (P @ R + weights @ t).reshape(V, B, 3).transpose(0, 1)

@@ -98,7 +98,8 @@ class HandModel(torch.nn.Module):
         self.register_buffer("shapedirs", t(asset.shapedirs[:, :, :NUM_BETAS]))  # (V, 3, K)
         self.register_buffer("j_template", t(asset.j_template))  # (J, 3)
         self.register_buffer("jointdirs", t(asset.jointdirs[:, :, :NUM_BETAS]))  # (J, 3, K)
-        self.register_buffer("weights", t(asset.weights))  # (V, J)
+        w = np.asarray(asset.weights, dtype=np.float64)
+        self.register_buffer("weights", t(w / w.sum(axis=1, keepdims=True)))  # (V, J), rows sum to 1 in this dtype
         self.register_buffer("posedirs", t(asset.posedirs) if asset.posedirs is not None else None)  # (V, 3, 135)
         faces = torch.as_tensor(asset.faces, dtype=torch.long)
         self.register_buffer("faces", faces if side == "right" else faces[:, [0, 2, 1]].contiguous())
@@ -150,6 +151,7 @@ class HandModel(torch.nn.Module):
         given = [torch.as_tensor(x) for x in (hand_pose, betas, global_orient, transl) if x is not None]
         B = max([1] + [x.reshape(-1, x.shape[-1]).shape[0] for x in given])
         hand_pose = self._batch(hand_pose, n_pose, "hand_pose", B)
+        shared_shape = betas is None or torch.as_tensor(betas).reshape(-1, NUM_BETAS).shape[0] == 1
         betas = self._batch(betas, NUM_BETAS, "betas", B)
         global_orient = self._batch(global_orient, 3, "global_orient", B)
         transl = self._batch(transl, 3, "transl", B)
@@ -172,15 +174,22 @@ class HandModel(torch.nn.Module):
         joints, T = lbs.rigid_transforms(rot, j_rest, self.parents)
         if vertex_ids is not None:
             ids = torch.cat([torch.as_tensor(vertex_ids, dtype=torch.long), self.tips])
-            sub = lbs.skin_vertices(v_shaped[:, ids], self.weights[ids], T) + transl[:, None]
+            if shared_shape and self.posedirs is None:
+                sub = lbs.skin_shared_rest(v_shaped[0, ids], self.weights[ids], T) + transl[:, None]
+            else:
+                sub = lbs.skin_vertices(v_shaped[:, ids], self.weights[ids], T) + transl[:, None]
             joints = joints + transl[:, None]
             if self.side == "left" and self.asset.meta.get("side", "right") == "right":
                 sub, joints = sub @ self.mirror, joints @ self.mirror
             K = len(ids) - 5
             keypoints = torch.cat([joints, sub[:, K:]], dim=1)[:, self.keypoint_order]
             return HandOutput(sub[:, :K], joints, keypoints, torch.zeros(0, 3, dtype=torch.long))
-        verts = lbs.skin_vertices(v_shaped, self.weights, T)
-        verts = verts + transl[:, None]
+        # the weights sum to 1, so adding transl to every joint's transform adds it to every vertex (no (B, V, 3) pass)
+        T = torch.cat([T[..., :3, :3], (T[..., :3, 3] + transl[:, None])[..., None]], dim=-1)
+        if shared_shape and self.posedirs is None:
+            verts = lbs.skin_shared_rest(v_shaped[0], self.weights, T)  # one rest shape: the two-GEMM path
+        else:
+            verts = lbs.skin_vertices(v_shaped, self.weights, T)
         joints = joints + transl[:, None]
         if self.side == "left" and self.asset.meta.get("side", "right") == "right":
             verts = verts @ self.mirror
