@@ -36,6 +36,16 @@ def usage_error(message: str) -> typer.Exit:
     return typer.Exit(code=2)
 
 
+def split_objects_and_hand(inputs: list[str]) -> tuple[list[str], str]:
+    """``OBJECT... HAND`` arguments: the objects and the hand mesh (last), or a usage error."""
+    if len(inputs) < 2:
+        raise usage_error("give one or more OBJECTs and then the HAND mesh")
+    *objects, hand = inputs
+    if not Path(hand).is_file():
+        raise usage_error(f"{hand}: the HAND mesh (last argument) is not a file")
+    return objects, hand
+
+
 def setup_logging(quiet: bool, verbose: bool = False) -> None:
     from rich.logging import RichHandler
 

@@ -11,7 +11,7 @@ import typer
 
 from graspkit.batch import BatchInput
 from graspkit.cli import _common as c
-from graspkit.cli._batch import run_batch, usage_error
+from graspkit.cli._batch import run_batch, split_objects_and_hand
 
 
 class MethodChoice(str, Enum):
@@ -89,11 +89,7 @@ def command(
     """Quantify how HAND penetrates each OBJECT: OUT/OBJ.contact.npz (per-vertex depths and masks, every level) and OUT/OBJ.contact.ply (coloured by depth)."""
     from graspkit.meshio import MESH_SUFFIXES
 
-    if len(inputs) < 2:
-        raise usage_error("give one or more OBJECTs and then the HAND mesh")
-    *objects, hand = inputs
-    if not Path(hand).is_file():
-        raise usage_error(f"{hand}: the HAND mesh (last argument) is not a file")
+    objects, hand = split_objects_and_hand(inputs)
     code = run_batch(
         "contact", objects, (*MESH_SUFFIXES, ".npz"), lambda it: _outputs(it, out_dir), _worker,
         {"units": units.value, "hand": hand, "method": method.value, "threshold": threshold},

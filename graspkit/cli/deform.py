@@ -11,7 +11,7 @@ import typer
 
 from graspkit.batch import BatchInput
 from graspkit.cli import _common as c
-from graspkit.cli._batch import run_batch, usage_error
+from graspkit.cli._batch import run_batch, split_objects_and_hand
 
 WRITABLE = (".obj", ".ply", ".stl", ".off", ".glb")
 
@@ -62,11 +62,7 @@ def command(
     """Deform each OBJECT where HAND presses into it: OUT/NAME.deformed.EXT (same vertex order and faces as the input)."""
     from graspkit.meshio import MESH_SUFFIXES
 
-    if len(inputs) < 2:
-        raise usage_error("give one or more OBJECTs and then the HAND mesh")
-    *objects, hand = inputs
-    if not Path(hand).is_file():
-        raise usage_error(f"{hand}: the HAND mesh (last argument) is not a file")
+    objects, hand = split_objects_and_hand(inputs)
     code = run_batch("deform", objects, MESH_SUFFIXES, lambda it: _outputs(it, out_dir), _worker,
                      {"units": units.value, "hand": hand, "method": method.value, "smooth": smooth},
                      **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json))
