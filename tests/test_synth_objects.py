@@ -1,0 +1,32 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from graspkit.synth.objects import PROCEDURAL_KINDS, SIZE_RANGE_M, build_object, recipe_id, training_recipes
+
+
+def test_recipes_are_reproducible_and_mixed():
+    a, b = training_recipes(60, seed=3), training_recipes(60, seed=3)
+    assert a == b and training_recipes(60, seed=4) != a
+    kinds = {r["kind"] for r in a}
+    assert "random_urdf" in kinds and set(PROCEDURAL_KINDS) <= kinds
+    assert len({recipe_id(r) for r in a}) == len(a)
+    assert all(SIZE_RANGE_M[0] <= r["size_m"] <= SIZE_RANGE_M[1] for r in a)
+    assert len({r["index"] for r in training_recipes(2000) if r["kind"] == "random_urdf"}) == 500
+
+
+@pytest.mark.parametrize("kind", ("random_urdf",) + PROCEDURAL_KINDS)
+def test_every_kind_builds_a_closed_graspable_mesh(kind):
+    recipe = {"kind": kind, "size_m": 0.12, "seed": 7, **({"index": 42} if kind == "random_urdf" else {})}
+    m = build_object(recipe)
+    assert m.is_watertight and m.volume > 0
+    assert m.extents.max() == pytest.approx(0.12, rel=1e-6)
+    assert np.allclose(m.bounds.mean(axis=0), 0, atol=1e-9)
+    again = build_object(recipe)
+    assert np.array_equal(m.vertices, again.vertices)  # rebuilt exactly from the recipe
+
+
+def test_mug_and_torus_have_a_hole():
+    assert build_object({"kind": "mug", "size_m": 0.1, "seed": 0}).euler_number == 0
+    assert build_object({"kind": "torus", "size_m": 0.1, "seed": 0}).euler_number == 0
