@@ -17,7 +17,8 @@ HEAVY = ("torch", "open3d", "pxr", "pybullet", "pyrender")
 
 @pytest.mark.parametrize("args", [["--help"], ["voxelize", "--help"], ["contact", "--help"], ["smooth", "--help"],
                                   ["render", "--help"], ["export", "--help"], ["info", "--help"], ["doctor", "--help"],
-                                  ["hand", "--help"], ["eval", "--help"], ["synth", "--help"], ["deform", "--help"], ["eval-deform", "--help"]])
+                                  ["hand", "--help"], ["eval", "--help"], ["synth", "--help"], ["deform", "--help"],
+                                  ["eval-deform", "--help"], ["synth-dataset", "--help"]])
 def test_help_imports_no_heavy_module(args):
     code = (
         "import sys\nfrom graspkit.cli.main import app\n"

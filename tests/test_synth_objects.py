@@ -30,3 +30,24 @@ def test_every_kind_builds_a_closed_graspable_mesh(kind):
 def test_mug_and_torus_have_a_hole():
     assert build_object({"kind": "mug", "size_m": 0.1, "seed": 0}).euler_number == 0
     assert build_object({"kind": "torus", "size_m": 0.1, "seed": 0}).euler_number == 0
+
+
+def test_dataset_resumes_without_duplicates_or_gaps(tmp_path):
+    import json
+
+    from conftest import run_cli
+
+    from graspkit.synth.dataset import read_shards
+
+    out = tmp_path / "ds"
+    args = ["synth-dataset", out, "--objects", "3", "--per-object", "1", "--shard-size", "2", "--iterations", "3", "--no-hold", "-q"]
+    assert run_cli([*args, "--max-shards", "1"]).exit_code == 0  # a run stopped after one shard
+    first = (out / "shard_00000.npz").stat().st_mtime_ns
+    assert not (out / "shard_00001.npz").exists()
+    assert run_cli(args).exit_code == 0  # resumed
+    assert (out / "shard_00000.npz").stat().st_mtime_ns == first  # finished shards are never redone
+    objects = [o["index"] for sh in read_shards(out) for o in json.loads(str(sh["objects"]))]
+    assert sorted(objects) == [0, 1, 2]  # every object exactly once
+    card = json.loads((out / "dataset_card.json").read_text())
+    assert card["shards_done"] == card["shards_total"] == 2 and card["candidates"] == 3
+    assert run_cli(["synth-dataset", out, "--objects", "4", "-q"]).exit_code == 2  # another configuration in the same folder

@@ -1,0 +1,60 @@
+"""graspkit synth-dataset: build (or resume) the sharded grasp dataset over the training object library."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from graspkit.cli._batch import err_console, usage_error
+
+
+def command(
+    out_dir: Annotated[Path, typer.Argument(help="Dataset folder (shards, dataset_card.json).", show_default=False)],
+    n_objects: Annotated[int, typer.Option("--objects", help="Training objects.", min=1)] = 500,
+    per_object: Annotated[int, typer.Option("--per-object", help="Candidates per object.", min=1)] = 32,
+    shard_size: Annotated[int, typer.Option("--shard-size", help="Objects per shard.", min=1)] = 10,
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    iterations: Annotated[int, typer.Option("--iterations", help="Optimiser iterations.", min=1)] = 300,
+    no_hold: Annotated[bool, typer.Option("--no-hold", help="Accept without the strict hold test.")] = False,
+    max_shards: Annotated[Optional[int], typer.Option("--max-shards", help="Stop after this many new shards (for slices of a long run).")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the dataset card on stdout.")] = False,
+) -> None:
+    """Synthesize grasps shard by shard; rerun the same command to resume (finished shards are kept, none is redone)."""
+    from rich.progress import Progress
+
+    from graspkit.synth.dataset import DatasetConfig, build_shard, n_shards, shard_path, write_card
+
+    cfg = DatasetConfig(n_objects=n_objects, candidates_per_object=per_object, shard_size=shard_size, seed=seed,
+                        synth={"iterations": iterations, "require_hold": not no_hold})
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cfg_file = out_dir / "dataset_config.json"
+    if cfg_file.exists():
+        old = json.loads(cfg_file.read_text())
+        from dataclasses import asdict
+
+        if old != json.loads(json.dumps(asdict(cfg))):
+            raise usage_error(f"{out_dir}: holds a dataset with another configuration ({cfg_file}); use a new folder")
+    else:
+        from dataclasses import asdict
+
+        cfg_file.write_text(json.dumps(asdict(cfg), indent=2) + "\n")
+    todo = [s for s in range(n_shards(cfg)) if not shard_path(out_dir, s).exists()]
+    if max_shards is not None:
+        todo = todo[:max_shards]
+    with Progress(console=err_console, disable=quiet or as_json) as progress:
+        task = progress.add_task("synth-dataset", total=len(todo) * cfg.shard_size)
+        for s in todo:
+            build_shard(s, cfg, out_dir, cache_dir=str(out_dir / ".cache"), progress=lambda i, n: progress.update(task, advance=1))
+            write_card(out_dir, cfg)
+    card = write_card(out_dir, cfg)
+    if as_json:
+        sys.stdout.write(json.dumps(card, indent=2) + "\n")
+    elif not quiet:
+        err_console.print(f"{out_dir}: {card['shards_done']}/{card['shards_total']} shards, {card['validated_grasps']} validated grasps from "
+                          f"{card['candidates']} candidates")
+    raise typer.Exit(0)

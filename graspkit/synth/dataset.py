@@ -1,0 +1,125 @@
+"""dataset
+=======
+
+The synthesis dataset: resumable and sharded. Objects come from the training library by recipe
+(``graspkit.synth.objects``); shard ``s`` covers exactly the objects ``[s * shard_size, (s + 1) * shard_size)`` and is
+written atomically once all of them are done, so a killed run resumes at the first missing shard with no duplicates
+and no gaps. Each shard (``shard_00000.npz``) holds per grasp: the object's index and recipe id, the 61-D parameters,
+the grasp type and the validation metrics; per object: its recipe (JSON), candidates and rejection counts.
+``dataset_card.json`` (recipe, seeds, counts, yield, metric distributions) is rewritten after every shard.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from graspkit.meshio import save_npz_atomic, write_bytes_atomic
+
+SCHEMA = "graspkit.grasp_dataset"
+SCHEMA_VERSION = 1
+
+
+@dataclass
+class DatasetConfig:
+    """What the dataset holds."""
+
+    #: Training objects (recipes ``training_recipes(n_objects, seed)``).
+    n_objects: int = 500
+    #: Candidates optimised per object.
+    candidates_per_object: int = 32
+    #: Objects per shard.
+    shard_size: int = 10
+    #: Seed of the recipes and of every object's synthesis (object i uses seed + i).
+    seed: int = 0
+    #: Synthesis settings (graspkit.synth.optimize.SynthConfig fields).
+    synth: dict = field(default_factory=dict)
+
+
+def shard_path(out_dir: Path, s: int) -> Path:
+    return out_dir / f"shard_{s:05d}.npz"
+
+
+def n_shards(cfg: DatasetConfig) -> int:
+    return -(-cfg.n_objects // cfg.shard_size)
+
+
+def build_shard(s: int, cfg: DatasetConfig, out_dir: Path, cache_dir: str | None = None, progress=None) -> Path:
+    """Synthesize every object of shard ``s`` and write it atomically; returns its path."""
+    from graspkit.synth.objects import build_object, recipe_id, training_recipes
+    from graspkit.synth.optimize import SynthConfig, synthesize
+
+    recipes = training_recipes(cfg.n_objects, cfg.seed)
+    lo, hi = s * cfg.shard_size, min((s + 1) * cfg.shard_size, cfg.n_objects)
+    params, types, obj_index, obj_rid, metrics = [], [], [], [], {}
+    per_object = []
+    for i in range(lo, hi):
+        t0 = time.perf_counter()
+        mesh = build_object(recipes[i])
+        res = synthesize(mesh, cfg.candidates_per_object, seed=cfg.seed + i, config=SynthConfig(**cfg.synth), cache_dir=cache_dir)
+        per_object.append({"index": i, "recipe": recipes[i], "recipe_id": recipe_id(recipes[i]), "candidates": res.n_candidates,
+                           "accepted": res.n_accepted, "reject_reasons": res.reject_reasons, "seconds": time.perf_counter() - t0})
+        if res.grasps is not None:
+            g = res.grasps
+            params.append(g.params)
+            types += g.grasp_type
+            obj_index += [i] * len(g)
+            obj_rid += [recipe_id(recipes[i])] * len(g)
+            for k, v in g.metrics.items():
+                metrics.setdefault(k, []).append(np.asarray(v, dtype=np.float64))
+        if progress:
+            progress(i - lo + 1, hi - lo)
+    arrays = {
+        "schema": np.array(SCHEMA), "schema_version": np.array(SCHEMA_VERSION), "shard": np.array(s),
+        "params": np.concatenate(params) if params else np.zeros((0, 61)), "grasp_type": np.array(types, dtype=str),
+        "object_index": np.array(obj_index, dtype=np.int64), "recipe_id": np.array(obj_rid, dtype=str),
+        "objects": np.array(json.dumps(per_object)), "config": np.array(json.dumps(asdict(cfg))),
+    }
+    arrays.update({f"metric_{k}": np.concatenate(v) for k, v in metrics.items()})
+    return save_npz_atomic(shard_path(out_dir, s), arrays)
+
+
+def read_shards(out_dir: Path) -> list[dict]:
+    shards = []
+    for p in sorted(out_dir.glob("shard_*.npz")):
+        with np.load(p, allow_pickle=False) as z:
+            shards.append({k: z[k] for k in z.files})
+    return shards
+
+
+def write_card(out_dir: Path, cfg: DatasetConfig) -> dict:
+    """Summarise every shard into dataset_card.json: counts, yield, rejection reasons, metric distributions."""
+    shards = read_shards(out_dir)
+    objects = [o for sh in shards for o in json.loads(str(sh["objects"]))]
+    grasps = int(sum(len(sh["params"]) for sh in shards))
+    cand = sum(o["candidates"] for o in objects)
+    reasons: dict = {}
+    for o in objects:
+        for k, v in o["reject_reasons"].items():
+            reasons[k] = reasons.get(k, 0) + v
+    dist = {}
+    keys = sorted({k for sh in shards for k in sh if k.startswith("metric_")})
+    for k in keys:
+        a = np.concatenate([sh[k] for sh in shards if k in sh])
+        a = a[np.isfinite(a)]
+        if len(a):
+            dist[k[7:]] = {"mean": float(a.mean()), "p50": float(np.percentile(a, 50)), "p90": float(np.percentile(a, 90)), "n": int(len(a))}
+    types: dict = {}
+    for sh in shards:
+        for t in sh["grasp_type"]:
+            types[str(t)] = types.get(str(t), 0) + 1
+    secs = sum(o["seconds"] for o in objects)
+    card = {
+        "schema": SCHEMA, "schema_version": SCHEMA_VERSION, "config": asdict(cfg), "recipe": "graspkit.synth.objects.training_recipes(n_objects, seed)",
+        "shards_done": len(shards), "shards_total": n_shards(cfg), "objects_done": len(objects), "objects_with_grasps": sum(o["accepted"] > 0 for o in objects),
+        "candidates": cand, "validated_grasps": grasps, "yield_pct": 100.0 * grasps / cand if cand else None,
+        "reject_reasons": reasons, "grasp_types": types, "metric_distributions": dist,
+        "seconds_total": secs, "validated_per_hour": 3600.0 * grasps / secs if secs else None,
+        "candidates_per_hour": 3600.0 * cand / secs if secs else None,
+    }
+    write_bytes_atomic(out_dir / "dataset_card.json", (json.dumps(card, indent=2) + "\n").encode())
+    return card
