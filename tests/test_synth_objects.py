@@ -51,3 +51,25 @@ def test_dataset_resumes_without_duplicates_or_gaps(tmp_path):
     card = json.loads((out / "dataset_card.json").read_text())
     assert card["shards_done"] == card["shards_total"] == 2 and card["candidates"] == 3
     assert run_cli(["synth-dataset", out, "--objects", "4", "-q"]).exit_code == 2  # another configuration in the same folder
+
+
+def test_a_failing_object_is_recorded_not_fatal(tmp_path, monkeypatch):
+    import json
+
+    import graspkit.synth.objects as objects
+    from graspkit.errors import InputError
+    from graspkit.synth.dataset import DatasetConfig, build_shard, read_shards, write_card
+
+    real = objects.build_object
+
+    def flaky(recipe, *a, **k):
+        if recipe is objects.training_recipes(2, 0)[1] or recipe == objects.training_recipes(2, 0)[1]:
+            raise InputError("recipe gave an open mesh")
+        return real(recipe, *a, **k)
+
+    monkeypatch.setattr(objects, "build_object", flaky)
+    cfg = DatasetConfig(n_objects=2, candidates_per_object=1, shard_size=2, synth={"iterations": 2, "require_hold": False})
+    build_shard(0, cfg, tmp_path)
+    objs = json.loads(str(read_shards(tmp_path)[0]["objects"]))
+    assert [o["index"] for o in objs] == [0, 1] and "error" in objs[1] and "error" not in objs[0]
+    assert write_card(tmp_path, cfg)["objects_failed"] == 1

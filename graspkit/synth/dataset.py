@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from graspkit.errors import GraspkitError
 from graspkit.meshio import save_npz_atomic, write_bytes_atomic
 
 SCHEMA = "graspkit.grasp_dataset"
@@ -59,10 +60,18 @@ def build_shard(s: int, cfg: DatasetConfig, out_dir: Path, cache_dir: str | None
     per_object = []
     for i in range(lo, hi):
         t0 = time.perf_counter()
-        mesh = build_object(recipes[i])
-        res = synthesize(mesh, cfg.candidates_per_object, seed=cfg.seed + i, config=SynthConfig(**cfg.synth), cache_dir=cache_dir)
-        per_object.append({"index": i, "recipe": recipes[i], "recipe_id": recipe_id(recipes[i]), "candidates": res.n_candidates,
-                           "accepted": res.n_accepted, "reject_reasons": res.reject_reasons, "seconds": time.perf_counter() - t0})
+        entry = {"index": i, "recipe": recipes[i], "recipe_id": recipe_id(recipes[i])}
+        try:
+            mesh = build_object(recipes[i])
+            res = synthesize(mesh, cfg.candidates_per_object, seed=cfg.seed + i, config=SynthConfig(**cfg.synth), cache_dir=cache_dir)
+        except GraspkitError as exc:  # one bad object is recorded in the shard and counted in the card, the shard goes on
+            per_object.append({**entry, "candidates": 0, "accepted": 0, "reject_reasons": {}, "error": str(exc),
+                               "seconds": time.perf_counter() - t0})
+            if progress:
+                progress(i - lo + 1, hi - lo)
+            continue
+        per_object.append({**entry, "candidates": res.n_candidates, "accepted": res.n_accepted, "reject_reasons": res.reject_reasons,
+                           "seconds": time.perf_counter() - t0})
         if res.grasps is not None:
             g = res.grasps
             params.append(g.params)
@@ -116,6 +125,7 @@ def write_card(out_dir: Path, cfg: DatasetConfig) -> dict:
     card = {
         "schema": SCHEMA, "schema_version": SCHEMA_VERSION, "config": asdict(cfg), "recipe": "graspkit.synth.objects.training_recipes(n_objects, seed)",
         "shards_done": len(shards), "shards_total": n_shards(cfg), "objects_done": len(objects), "objects_with_grasps": sum(o["accepted"] > 0 for o in objects),
+        "objects_failed": sum("error" in o for o in objects),
         "candidates": cand, "validated_grasps": grasps, "yield_pct": 100.0 * grasps / cand if cand else None,
         "reject_reasons": reasons, "grasp_types": types, "metric_distributions": dist,
         "seconds_total": secs, "validated_per_hour": 3600.0 * grasps / secs if secs else None,
