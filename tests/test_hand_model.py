@@ -123,6 +123,8 @@ def test_bad_shapes_raise():
     m = HandModel()
     with pytest.raises(InputError, match=r"hand_pose must be \(B, 45\)"):
         m(hand_pose=torch.zeros(1, 44))
+    with pytest.raises(InputError, match=r"betas must be \(B, 10\)"):
+        m(betas=torch.zeros(1, 9))
     with pytest.raises(InputError):
         m.canonical_pose("nonsense")
 

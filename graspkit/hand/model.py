@@ -151,8 +151,10 @@ class HandModel(torch.nn.Module):
         given = [torch.as_tensor(x) for x in (hand_pose, betas, global_orient, transl) if x is not None]
         B = max([1] + [x.reshape(-1, x.shape[-1]).shape[0] for x in given])
         hand_pose = self._batch(hand_pose, n_pose, "hand_pose", B)
-        shared_shape = betas is None or torch.as_tensor(betas).reshape(-1, NUM_BETAS).shape[0] == 1
-        betas = self._batch(betas, NUM_BETAS, "betas", B)
+        given_betas = betas
+        betas = self._batch(betas, NUM_BETAS, "betas", B)  # validates the shape first
+        # one row of betas for the whole batch: every hand has the same rest shape
+        shared_shape = given_betas is None or torch.as_tensor(given_betas).numel() == NUM_BETAS
         global_orient = self._batch(global_orient, 3, "global_orient", B)
         transl = self._batch(transl, 3, "transl", B)
         if self.use_pca:
