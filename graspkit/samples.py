@@ -53,40 +53,43 @@ def make_mug(segments: int = 96) -> "trimesh.Trimesh":
 TOY_SCALE = 1.4
 
 
-def _toy_solid(segments: int = 64) -> "Manifold":
-    parts = [
-        _ellipsoid((0, 0, 0.055), (0.045, 0.040, 0.055), segments),  # body
-        _ellipsoid((0, 0, 0.135), (0.036, 0.033, 0.034), segments),  # head
-        _ellipsoid((0, -0.030, 0.128), (0.016, 0.012, 0.012), 48),  # snout
-        _ellipsoid((-0.027, 0, 0.163), (0.012, 0.007, 0.012), 40),  # ears
-        _ellipsoid((0.027, 0, 0.163), (0.012, 0.007, 0.012), 40),
-        _capsule((-0.035, 0, 0.085), (-0.068, 0.004, 0.112), 0.014, 40),  # arms, raised sideways
-        _capsule((0.035, 0, 0.085), (0.068, 0.004, 0.112), 0.014, 40),
-        _capsule((-0.022, -0.005, 0.020), (-0.032, -0.030, 0.012), 0.016, 40),  # legs
-        _capsule((0.022, -0.005, 0.020), (0.032, -0.030, 0.012), 0.016, 40),
+def toy_parts() -> list:
+    """The toy's parts (graspkit.softshapes), metres, already scaled by TOY_SCALE."""
+    from graspkit.softshapes import capsule, ellipsoid
+
+    k = TOY_SCALE
+
+    def sc(p):
+        return tuple(k * c for c in p)
+
+    return [
+        ellipsoid(sc((0, 0, 0.055)), sc((0.045, 0.040, 0.055))),  # body
+        ellipsoid(sc((0, 0, 0.135)), sc((0.036, 0.033, 0.034))),  # head
+        ellipsoid(sc((0, -0.030, 0.128)), sc((0.016, 0.012, 0.012))),  # snout
+        ellipsoid(sc((-0.027, 0, 0.163)), sc((0.012, 0.007, 0.012))),  # ears
+        ellipsoid(sc((0.027, 0, 0.163)), sc((0.012, 0.007, 0.012))),
+        capsule(sc((-0.035, 0, 0.085)), sc((-0.068, 0.004, 0.112)), k * 0.014),  # arms, raised sideways
+        capsule(sc((0.035, 0, 0.085)), sc((0.068, 0.004, 0.112)), k * 0.014),
+        capsule(sc((-0.022, -0.005, 0.020)), sc((-0.032, -0.030, 0.012)), k * 0.016),  # legs
+        capsule(sc((0.022, -0.005, 0.020)), sc((0.032, -0.030, 0.012)), k * 0.016),
     ]
-    from manifold3d import Manifold, OpType
-
-    return Manifold.batch_boolean(parts, OpType.Add).scale([TOY_SCALE] * 3)
 
 
-#: Longest edge of the toy's surface after refinement, metres.
-REFINE_EDGE_M = 0.006
+#: Seams of the toy are rounded over this radius, metres.
+TOY_BLEND_M = 0.008
+#: Target edge length of the toy's surface, metres (about 10k vertices).
+TOY_EDGE_M = 0.0055
 
 
-def make_toy(segments: int = 64) -> "trimesh.Trimesh":
+def make_toy(edge_length: float = TOY_EDGE_M) -> "trimesh.Trimesh":
     """A plush teddy-like toy about 25 cm tall (body, head, snout, ears, raised arms, legs), closed; Z-up.
 
-    The union's creases are softened by a masked Taubin pass (graspkit.smooth), which keeps the surface closed.
+    A smooth union meshed from its signed distance (graspkit.softshapes): rounded seams, near-uniform triangles, and a
+    surface a tetrahedralizer accepts (no self-intersections) for ``graspkit deform --method fem``.
     """
-    from graspkit.smooth import TaubinConfig, taubin_smooth
+    from graspkit.softshapes import soft_mesh
 
-    # Long thin triangles of the hulls shade in stripes and make poor FEM surfaces: split edges longer than 6 mm.
-    mesh = to_trimesh(_toy_solid(segments).refine_to_length(REFINE_EDGE_M))
-    res = taubin_smooth(mesh, TaubinConfig(lamb=0.5, mu=0.53, iterations=8))
-    import trimesh
-
-    return trimesh.Trimesh(res.vertices, mesh.faces, process=False)
+    return soft_mesh(toy_parts(), blend=TOY_BLEND_M, edge_length=edge_length)
 
 
 #: The sample press: the bundled hand in its rest ("flat") pose, palm towards the toy (global_orient: +90 degrees about

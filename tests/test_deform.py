@@ -35,8 +35,9 @@ def test_targets_lie_on_the_hand_and_arap_meets_them():
     assert (d[:, 1] > 0).mean() > 0.9 and np.linalg.norm(d, axis=1).max() < 0.03
 
 
-def test_deform_command_each_method(tmp_path):
-    for method in ("graph", "arap"):
+def test_deform_command_each_method(tmp_path, monkeypatch):
+    monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
+    for method in ("fem", "graph", "arap"):
         res = run_cli(["deform", SAMPLES / "toy.obj", SAMPLES / "hand.ply", "--method", method, "-o", tmp_path / method, "-q"])
         assert res.exit_code == 0
         out = trimesh.load(tmp_path / method / "toy.deformed.obj", process=False)

@@ -1,4 +1,4 @@
-"""graspkit deform: press a hand into a soft object (Deformation Graph or surface ARAP; FEM comes next)."""
+"""graspkit deform: press a hand into a soft object (Neo-Hookean FEM, Deformation Graph or surface ARAP)."""
 
 from __future__ import annotations
 
@@ -17,8 +17,14 @@ WRITABLE = (".obj", ".ply", ".stl", ".off", ".glb")
 
 
 class MethodChoice(str, Enum):
+    fem = "fem"
     graph = "graph"
     arap = "arap"
+
+
+class AnchorChoice(str, Enum):
+    far = "far"
+    pull = "pull"
 
 
 def _outputs(item: BatchInput, out_dir: Path) -> list[Path]:
@@ -37,11 +43,12 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     t0 = time.perf_counter()
     obj = load_mesh(item.path, units=opts["units"], repair=False).require_mesh()  # vertex order kept
     hand = load_mesh(opts["hand"], units=opts["units"]).require_mesh()
-    cfg = DeformConfig(method=opts["method"], smooth=opts["smooth"])
+    options = {"young": opts["young"], "poisson": opts["poisson"], "anchor": opts["anchor"]} if opts["method"] == "fem" else {}
+    cfg = DeformConfig(method=opts["method"], smooth=opts["smooth"], method_options=options)
     res = deform_object(np.asarray(obj.vertices), np.asarray(obj.faces), np.asarray(hand.vertices), np.asarray(hand.faces), cfg)
     save_mesh(trimesh.Trimesh(res.vertices, obj.faces, process=False), outputs[0])
     metrics = {"n_constraints": res.n_constraints, "contact_residual_mm": res.contact_residual_mm, "max_displacement_mm": res.max_displacement_mm,
-               "solve_s": res.seconds}
+               "solve_s": res.seconds, **res.solver}
     write_sidecar(outputs[0], [item.path, opts["hand"]], config=cfg, wall_time_s=time.perf_counter() - t0, command=opts["command"],
                   extra={"metrics": metrics})
     return metrics
@@ -49,7 +56,10 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
 
 def command(
     inputs: Annotated[list[str], typer.Argument(help="Object meshes (files, folders, globs), then the HAND mesh last.", show_default=False)],
-    method: Annotated[MethodChoice, typer.Option("--method", help="graph: Deformation Graph (Sumner 2007); arap: libigl surface ARAP.")] = MethodChoice.graph,
+    method: Annotated[MethodChoice, typer.Option("--method", help="fem: Neo-Hookean FEM (needs graspkit[datagen] for TetGen, AGPL); graph: Deformation Graph (Sumner 2007); arap: libigl surface ARAP.")] = MethodChoice.graph,
+    young: Annotated[float, typer.Option("--young", help="fem: Young's modulus, Pa (only scales forces under displacement loading).", min=1e-6)] = 5.0e4,
+    poisson: Annotated[float, typer.Option("--poisson", help="fem: Poisson's ratio (0.3 foam-like, 0.45 nearly incompressible).", min=0.0, max=0.499)] = 0.3,
+    anchor: Annotated[AnchorChoice, typer.Option("--anchor", help="fem: pin rigid modes by holding the far side ('far') or a weak pull to rest ('pull').")] = "far",
     smooth: Annotated[bool, typer.Option("--smooth", help="Taubin-smooth the displaced region afterwards.")] = False,
     units: c.Units = c.UnitsChoice.auto,
     out_dir: c.OutDir = c.DEFAULT_OUT,
@@ -64,6 +74,7 @@ def command(
 
     objects, hand = split_objects_and_hand(inputs)
     code = run_batch("deform", objects, MESH_SUFFIXES, lambda it: _outputs(it, out_dir), _worker,
-                     {"units": units.value, "hand": hand, "method": method.value, "smooth": smooth},
+                     {"units": units.value, "hand": hand, "method": method.value, "smooth": smooth, "young": young, "poisson": poisson,
+                      "anchor": AnchorChoice(anchor).value},
                      **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json))
     raise typer.Exit(code)

@@ -1,8 +1,9 @@
 """api
 ===
 
-``deform_object``: one press of a hand into an object with a classical method, the contact re-check loop, and optional
-Taubin smoothing of the displaced region. Vertex order and faces of the input are kept.
+``deform_object``: one press of a hand into an object with the Neo-Hookean FEM (graspkit.deform.fem) or a classical
+method (Deformation Graph, surface ARAP), the contact re-check loop, and optional Taubin smoothing of the displaced
+region. Vertex order and faces of the input are kept.
 """
 
 from __future__ import annotations
@@ -13,7 +14,9 @@ import numpy as np
 
 from graspkit.errors import InputError
 
-METHODS = ("graph", "arap")
+METHODS = ("fem", "graph", "arap")
+#: The re-check adds vertices deeper than this inside the hand, metres (float32 distance queries).
+RECHECK_TOL_M = 1e-4
 
 
 @dataclass
@@ -23,19 +26,33 @@ class DeformConfig:
     recheck: int = 1
     #: Taubin-smooth the displaced region afterwards (the paper smooths its predicted deformation).
     smooth: bool = False
+    #: Options of the method's config (FemConfig, GraphConfig or ArapConfig fields), e.g. {"poisson": 0.4}.
     method_options: dict = field(default_factory=dict)
+    #: fem: where tet meshes are cached (default $GRASPKIT_CACHE_DIR/tets or ~/.cache/graspkit/tets).
+    cache_dir: str | None = None
 
 
 @dataclass
 class DeformResult:
     """vertices (V, 3) metres; n_constraints; contact_residual_mm (max distance of constrained vertices to targets);
-    max_displacement_mm; seconds."""
+    max_displacement_mm; seconds; solver: method-specific figures (fem: newton_steps, min_j, residual_n, n_tets)."""
 
     vertices: np.ndarray
     n_constraints: int
     contact_residual_mm: float
     max_displacement_mm: float
     seconds: float
+    solver: dict = field(default_factory=dict)
+
+
+def _weld(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Merge vertices at the same position (UV seams split them), for the tet mesh: (welded (W, 3), faces (F', 3),
+    map (V,) from input vertex to welded vertex)."""
+    welded, inverse = np.unique(v, axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    wf = inverse[f]
+    ok = (wf[:, 0] != wf[:, 1]) & (wf[:, 1] != wf[:, 2]) & (wf[:, 0] != wf[:, 2])
+    return welded, wf[ok], inverse
 
 
 def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = None) -> DeformResult:
@@ -47,28 +64,56 @@ def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = No
 
     cfg = config or DeformConfig()
     if cfg.method not in METHODS:
-        raise InputError(f"unknown deformation method {cfg.method!r}; available: {', '.join(METHODS)} (fem: not yet)")
+        raise InputError(f"unknown deformation method {cfg.method!r}; available: {', '.join(METHODS)}")
     t0 = time.perf_counter()
     v = np.asarray(obj_v, dtype=np.float64)
     f = np.asarray(obj_f, dtype=np.int64)
     ct = contact_targets(v, f, hand_v, hand_f)
     idx, tgt = ct.indices, ct.targets
 
+    solver_info: dict = {}
+    fem = None
+    if cfg.method == "fem":
+        from graspkit.deform.fem import FemConfig, NeoHookeanSolver
+        from graspkit.deform.tetmesh import tetrahedralize
+
+        wv, wf, weld = _weld(v, f)
+        fem = NeoHookeanSolver(tetrahedralize(wv, wf, cache_dir=cfg.cache_dir), FemConfig(**cfg.method_options))
+        state = {"x": None}
+
+    soft = {"idx": np.zeros(0, np.int64), "tgt": np.zeros((0, 3))}
+
     def solve(idx, tgt):
         if cfg.method == "graph":
             return deform_graph(v, idx, tgt, GraphConfig(**cfg.method_options))
-        return deform_arap(v, f, idx, tgt, ArapConfig(**cfg.method_options))
+        if cfg.method == "arap":
+            return deform_arap(v, f, idx, tgt, ArapConfig(**cfg.method_options))
+        widx, first = np.unique(weld[idx], return_index=True)  # seam copies of one vertex share its target
+        sidx, sfirst = np.unique(weld[soft["idx"]], return_index=True)
+        r = fem.press(widx, tgt[first], x0=state["x"], soft_idx=sidx, soft_targets=soft["tgt"][sfirst])
+        state["x"] = r.nodes
+        solver_info.update(newton_steps=solver_info.get("newton_steps", 0) + r.newton_steps, min_j=r.min_j, residual_n=r.residual_n,
+                           last_step_mm=r.last_step_mm, n_soft=int(len(sidx)), n_tets=int(len(fem.mesh.tets)), n_nodes=int(len(fem.mesh.nodes)))
+        return r.nodes[weld]
 
     out = solve(idx, tgt)
+    if cfg.recheck:
+        from graspkit.metrics.penetration import Solid
+
+        hand = Solid(hand_v, hand_f)
     for _ in range(cfg.recheck):
-        again = contact_targets(out, f, hand_v, hand_f)
-        new = np.setdiff1d(again.indices, idx)
-        if not len(new):
+        # a free vertex that ended inside the hand joins the constraints at its closest point on the hand surface (the
+        # contact rays of the first pass need the object's normals, which are unreliable on the deformed surface)
+        free = np.setdiff1d(np.arange(len(v)), np.concatenate([idx, soft["idx"]]))
+        inside = free[hand.signed_distance(out[free]) < -RECHECK_TOL_M]
+        if not len(inside):
             break
-        # a newly penetrating vertex is sent to where its ray meets the hand, from its rest position
-        sel = np.searchsorted(again.indices, new)
-        idx = np.concatenate([idx, new])
-        tgt = np.concatenate([tgt, v[new] + (again.targets[sel] - out[new])])
+        if cfg.method == "fem":  # FEM: soft springs, since sticking targets there can conflict with the first pass's
+            soft["idx"] = np.concatenate([soft["idx"], inside])
+            soft["tgt"] = np.concatenate([soft["tgt"], hand.closest_points(out[inside])])
+        else:
+            idx = np.concatenate([idx, inside])
+            tgt = np.concatenate([tgt, hand.closest_points(out[inside])])
         out = solve(idx, tgt)
     if cfg.smooth and len(idx):
         import trimesh
@@ -78,4 +123,4 @@ def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = No
         mesh = trimesh.Trimesh(out, f, process=False)
         out = taubin_smooth(mesh, mask=displaced_mask(v, out, 1e-4, 2, mesh)).vertices
     res = float(np.linalg.norm(out[idx] - tgt, axis=1).max() * 1000) if len(idx) else 0.0
-    return DeformResult(out, int(len(idx)), res, float(np.linalg.norm(out - v, axis=1).max() * 1000), time.perf_counter() - t0)
+    return DeformResult(out, int(len(idx)), res, float(np.linalg.norm(out - v, axis=1).max() * 1000), time.perf_counter() - t0, solver_info)
