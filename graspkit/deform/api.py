@@ -48,19 +48,25 @@ class DeformResult:
 def _weld(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Merge vertices at the same position (UV seams split them), for the tet mesh: (welded (W, 3), faces (F', 3),
     map (V,) from input vertex to welded vertex)."""
-    welded, inverse = np.unique(v, axis=0, return_inverse=True)
-    inverse = inverse.ravel()
+    _, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first)  # welded vertices in order of first appearance: without seams, the input itself
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    inverse = rank[inverse.ravel()]
+    welded = v[first[order]]
     wf = inverse[f]
     ok = (wf[:, 0] != wf[:, 1]) & (wf[:, 1] != wf[:, 2]) & (wf[:, 0] != wf[:, 2])
     return welded, wf[ok], inverse
 
 
-def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = None) -> DeformResult:
+def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = None, fem_solver=None) -> DeformResult:
+    """Press the hand (H, 3)/(G, 3) into the object (V, 3)/(F, 3), metres; ``fem_solver``: a NeoHookeanSolver already
+    built on this object's tet mesh (reused across presses), for method "fem"."""
     import time
 
     from graspkit.deform.arap import ArapConfig, deform_arap
     from graspkit.deform.graph import GraphConfig, deform_graph
-    from graspkit.deform.targets import contact_targets
+    from graspkit.deform.targets import contact_targets, untangle_targets
 
     cfg = config or DeformConfig()
     if cfg.method not in METHODS:
@@ -69,7 +75,6 @@ def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = No
     v = np.asarray(obj_v, dtype=np.float64)
     f = np.asarray(obj_f, dtype=np.int64)
     ct = contact_targets(v, f, hand_v, hand_f)
-    idx, tgt = ct.indices, ct.targets
 
     solver_info: dict = {}
     fem = None
@@ -78,9 +83,17 @@ def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = No
         from graspkit.deform.tetmesh import tetrahedralize
 
         wv, wf, weld = _weld(v, f)
-        fem = NeoHookeanSolver(tetrahedralize(wv, wf, cache_dir=cfg.cache_dir), FemConfig(**cfg.method_options))
+        if fem_solver is not None:
+            if fem_solver.mesh.n_surface != len(wv):
+                raise InputError(f"the FEM solver's mesh has {fem_solver.mesh.n_surface} surface vertices, the object {len(wv)}")
+            fem = fem_solver
+        else:
+            fem = NeoHookeanSolver(tetrahedralize(wv, wf, cache_dir=cfg.cache_dir), FemConfig(**cfg.method_options))
         state = {"x": None}
 
+    # targets that would fold the surface (or a tet) are released; the re-check pushes those vertices out of the hand
+    ct = untangle_targets(v, f, ct, tets=fem.mesh.tets if fem is not None and len(wv) == len(v) else None)
+    idx, tgt = ct.indices, ct.targets
     soft = {"idx": np.zeros(0, np.int64), "tgt": np.zeros((0, 3))}
 
     def solve(idx, tgt):
@@ -90,7 +103,8 @@ def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = No
             return deform_arap(v, f, idx, tgt, ArapConfig(**cfg.method_options))
         widx, first = np.unique(weld[idx], return_index=True)  # seam copies of one vertex share its target
         sidx, sfirst = np.unique(weld[soft["idx"]], return_index=True)
-        r = fem.press(widx, tgt[first], x0=state["x"], soft_idx=sidx, soft_targets=soft["tgt"][sfirst])
+        r = fem.press(widx, tgt[first], x0=state["x"], soft_idx=sidx, soft_targets=soft["tgt"][sfirst],
+                      max_newton=fem.cfg.recheck_newton if state["x"] is not None else None)
         state["x"] = r.nodes
         solver_info.update(newton_steps=solver_info.get("newton_steps", 0) + r.newton_steps, min_j=r.min_j, residual_n=r.residual_n,
                            last_step_mm=r.last_step_mm, n_soft=int(len(sidx)), n_tets=int(len(fem.mesh.tets)), n_nodes=int(len(fem.mesh.nodes)))

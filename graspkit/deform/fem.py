@@ -52,6 +52,8 @@ class FemConfig:
     step_tol: float = 1e-6
     #: Relative tolerance of the preconditioned CG per Newton step (inexact Newton: 1e-4 and 1e-6 land within 0.1 um).
     cg_tol: float = 1e-4
+    #: Systems with at most this many free dofs are solved by sparse LU instead of AMG-PCG.
+    direct_max_dofs: int = 6000
     #: CG iterations at most per step.
     cg_maxiter: int = 400
     #: Smallest volume ratio J accepted in the line search (elements may compress to 5 %, never invert).
@@ -62,6 +64,8 @@ class FemConfig:
     anchor_fraction: float = 0.1
     #: anchor="pull": spring stiffness per unit volume as a fraction of E / L^2.
     pull: float = 1e-3
+    #: Newton steps of a re-check solve (warm-started from the first solve, so it needs fewer).
+    recheck_newton: int = 3
     #: Soft contacts (the re-check's): spring stiffness per node as a multiple of E times the median edge.
     spring: float = 20.0
 
@@ -150,6 +154,11 @@ class NeoHookeanSolver:
         self.length = float(np.linalg.norm(x.max(0) - x.min(0)))
         self.edge = float(np.cbrt(np.median(self.vol) * 6 * np.sqrt(2)))  # edge of a regular tet of median volume, m
 
+    def set_material(self, young: float, poisson: float) -> None:
+        """Change E (Pa) and nu; the mesh operators are kept."""
+        self.mu, self.lam = lame(young, poisson)
+        self.cfg.young, self.cfg.poisson = young, poisson
+
     # -- element kinematics -------------------------------------------------------------------------------------------
     def deformation_gradient(self, x: np.ndarray) -> np.ndarray:
         """(T, 3, 3) F = sum_a x_a (x) grad N_a for nodes ``x`` (N, 3)."""
@@ -193,14 +202,14 @@ class NeoHookeanSolver:
 
     # -- solve --------------------------------------------------------------------------------------------------------
     def solve(self, fixed_dofs: np.ndarray, values: np.ndarray, x0: np.ndarray | None = None, pull: bool = False,
-              spring_nodes: np.ndarray | None = None, spring_targets: np.ndarray | None = None) -> FemResult:
+              spring_nodes: np.ndarray | None = None, spring_targets: np.ndarray | None = None, max_newton: int | None = None) -> FemResult:
         """Equilibrium with dofs ``fixed_dofs`` (D,) (node * 3 + axis) at ``values`` (D,) metres; the rest free.
 
         ``x0`` (N, 3) warm start (default: rest); ``pull`` adds the weak pull to rest (FemConfig.pull); ``spring_nodes``
         (S,) are pulled to ``spring_targets`` (S, 3) by stiff zero-length springs (FemConfig.spring) — soft contacts
         that may conflict with the hard ones without making the problem infeasible."""
         import pyamg
-        from scipy.sparse.linalg import LinearOperator, cg
+        from scipy.sparse.linalg import LinearOperator, cg, splu
 
         t0 = time.perf_counter()
         cfg = self.cfg
@@ -229,31 +238,42 @@ class NeoHookeanSolver:
                     k = k + sp.diags(pull_w)
             return g, k
 
-        for steps in range(1, cfg.max_newton + 1):
+        for steps in range(1, (max_newton or cfg.max_newton) + 1):
             g, k = grad_hess(x)
             d_fix = values - x[fixed]
             kff = k[free][:, free]
             rhs = -g[free] - (k[free][:, fixed] @ d_fix if len(fixed) else 0.0)
-            if ml is None:
-                near_null = self.rigid_modes(x.reshape(-1, 3))[free]
-                ml = pyamg.smoothed_aggregation_solver(kff, B=near_null, max_coarse=500)
-                pre = ml.aspreconditioner(cycle="V")
-            scale = max(np.linalg.norm(rhs), 1e-30)
-            d_free, info = cg(kff, rhs, rtol=cfg.cg_tol, maxiter=cfg.cg_maxiter, M=LinearOperator(kff.shape, matvec=pre.matvec))
-            if info > 0:
-                log.debug("CG stopped after %d iterations at residual %.2e", info, np.linalg.norm(kff @ d_free - rhs) / scale)
+            if len(free) <= cfg.direct_max_dofs:  # small systems: a sparse LU is faster than building an AMG hierarchy
+                d_free = splu(kff.tocsc()).solve(rhs)
+            else:
+                if ml is None:
+                    near_null = self.rigid_modes(x.reshape(-1, 3))[free]
+                    # splu on the coarsest level: pinv (the default) is dense and stalls when aggregation stops early
+                    ml = pyamg.smoothed_aggregation_solver(kff, B=near_null, max_coarse=500, coarse_solver="splu")
+                    pre = ml.aspreconditioner(cycle="V")
+                d_free, info = cg(kff, rhs, rtol=cfg.cg_tol, maxiter=cfg.cg_maxiter, M=LinearOperator(kff.shape, matvec=pre.matvec))
+                if info > 0:
+                    log.debug("CG stopped after %d iterations", info)
             delta = np.zeros(self.n_dof)
             delta[free], delta[fixed] = d_free, d_fix
             e0 = self.energy(x.reshape(-1, 3), pull_w, rest) if np.abs(d_fix).max(initial=0) < 1e-12 else None
             slope = float(g @ delta)
-            alpha = 1.0
+            if not np.isfinite(delta).all():
+                log.warning("FEM: the linear solve diverged at Newton step %d; keeping the last state", steps)
+                break
+            alpha, accepted = 1.0, False
             while alpha > 1e-4:
                 xn = x + alpha * delta
                 jn = np.linalg.det(self.deformation_gradient(xn.reshape(-1, 3)))
                 if jn.min() > cfg.min_j:
                     if e0 is None or self.energy(xn.reshape(-1, 3), pull_w, rest) <= e0 + 1e-4 * alpha * slope:
+                        accepted = True
                         break
                 alpha *= 0.5
+            if not accepted:
+                log.debug("FEM: line search found no admissible step at Newton step %d", steps)
+                last_step = 0.0
+                break
             x = x + alpha * delta
             last_step = float(np.abs(alpha * d_free).max(initial=0.0))
             if alpha == 1.0 and last_step < cfg.step_tol:
@@ -266,7 +286,7 @@ class NeoHookeanSolver:
         return FemResult(nodes, steps, residual, last_step * 1000.0, min_j, left, time.perf_counter() - t0)
 
     def press(self, constraint_idx: np.ndarray, targets: np.ndarray, x0: np.ndarray | None = None,
-              soft_idx: np.ndarray | None = None, soft_targets: np.ndarray | None = None) -> FemResult:
+              soft_idx: np.ndarray | None = None, soft_targets: np.ndarray | None = None, max_newton: int | None = None) -> FemResult:
         """Move surface vertices ``constraint_idx`` (C,) to ``targets`` (C, 3) metres (and pull ``soft_idx`` towards
         ``soft_targets`` with springs), rigid modes pinned by the config's anchor; returns the equilibrium."""
         cfg = self.cfg
@@ -290,7 +310,8 @@ class NeoHookeanSolver:
         if soft_idx is not None and len(soft_idx):
             keep = ~np.isin(soft_idx, idx_all)
             soft_idx, soft_targets = np.asarray(soft_idx)[keep], np.asarray(soft_targets)[keep]
-        return self.solve(dofs, tgt.ravel(), x0=x0, pull=pull, spring_nodes=soft_idx, spring_targets=soft_targets)
+        return self.solve(dofs, tgt.ravel(), x0=x0, pull=pull, spring_nodes=soft_idx, spring_targets=soft_targets,
+                          max_newton=max_newton)
 
 
 def deform_fem(mesh: TetMesh, constraint_idx: np.ndarray, targets: np.ndarray, config: FemConfig | None = None,

@@ -4,6 +4,11 @@
 Where the hand pushes the object: the penetrated object vertices of the contact quantification (graspkit.contact,
 DVQ-VAE-2 section IV.B) and their targets on the hand surface, ``q_i = p_i - D_i n_i`` (the hit of the ray along the
 inverted object normal). Deformation methods move each penetrated vertex onto its target.
+
+Robustness rule (ours): where the object's normal runs nearly along the hand's surface (a fingertip pressing on the
+side of an ear), that ray travels inside the hand for centimetres before it exits; when the ray's length exceeds
+``RAY_SLACK`` times the vertex's distance to the hand surface plus ``RAY_TOL_M``, the target is the closest point
+of the hand surface instead.
 """
 
 from __future__ import annotations
@@ -24,9 +29,67 @@ class ContactTargets:
     targets: np.ndarray
 
 
+#: A contact ray may be this many times longer than the distance to the hand surface (plus RAY_TOL_M) ...
+RAY_SLACK = 3.0
+#: ... metres.
+RAY_TOL_M = 2e-3
+
+
 def contact_targets(obj_v: np.ndarray, obj_f: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray) -> ContactTargets:
     """Penetrated vertices of the object (V, 3) under the hand and their targets on the hand surface."""
+    from graspkit.metrics.penetration import Solid
+
     n = vertex_normals(obj_v, obj_f)
     res = quantify_contact(obj_v, n, hand_v, hand_f, vertex_normals(hand_v, hand_f), ContactConfig())
     idx = np.flatnonzero(res.penetrated)
-    return ContactTargets(idx, obj_v[idx] - res.depth[idx, None] * n[idx])
+    tgt = obj_v[idx] - res.depth[idx, None] * n[idx]
+    if len(idx):
+        hand = Solid(hand_v, hand_f)
+        dist = np.abs(hand.signed_distance(obj_v[idx]))
+        long = res.depth[idx] > RAY_SLACK * dist + RAY_TOL_M
+        if long.any():
+            tgt[long] = hand.closest_points(obj_v[idx[long]])
+    return ContactTargets(idx, tgt)
+
+
+#: untangle_targets releases the vertices of faces whose normal turns by more than this (cosine below) ...
+UNTANGLE_MIN_COS = 0.2
+#: ... or whose area shrinks below this ratio, when moved to their targets.
+UNTANGLE_MIN_AREA = 0.2
+
+
+def untangle_targets(vertices: np.ndarray, faces: np.ndarray, targets: ContactTargets, tets: np.ndarray | None = None,
+                     rounds: int = 5) -> ContactTargets:
+    """Drop targets that fold the surface: contact rays of neighbouring vertices can cross (a finger's concave side, a
+    thin part pinched), and sticking targets that flip a triangle (or a tet, (T, 4) node indices whose first V are the
+    vertices) cannot be met by any solid. The vertices of such faces and tets are released; the re-check pass then
+    pushes them out of the hand. Repeats up to ``rounds`` times, as releasing changes which faces are fully fixed."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    idx, tgt = targets.indices, targets.targets
+    for _ in range(rounds):
+        x = v.copy()
+        x[idx] = tgt
+        fixed = np.zeros(len(v), bool)
+        fixed[idx] = True
+        sel = fixed[f].all(1)
+        e0 = np.cross(v[f[sel, 1]] - v[f[sel, 0]], v[f[sel, 2]] - v[f[sel, 0]])
+        e1 = np.cross(x[f[sel, 1]] - x[f[sel, 0]], x[f[sel, 2]] - x[f[sel, 0]])
+        a0, a1 = np.linalg.norm(e0, axis=1), np.linalg.norm(e1, axis=1)
+        cos = (e0 * e1).sum(1) / np.maximum(a0 * a1, 1e-30)
+        bad = f[sel][(cos < UNTANGLE_MIN_COS) | (a1 < UNTANGLE_MIN_AREA * a0)].ravel()
+        if tets is not None:
+            t = np.asarray(tets)
+            surf_t = t[(t < len(v)).all(1)]
+            tsel = surf_t[fixed[surf_t].all(1)]
+            if len(tsel):
+                def vol(p):
+                    return np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0])
+
+                r = vol(x[tsel]) / vol(v[tsel])
+                bad = np.concatenate([bad, tsel[r < UNTANGLE_MIN_AREA].ravel()])
+        if not len(bad):
+            break
+        keep = ~np.isin(idx, bad)
+        idx, tgt = idx[keep], tgt[keep]
+    return ContactTargets(idx, tgt)

@@ -1,0 +1,76 @@
+"""graspkit synth-deform: build (or resume) the sharded dataset of FEM ground-truth presses on soft objects."""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import asdict
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from graspkit.cli._batch import err_console, usage_error
+
+
+def _worker_spec(spec: str) -> tuple[int, int]:
+    try:
+        i, n = (int(x) for x in spec.split("/"))
+    except ValueError:
+        raise usage_error(f"--worker {spec!r}: write I/N, e.g. 0/2") from None
+    if not (n >= 1 and 0 <= i < n):
+        raise usage_error(f"--worker {spec!r}: need 0 <= I < N")
+    return i, n
+
+
+def command(
+    out_dir: Annotated[Path, typer.Argument(help="Dataset folder (shards, dataset_card.json).", show_default=False)],
+    n_objects: Annotated[int, typer.Option("--objects", help="Soft objects (procedural plush shapes; from 12 on, the last is pybullet's soccer ball).", min=1)] = 40,
+    per_object: Annotated[int, typer.Option("--per-object", help="Presses per object.", min=1)] = 50,
+    shard_size: Annotated[int, typer.Option("--shard-size", help="Pairs per shard (divides --per-object).", min=1)] = 10,
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    edge_length: Annotated[float, typer.Option("--edge-length", help="Surface edge length of the soft objects, metres (0.006: 2-7k vertices).", min=0.001)] = 0.006,
+    worker: Annotated[str, typer.Option("--worker", help="I/N: this process builds the shards s with s % N == I (run N of them side by side).")] = "0/1",
+    max_shards: Annotated[Optional[int], typer.Option("--max-shards", help="Stop after this many new shards.")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the dataset card on stdout.")] = False,
+) -> None:
+    """Press the bundled hand into soft objects and solve each press with the Neo-Hookean FEM; rerun to resume (no shard is redone)."""
+    from rich.progress import Progress
+
+    from graspkit.deform.dataset import DeformDatasetConfig, build_shard, n_shards, shard_path, validate, write_card
+    from graspkit.errors import GraspkitError
+
+    wi, wn = _worker_spec(worker)
+    cfg = DeformDatasetConfig(n_objects=n_objects, pairs_per_object=per_object, shard_size=shard_size, seed=seed,
+                              edge_length=edge_length)
+    try:
+        validate(cfg)
+    except GraspkitError as exc:
+        raise usage_error(str(exc)) from None
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cfg_file = out_dir / "dataset_config.json"
+    want = json.loads(json.dumps(asdict(cfg)))
+    if cfg_file.exists():
+        if json.loads(cfg_file.read_text()) != want:
+            raise usage_error(f"{out_dir}: holds a dataset with another configuration ({cfg_file}); use a new folder")
+    else:
+        from graspkit.meshio import write_bytes_atomic
+
+        write_bytes_atomic(cfg_file, (json.dumps(want, indent=2) + "\n").encode())
+    todo = [s for s in range(n_shards(cfg)) if s % wn == wi and not shard_path(out_dir, s).exists()]
+    if max_shards is not None:
+        todo = todo[:max_shards]
+    ctx: dict = {}
+    with Progress(console=err_console, disable=quiet or as_json) as progress:
+        task = progress.add_task("synth-deform", total=len(todo) * cfg.shard_size)
+        for s in todo:
+            build_shard(s, cfg, out_dir, cache_dir=str(out_dir / ".cache"), progress=lambda: progress.update(task, advance=1), _ctx=ctx)
+            write_card(out_dir, cfg)
+    card = write_card(out_dir, cfg)
+    if as_json:
+        sys.stdout.write(json.dumps(card, indent=2) + "\n")
+    elif not quiet:
+        err_console.print(f"{out_dir}: {card['shards_done']}/{card['shards_total']} shards, {card['pairs']} pairs on {card['objects']} objects "
+                          f"({card['failed_pairs']} pairs failed)")
+    raise typer.Exit(0)

@@ -1,0 +1,198 @@
+"""objects
+=======
+
+The soft-object library of ``graspkit synth-deform``: plush-like closed shapes made as smooth unions of ellipsoids and
+capsules (graspkit.softshapes) in ten families (teddy, bunny, duck, blob, caterpillar, cushion, star, pear, bone,
+fish), and the soft soccer ball pybullet ships, re-meshed watertight (and smooth) from a signed
+distance whose sign is the generalized winding number (libigl), since the originals are not closed manifolds. Every
+object is built from its recipe (a JSON-able dict), deterministically; a dataset stores recipes, not meshes. The YCB
+evaluation objects are never used.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+
+import numpy as np
+
+from graspkit.softshapes import Part, capsule, ellipsoid, soft_mesh
+
+FAMILIES = ("teddy", "bunny", "duck", "blob", "caterpillar", "cushion", "star", "pear", "bone", "fish")
+#: pybullet_data meshes used as soft objects (file, longest side in metres before the random scale).
+#: (The duck, open and textured, and the teddy, a soup of convex hulls, do not remesh into a closed manifold surface
+#: this way, nor does the bunny reliably (its thin ears pinch at 6 mm edges); the procedural duck, teddy and bunny
+#: families stand in for them.)
+PYBULLET_SOFT = (("soccerball.obj", 0.12),)
+
+
+def _u(rng, a, b):
+    return float(rng.uniform(a, b))
+
+
+def _family_parts(family: str, rng: np.random.Generator) -> list[Part]:
+    """Parts of one random member of ``family``, roughly 1 unit = 10 cm before scaling."""
+    if family in ("teddy", "bunny"):
+        bw, bh = _u(rng, 0.38, 0.5), _u(rng, 0.45, 0.6)
+        hr = _u(rng, 0.28, 0.38)
+        hz = 2 * bh * 0.85 + hr * 0.8
+        parts = [ellipsoid((0, 0, bh), (bw, bw * _u(rng, 0.8, 1.0), bh)), ellipsoid((0, 0, hz), (hr, hr * 0.92, hr * 0.95))]
+        parts.append(ellipsoid((0, -hr * 0.85, hz - hr * 0.2), (hr * 0.42, hr * 0.35, hr * 0.33)))  # snout
+        for s in (-1, 1):
+            if family == "teddy":
+                parts.append(ellipsoid((s * hr * 0.72, 0, hz + hr * 0.78), (hr * 0.33, hr * 0.2, hr * 0.33)))
+            else:
+                ear = _u(rng, 0.5, 0.8)
+                parts.append(capsule((s * hr * 0.35, 0, hz + hr * 0.7), (s * hr * 0.6, 0.02, hz + hr * 0.7 + ear), hr * 0.2))
+            ang = _u(rng, -0.3, 0.9)
+            a = (s * bw * 0.8, 0, bh * 1.4)
+            parts.append(capsule(a, (a[0] + s * 0.35 * math.cos(ang), -0.05, a[2] + 0.35 * math.sin(ang)), _u(rng, 0.1, 0.14)))
+            leg = (s * bw * 0.5, -0.05, bh * 0.35)
+            parts.append(capsule(leg, (leg[0] + s * 0.08, leg[1] - _u(rng, 0.2, 0.3), 0.1), _u(rng, 0.11, 0.15)))
+        return parts
+    if family == "duck":
+        body = (_u(rng, 0.5, 0.65), _u(rng, 0.35, 0.45), _u(rng, 0.3, 0.38))
+        hr = _u(rng, 0.2, 0.27)
+        head = (body[0] * 0.6, 0, body[2] + hr * 1.6)
+        return [ellipsoid((0, 0, body[2]), body), ellipsoid(head, (hr, hr, hr)),
+                ellipsoid((head[0] + hr * 1.05, 0, head[2] - hr * 0.2), (hr * 0.55, hr * 0.4, hr * 0.18)),  # beak
+                ellipsoid((-body[0] * 0.9, 0, body[2] * 1.5), (body[0] * 0.3, body[1] * 0.3, body[2] * 0.35))]  # tail
+    if family == "blob":
+        parts = [ellipsoid((0, 0, 0), (_u(rng, 0.3, 0.5), _u(rng, 0.3, 0.5), _u(rng, 0.3, 0.5)))]
+        for _ in range(int(rng.integers(2, 6))):
+            c = rng.normal(size=3)
+            c = 0.4 * c / np.linalg.norm(c)
+            parts.append(ellipsoid(tuple(c), tuple(rng.uniform(0.15, 0.35, size=3))))
+        return parts
+    if family == "caterpillar":
+        n, r = int(rng.integers(4, 8)), _u(rng, 0.14, 0.22)
+        pts = [(i * r * 1.5, 0.0, r + 0.06 * math.sin(i * 1.3)) for i in range(n)]
+        parts = [ellipsoid(p, (r, r * 0.95, r)) for p in pts]
+        parts.append(ellipsoid((-r * 1.2, 0, r * 1.2), (r * 1.3, r * 1.25, r * 1.3)))  # head
+        return parts
+    if family == "cushion":
+        w, d, h = _u(rng, 0.8, 1.2), _u(rng, 0.6, 1.0), _u(rng, 0.18, 0.3)
+        parts = [ellipsoid((0, 0, 0), (w * 0.5, d * 0.5, h))]
+        for sx in (-1, 1):
+            for sy in (-1, 1):
+                parts.append(ellipsoid((sx * w * 0.3, sy * d * 0.3, 0), (w * 0.28, d * 0.28, h * 0.8)))
+        return parts
+    if family == "star":
+        r = _u(rng, 0.25, 0.35)
+        parts = [ellipsoid((0, 0, 0), (r, r, r * 0.7))]
+        arms = int(rng.integers(4, 7))
+        for k in range(arms):
+            a = 2 * math.pi * k / arms
+            length = _u(rng, 0.45, 0.65)
+            parts.append(capsule((0, 0, 0), (length * math.cos(a), length * math.sin(a), 0), r * _u(rng, 0.4, 0.55)))
+        return parts
+    if family == "pear":
+        r1, r2 = _u(rng, 0.35, 0.5), _u(rng, 0.2, 0.32)
+        return [ellipsoid((0, 0, r1), (r1, r1, r1 * 0.95)), ellipsoid((0, 0, 2 * r1 + r2 * 0.6), (r2, r2, r2 * 1.3))]
+    if family == "bone":
+        length, r = _u(rng, 0.7, 1.1), _u(rng, 0.1, 0.16)
+        parts = [capsule((-length / 2, 0, 0), (length / 2, 0, 0), r)]
+        for sx in (-1, 1):
+            for sy in (-1, 1):
+                parts.append(ellipsoid((sx * length / 2, sy * r * 0.9, 0), (r * 1.4, r * 1.3, r * 1.3)))
+        return parts
+    if family == "fish":
+        L, h = _u(rng, 0.6, 0.9), _u(rng, 0.22, 0.32)
+        return [ellipsoid((0, 0, 0), (L * 0.5, h * 0.45, h)),
+                capsule((-L * 0.45, 0, 0), (-L * 0.75, 0, h * 0.6), h * 0.22), capsule((-L * 0.45, 0, 0), (-L * 0.75, 0, -h * 0.6), h * 0.22),
+                ellipsoid((0, 0, h * 0.9), (L * 0.2, h * 0.12, h * 0.3))]  # dorsal fin
+    raise ValueError(f"unknown soft family {family!r}")
+
+
+def soft_recipes(n: int, seed: int = 0) -> list[dict]:
+    """``n`` soft-object recipes: procedural families in turn, each with its own seed and a random size (longest side
+    8-22 cm), and, when ``n >= 12``, the pybullet mesh in the last slot."""
+    rng = np.random.default_rng(seed)
+    n_pb = len(PYBULLET_SOFT) if n >= 12 else 0
+    out = []
+    for i in range(n - n_pb):
+        fam = FAMILIES[i % len(FAMILIES)]
+        out.append({"kind": "soft", "family": fam, "seed": int(rng.integers(2**31)), "size": round(_u(rng, 0.08, 0.22), 4),
+                    "blend": round(_u(rng, 0.05, 0.12), 3)})
+    for f, size in PYBULLET_SOFT[:n_pb]:
+        out.append({"kind": "pybullet", "file": f, "size": round(size * _u(rng, 0.8, 1.2), 4)})
+    return out
+
+
+def recipe_id(recipe: dict) -> str:
+    return hashlib.sha1(json.dumps(recipe, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def _winding_remesh(v: np.ndarray, f: np.ndarray, edge: float, grid: float):
+    """A watertight remesh of a (possibly open or self-overlapping) surface: a signed distance whose sign is the
+    generalized winding number's (libigl; inside where it exceeds 1/2) and whose magnitude is the distance to the
+    surface (open3d), sampled on a grid of step ``grid`` and meshed by manifold3d's level set. (The winding number
+    alone is nearly a step function: interpolated, it meshes into stairs.)"""
+    import igl
+    import trimesh
+    from manifold3d import Manifold
+
+    lo, hi = v.min(0) - 3 * grid, v.max(0) + 3 * grid
+    axes = [np.arange(lo[k], hi[k] + grid, grid) for k in range(3)]
+    pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    from graspkit._deps import import_open3d
+
+    o3d = import_open3d()
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(np.asarray(v, np.float32)), o3d.core.Tensor(np.asarray(f, np.uint32)))
+    dist = scene.compute_distance(o3d.core.Tensor(pts.astype(np.float32))).numpy().astype(np.float64)
+    inside = igl.fast_winding_number(np.asarray(v, np.float64), np.asarray(f, np.int64), pts) > 0.5
+    w = np.where(inside, dist, -dist).reshape([len(a) for a in axes])
+    shape = w.shape
+    flat = w.ravel().tolist()  # plain floats: the callback below runs once per level-set sample
+    sy, sz = shape[1] * shape[2], shape[2]
+
+    def value(x, y, z):
+        gx, gy, gz = (x - lo[0]) / grid, (y - lo[1]) / grid, (z - lo[2]) / grid
+        i, j, k = int(min(max(gx, 0), shape[0] - 2)), int(min(max(gy, 0), shape[1] - 2)), int(min(max(gz, 0), shape[2] - 2))
+        fx, fy, fz = min(max(gx - i, 0.0), 1.0), min(max(gy - j, 0.0), 1.0), min(max(gz - k, 0.0), 1.0)
+        b = i * sy + j * sz + k
+        c00 = flat[b] * (1 - fz) + flat[b + 1] * fz
+        c01 = flat[b + sz] * (1 - fz) + flat[b + sz + 1] * fz
+        c10 = flat[b + sy] * (1 - fz) + flat[b + sy + 1] * fz
+        c11 = flat[b + sy + sz] * (1 - fz) + flat[b + sy + sz + 1] * fz
+        return (c00 * (1 - fy) + c01 * fy) * (1 - fx) + (c10 * (1 - fy) + c11 * fy) * fx
+
+    # outset by half a grid step: inside walls of a soup (the teddy's overlapping hulls) have distance 0 and would pinch
+    man = Manifold.level_set(value, [*lo, *hi], edge, -0.5 * grid)
+    mesh = man.to_mesh()
+    return trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3].astype(np.float64), np.asarray(mesh.tri_verts, dtype=np.int64), process=False)
+
+
+def build_soft_object(recipe: dict, edge_length: float = 0.006):
+    """The closed, watertight trimesh (metres, Z-up, centred on the origin in x/y, resting on z = 0) of ``recipe``,
+    triangles of about ``edge_length``."""
+    import trimesh
+
+    if recipe["kind"] == "pybullet":
+        import pybullet_data
+
+        src = trimesh.load(f"{pybullet_data.getDataPath()}/{recipe['file']}", force="mesh", process=True)
+        v = np.asarray(src.vertices, np.float64)
+        v = (v - (v.max(0) + v.min(0)) / 2) * (recipe["size"] / (v.max(0) - v.min(0)).max())
+        mesh = _winding_remesh(v, np.asarray(src.faces), edge_length, min(0.003, recipe["size"] / 60))
+    else:
+        rng = np.random.default_rng(recipe["seed"])
+        parts = _family_parts(recipe["family"], rng)
+        from graspkit.softshapes import bounds
+
+        b = np.reshape(bounds(parts, 0.0), (2, 3))
+        s = recipe["size"] / (b[1] - b[0]).max()
+        scaled = [Part(p.kind, tuple(s * c for c in p.a), tuple(s * c for c in p.b), s * p.r, tuple(s * c for c in p.r3)) for p in parts]
+        mesh = soft_mesh(scaled, blend=recipe["blend"] * recipe["size"], edge_length=edge_length)
+    # the level set can emit coincident vertices where the surface pinches: merge them (TetGen would), then insist on a
+    # closed surface
+    mesh = trimesh.Trimesh(mesh.vertices, mesh.faces, process=True)
+    if not (mesh.is_watertight and mesh.is_winding_consistent):
+        from graspkit.errors import MeshError
+
+        raise MeshError(f"soft object {recipe} did not mesh into a closed surface")
+    v = np.asarray(mesh.vertices)
+    centre = np.array([(v[:, 0].max() + v[:, 0].min()) / 2, (v[:, 1].max() + v[:, 1].min()) / 2, v[:, 2].min()])
+    return trimesh.Trimesh(v - centre, mesh.faces, process=False)
