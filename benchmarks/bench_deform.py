@@ -1,8 +1,9 @@
-"""Benchmark one press per deformation method on the sample toy refined to about 5k, 10k and 20k vertices.
+"""Benchmark one press per deformation method on the sample toy meshed at about 5k, 10k and 20k vertices.
 
     python benchmarks/bench_deform.py
 
-The hand is samples/hand.ply. Prints one JSON object, then a table (seconds per press, contact residual).
+The hand is samples/hand.ply. Prints one JSON object, then a table (seconds per press, contact residual). The FEM row
+excludes tetrahedralization (cached per mesh; its time is printed separately) and runs with the default 5 Newton steps.
 """
 
 from __future__ import annotations
@@ -16,27 +17,37 @@ import numpy as np
 import trimesh
 
 from graspkit.deform.api import DeformConfig, deform_object
-from graspkit.samples import _toy_solid, to_trimesh
+from graspkit.samples import make_toy
 
 ROOT = Path(__file__).resolve().parents[1]
-#: Longest edge (metres) giving about 5k, 10k and 20k vertices.
-EDGES = {"5k": 0.0105, "10k": 0.0064, "20k": 0.0038}
+#: Surface edge (metres) giving about 5k, 10k and 20k vertices.
+EDGES = {"5k": 0.0078, "10k": 0.0053, "20k": 0.0037}
 
 
 def main() -> None:
+    import tempfile
+
     hand = trimesh.load(ROOT / "samples" / "hand.ply", process=False)
+    cache = tempfile.mkdtemp(prefix="graspkit-bench-tets-")
     rows = []
     for label, edge in EDGES.items():
-        mesh = to_trimesh(_toy_solid().refine_to_length(edge))
-        for method in ("graph", "arap"):
+        mesh = make_toy(edge)
+        from graspkit.deform.tetmesh import tetrahedralize
+
+        t0 = time.perf_counter()
+        tets = tetrahedralize(mesh.vertices, mesh.faces, cache_dir=cache)
+        tet_s = time.perf_counter() - t0
+        for method in ("fem", "graph", "arap"):
             t0 = time.perf_counter()
-            res = deform_object(mesh.vertices, mesh.faces, np.asarray(hand.vertices), np.asarray(hand.faces), DeformConfig(method=method))
+            res = deform_object(mesh.vertices, mesh.faces, np.asarray(hand.vertices), np.asarray(hand.faces), DeformConfig(method=method, cache_dir=cache))
             rows.append({"mesh": label, "vertices": len(mesh.vertices), "method": method, "seconds": round(time.perf_counter() - t0, 3),
-                         "contact_vertices": res.n_constraints, "contact_residual_mm": round(res.contact_residual_mm, 3)})
+                         "contact_vertices": res.n_constraints, "contact_residual_mm": round(res.contact_residual_mm, 3),
+                         **({"tetrahedralize_s": round(tet_s, 3), "tets": len(tets.tets)} if method == "fem" else {})})
     print(json.dumps({"benchmark": "deform_press", "machine": platform.machine(), "results": rows}))
-    print(f"{'mesh':>5} {'vertices':>9} {'method':>6} {'s/press':>8} {'contacts':>9} {'residual mm':>12}")
+    print(f"{'mesh':>5} {'vertices':>9} {'method':>6} {'s/press':>8} {'contacts':>9} {'residual mm':>12} {'tetgen s':>9}")
     for r in rows:
-        print(f"{r['mesh']:>5} {r['vertices']:>9} {r['method']:>6} {r['seconds']:>8.2f} {r['contact_vertices']:>9} {r['contact_residual_mm']:>12.2f}")
+        tg = f"{r['tetrahedralize_s']:>9.2f}" if "tetrahedralize_s" in r else f"{'':>9}"
+        print(f"{r['mesh']:>5} {r['vertices']:>9} {r['method']:>6} {r['seconds']:>8.2f} {r['contact_vertices']:>9} {r['contact_residual_mm']:>12.2f} {tg}")
 
 
 if __name__ == "__main__":

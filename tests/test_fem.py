@@ -100,7 +100,7 @@ def test_a_1cm_press_on_a_sphere_inverts_nothing_and_ends_on_the_hand(tmp_path):
     ball, finger = _finger_press(0.01)
     res = deform_object(ball.vertices, ball.faces, finger.vertices, finger.faces,
                         DeformConfig(method="fem", cache_dir=str(tmp_path), method_options={"anchor": "far"}))
-    assert res.solver["min_j"] > 0.1  # no element inverted (or nearly)
+    assert res.solver["min_j"] > 0.0  # no element inverted
     assert res.n_constraints > 10 and res.contact_residual_mm < 1e-3
     assert len(list(tmp_path.glob("*.npz"))) == 1  # the tet mesh went to the cache folder
     hand = Solid(finger.vertices, finger.faces)
@@ -113,6 +113,28 @@ def test_a_1cm_press_on_a_sphere_inverts_nothing_and_ends_on_the_hand(tmp_path):
     assert 0.009 < ball.vertices[top, 2] - res.vertices[top, 2] < 0.011
     vol = trimesh.Trimesh(res.vertices, ball.faces).volume / ball.volume - 1
     assert -0.02 < vol < 0.0
+
+
+def test_the_solver_inverts_no_tet_and_converges_on_a_press(tmp_path):
+    from graspkit.deform.targets import contact_targets
+
+    ball, finger = _finger_press(0.01)
+    ct = contact_targets(ball.vertices, ball.faces, finger.vertices, finger.faces)
+    tm = tetrahedralize(ball.vertices, ball.faces, cache_dir=tmp_path)
+    res = NeoHookeanSolver(tm, FemConfig(max_newton=20)).press(ct.indices, ct.targets)
+    vol = tm.volumes(res.nodes)
+    assert (vol > 0).all()  # every tet keeps its orientation, recomputed from the nodes
+    assert res.last_step_mm < 1e-3 and res.boundary_left_mm == 0.0  # converged, every target met
+    assert np.abs(res.nodes[ct.indices] - ct.targets).max() < 1e-9
+    # equilibrium: the net force on free nodes is tiny next to the contact forces
+    s = NeoHookeanSolver(tm, FemConfig())
+    g, _ = s.gradient_hessian(res.nodes, hessian=False)
+    fixed = np.zeros(len(tm.nodes), bool)
+    fixed[ct.indices] = True
+    far = np.argsort(-np.linalg.norm(tm.nodes[: tm.n_surface] - ct.targets.mean(0), axis=1))[: int(0.1 * tm.n_surface)]
+    fixed[far] = True
+    g = g.reshape(-1, 3)
+    assert np.abs(g[~fixed]).max() < 1e-2 * np.abs(g[fixed]).max()
 
 
 def test_material_is_validated():

@@ -13,9 +13,11 @@ from graspkit.cli._batch import err_console, usage_error
 
 
 def command(
-    deformed: Annotated[list[str], typer.Argument(help="Deformed meshes (same vertex order as --rest); the rest mesh itself is the 'no deformation' row.", show_default=False)],
-    rest: Annotated[str, typer.Option("--rest", help="The undeformed object.", show_default=False)],
-    hand: Annotated[str, typer.Option("--hand", help="The hand mesh that pressed it.", show_default=False)],
+    deformed: Annotated[Optional[list[str]], typer.Argument(help="Deformed meshes (same vertex order as --rest); the rest mesh itself is the 'no deformation' row.", show_default=False)] = None,
+    rest: Annotated[Optional[str], typer.Option("--rest", help="The undeformed object.", show_default=False)] = None,
+    hand: Annotated[Optional[str], typer.Option("--hand", help="The hand mesh that pressed it.", show_default=False)] = None,
+    dataset: Annotated[Optional[Path], typer.Option("--dataset", help="A synth-deform dataset: press its held-back pairs with every method and compare with the FEM ground truth.", show_default=False)] = None,
+    pairs: Annotated[int, typer.Option("--pairs", help="--dataset: how many held-back pairs.", min=1)] = 20,
     gt: Annotated[Optional[str], typer.Option("--gt", help="Ground-truth deformed mesh (e.g. FEM), for per-vertex errors.")] = None,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Write the table as JSON here.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON on stdout.")] = False,
@@ -27,6 +29,13 @@ def command(
     from graspkit.meshio import load_mesh, write_bytes_atomic
     from graspkit.metrics.deformation import deformation_metrics
 
+    if dataset is not None:
+        if deformed or rest or hand:
+            raise usage_error("--dataset replaces DEFORMED, --rest and --hand: give one or the other")
+        _dataset_table(dataset, pairs, out, as_json)
+        return
+    if not deformed or rest is None or hand is None:
+        raise usage_error("give DEFORMED meshes with --rest and --hand, or --dataset DIR")
     try:
         r = load_mesh(rest, repair=False).require_mesh()
         h = load_mesh(hand).require_mesh()
@@ -55,3 +64,37 @@ def command(
             t.add_row(k, *["n/a" if rows[d].get(k) is None else f"{rows[d][k]:.3g}" for d in rows])
         err_console.print(t)
     raise typer.Exit(1 if failed else 0)
+
+
+def _dataset_table(dataset: Path, pairs: int, out: Optional[Path], as_json: bool) -> None:
+    from rich.progress import Progress
+    from rich.table import Table
+
+    from graspkit.deform.evaluate import evaluate_dataset, result_json
+    from graspkit.errors import GraspkitError
+    from graspkit.meshio import write_bytes_atomic
+
+    try:
+        with Progress(console=err_console, disable=as_json) as progress:
+            task = progress.add_task("eval-deform", total=pairs)
+            res = evaluate_dataset(dataset, pairs, progress=lambda: progress.update(task, advance=1))
+    except GraspkitError as exc:
+        raise usage_error(str(exc)) from None
+    text = result_json(res) + "\n"
+    if out:
+        write_bytes_atomic(out, text.encode())
+    if as_json:
+        sys.stdout.write(text)
+        raise typer.Exit(0)
+    names = list(res.per_method)
+    t = Table(title=f"graspkit eval-deform: {len(res.pairs)} held-back pairs of {dataset} (mean; mm, %)")
+    t.add_column("metric")
+    for n in names:
+        t.add_column("fem (ground truth)" if n == "fem" else ("no deformation" if n == "none" else n), justify="right")
+    keys = [k for k in ("contact_distance_mm", "chamfer_noncontact_mm", "laplacian_mm", "contact_ratio_pct", "penetration_max_mm",
+                        "penetration_mean_mm", "gt_error_mean_mm", "gt_error_max_mm") if any(k in res.per_method[n] for n in names)]
+    for k in keys:
+        t.add_row(k, *["n/a" if res.per_method[n].get(k) is None else f"{res.per_method[n][k]:.3g}" for n in names])
+    t.add_row("seconds per press", *[f"{res.seconds[n]:.2f}" if n in res.seconds else "-" for n in names])
+    err_console.print(t)
+    raise typer.Exit(0)

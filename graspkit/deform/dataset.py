@@ -138,7 +138,8 @@ def _place(ctx: _ObjectContext, model, rng: np.random.Generator, cfg: DeformData
         return float(-ctx.solid.signed_distance(hv + t * approach).min())
 
     ts = np.arange(0.0, 0.06 + float(np.ptp(ctx.v, axis=0).max()), 0.002)  # march in 2 mm steps to the first crossing
-    for k, t in enumerate(ts):
+    k = 0
+    for k, t in enumerate(ts):  # noqa: B007 (k and t are used after the loop)
         if sink(t) >= depth:
             break
     else:
@@ -225,7 +226,7 @@ def build_shard(s: int, cfg: DeformDatasetConfig, out_dir: Path, cache_dir: str 
     """Build every pair of shard ``s`` and write it atomically; ``_ctx`` (a dict) keeps the object between shards."""
     import torch
 
-    from graspkit.deform.objects import recipe_id, soft_recipes
+    from graspkit.deform.objects import soft_recipes
     from graspkit.hand import load_hand_model
 
     recipes = soft_recipes(cfg.n_objects, cfg.seed)
@@ -296,7 +297,8 @@ def write_card(out_dir: Path, cfg: DeformDatasetConfig) -> dict:
         "schema": SCHEMA, "schema_version": SCHEMA_VERSION, "config": asdict(cfg),
         "recipe": "graspkit.deform.objects.soft_recipes(n_objects, seed); pairs as in graspkit.deform.dataset",
         "solver": "Neo-Hookean FEM, projected Newton + AMG-PCG (graspkit.deform.fem), TetGen tets (graspkit[datagen])",
-        "shards_done": len(shards), "shards_total": n_shards(cfg), "pairs": pairs, "failed_pairs": failed, "rejected_placements": rejected, "objects": len(objects),
+        "shards_done": len(shards), "shards_total": n_shards(cfg), "pairs": pairs, "failed_pairs": failed,
+        "rejected_placements": rejected, "objects": len(objects),
         "heldout_objects": [o for o in held_out(cfg) if o in objects],
         "heldout_pairs": int(sum(len(sh["pair"]) for sh in shards if str(sh["split"]) == "heldout")),
         "families": sorted({json.loads(str(sh["recipe"])).get("family", json.loads(str(sh["recipe"])).get("file")) for sh in shards}),

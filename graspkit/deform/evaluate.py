@@ -1,0 +1,100 @@
+"""evaluate
+========
+
+The paper's Table 2 on graspkit's own ground truth: take held-back pairs of a ``synth-deform`` dataset (objects never
+trained on), press the same hand into the same rest object with each method, and measure every result against the
+FEM's (graspkit.metrics.deformation). "none" is the undeformed object, the floor every method must beat.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from graspkit.errors import InputError
+
+#: Rows of the table: the FEM ground truth itself, the classical methods, no deformation.
+ROWS = ("fem", "graph", "arap", "none")
+
+
+@dataclass
+class DeformEvalResult:
+    """per_method: metric name -> mean over the pairs (None where undefined); per_pair: one dict per pair and method;
+    seconds: mean seconds per press per method; pairs: (shard, pair) ids used."""
+
+    per_method: dict
+    per_pair: list
+    seconds: dict
+    pairs: list = field(default_factory=list)
+
+
+def heldout_pairs(dataset_dir: Path, n_pairs: int) -> list[tuple[dict, int]]:
+    """Up to ``n_pairs`` held-back pairs, spread round-robin over the held-back objects: (shard arrays, row) each."""
+    from graspkit.deform.dataset import read_shards
+
+    shards = [sh for sh in read_shards(Path(dataset_dir), arrays=True) if str(sh["split"]) == "heldout" and len(sh["pair"])]
+    if not shards:
+        raise InputError(f"{dataset_dir}: no held-back pairs yet (graspkit synth-deform writes them; the held-back objects are "
+                         "listed in dataset_card.json)")
+    by_obj: dict = {}
+    for sh in shards:
+        by_obj.setdefault(int(sh["object_index"]), []).extend((sh, k) for k in range(len(sh["pair"])))
+    queues = [by_obj[o] for o in sorted(by_obj)]
+    out: list = []
+    while len(out) < n_pairs and any(queues):
+        for q in queues:
+            if q and len(out) < n_pairs:
+                out.append(q.pop(0))
+    return out
+
+
+def evaluate_dataset(dataset_dir: Path, n_pairs: int = 20, methods: tuple = ("graph", "arap"), progress=None) -> DeformEvalResult:
+    """The side-by-side metrics of fem (ground truth), ``methods`` and "none" on ``n_pairs`` held-back pairs."""
+    import torch
+
+    from graspkit.deform.api import DeformConfig, deform_object
+    from graspkit.deform.dataset import deformed_vertices
+    from graspkit.hand import load_hand_model
+    from graspkit.metrics.deformation import deformation_metrics
+
+    model = load_hand_model("bundled", dtype=torch.float64)
+    per_pair, seconds, ids = [], {m: [] for m in methods}, []
+    for sh, k in heldout_pairs(dataset_dir, n_pairs):
+        rest, faces = sh["rest"].astype(np.float64), sh["faces"].astype(np.int64)
+        gt = deformed_vertices(sh)[k]
+        p = torch.as_tensor(sh["params"][k : k + 1], dtype=torch.float64)
+        with torch.no_grad():
+            out = model(betas=p[:, :10], global_orient=p[:, 10:13], hand_pose=p[:, 13:58], transl=p[:, 58:61])
+        hv, hf = out.vertices[0].numpy(), out.faces.numpy()
+        results = {"fem": gt, "none": rest}
+        for m in methods:
+            t0 = time.perf_counter()
+            results[m] = deform_object(rest, faces, hv, hf, DeformConfig(method=m)).vertices
+            seconds[m].append(time.perf_counter() - t0)
+        row = {"shard": int(sh["shard"]), "pair": int(sh["pair"][k]), "object": int(sh["object_index"])}
+        for name in ("fem", *methods, "none"):
+            row[name] = deformation_metrics(rest, faces, results[name], hv, hf, gt)
+        per_pair.append(row)
+        ids.append((row["shard"], row["pair"]))
+        if progress:
+            progress()
+    names = ("fem", *methods, "none")
+    per_method = {}
+    for name in names:
+        keys = sorted({k for r in per_pair for k in r[name]})
+        agg = {}
+        for key in keys:
+            vals = [r[name][key] for r in per_pair if r[name].get(key) is not None]
+            agg[key] = float(np.mean(vals)) if vals else None
+        per_method[name] = agg
+    secs = {m: float(np.mean(v)) for m, v in seconds.items() if v}
+    secs["fem"] = float(np.mean([float(sh["seconds"][k]) for sh, k in heldout_pairs(dataset_dir, n_pairs)]))
+    return DeformEvalResult(per_method, per_pair, secs, ids)
+
+
+def result_json(res: DeformEvalResult) -> str:
+    return json.dumps({"per_method": res.per_method, "seconds_per_press": res.seconds, "pairs": res.pairs, "per_pair": res.per_pair}, indent=2)
