@@ -64,3 +64,13 @@ def test_deformation_metrics_on_known_cases():
     assert m["contact_distance_mm"] < none["contact_distance_mm"]
     assert m["chamfer_noncontact_mm"] == 0.0  # only contact vertices moved
     assert m["gt_error_max_mm"] > 5.0
+
+
+def test_deform_takes_a_grasp_file_as_the_hand(tmp_path):
+    args = ["deform", SAMPLES / "toy.obj"]
+    assert run_cli([*args, SAMPLES / "hand_press.json", "--method", "arap", "-o", tmp_path / "g", "-q"]).exit_code == 0
+    assert run_cli([*args, SAMPLES / "hand.ply", "--method", "arap", "-o", tmp_path / "m", "-q"]).exit_code == 0
+    a = trimesh.load(tmp_path / "g" / "toy.deformed.obj", process=False).vertices
+    b = trimesh.load(tmp_path / "m" / "toy.deformed.obj", process=False).vertices
+    assert np.abs(a - b).max() < 1e-5  # hand.ply is the hand of hand_press.json (PLY float32 rounding)
+    assert run_cli([*args, SAMPLES / "hand_press.json", "--grasp", "3", "-o", tmp_path / "x", "-q"]).exit_code == 1

@@ -14,6 +14,8 @@ from graspkit.cli import _common as c
 from graspkit.cli._batch import run_batch, split_objects_and_hand
 
 WRITABLE = (".obj", ".ply", ".stl", ".off", ".glb")
+#: A HAND argument with these suffixes is a grasp file (61-D parameters), posed with --hand-model.
+GRASP_SUFFIXES = (".json", ".npz")
 
 
 class MethodChoice(str, Enum):
@@ -42,7 +44,13 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
 
     t0 = time.perf_counter()
     obj = load_mesh(item.path, units=opts["units"], repair=False).require_mesh()  # vertex order kept
-    hand = load_mesh(opts["hand"], units=opts["units"]).require_mesh()
+    if Path(opts["hand"]).suffix.lower() in GRASP_SUFFIXES:  # a grasp file: pose the hand model
+        from graspkit.hand import grasp_hand_mesh
+
+        hv, hf = grasp_hand_mesh(opts["hand"], opts["grasp"], opts["hand_model"])
+        hand = trimesh.Trimesh(hv, hf, process=False)
+    else:
+        hand = load_mesh(opts["hand"], units=opts["units"]).require_mesh()
     options = {"young": opts["young"], "poisson": opts["poisson"], "anchor": opts["anchor"]} if opts["method"] == "fem" else {}
     cfg = DeformConfig(method=opts["method"], smooth=opts["smooth"], method_options=options)
     res = deform_object(np.asarray(obj.vertices), np.asarray(obj.faces), np.asarray(hand.vertices), np.asarray(hand.faces), cfg)
@@ -55,11 +63,13 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
 
 
 def command(
-    inputs: Annotated[list[str], typer.Argument(help="Object meshes (files, folders, globs), then the HAND mesh last.", show_default=False)],
+    inputs: Annotated[list[str], typer.Argument(help="Object meshes (files, folders, globs), then the HAND last: a mesh, or a grasp file (.json/.npz).", show_default=False)],
     method: Annotated[MethodChoice, typer.Option("--method", help="fem: Neo-Hookean FEM (needs graspkit[datagen] for TetGen, AGPL); graph: Deformation Graph (Sumner 2007); arap: libigl surface ARAP.")] = MethodChoice.graph,
     young: Annotated[float, typer.Option("--young", help="fem: Young's modulus, Pa (only scales forces under displacement loading).", min=1e-6)] = 5.0e4,
     poisson: Annotated[float, typer.Option("--poisson", help="fem: Poisson's ratio (0.3 foam-like, 0.45 nearly incompressible).", min=0.0, max=0.499)] = 0.3,
     anchor: Annotated[AnchorChoice, typer.Option("--anchor", help="fem: pin rigid modes by holding the far side ('far') or a weak pull to rest ('pull').")] = "far",
+    grasp: Annotated[int, typer.Option("--grasp", help="HAND is a grasp file: which grasp.", min=0)] = 0,
+    hand_model: Annotated[str, typer.Option("--hand-model", help="HAND is a grasp file: 'bundled' or 'mano:PATH'.")] = "bundled",
     smooth: Annotated[bool, typer.Option("--smooth", help="Taubin-smooth the displaced region afterwards.")] = False,
     units: c.Units = c.UnitsChoice.auto,
     out_dir: c.OutDir = c.DEFAULT_OUT,
@@ -74,7 +84,7 @@ def command(
 
     objects, hand = split_objects_and_hand(inputs)
     code = run_batch("deform", objects, MESH_SUFFIXES, lambda it: _outputs(it, out_dir), _worker,
-                     {"units": units.value, "hand": hand, "method": method.value, "smooth": smooth, "young": young, "poisson": poisson,
+                     {"units": units.value, "hand": hand, "method": method.value, "smooth": smooth, "young": young, "poisson": poisson, "grasp": grasp, "hand_model": hand_model,
                       "anchor": AnchorChoice(anchor).value},
                      **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json))
     raise typer.Exit(code)
