@@ -147,7 +147,9 @@ def test_shared_shape_path_matches_general_path(model64):
     fast = model64(hand_pose=hp, betas=b)  # one shape for the batch: the two-GEMM path
     slow = model64(hand_pose=hp, betas=b.expand(3, 10).clone() + 0.0)  # per-hand rows (equal values): the general path
     assert torch.allclose(fast.vertices, slow.vertices, atol=1e-12)
-    T = torch.eye(4, dtype=torch.float64).expand(2, 16, 4, 4).clone()
-    T[:, :, :3, 3] = torch.randn(2, 16, 3, generator=g, dtype=torch.float64)
+    from scipy.spatial.transform import Rotation
+
+    R = torch.as_tensor(Rotation.random(32, random_state=3).as_matrix()).reshape(2, 16, 3, 3)
+    t = torch.randn(2, 16, 3, generator=g, dtype=torch.float64)
     v = model64.v_template
-    assert torch.allclose(lbs.skin_shared_rest(v, model64.weights, T), lbs.skin_vertices(v.expand(2, -1, -1), model64.weights, T), atol=1e-12)
+    assert torch.allclose(lbs.skin_shared_rest(v, model64.weights, R, t), lbs.skin_vertices(v.expand(2, -1, -1), model64.weights, R, t), atol=1e-12)

@@ -45,37 +45,38 @@ def matrix_to_axis_angle(R: torch.Tensor) -> torch.Tensor:
     return torch.where((angle < 1e-8)[..., None], v / 2, axis * angle[..., None])
 
 
-def rigid_transforms(rot: torch.Tensor, joints: torch.Tensor, parents: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def rigid_transforms(rot: torch.Tensor, joints: torch.Tensor, parents: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Forward kinematics.
 
     rot : (B, J, 3, 3) local rotations (joint 0: the global orientation)
     joints : (B, J, 3) rest joint positions, metres
     parents : (J,) long, parents[0] = -1, every parent index smaller than its child
-    Returns posed joints (B, J, 3) and the (B, J, 4, 4) transforms that map rest points to posed points.
+    Returns posed joints (B, J, 3) and the skinning transforms as rotations R (B, J, 3, 3) and translations t (B, J, 3),
+    metres, that map a rest point x to R x + t.
+
+    Rotations and translations are chained separately (no 4x4 padding), and the per-joint tensors come from one
+    ``unbind``: indexing a stacked tensor per joint costs a full-size zero gradient per index in the backward pass.
     """
-    B, J = joints.shape[:2]
-    rel = joints.clone()
-    rel[:, 1:] = joints[:, 1:] - joints[:, parents[1:]]
-    local = torch.cat([rot, rel[..., None]], dim=-1)  # (B, J, 3, 4)
-    bottom = torch.tensor([0, 0, 0, 1], dtype=rot.dtype, device=rot.device).expand(B, J, 1, 4)
-    local = torch.cat([local, bottom], dim=-2)  # (B, J, 4, 4)
-    chain = [local[:, 0]]
+    J = joints.shape[1]
+    rel = torch.cat([joints[:, :1], joints[:, 1:] - joints[:, parents[1:]]], dim=1)  # (B, J, 3) offsets from the parent
+    rots, rels = rot.unbind(1), rel.unbind(1)
+    world_r, world_t = [rots[0]], [rels[0]]
     for j in range(1, J):
-        chain.append(chain[int(parents[j])] @ local[:, j])
-    world = torch.stack(chain, dim=1)  # (B, J, 4, 4): rest-frame joint -> posed
-    posed_joints = world[..., :3, 3]
-    # subtract the rest joint position so the transform maps rest points (not joint-relative points)
-    offset = world[..., :3, :3] @ joints[..., None]  # (B, J, 3, 1)
-    skin = world.clone()
-    skin[..., :3, 3] = world[..., :3, 3] - offset[..., 0]
-    return posed_joints, skin
+        p = int(parents[j])
+        world_r.append(world_r[p] @ rots[j])
+        world_t.append(world_t[p] + (world_r[p] @ rels[j][..., None])[..., 0])
+    R = torch.stack(world_r, dim=1)  # (B, J, 3, 3): rest-frame joint -> posed
+    posed_joints = torch.stack(world_t, dim=1)
+    # subtract the rotated rest joint position so the transform maps rest points (not joint-relative points)
+    t = posed_joints - (R @ joints[..., None])[..., 0]
+    return posed_joints, R, t
 
 
-def skin_vertices(v_rest: torch.Tensor, weights: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
-    """LBS: (B, V, 3) rest vertices, (V, J) weights, (B, J, 4, 4) transforms -> (B, V, 3) posed vertices."""
-    B, J = transforms.shape[:2]
+def skin_vertices(v_rest: torch.Tensor, weights: torch.Tensor, R: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+    """LBS: (B, V, 3) rest vertices, (V, J) weights, transforms R (B, J, 3, 3) and t (B, J, 3) -> (B, V, 3) posed."""
+    B, J = R.shape[:2]
     # one GEMM for the whole batch: (V, J) @ (J, B * 12), then back to (B, V, 3, 4) blended rows
-    flat = transforms[:, :, :3, :].reshape(B, J, 12).permute(1, 0, 2).reshape(J, B * 12)
+    flat = torch.cat([R, t[..., None]], dim=-1).reshape(B, J, 12).permute(1, 0, 2).reshape(J, B * 12)
     T = (weights @ flat).reshape(-1, B, 3, 4)  # (V, B, 3, 4), vertex-major as the GEMM wrote it
     # elementwise in the GEMM's layout instead of B * V tiny matmuls (a slow batched GEMM on CPU); the cost is
     # memory traffic, about 2/3 of the layer's forward time at B = 256 (benchmarks/bench_hand.py)
@@ -95,16 +96,15 @@ def vertex_normals(verts: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
     return torch.nn.functional.normalize(vn.reshape(B, V, 3), dim=-1, eps=1e-12)
 
 
-def skin_shared_rest(v_rest: torch.Tensor, weights: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
-    """LBS when every hand of the batch has the same rest vertices (one shape, no pose correctives): two GEMMs.
+def skin_shared_rest(v_rest: torch.Tensor, weights: torch.Tensor, R: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+    """LBS when every hand of the batch has the same rest vertices (one shape, no pose correctives): one GEMM.
 
-    v_rest (V, 3), weights (V, J), transforms (B, J, 4, 4) -> (B, V, 3). Uses
-    ``v'_i = sum_jc (w_vj v_vc) R_bjic + sum_j w_vj t_bji``, so the (V, J*3) matrix ``w_vj v_vc`` is built once and the batch
-    is a single (V, J*3) @ (J*3, B*3) product: no per-vertex blended matrix is ever formed.
+    v_rest (V, 3), weights (V, J), R (B, J, 3, 3), t (B, J, 3) -> (B, V, 3). Uses
+    ``v'_i = sum_jc (w_vj v_vc) R_bjic + sum_j w_vj t_bji``: the (V, J*4) matrix ``[w_vj v_vc | w_vj]`` is built once and
+    the batch is a single (V, J*4) @ (J*4, B*3) product: no per-vertex blended matrix is ever formed.
     """
-    B, J = transforms.shape[:2]
+    B, J = R.shape[:2]
     V = v_rest.shape[0]
-    P = (weights[:, :, None] * v_rest[:, None, :]).reshape(V, J * 3)  # (V, J*3)
-    R = transforms[:, :, :3, :3].permute(1, 3, 0, 2).reshape(J * 3, B * 3)  # [(j, c), (b, i)] = R_bjic
-    t = transforms[:, :, :3, 3].permute(1, 0, 2).reshape(J, B * 3)  # [j, (b, i)]
-    return (P @ R + weights @ t).reshape(V, B, 3).transpose(0, 1)
+    P = torch.cat([(weights[:, :, None] * v_rest[:, None, :]).reshape(V, J * 3), weights], dim=1)  # (V, J*4)
+    M = torch.cat([R.permute(1, 3, 0, 2).reshape(J * 3, B * 3), t.permute(1, 0, 2).reshape(J, B * 3)], dim=0)  # (J*4, B*3)
+    return (P @ M).reshape(V, B, 3).transpose(0, 1)

@@ -165,21 +165,22 @@ class HandModel(torch.nn.Module):
             global_orient = global_orient * self.aa_mirror
             transl = transl * torch.diagonal(self.mirror)
         V, K = self.shapedirs.shape[0], self.shapedirs.shape[2]
-        v_shaped = self.v_template + (betas @ self.shapedirs.reshape(-1, K).T).reshape(B, V, 3)  # (B, V, 3)
+        rows = betas[:1] if shared_shape else betas  # one shared shape: blend it once, not B times
+        v_shaped = self.v_template + (rows @ self.shapedirs.reshape(-1, K).T).reshape(len(rows), V, 3)  # (B or 1, V, 3)
         j_rest = self.j_template + (betas @ self.jointdirs.reshape(-1, K).T).reshape(B, NUM_JOINTS, 3)  # (B, J, 3)
         full = torch.cat([global_orient, hand_pose], dim=1).reshape(B, NUM_JOINTS, 3)
         rot = lbs.axis_angle_to_matrix(full)  # (B, J, 3, 3)
         if self.posedirs is not None:
             eye = torch.eye(3, dtype=rot.dtype, device=rot.device)
             feat = (rot[:, 1:] - eye).reshape(B, -1)  # (B, 135)
-            v_shaped = v_shaped + torch.einsum("bp,vdp->bvd", feat, self.posedirs)
-        joints, T = lbs.rigid_transforms(rot, j_rest, self.parents)
+            v_shaped = v_shaped + torch.einsum("bp,vdp->bvd", feat, self.posedirs)  # (B, V, 3)
+        joints, R, t = lbs.rigid_transforms(rot, j_rest, self.parents)
         if vertex_ids is not None:
             ids = torch.cat([torch.as_tensor(vertex_ids, dtype=torch.long), self.tips])
             if shared_shape and self.posedirs is None:
-                sub = lbs.skin_shared_rest(v_shaped[0, ids], self.weights[ids], T) + transl[:, None]
+                sub = lbs.skin_shared_rest(v_shaped[0, ids], self.weights[ids], R, t) + transl[:, None]
             else:
-                sub = lbs.skin_vertices(v_shaped[:, ids], self.weights[ids], T) + transl[:, None]
+                sub = lbs.skin_vertices(v_shaped.expand(B, V, 3)[:, ids], self.weights[ids], R, t) + transl[:, None]
             joints = joints + transl[:, None]
             if self.side == "left" and self.asset.meta.get("side", "right") == "right":
                 sub, joints = sub @ self.mirror, joints @ self.mirror
@@ -187,11 +188,11 @@ class HandModel(torch.nn.Module):
             keypoints = torch.cat([joints, sub[:, K:]], dim=1)[:, self.keypoint_order]
             return HandOutput(sub[:, :K], joints, keypoints, torch.zeros(0, 3, dtype=torch.long))
         # the weights sum to 1, so adding transl to every joint's transform adds it to every vertex (no (B, V, 3) pass)
-        T = torch.cat([T[..., :3, :3], (T[..., :3, 3] + transl[:, None])[..., None]], dim=-1)
+        t = t + transl[:, None]
         if shared_shape and self.posedirs is None:
-            verts = lbs.skin_shared_rest(v_shaped[0], self.weights, T)  # one rest shape: the two-GEMM path
+            verts = lbs.skin_shared_rest(v_shaped[0], self.weights, R, t)  # one rest shape: the one-GEMM path
         else:
-            verts = lbs.skin_vertices(v_shaped, self.weights, T)
+            verts = lbs.skin_vertices(v_shaped.expand(B, V, 3), self.weights, R, t)
         joints = joints + transl[:, None]
         if self.side == "left" and self.asset.meta.get("side", "right") == "right":
             verts = verts @ self.mirror
