@@ -16,7 +16,8 @@ from dataclasses import dataclass
 from graspkit import __version__
 
 #: Distributions reported by version.
-PACKAGES = ("numpy", "scipy", "torch", "trimesh", "open3d", "manifold3d", "usd-core", "pybullet", "pyrender", "PyOpenGL", "typer", "rich")
+PACKAGES = ("numpy", "scipy", "torch", "trimesh", "open3d", "manifold3d", "usd-core", "pybullet", "pyrender", "PyOpenGL", "libigl", "pyamg",
+            "tetgen", "typer", "rich")
 
 #: Environment variable naming the folder that holds a user's own MANO_RIGHT.pkl / MANO_LEFT.pkl.
 MANO_DIR_ENV = "GRASPKIT_MANO_DIR"
@@ -85,6 +86,21 @@ def _render() -> str:
     return f"pyrender via {os.environ.get('PYOPENGL_PLATFORM', '?')}, {img.shape[1]}x{img.shape[0]} ok"
 
 
+def _fem() -> str:
+    import trimesh
+
+    from graspkit.deform.fem import FemConfig, NeoHookeanSolver
+    from graspkit.deform.tetmesh import tetrahedralize
+
+    ball = trimesh.creation.icosphere(1, radius=0.02)
+    tm = tetrahedralize(ball.vertices, ball.faces, use_cache=False)
+    top = int(ball.vertices[:, 2].argmax())
+    res = NeoHookeanSolver(tm, FemConfig()).press([top], ball.vertices[[top]] - [0, 0, 0.002])
+    if not res.min_j > 0:
+        raise RuntimeError("an element inverted")
+    return f"TetGen {len(tm.tets)} tets, Neo-Hookean press in {res.newton_steps} Newton steps (deform --method fem)"
+
+
 def run_checks() -> tuple[dict, list[Check]]:
     """Return (facts, checks): facts are versions and paths; checks try each optional part for real."""
     facts = {
@@ -94,5 +110,5 @@ def run_checks() -> tuple[dict, list[Check]]:
         **{p: _version(p) or "not installed" for p in PACKAGES},
         MANO_DIR_ENV: os.environ.get(MANO_DIR_ENV, "(unset: pass --hand mano:PATH to use your own MANO_RIGHT.pkl)"),
     }
-    checks = [_try("open3d", _open3d), _try("pybullet", _pybullet), _try("usd", _usd), _try("render", _render)]
+    checks = [_try("open3d", _open3d), _try("pybullet", _pybullet), _try("usd", _usd), _try("render", _render), _try("fem", _fem)]
     return facts, checks
