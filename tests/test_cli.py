@@ -99,7 +99,7 @@ def test_info_bad_file(tmp_path):
 def test_doctor_json():
     res = run_cli(["doctor", "--json"])
     data = json.loads(res.stdout[res.stdout.index("{"):])
-    assert {c["name"] for c in data["checks"]} == {"open3d", "pybullet", "usd", "render"}
+    assert {c["name"] for c in data["checks"]} == {"open3d", "pybullet", "usd", "render", "fem"}
     assert all(c["ok"] for c in data["checks"]), data["checks"]
     assert res.exit_code == 0
 
