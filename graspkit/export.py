@@ -51,7 +51,16 @@ class ExportScene:
     hand_names: list[str] = field(default_factory=list)
 
     def names(self) -> list[str]:
-        return self.hand_names or [f"grasp_{i:03d}" for i in range(len(self.hands))]
+        """Variant names: the hand names made valid for USD (letters, digits, '_', '-'; "hand_press.hand" ->
+        "hand_press_hand"), unique, else grasp_000, grasp_001, ..."""
+        import re
+
+        if self.hand_names:
+            clean = [re.sub(r"[^A-Za-z0-9_\-]", "_", n) or "hand" for n in self.hand_names]
+            clean = [n if n[0].isalpha() or n[0] == "_" else f"_{n}" for n in clean]
+            if len(set(clean)) == len(clean):
+                return clean
+        return [f"grasp_{i:03d}" for i in range(len(self.hands))]
 
 
 def _usd_mesh(stage, path: str, mesh: "trimesh.Trimesh", color: tuple[float, float, float]):

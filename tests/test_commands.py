@@ -79,3 +79,24 @@ def test_eval_folder_recipe(tmp_path):
     summary = json.loads((tmp_path / "out" / "mug" / "eval_summary.json").read_text())
     assert summary["n_grasps"] == 2 and summary["sim_displacement_cm[gtta]"]["n"] == 2
     assert res.stdout.splitlines()[-1].startswith("mug")
+
+
+def test_soft_press_recipe_with_a_grasp_file(tmp_path):
+    assets = tmp_path / "assets"
+    assets.mkdir()
+    shutil.copy(SAMPLES / "toy.obj", assets / "toy.obj")
+    (assets / "broken.obj").write_text("not a mesh\n")
+    out = tmp_path / "press"
+    cmd = ["bash", str(ROOT / "commands" / "soft-press.sh"), str(out), str(SAMPLES / "hand_press.json"), str(assets)]
+    res = subprocess.run(cmd, capture_output=True, text=True, env={**_env(), "METHOD": "arap"}, timeout=600)
+    assert res.returncode == 1, res.stderr  # the broken asset fails, the toy is done
+    for f in ("deformed/toy.deformed.obj", "deformed_smooth/toy.deformed.obj", "previews/toy.deformed.png", "export/toy.deformed.usda",
+              "export/toy.deformed.glb"):
+        assert (out / f).is_file(), f
+    from pxr import Usd
+
+    stage = Usd.Stage.Open(str(out / "export" / "toy.deformed.usda"))
+    assert stage.GetPrimAtPath("/World/Grasps").GetVariantSets().GetVariantSet("grasp").GetVariantNames() == ["hand_press_hand"]
+    moved = trimesh.load(out / "deformed" / "toy.deformed.obj", process=False).vertices
+    rest = trimesh.load(SAMPLES / "toy.obj", process=False).vertices
+    assert 0.005 < abs(moved - rest).max() < 0.03
