@@ -74,3 +74,15 @@ def test_deform_takes_a_grasp_file_as_the_hand(tmp_path):
     b = trimesh.load(tmp_path / "m" / "toy.deformed.obj", process=False).vertices
     assert np.abs(a - b).max() < 1e-5  # hand.ply is the hand of hand_press.json (PLY float32 rounding)
     assert run_cli([*args, SAMPLES / "hand_press.json", "--grasp", "3", "-o", tmp_path / "x", "-q"]).exit_code == 1
+
+
+def test_deform_material_option_is_validated_and_recorded(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
+    args = ["deform", SAMPLES / "toy.obj", SAMPLES / "hand.ply", "--method", "fem", "-o", tmp_path]
+    assert run_cli([*args, "--material", "1,0.7"]).exit_code == 2
+    assert run_cli([*args, "--material", "nonsense"]).exit_code == 2
+    assert run_cli([*args, "--material", "20e3,0.45", "-q"]).exit_code == 0
+    prov = json.loads((tmp_path / "toy.deformed.obj.prov.json").read_text())
+    assert prov["config"]["method_options"]["poisson"] == 0.45 and prov["config"]["method_options"]["young"] == 20e3

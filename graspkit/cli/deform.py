@@ -5,13 +5,13 @@ from __future__ import annotations
 import time
 from enum import Enum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Optional
 
 import typer
 
 from graspkit.batch import BatchInput
 from graspkit.cli import _common as c
-from graspkit.cli._batch import run_batch, split_objects_and_hand
+from graspkit.cli._batch import run_batch, split_objects_and_hand, usage_error
 
 WRITABLE = (".obj", ".ply", ".stl", ".off", ".glb")
 #: A HAND argument with these suffixes is a grasp file (61-D parameters), posed with --hand-model.
@@ -67,6 +67,7 @@ def command(
     method: Annotated[MethodChoice, typer.Option("--method", help="fem: Neo-Hookean FEM (needs graspkit[datagen] for TetGen, AGPL); graph: Deformation Graph (Sumner 2007); arap: libigl surface ARAP.")] = MethodChoice.graph,
     young: Annotated[float, typer.Option("--young", help="fem: Young's modulus, Pa (only scales forces under displacement loading).", min=1e-6)] = 5.0e4,
     poisson: Annotated[float, typer.Option("--poisson", help="fem: Poisson's ratio (0.3 foam-like, 0.45 nearly incompressible).", min=0.0, max=0.499)] = 0.3,
+    material: Annotated[Optional[str], typer.Option("--material", help="fem: 'E,NU' (Pa, Poisson ratio), e.g. 50e3,0.3; overrides --young/--poisson.")] = None,
     anchor: Annotated[AnchorChoice, typer.Option("--anchor", help="fem: pin rigid modes by holding the far side ('far') or a weak pull to rest ('pull').")] = "far",
     grasp: Annotated[int, typer.Option("--grasp", help="HAND is a grasp file: which grasp.", min=0)] = 0,
     hand_model: Annotated[str, typer.Option("--hand-model", help="HAND is a grasp file: 'bundled' or 'mano:PATH'.")] = "bundled",
@@ -83,6 +84,13 @@ def command(
     from graspkit.meshio import MESH_SUFFIXES
 
     objects, hand = split_objects_and_hand(inputs)
+    if material is not None:
+        try:
+            young, poisson = (float(x) for x in material.split(","))
+        except ValueError:
+            raise usage_error(f"--material {material!r}: write E,NU, e.g. 50e3,0.3") from None
+        if not (young > 0 and 0 <= poisson < 0.5):
+            raise usage_error(f"--material {material!r}: need E > 0 and 0 <= NU < 0.5")
     code = run_batch("deform", objects, MESH_SUFFIXES, lambda it: _outputs(it, out_dir), _worker,
                      {"units": units.value, "hand": hand, "method": method.value, "smooth": smooth, "young": young, "poisson": poisson, "grasp": grasp, "hand_model": hand_model,
                       "anchor": AnchorChoice(anchor).value},
