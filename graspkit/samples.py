@@ -25,19 +25,6 @@ def to_trimesh(man: "Manifold") -> "trimesh.Trimesh":
     return trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3].astype(np.float64), np.asarray(mesh.tri_verts, dtype=np.int64), process=True)
 
 
-def _capsule(a, b, r: float, segments: int = 32) -> "Manifold":
-    from manifold3d import Manifold
-
-    s = Manifold.sphere(r, segments)
-    return Manifold.batch_hull([s.translate(list(a)), s.translate(list(b))])
-
-
-def _ellipsoid(center, radii, segments: int = 64) -> "Manifold":
-    from manifold3d import Manifold
-
-    return Manifold.sphere(1.0, segments).scale(list(radii)).translate(list(center))
-
-
 def make_mug(segments: int = 96) -> "trimesh.Trimesh":
     """A 9.5 cm tall mug, outer radius 4 cm, 4 mm walls, 6 mm base, torus handle; Z-up, base at z = 0."""
     from manifold3d import CrossSection, Manifold

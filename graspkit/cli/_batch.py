@@ -36,6 +36,26 @@ def usage_error(message: str) -> typer.Exit:
     return typer.Exit(code=2)
 
 
+def open_dataset_folder(out_dir: Path, config, n_shards: int, shard_path: Callable[[Path, int], Path], worker: tuple[int, int] = (0, 1),
+                        max_shards: int | None = None) -> list[int]:
+    """A resumable dataset folder: record ``config`` (a dataclass) in ``dataset_config.json`` on first use, refuse a
+    folder made with another one (usage error), and return the shards still to build (``s % N == I`` for worker
+    (I, N)), at most ``max_shards``."""
+    from graspkit.meshio import write_bytes_atomic
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cfg_file = out_dir / "dataset_config.json"
+    want = json.loads(json.dumps(asdict(config)))
+    if cfg_file.exists():
+        if json.loads(cfg_file.read_text()) != want:
+            raise usage_error(f"{out_dir}: holds a dataset with another configuration ({cfg_file}); use a new folder")
+    else:
+        write_bytes_atomic(cfg_file, (json.dumps(want, indent=2) + "\n").encode())
+    wi, wn = worker
+    todo = [s for s in range(n_shards) if s % wn == wi and not shard_path(out_dir, s).exists()]
+    return todo if max_shards is None else todo[:max_shards]
+
+
 def split_objects_and_hand(inputs: list[str]) -> tuple[list[str], str]:
     """``OBJECT... HAND`` arguments: the objects and the hand mesh (last), or a usage error."""
     if len(inputs) < 2:

@@ -8,6 +8,9 @@ from typing import Annotated
 
 import typer
 
+#: Grasp files (61-D parameters, graspkit.hand.params) by suffix.
+GRASP_SUFFIXES = (".json", ".npz")
+
 BATCH = "Batch"
 
 

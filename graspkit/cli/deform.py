@@ -14,8 +14,6 @@ from graspkit.cli import _common as c
 from graspkit.cli._batch import run_batch, split_objects_and_hand, usage_error
 
 WRITABLE = (".obj", ".ply", ".stl", ".off", ".glb")
-#: A HAND argument with these suffixes is a grasp file (61-D parameters), posed with --hand-model.
-GRASP_SUFFIXES = (".json", ".npz")
 
 
 class MethodChoice(str, Enum):
@@ -44,7 +42,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
 
     t0 = time.perf_counter()
     obj = load_mesh(item.path, units=opts["units"], repair=False).require_mesh()  # vertex order kept
-    if Path(opts["hand"]).suffix.lower() in GRASP_SUFFIXES:  # a grasp file: pose the hand model
+    if Path(opts["hand"]).suffix.lower() in c.GRASP_SUFFIXES:  # a grasp file: pose the hand model
         from graspkit.hand import grasp_hand_mesh
 
         hv, hf = grasp_hand_mesh(opts["hand"], opts["grasp"], opts["hand_model"])

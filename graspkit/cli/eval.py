@@ -15,7 +15,6 @@ from graspkit.cli import _common as c
 from graspkit.cli._batch import err_console, run_batch, usage_error
 
 SUFFIX = ".eval.json"
-GRASP_SUFFIXES = (".json", ".npz")
 
 
 def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
@@ -83,7 +82,7 @@ def _run_sampler(template: str, obj: str, n: int, out_dir: Path) -> tuple[Path, 
         run(Path(warm))  # warm-up: imports, caches, JIT; excluded from the timing
     folder = out_dir / "sampled"
     dt = run(folder)
-    files = [p for p in sorted(folder.rglob("*")) if p.suffix.lower() in GRASP_SUFFIXES and not p.name.endswith(".prov.json")]
+    files = [p for p in sorted(folder.rglob("*")) if p.suffix.lower() in c.GRASP_SUFFIXES and not p.name.endswith(".prov.json")]
     n_grasps = sum(len(GraspSet.load(p)) for p in files)
     if n_grasps == 0:
         raise usage_error(f"the sampler wrote no grasp files into {folder}")
@@ -120,7 +119,7 @@ def command(
         raise usage_error(f"unknown --protocol {', '.join(bad)}; use {', '.join(PROTOCOLS)}")
     config = {"volume_protocols": protos, "simulate_gtta": not no_sim, "simulate_strict": not no_strict, "seed": seed,
               "cache_dir": str(out_dir / ".cache")}
-    suffixes = (*GRASP_SUFFIXES, *MESH_SUFFIXES)
+    suffixes = (*c.GRASP_SUFFIXES, *MESH_SUFFIXES)
     timing = None
     inputs = list(inputs or [])
     if sampler:

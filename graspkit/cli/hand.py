@@ -115,7 +115,7 @@ def command(
             raise typer.Exit(code)
     if not params:
         raise usage_error("give grasp files, or --grasp NAME (see --list)")
-    code = run_batch("hand", params, (".json", ".npz"), lambda it: _outputs(it, out_dir, fmt), _worker, opts,
+    code = run_batch("hand", params, c.GRASP_SUFFIXES, lambda it: _outputs(it, out_dir, fmt), _worker, opts,
                      **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json))
     raise typer.Exit(code)
 

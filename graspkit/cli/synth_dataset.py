@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from graspkit.cli._batch import err_console, usage_error
+from graspkit.cli._batch import err_console, open_dataset_folder
 
 
 def command(
@@ -31,21 +31,7 @@ def command(
 
     cfg = DatasetConfig(n_objects=n_objects, candidates_per_object=per_object, shard_size=shard_size, seed=seed,
                         synth={"iterations": iterations, "require_hold": not no_hold})
-    out_dir.mkdir(parents=True, exist_ok=True)
-    cfg_file = out_dir / "dataset_config.json"
-    if cfg_file.exists():
-        old = json.loads(cfg_file.read_text())
-        from dataclasses import asdict
-
-        if old != json.loads(json.dumps(asdict(cfg))):
-            raise usage_error(f"{out_dir}: holds a dataset with another configuration ({cfg_file}); use a new folder")
-    else:
-        from dataclasses import asdict
-
-        cfg_file.write_text(json.dumps(asdict(cfg), indent=2) + "\n")
-    todo = [s for s in range(n_shards(cfg)) if not shard_path(out_dir, s).exists()]
-    if max_shards is not None:
-        todo = todo[:max_shards]
+    todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, max_shards=max_shards)
     with Progress(console=err_console, disable=quiet or as_json) as progress:
         task = progress.add_task("synth-dataset", total=len(todo) * cfg.shard_size)
         for s in todo:

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import json
 import sys
-from dataclasses import asdict
 from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
 
-from graspkit.cli._batch import err_console, usage_error
+from graspkit.cli._batch import err_console, open_dataset_folder, usage_error
 
 
 def _worker_spec(spec: str) -> tuple[int, int]:
@@ -48,19 +47,7 @@ def command(
         validate(cfg)
     except GraspkitError as exc:
         raise usage_error(str(exc)) from None
-    out_dir.mkdir(parents=True, exist_ok=True)
-    cfg_file = out_dir / "dataset_config.json"
-    want = json.loads(json.dumps(asdict(cfg)))
-    if cfg_file.exists():
-        if json.loads(cfg_file.read_text()) != want:
-            raise usage_error(f"{out_dir}: holds a dataset with another configuration ({cfg_file}); use a new folder")
-    else:
-        from graspkit.meshio import write_bytes_atomic
-
-        write_bytes_atomic(cfg_file, (json.dumps(want, indent=2) + "\n").encode())
-    todo = [s for s in range(n_shards(cfg)) if s % wn == wi and not shard_path(out_dir, s).exists()]
-    if max_shards is not None:
-        todo = todo[:max_shards]
+    todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, (wi, wn), max_shards)
     ctx: dict = {}
     with Progress(console=err_console, disable=quiet or as_json) as progress:
         task = progress.add_task("synth-deform", total=len(todo) * cfg.shard_size)

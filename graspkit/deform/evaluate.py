@@ -63,7 +63,8 @@ def evaluate_dataset(dataset_dir: Path, n_pairs: int = 20, methods: tuple = ("gr
 
     model = load_hand_model("bundled", dtype=torch.float64)
     per_pair, seconds, ids = [], {m: [] for m in methods}, []
-    for sh, k in heldout_pairs(dataset_dir, n_pairs):
+    chosen = heldout_pairs(dataset_dir, n_pairs)
+    for sh, k in chosen:
         rest, faces = sh["rest"].astype(np.float64), sh["faces"].astype(np.int64)
         gt = deformed_vertices(sh)[k]
         p = torch.as_tensor(sh["params"][k : k + 1], dtype=torch.float64)
@@ -92,7 +93,7 @@ def evaluate_dataset(dataset_dir: Path, n_pairs: int = 20, methods: tuple = ("gr
             agg[key] = float(np.mean(vals)) if vals else None
         per_method[name] = agg
     secs = {m: float(np.mean(v)) for m, v in seconds.items() if v}
-    secs["fem"] = float(np.mean([float(sh["seconds"][k]) for sh, k in heldout_pairs(dataset_dir, n_pairs)]))
+    secs["fem"] = float(np.mean([float(sh["seconds"][k]) for sh, k in chosen]))
     return DeformEvalResult(per_method, per_pair, secs, ids)
 
 

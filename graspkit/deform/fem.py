@@ -226,13 +226,13 @@ class NeoHookeanSolver:
             pull_w[sd] += k_spring
             rest = rest.copy()
             rest[sd] = np.asarray(spring_targets, dtype=np.float64).ravel()
-            pull_k = pull_k or 1.0  # switch the quadratic term on
+        quadratic = bool(pull_w.any())  # a pull to rest or springs: one quadratic term, pull_w (3N,) N/m, towards rest
         ml = None
         steps, last_step, residual = 0, np.inf, np.inf
 
         def grad_hess(xf, hessian=True):
             g, k = self.gradient_hessian(xf.reshape(-1, 3), hessian=hessian)
-            if pull_k:
+            if quadratic:
                 g = g + pull_w * (xf - rest)
                 if k is not None:
                     k = k + sp.diags(pull_w)

@@ -136,12 +136,9 @@ def _winding_remesh(v: np.ndarray, f: np.ndarray, edge: float, grid: float):
     lo, hi = v.min(0) - 3 * grid, v.max(0) + 3 * grid
     axes = [np.arange(lo[k], hi[k] + grid, grid) for k in range(3)]
     pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
-    from graspkit._deps import import_open3d
+    from graspkit.metrics.penetration import Solid
 
-    o3d = import_open3d()
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(np.asarray(v, np.float32)), o3d.core.Tensor(np.asarray(f, np.uint32)))
-    dist = scene.compute_distance(o3d.core.Tensor(pts.astype(np.float32))).numpy().astype(np.float64)
+    dist = Solid(v, f).distance(pts)
     inside = igl.fast_winding_number(np.asarray(v, np.float64), np.asarray(f, np.int64), pts) > 0.5
     w = np.where(inside, dist, -dist).reshape([len(a) for a in axes])
     shape = w.shape

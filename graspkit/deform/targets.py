@@ -83,10 +83,9 @@ def untangle_targets(vertices: np.ndarray, faces: np.ndarray, targets: ContactTa
             surf_t = t[(t < len(v)).all(1)]
             tsel = surf_t[fixed[surf_t].all(1)]
             if len(tsel):
-                def vol(p):
-                    return np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0])
+                from graspkit.deform.tetmesh import tet_volumes
 
-                r = vol(x[tsel]) / vol(v[tsel])
+                r = tet_volumes(x[tsel]) / tet_volumes(v[tsel])
                 bad = np.concatenate([bad, tsel[r < UNTANGLE_MIN_AREA].ravel()])
         if not len(bad):
             break

@@ -28,6 +28,11 @@ log = logging.getLogger(__name__)
 TET_CACHE_VERSION = 1
 
 
+def tet_volumes(p: np.ndarray) -> np.ndarray:
+    """(T,) signed volumes, m^3, of tets given by their corners ``p`` (T, 4, 3)."""
+    return np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0]) / 6.0
+
+
 @dataclass
 class TetMesh:
     """nodes (N, 3) float64 metres, the first ``n_surface`` are the surface vertices in input order; tets (T, 4) int64,
@@ -39,8 +44,7 @@ class TetMesh:
 
     def volumes(self, x: np.ndarray | None = None) -> np.ndarray:
         """(T,) signed tet volumes, m^3, of the nodes ``x`` (N, 3) (default: rest)."""
-        p = (self.nodes if x is None else x)[self.tets]
-        return np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0]) / 6.0
+        return tet_volumes((self.nodes if x is None else x)[self.tets])
 
 
 def _orient(nodes: np.ndarray, tets: np.ndarray) -> np.ndarray:

@@ -70,6 +70,11 @@ class Solid:
         t = self._o3d.core.Tensor(np.asarray(points, dtype=np.float32))
         return self.scene.compute_signed_distance(t, nsamples=3).numpy().astype(np.float64)
 
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """(P,) unsigned distance to the surface, metres (valid for open meshes and soups too)."""
+        t = self._o3d.core.Tensor(np.asarray(points, dtype=np.float32))
+        return self.scene.compute_distance(t).numpy().astype(np.float64)
+
     def closest_points(self, points: np.ndarray) -> np.ndarray:
         """(P, 3) metres: the closest point of the surface to each of ``points`` (P, 3)."""
         t = self._o3d.core.Tensor(np.asarray(points, dtype=np.float32))
