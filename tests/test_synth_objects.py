@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from graspkit.synth.objects import PROCEDURAL_KINDS, SIZE_RANGE_M, build_object, recipe_id, training_recipes
+from graspkit.synth.objects import MAX_MINOR_EXTENT_M, PROCEDURAL_KINDS, SIZE_RANGE_M, build_object, recipe_id, training_recipes
 
 
 def test_recipes_are_reproducible_and_mixed():
@@ -21,10 +21,38 @@ def test_every_kind_builds_a_closed_graspable_mesh(kind):
     recipe = {"kind": kind, "size_m": 0.12, "seed": 7, **({"index": 42} if kind == "random_urdf" else {})}
     m = build_object(recipe)
     assert m.is_watertight and m.volume > 0
-    assert m.extents.max() == pytest.approx(0.12, rel=1e-6)
+    # largest extent size_m, unless the thinnest side would pass what a hand spans
+    assert m.extents.max() == pytest.approx(0.12, rel=1e-6) or m.extents.min() == pytest.approx(MAX_MINOR_EXTENT_M, rel=1e-6)
+    assert m.extents.min() <= MAX_MINOR_EXTENT_M * (1 + 1e-6)
     assert np.allclose(m.bounds.mean(axis=0), 0, atol=1e-9)
     again = build_object(recipe)
     assert np.array_equal(m.vertices, again.vertices)  # rebuilt exactly from the recipe
+
+
+def test_random_urdf_bodies_become_one_solid():
+    """pybullet's random objects are soups of 4-6 closed primitives; inside tests by ray parity on the soup miss
+    points where bodies meet. Every point inside one of the raw bodies must be inside the built object."""
+    from pathlib import Path
+
+    import pybullet_data
+    import trimesh
+
+    from graspkit.metrics.penetration import Solid
+
+    recipe = {"kind": "random_urdf", "index": 0, "size_m": 0.12, "seed": 0}
+    m = build_object(recipe)
+    raw = trimesh.load(Path(pybullet_data.getDataPath()) / "random_urdfs" / "000" / "000.obj", force="mesh")
+    scale = m.extents.max() / raw.extents.max()
+    bodies = raw.split(only_watertight=False)
+    assert len(bodies) > 1
+    rng = np.random.default_rng(0)
+    solid = Solid(m.vertices, m.faces)
+    inner = np.concatenate([trimesh.sample.volume_mesh(body, 400) for body in bodies])
+    assert not Solid(raw.vertices, raw.faces).inside(inner).all()  # the raw soup: ray parity misses some (the case)
+    assert solid.inside((inner - raw.bounds.mean(axis=0)) * scale).all()
+    far = rng.uniform(-1, 1, (500, 3)) * 0.3
+    far = far[np.abs(far).max(axis=1) > m.extents.max()]
+    assert not solid.inside(far).any()
 
 
 def test_mug_and_torus_have_a_hole():
@@ -49,7 +77,8 @@ def test_dataset_resumes_without_duplicates_or_gaps(tmp_path):
     objects = [o["index"] for sh in read_shards(out) for o in json.loads(str(sh["objects"]))]
     assert sorted(objects) == [0, 1, 2]  # every object exactly once
     card = json.loads((out / "dataset_card.json").read_text())
-    assert card["shards_done"] == card["shards_total"] == 2 and card["candidates"] == 3
+    assert card["shards_done"] == card["shards_total"] == 2
+    assert card["candidates"] + card["reject_reasons"].get("no_placement", 0) == 3  # every wanted candidate accounted for
     assert run_cli(["synth-dataset", out, "--objects", "4", "-q"]).exit_code == 2  # another configuration in the same folder
 
 

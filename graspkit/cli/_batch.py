@@ -36,6 +36,17 @@ def usage_error(message: str) -> typer.Exit:
     return typer.Exit(code=2)
 
 
+def worker_spec(spec: str) -> tuple[int, int]:
+    """``--worker I/N`` as (I, N), or a usage error."""
+    try:
+        i, n = (int(x) for x in spec.split("/"))
+    except ValueError:
+        raise usage_error(f"--worker {spec!r}: write I/N, e.g. 0/2") from None
+    if not (n >= 1 and 0 <= i < n):
+        raise usage_error(f"--worker {spec!r}: need 0 <= I < N")
+    return i, n
+
+
 def open_dataset_folder(out_dir: Path, config, n_shards: int, shard_path: Callable[[Path, int], Path], worker: tuple[int, int] = (0, 1),
                         max_shards: int | None = None) -> list[int]:
     """A resumable dataset folder: record ``config`` (a dataclass) in ``dataset_config.json`` on first use, refuse a

@@ -58,9 +58,10 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
 
 def command(
     inputs: c.Inputs,
-    n: Annotated[int, typer.Option("-n", help="Candidate grasps to optimise per object.", min=1)] = 32,
+    n: Annotated[int, typer.Option("-n", help="Candidate grasps per object.", min=1)] = 32,
     seed: Annotated[int, typer.Option("--seed", help="Seed of placements, contacts and noise.")] = 0,
-    iterations: Annotated[int, typer.Option("--iterations", help="Optimiser iterations.", min=1)] = 300,
+    method: Annotated[str, typer.Option("--method", help="close: opposed placement, approach and closing (fast); optimize: the energy optimiser.")] = "close",
+    iterations: Annotated[int, typer.Option("--iterations", help="Optimiser iterations (--method optimize).", min=1)] = 300,
     grasp_types: Annotated[Optional[list[str]], typer.Option("--type", help="Grasp types to draw (default: chosen from the object's size); repeat.")] = None,
     no_hold: Annotated[bool, typer.Option("--no-hold", help="Accept without the six-direction strict hold test.")] = False,
     keep_failed: Annotated[bool, typer.Option("--keep-failed", help="Write every candidate, with an 'accepted' metric.")] = False,
@@ -73,14 +74,16 @@ def command(
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
-    """Synthesize grasps on each object: optimise -n candidates, validate (penetration, contact, physics), write OUT/NAME.grasps.json."""
+    """Synthesize grasps on each object: make -n candidates (closing or optimisation), validate (penetration, contact, physics), write OUT/NAME.grasps.json."""
     from graspkit.meshio import MESH_SUFFIXES
     from graspkit.synth.optimize import TYPE_CONTACTS
 
     bad = [t for t in grasp_types or [] if t not in TYPE_CONTACTS]
     if bad:
         raise usage_error(f"unknown --type {', '.join(bad)}; use {', '.join(TYPE_CONTACTS)}")
-    config = {"iterations": iterations, "require_hold": not no_hold, "grasp_types": tuple(grasp_types) if grasp_types else None}
+    if method not in ("close", "optimize"):
+        raise usage_error(f"--method {method!r}: use close or optimize")
+    config = {"method": method, "iterations": iterations, "require_hold": not no_hold, "grasp_types": tuple(grasp_types) if grasp_types else None}
     code = run_batch("synth", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _worker,
                      {"units": units.value, "n": n, "seed": seed, "config": config, "keep_failed": keep_failed, "meshes": meshes,
                       "cache_dir": str(out_dir / ".cache")},

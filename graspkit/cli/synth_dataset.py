@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from graspkit.cli._batch import err_console, open_dataset_folder
+from graspkit.cli._batch import err_console, open_dataset_folder, usage_error, worker_spec
 
 
 def command(
@@ -18,9 +18,11 @@ def command(
     per_object: Annotated[int, typer.Option("--per-object", help="Candidates per object.", min=1)] = 32,
     shard_size: Annotated[int, typer.Option("--shard-size", help="Objects per shard.", min=1)] = 10,
     seed: Annotated[int, typer.Option("--seed")] = 0,
-    iterations: Annotated[int, typer.Option("--iterations", help="Optimiser iterations.", min=1)] = 300,
+    method: Annotated[str, typer.Option("--method", help="close (placement, approach, closing) or optimize (the energy optimiser).")] = "close",
+    iterations: Annotated[int, typer.Option("--iterations", help="Optimiser iterations (--method optimize).", min=1)] = 300,
     no_hold: Annotated[bool, typer.Option("--no-hold", help="Accept without the strict hold test.")] = False,
     max_shards: Annotated[Optional[int], typer.Option("--max-shards", help="Stop after this many new shards (for slices of a long run).")] = None,
+    worker: Annotated[str, typer.Option("--worker", help="I/N: this process builds the shards s with s % N == I (run N of them side by side).")] = "0/1",
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the dataset card on stdout.")] = False,
 ) -> None:
@@ -29,9 +31,13 @@ def command(
 
     from graspkit.synth.dataset import DatasetConfig, build_shard, n_shards, shard_path, write_card
 
-    cfg = DatasetConfig(n_objects=n_objects, candidates_per_object=per_object, shard_size=shard_size, seed=seed,
-                        synth={"iterations": iterations, "require_hold": not no_hold})
-    todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, max_shards=max_shards)
+    if method not in ("close", "optimize"):
+        raise usage_error(f"--method {method!r}: use close or optimize")
+    synth = {"method": method, "require_hold": not no_hold}
+    if method == "optimize":
+        synth["iterations"] = iterations
+    cfg = DatasetConfig(n_objects=n_objects, candidates_per_object=per_object, shard_size=shard_size, seed=seed, synth=synth)
+    todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, worker_spec(worker), max_shards=max_shards)
     with Progress(console=err_console, disable=quiet or as_json) as progress:
         task = progress.add_task("synth-dataset", total=len(todo) * cfg.shard_size)
         for s in todo:

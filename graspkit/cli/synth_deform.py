@@ -9,17 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from graspkit.cli._batch import err_console, open_dataset_folder, usage_error
-
-
-def _worker_spec(spec: str) -> tuple[int, int]:
-    try:
-        i, n = (int(x) for x in spec.split("/"))
-    except ValueError:
-        raise usage_error(f"--worker {spec!r}: write I/N, e.g. 0/2") from None
-    if not (n >= 1 and 0 <= i < n):
-        raise usage_error(f"--worker {spec!r}: need 0 <= I < N")
-    return i, n
+from graspkit.cli._batch import err_console, open_dataset_folder, usage_error, worker_spec
 
 
 def command(
@@ -40,7 +30,7 @@ def command(
     from graspkit.deform.dataset import DeformDatasetConfig, build_shard, n_shards, shard_path, validate, write_card
     from graspkit.errors import GraspkitError
 
-    wi, wn = _worker_spec(worker)
+    wi, wn = worker_spec(worker)
     cfg = DeformDatasetConfig(n_objects=n_objects, pairs_per_object=per_object, shard_size=shard_size, seed=seed,
                               edge_length=edge_length)
     try:

@@ -146,7 +146,9 @@ class ObjectDecomposition:
         self.path = self.path.resolve()  # pybullet resolves relative paths against its own data folders
 
 
-def _simulate(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir, friction_hand, friction_obj, steps) -> float:
+def _simulate(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir, friction_hand, friction_obj, steps, stop_beyond_m: float | None = None) -> float:
+    """Displacement (m) of the object's base after ``steps``; with ``stop_beyond_m``, the run ends as soon as the
+    displacement exceeds it (checked every 12 steps, 0.05 s), returning the displacement reached then."""
     pb = _pybullet()
 
     cid = pb.connect(pb.DIRECT)
@@ -167,8 +169,12 @@ def _simulate(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir, friction_ha
                                   physicsClientId=cid)
         pb.changeDynamics(body, -1, lateralFriction=friction_obj, restitution=OBJECT_RESTITUTION, physicsClientId=cid)
         start = np.array(pb.getBasePositionAndOrientation(body, physicsClientId=cid)[0])
-        for _ in range(steps):
+        for k in range(steps):
             pb.stepSimulation(physicsClientId=cid)
+            if stop_beyond_m is not None and k % 12 == 11:
+                now = np.array(pb.getBasePositionAndOrientation(body, physicsClientId=cid)[0])
+                if np.linalg.norm(now - start) > stop_beyond_m:
+                    break
         end = np.array(pb.getBasePositionAndOrientation(body, physicsClientId=cid)[0])
     except pb.error as exc:
         raise SimulationError(f"pybullet failed: {exc}") from exc
@@ -185,16 +191,27 @@ def gtta_displacement(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir=GTTA
     return _simulate(hand_v, hand_f, obj, gravity_dir, GTTA_HAND_FRICTION, GTTA_OBJECT_FRICTION, GTTA_STEPS)
 
 
-def strict_test(hand_v, hand_f, obj: ObjectDecomposition) -> StrictResult:
-    """graspkit's hold test: 1 s at friction 0.8 with gravity from each of six directions."""
+def strict_test(hand_v, hand_f, obj: ObjectDecomposition, stop_early: bool = False) -> StrictResult:
+    """graspkit's hold test: 1 s at friction 0.8 with gravity from each of six directions.
+
+    ``stop_early`` (for synthesis, where only the verdict matters): a direction's run ends once the object has moved
+    more than the hold threshold, and the remaining directions are not run (their displacement is NaN). Grasps that
+    hold are always simulated in full; a grasp turned down early had its object 2 cm out of place, which in the full
+    run it practically never recovers from.
+    """
     res = StrictResult()
     steps = int(round(STRICT_TIME_S / TIME_STEP_S))
     for name, d in STRICT_DIRECTIONS.items():
         try:
-            res.displacement_m[name] = _simulate(hand_v, hand_f, obj, d, STRICT_FRICTION, STRICT_FRICTION, steps)
+            res.displacement_m[name] = _simulate(hand_v, hand_f, obj, d, STRICT_FRICTION, STRICT_FRICTION, steps,
+                                                 STRICT_HOLD_M if stop_early else None)
         except SimulationError:
             res.displacement_m[name] = float("nan")
             res.failed = True
+        if stop_early and (res.failed or res.displacement_m[name] >= STRICT_HOLD_M):
+            break
+    for name in STRICT_DIRECTIONS:
+        res.displacement_m.setdefault(name, float("nan"))
     vals = np.array(list(res.displacement_m.values()))
-    res.holds = bool(not res.failed and (vals < STRICT_HOLD_M).all())
+    res.holds = bool(not res.failed and np.isfinite(vals).all() and (vals < STRICT_HOLD_M).all())
     return res

@@ -23,6 +23,9 @@ from graspkit.errors import InputError
 
 #: Largest extent of a training object, metres: from a small tool handle to a large box.
 SIZE_RANGE_M = (0.05, 0.22)
+#: Thinnest extent of a training object at most, metres: an object is scaled down further where its thinnest side
+#: would exceed what one hand spans (pybullet's random objects are compact: at 22 cm they are 20 cm balls).
+MAX_MINOR_EXTENT_M = 0.08
 PROCEDURAL_KINDS = ("box", "cylinder", "sphere", "capsule", "superquadric", "torus", "mug", "bottle", "handled_box")
 N_RANDOM_URDFS = 1000
 
@@ -50,6 +53,25 @@ def _manifold_mesh(man):
     from graspkit.samples import to_trimesh
 
     return to_trimesh(man)
+
+
+def _union_bodies(mesh):
+    """One solid from a mesh of overlapping closed bodies (pybullet's random URDF objects are 4-6 primitives that
+    interpenetrate): their boolean union by manifold3d. Ray-parity inside tests, and so the SDF grid and the
+    penetration metrics, are wrong where bodies overlap (a point inside two bodies crosses four surfaces)."""
+    import trimesh
+    from manifold3d import Manifold, Mesh, OpType
+
+    mesh = trimesh.Trimesh(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces), process=True)
+    parts = []
+    for body in mesh.split(only_watertight=False):
+        if body.volume < 0:
+            body.invert()
+        m = Manifold(Mesh(np.asarray(body.vertices, dtype=np.float32), np.asarray(body.faces, dtype=np.uint32)))
+        if m.num_tri() == 0:
+            raise InputError("a body of a random URDF object is not a closed manifold")
+        parts.append(m)
+    return _manifold_mesh(Manifold.batch_boolean(parts, OpType.Add) if len(parts) > 1 else parts[0])
 
 
 def _procedural(kind: str, rng: np.random.Generator):
@@ -97,7 +119,8 @@ def _procedural(kind: str, rng: np.random.Generator):
 
 
 def build_object(recipe: dict, random_urdf_dir: str | Path | None = None):
-    """The mesh of a recipe, metres, centred on its bounding box, largest extent ``size_m``, watertight."""
+    """The mesh of a recipe, metres, centred on its bounding box, largest extent ``size_m`` (smaller where the thinnest
+    extent would pass ``MAX_MINOR_EXTENT_M``), watertight."""
     import trimesh
 
     kind = recipe.get("kind")
@@ -109,12 +132,12 @@ def build_object(recipe: dict, random_urdf_dir: str | Path | None = None):
 
             random_urdf_dir = Path(pybullet_data.getDataPath()) / "random_urdfs"
         i = int(recipe["index"])
-        mesh = load_mesh(Path(random_urdf_dir) / f"{i:03d}" / f"{i:03d}.obj", units="m").require_mesh()
+        mesh = _union_bodies(load_mesh(Path(random_urdf_dir) / f"{i:03d}" / f"{i:03d}.obj", units="m").require_mesh())
     else:
         mesh = _procedural(kind, np.random.default_rng(int(recipe["seed"])))
     mesh = trimesh.Trimesh(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces), process=True)
     mesh.apply_translation(-mesh.bounds.mean(axis=0))
-    mesh.apply_scale(float(recipe["size_m"]) / float(mesh.extents.max()))
+    mesh.apply_scale(min(float(recipe["size_m"]) / float(mesh.extents.max()), MAX_MINOR_EXTENT_M / float(mesh.extents.min())))
     if not mesh.is_watertight:
         raise InputError(f"recipe {recipe_id(recipe)} ({kind}) did not give a closed mesh")
     if mesh.volume < 0:

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from graspkit.errors import InputError
 from graspkit.hand.anatomy import limit_violation, pose_to_angles
 from graspkit.hand.asset import FINGER_JOINTS, FINGERS
 
@@ -44,8 +45,15 @@ TYPE_CONTACTS = {
 
 @dataclass
 class SynthConfig:
-    """Weights and schedule of the optimiser (defaults tuned on YCB-sized objects on this 2-core CPU)."""
+    """How candidates are made and validated (optimiser defaults tuned on training objects on this 2-core CPU)."""
 
+    #: "close": antipodal / palm-first placement, approach and closing (``graspkit.synth.close``, GraspIt's
+    #: auto-grasp); "optimize": the energy optimiser below.
+    method: str = "close"
+    #: Closing: the squeeze (how far a link presses in before it stops, mm) and the pre-shape openings.
+    squeeze_mm: float = 1.0
+    #: A closed candidate goes to physics only if its thumb and at least this many links touch the object.
+    min_touching_links: int = 3
     #: Adam iterations.
     iterations: int = 300
     #: Initial Adam learning rate (radians for rotations and pose; translation is optimised in decimetres).
@@ -238,14 +246,31 @@ def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, m
     from graspkit.synth.init import InitConfig, initial_placements
 
     cfg = config or SynthConfig()
+    if cfg.method not in ("close", "optimize"):
+        raise InputError(f"unknown synthesis method {cfg.method!r}; use 'close' or 'optimize'")
     model = model or HandModel(dtype=torch.float32)
     rng = np.random.default_rng(seed)
     types = cfg.grasp_types or types_for_object(mesh.extents)
     t0 = time.perf_counter()
-    problem = _Problem(model, mesh, cfg, rng)
-    init = initial_placements(mesh, model, n, rng, InitConfig(standoff_m=cfg.init_standoff_m, grasp_types=tuple(types)))
-    params, terms = optimise(problem, init, rng)
+    touching = None
+    if cfg.method == "close":
+        from graspkit.synth.close import CloseConfig, Closer, placements
+        from graspkit.synth.geometry import SDFGrid
+
+        closer = Closer(model, CloseConfig(squeeze_mm=cfg.squeeze_mm))
+        sdf = SDFGrid.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), cfg.sdf_resolution, cfg.sdf_margin, dtype=model.v_template.dtype)
+        init = placements(mesh, sdf, closer, n, rng, tuple(types))
+        params, facts = closer.close(sdf, init.params, init.grasp_type)
+        touching = facts["touching"]
+        terms = {"total": np.full(len(params), np.nan)}
+    else:
+        problem = _Problem(model, mesh, cfg, rng)
+        init = initial_placements(mesh, model, n, rng, InitConfig(standoff_m=cfg.init_standoff_m, grasp_types=tuple(types)))
+        params, terms = optimise(problem, init, rng)
+    n_asked, n = n, len(params)
     t_opt = time.perf_counter() - t0
+    if n == 0:  # no chord of the object fits a hand: nothing to validate
+        return SynthResult(None, 0, 0, {"no_placement": n_asked}, t_opt, 0.0, None)
     if progress:
         progress("optimised", n, n)
     t1 = time.perf_counter()
@@ -259,7 +284,7 @@ def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, m
     cache: dict = {}
     metrics = {k: np.full(n, np.nan) for k in ("penetration_volume_cm3[exact]", "penetration_depth_cm[exact]", "sim_displacement_cm[gtta]",
                                                 "holds[strict]", "contact[gtta]", "accepted", "energy")}
-    reasons = {"penetration": 0, "no_contact": 0, "does_not_hold": 0, "simulation_failed": 0}
+    reasons = {"no_placement": n_asked - n, "penetration": 0, "no_contact": 0, "no_opposition": 0, "does_not_hold": 0, "simulation_failed": 0}
     for i in range(n):
         hv = out.vertices[i].numpy()
         pen = penetration(hv, faces, v, f, "exact", True, cache)
@@ -275,6 +300,9 @@ def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, m
         elif not contact:
             reasons["no_contact"] += 1
             ok = False
+        elif touching is not None and not (touching[i, 13:].any() and touching[i].sum() >= cfg.min_touching_links):
+            reasons["no_opposition"] += 1  # the thumb does not touch, or too few links do: no physics for it
+            ok = False
         if ok:
             try:
                 metrics["sim_displacement_cm[gtta]"][i] = gtta_displacement(hv, faces, decomposition) * 100
@@ -282,7 +310,7 @@ def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, m
                 reasons["simulation_failed"] += 1
                 ok = False
         if ok and cfg.require_hold:
-            s = strict_test(hv, faces, decomposition)
+            s = strict_test(hv, faces, decomposition, stop_early=True)
             metrics["holds[strict]"][i] = s.holds
             if s.failed:
                 reasons["simulation_failed"] += 1

@@ -1,0 +1,350 @@
+"""close
+=====
+
+Grasp synthesis by approach and closing, the way GraspIt's auto-grasp (ObMan's planner) makes grasps, batched in torch:
+
+1. **Pre-shape.** The grasp type's canonical pose with every bend scaled by ``open_fraction`` (the thumb keeps its
+   opposition twist and spread), placed by ``graspkit.synth.init`` with the palm facing the object.
+2. **Approach.** The hand moves along its palm normal until a vertex touches the object (SDF grid), or
+   ``approach_max_m`` is used up.
+3. **Close.** Every finger joint bends from the pre-shape towards its anatomical bend limit in ``close_steps`` steps.
+   A joint stops as soon as its own link or a link further out on the same finger presses ``squeeze_mm`` into the
+   object; the joints distal to the touching link go on (fingers wrap, as GraspIt's auto-grasp does), the thumb
+   closes into opposition along its anatomical bend axis.
+
+The squeeze matters: the physics test holds the hand static, so only opposed contacts that press slightly into the
+object produce the normal forces friction needs. Why not the energy optimiser (``graspkit.synth.optimize``) alone:
+measured on training objects, its contacts mostly did not oppose one another (issue #5's diagnosis); closing makes
+contact on every finger that reaches the object by construction and leaves the physics test to judge the hold.
+
+Letters: B hands, L = 16 links (0 palm, then the 15 finger joints in MANO order), P hand points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from graspkit.hand.anatomy import pose_to_angles
+from graspkit.hand.asset import FINGER_JOINTS
+
+#: Grasp types that hold the object against the palm (placed palm-first, closed from flat fingers).
+POWER_TYPES = ("medium_wrap", "power_sphere", "large_diameter")
+
+
+@dataclass
+class CloseConfig:
+    """Approach and closing; lengths in metres unless named otherwise."""
+
+    #: Bend of the pre-shape as a fraction of the canonical pose's bend (0: flat fingers, 1: the canonical pose), for
+    #: precision types (the fingers reach around an edge) and for power types (flat: the palm meets the object first,
+    #: then the fingers wrap it, as GraspIt's power grasps do).
+    open_fraction: float = 0.3
+    open_fraction_power: float = 0.0
+    #: Approach step and the longest approach along the palm normal.
+    approach_step_m: float = 0.002
+    approach_max_m: float = 0.08
+    #: Closing steps from the pre-shape to the bend limits (about half a degree per step for a finger: a fingertip
+    #: moves under 1 mm per step, which bounds the overshoot past the squeeze).
+    close_steps: int = 180
+    #: A link stops closing once its deepest point is this far inside the object, mm (the squeeze).
+    squeeze_mm: float = 1.0
+    #: Hand vertices used (every k-th vertex of each link).
+    stride: int = 1
+
+
+class Closer:
+    """Per-hand structures for approach and closing: link membership of the hand points, bend directions."""
+
+    def __init__(self, model, cfg: CloseConfig | None = None):
+        self.model, self.cfg = model, cfg or CloseConfig()
+        a = model.asset
+        w = np.asarray(a.weights)
+        ids = np.arange(0, model.num_vertices, self.cfg.stride)
+        self.ids = torch.as_tensor(ids)
+        # a point's link is the most distal joint that carries at least 30 % of it (so the palm skin the thumb's
+        # metacarpal drags along stops the thumb, not nothing); 0 for the palm. MANO order: distal joints have
+        # higher indices within a finger, and fingers do not share skin.
+        link = np.zeros(len(ids), dtype=np.int64)
+        for j in range(1, 16):
+            link = np.where(w[ids, j] >= 0.3, np.maximum(link, j), link)
+        self.link = torch.as_tensor(link)  # (P,) 0 palm, j the finger joint j
+        frames = np.asarray(a.joint_frames)
+        self.frames = frames
+        lim = np.asarray(a.limits)
+        self.bend_max = torch.as_tensor(lim[1:, 2, 1], dtype=model.v_template.dtype)  # (15,) radians
+        self.frame_t = torch.as_tensor(frames[1:], dtype=model.v_template.dtype)  # (15, 3, 3)
+        # joint j (1..15) must stop when link j or a link distal to it on the same finger touches
+        self.stop_links = torch.zeros(15, 16, dtype=torch.bool)
+        for chain in FINGER_JOINTS.values():
+            for k, j in enumerate(chain):
+                for m in chain[k:]:
+                    self.stop_links[j - 1, m] = True
+
+    def _angles_to_pose(self, ang: torch.Tensor) -> torch.Tensor:
+        """(B, 15, 3) anatomical angles -> (B, 45) axis-angle (the frames are orthonormal: omega = frame @ angles)."""
+        return torch.einsum("jab,Bjb->Bja", self.frame_t, ang).reshape(ang.shape[0], 45)
+
+    def link_depth(self, sdf, hand_pose, go, tr, betas) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, 16) deepest penetration per link, mm (positive inside; -inf for a link with no point), and (B, P) SDF, m."""
+        out = self.model(hand_pose=hand_pose, global_orient=go, transl=tr, betas=betas, vertex_ids=self.ids)
+        sd = sdf(out.vertices)  # (B, P) metres
+        depth = torch.full((sd.shape[0], 16), -float("inf"), dtype=sd.dtype)
+        depth = depth.scatter_reduce(1, self.link.expand_as(sd), -sd * 1000.0, reduce="amax", include_self=True)
+        return depth, sd
+
+    def fractions(self, types) -> torch.Tensor:
+        """(B, 1) pre-shape bend fraction per grasp type."""
+        f = [self.cfg.open_fraction_power if t in POWER_TYPES else self.cfg.open_fraction for t in types]
+        return torch.as_tensor(f, dtype=self.model.v_template.dtype)[:, None]
+
+    def preshape(self, params: torch.Tensor, types) -> torch.Tensor:
+        """(B, 45) the open pre-shape of hands (B, 61) holding their type's canonical pose."""
+        ang = pose_to_angles(params[:, 13:58], self.frames)
+        ang[..., 2] = ang[..., 2] * self.fractions(types)
+        return self._angles_to_pose(ang)
+
+    @torch.no_grad()
+    def preshape_depth(self, sdf, params: np.ndarray, types, chunk: int = 512) -> np.ndarray:
+        """(B,) deepest point of the open pre-shape inside the object, mm (negative: clear of it)."""
+        out = []
+        for lo in range(0, len(params), chunk):
+            p = torch.as_tensor(params[lo:lo + chunk], dtype=self.model.v_template.dtype)
+            depth, _ = self.link_depth(sdf, self.preshape(p, types[lo:lo + chunk]), p[:, 10:13], p[:, 58:61], p[:, :10])
+            out.append(depth.max(1).values.numpy())
+        return np.concatenate(out) if out else np.zeros(0)
+
+    @torch.no_grad()
+    def close(self, sdf, params: np.ndarray, types) -> tuple[np.ndarray, dict]:
+        """Approach and close hands (N, 61) (pre-shape poses inside) on the object of ``sdf``; returns the closed
+        parameters and per-hand facts: ``touching`` (N, 16) links pressing on the object, ``approach_m`` (N,)."""
+        cfg = self.cfg
+        dt = self.model.v_template.dtype
+        p = torch.as_tensor(np.asarray(params).reshape(-1, 61), dtype=dt)
+        B = len(p)
+        if B == 0:
+            return np.zeros((0, 61)), {"touching": np.zeros((0, 16), dtype=bool), "depth_mm": np.zeros((0, 16)), "approach_m": np.zeros(0)}
+        betas, go, tr = p[:, :10], p[:, 10:13], p[:, 58:61].clone()
+        ang_c = pose_to_angles(p[:, 13:58], self.frames)  # (B, 15, 3) canonical angles
+        ang = ang_c.clone()
+        ang[..., 2] = ang_c[..., 2] * self.fractions(types)
+        # palm normal in the world: the hand's -z column of its global rotation
+        from graspkit.hand.lbs import axis_angle_to_matrix
+
+        approach = -axis_angle_to_matrix(go)[:, :, 2]  # (B, 3) the direction the palm faces
+        pose0 = self._angles_to_pose(ang)
+        # back off along the palm normal until nothing touches (the pre-shape may start inside the object)
+        back = torch.zeros(B, dtype=dt)
+        for _ in range(int(cfg.approach_max_m / cfg.approach_step_m)):
+            depth, _ = self.link_depth(sdf, pose0, go, tr - back[:, None] * approach, betas)
+            inside = depth.max(1).values > 0.0
+            if not inside.any():
+                break
+            back += 2 * cfg.approach_step_m * inside
+        tr = tr - back[:, None] * approach
+        moving = torch.ones(B, dtype=torch.bool)
+        travelled = -back
+        for _ in range(int(cfg.approach_max_m / cfg.approach_step_m)):
+            trial = tr + cfg.approach_step_m * approach * moving[:, None]
+            depth, _ = self.link_depth(sdf, pose0, go, trial, betas)
+            hit = depth.max(1).values > 0.0
+            ok = moving & ~hit
+            tr = torch.where(ok[:, None], trial, tr)
+            travelled += cfg.approach_step_m * ok
+            moving = ok
+            if not moving.any():
+                break
+        # closing: each joint's bend moves from the pre-shape to its limit
+        start, end = ang[..., 2].clone(), torch.maximum(self.bend_max.expand(B, 15), ang[..., 2])
+        step = (end - start) / cfg.close_steps  # (B, 15)
+        active = torch.ones(B, 15, dtype=torch.bool)
+        touching = torch.zeros(B, 16, dtype=torch.bool)
+        for _ in range(cfg.close_steps):
+            trial = ang.clone()
+            trial[..., 2] = torch.minimum(ang[..., 2] + step * active, end)
+            depth, _ = self.link_depth(sdf, self._angles_to_pose(trial), go, tr, betas)
+            ang = trial
+            touching = depth > cfg.squeeze_mm
+            stop = (touching[:, None, :] & self.stop_links[None]).any(-1)  # (B, 15)
+            active = active & ~stop & (ang[..., 2] < end - 1e-6)
+            if not active.any():
+                break
+        depth, _ = self.link_depth(sdf, self._angles_to_pose(ang), go, tr, betas)
+        out = p.clone()
+        out[:, 13:58] = self._angles_to_pose(ang)
+        out[:, 58:61] = tr
+        facts = {"touching": (depth > 0).numpy(), "depth_mm": depth.numpy(), "approach_m": travelled.numpy()}
+        return out.numpy().astype(np.float64), facts
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Antipodal placement: the thumb and the fingers on the two ends of an opposed chord through the object
+
+
+@dataclass
+class PlaceConfig:
+    """Where hands start (before the approach and closing)."""
+
+    #: Half-angle of the cone around the inward normal in which chords are cast, degrees (off-centre chords on round
+    #: objects, which a hand's span reaches where a diameter is too wide).
+    cone_deg: float = 30.0
+    #: A chord is opposed when its direction lies within this angle of both inward normals (a friction cone of
+    #: tan(38 deg) = 0.78, just under the strict test's friction 0.8), degrees.
+    antipodal_deg: float = 38.0
+    #: Rolls about the chord tried per placement; the one whose open pre-shape penetrates the object least wins.
+    rolls: int = 8
+    #: A placement whose best roll still penetrates deeper than this is dropped, mm (the chord is too far from an
+    #: edge for the palm to fit).
+    max_preshape_depth_mm: float = 10.0
+    #: Chords cast per wanted placement (most are not opposed or do not fit a hand).
+    oversample: int = 24
+    #: Bend fractions of the canonical pose tabulated for the hand's span (0: flat fingers, 1: the canonical pose).
+    fractions: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+
+
+def _pads(model) -> dict[str, np.ndarray]:
+    """Contact-prior vertices on the distal pad of each finger (FINGERS names)."""
+    from graspkit.hand.asset import FINGERS
+
+    a = model.asset
+    dom, prior = np.asarray(a.weights).argmax(1), np.asarray(a.contact_prior)
+    return {f: prior[(a.parts[prior] == k + 1) & (dom[prior] == FINGER_JOINTS[f][2])] for k, f in enumerate(FINGERS)}
+
+
+def span_table(model, types, fractions) -> dict[str, dict[str, np.ndarray]]:
+    """Per grasp type and bend fraction (F,), in the hand's frame (no global rotation or translation), metres:
+    ``width`` (F,) thumb pad to the other fingers' pads, ``axis`` (F, 3) unit thumb -> fingers, ``centre`` (F, 3) their
+    midpoint, ``palm`` (F, 3) the palm pads' centroid."""
+    from graspkit.synth.optimize import TYPE_CONTACTS
+
+    a = model.asset
+    pads = _pads(model)
+    palm_ids = np.asarray(a.contact_prior)[a.parts[a.contact_prior] == 0]
+    table = {}
+    dt = model.v_template.dtype
+    for t in types:
+        pose = model.canonical_pose(t).to(dt)
+        ang = pose_to_angles(pose[None], a.joint_frames).repeat(len(fractions), 1, 1)
+        ang[..., 2] = ang[..., 2] * torch.as_tensor(fractions, dtype=dt)[:, None]
+        fr = torch.as_tensor(np.asarray(a.joint_frames)[1:], dtype=dt)
+        with torch.no_grad():
+            v = model(hand_pose=torch.einsum("jab,Bjb->Bja", fr, ang).reshape(len(fractions), 45)).vertices.numpy().astype(np.float64)
+        thumb = v[:, pads["thumb"]].mean(1)
+        fingers = np.mean([v[:, pads[f]].mean(1) for f in TYPE_CONTACTS[t] if f not in ("thumb", "palm")], axis=0)
+        d = fingers - thumb
+        w = np.linalg.norm(d, axis=1)
+        table[t] = {"width": w, "axis": d / w[:, None], "centre": 0.5 * (thumb + fingers), "palm": v[:, palm_ids].mean(1),
+                    "fractions": np.asarray(fractions, dtype=np.float64)}
+    return table
+
+
+def opposed_chords(mesh, n: int, rng: np.random.Generator, cfg: PlaceConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Up to ``n`` opposed chords: (M, 2, 3) entry and exit points (metres) whose inward normals both lie within
+    ``antipodal_deg`` of the chord, cast inside a cone of ``cone_deg`` around the inward normal; and (M,) lengths."""
+    from graspkit._deps import import_open3d
+
+    o3d = import_open3d()
+    pts, fidx = mesh.sample(n, return_index=True, seed=int(rng.integers(2**31)))
+    nrm = np.asarray(mesh.face_normals)[fidx]
+    # random direction in the cone around -n
+    u = rng.normal(size=(n, 3))
+    u -= (u * nrm).sum(1, keepdims=True) * nrm
+    u /= np.linalg.norm(u, axis=1, keepdims=True) + 1e-12
+    theta = np.radians(cfg.cone_deg) * np.sqrt(rng.uniform(size=(n, 1)))
+    d = -np.cos(theta) * nrm + np.sin(theta) * u
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32)), o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.uint32)))
+    origin = pts + 1e-5 * d
+    hit = scene.cast_rays(o3d.core.Tensor(np.concatenate([origin, d], axis=1).astype(np.float32)))
+    t = hit["t_hit"].numpy().astype(np.float64)
+    n2 = hit["primitive_normals"].numpy().astype(np.float64)
+    ok = np.isfinite(t) & (t > 1e-3)
+    cos = np.cos(np.radians(cfg.antipodal_deg))
+    ok &= (-(nrm * d).sum(1) > cos) & ((n2 * d).sum(1) > cos)  # the exit face's outward normal runs along the chord
+    ends = np.stack([pts, origin + t[:, None] * d], axis=1)[ok]
+    return ends, t[ok]
+
+
+def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Generator, types: tuple[str, ...], cfg: PlaceConfig | None = None):
+    """``n`` pre-grasps (a GraspSet with the types' canonical poses; ``Closer`` opens and closes them): the thumb pad
+    and the fingers' pads on the two ends of an opposed chord whose length the type's span covers, the chord's
+    midpoint at the span's centre, rolled about the chord so that the palm has free space. Fewer than ``n`` when
+    the object has few chords a hand spans; (N,) chord lengths as the second value."""
+    from scipy.spatial.transform import Rotation
+
+    from graspkit.hand import hand_model_info
+    from graspkit.hand.params import GraspSet
+
+    cfg = cfg or PlaceConfig()
+    model = closer.model
+    table = span_table(model, types, cfg.fractions)
+    ends, length = opposed_chords(mesh, n * cfg.oversample, rng, cfg)
+    fits = np.array([[table[t]["width"].min() * 0.5 <= L <= table[t]["width"].max() for t in types] for L in length]).reshape(len(length), len(types))
+    usable = np.flatnonzero(fits.any(1))
+    pick = rng.choice(usable, size=min(n, len(usable)), replace=False) if len(usable) else np.zeros(0, dtype=np.int64)
+    j0 = model.j_template.numpy().astype(np.float64)[0]
+    # every (chord, roll) pair as a hand; the roll whose open pre-shape penetrates least wins
+    rows, meta = [], []
+    for c in pick:
+        t = types[rng.choice(np.flatnonzero(fits[c]))]
+        tb = table[t]
+        k = int(np.argmin(np.abs(tb["width"] - length[c])))  # the bend at which the span matches the chord
+        a_h, g_h, palm_h = tb["axis"][k], tb["centre"][k], tb["palm"][k]
+        p_thumb, p_fing = (ends[c, 0], ends[c, 1]) if rng.uniform() < 0.5 else (ends[c, 1], ends[c, 0])
+        u = (p_fing - p_thumb) / np.linalg.norm(p_fing - p_thumb)
+        mid = 0.5 * (p_thumb + p_fing)
+        pd_h = palm_h - g_h  # hand basis: the span axis, the palm direction orthogonal to it, their cross product
+        e2 = pd_h - (pd_h @ a_h) * a_h
+        e2 /= np.linalg.norm(e2)
+        E = np.stack([a_h, e2, np.cross(a_h, e2)], axis=1)
+        ref = np.array([1.0, 0, 0]) if abs(u[0]) < 0.9 else np.array([0, 1.0, 0])
+        b1 = np.cross(u, ref)
+        b1 /= np.linalg.norm(b1)
+        b2 = np.cross(u, b1)
+        pose = model.canonical_pose(t).numpy().astype(np.float64)
+        for r in rng.uniform(0, 2 * np.pi) + np.arange(cfg.rolls) * 2 * np.pi / cfg.rolls:
+            f2 = np.cos(r) * b1 + np.sin(r) * b2
+            R = np.stack([u, f2, np.cross(u, f2)], axis=1) @ E.T
+            transl = mid - (R @ (g_h - j0) + j0)
+            rows.append(np.concatenate([np.zeros(10), Rotation.from_matrix(R).as_rotvec(), pose, transl]))
+        meta.append((t, length[c]))
+    params, out_types, widths = [], [], []
+    if rows:
+        allp = np.asarray(rows)
+        row_types = [t for t, _ in meta for _ in range(cfg.rolls)]
+        depth = closer.preshape_depth(sdf, allp, row_types).reshape(len(meta), cfg.rolls)  # (C, rolls) mm
+        noise = rng.uniform(0, 0.1, size=depth.shape)  # ties (no penetration) broken at random
+        best = np.argmin(depth + noise, axis=1)
+        for c, (t, L) in enumerate(meta):
+            if depth[c, best[c]] <= cfg.max_preshape_depth_mm:
+                params.append(allp[c * cfg.rolls + best[c]])
+                out_types.append(t)
+                widths.append(L)
+    params = np.asarray(params).reshape(-1, 61)
+    return GraspSet(params, hand_model_info(model), out_types), np.asarray(widths)
+
+
+def placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Generator, types: tuple[str, ...], cfg: PlaceConfig | None = None):
+    """``n`` pre-grasps of ``types`` (drawn uniformly): power types palm-first (``graspkit.synth.init``: the palm facing
+    the inflated hull, the fingers across the object's major axis), the others on opposed chords
+    (``antipodal_placements``). Returns a GraspSet (possibly fewer hands: objects without chords a hand spans)."""
+    from graspkit.hand.params import GraspSet
+    from graspkit.synth.init import InitConfig, initial_placements
+
+    drawn = [types[i] for i in rng.integers(len(types), size=n)]
+    power = tuple(sorted({t for t in drawn if t in POWER_TYPES}))
+    n_power = sum(t in POWER_TYPES for t in drawn)
+    parts = []
+    if n_power:
+        parts.append(initial_placements(mesh, closer.model, n_power, rng, InitConfig(standoff_m=0.03, grasp_types=power)))
+    others = tuple(sorted({t for t in drawn if t not in POWER_TYPES}))
+    if n - n_power:
+        parts.append(antipodal_placements(mesh, sdf, closer, n - n_power, rng, others, cfg)[0])
+    parts = [p for p in parts if len(p)]
+    if not parts:
+        from graspkit.hand import hand_model_info
+
+        return GraspSet(np.zeros((0, 61)), hand_model_info(closer.model), [])
+    return GraspSet(np.concatenate([p.params for p in parts]), parts[0].hand_model, [t for p in parts for t in p.grasp_type])
