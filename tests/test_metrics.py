@@ -124,3 +124,31 @@ def test_canonical_keypoints_are_rigid_invariant(rng):
     a, b = canonical_keypoints_cm(kp), canonical_keypoints_cm(moved)
     assert np.allclose(a, b, atol=1e-8)
     assert np.allclose(a.reshape(3, 21, 3)[:, 0], 0) and np.allclose(a.reshape(3, 21, 3)[:, 9, [0, 2]], 0, atol=1e-8)
+
+
+def test_strict_hand_is_split_so_every_side_gets_contacts(tmp_path):
+    """Bullet keeps one 4-point contact manifold per pair of bodies. A cube caged by four plates 0.5 mm deep (one
+    static mesh, as a hand is) gets 4 contact points in all and jitters; split into pieces (as ``strict`` simulates
+    the hand) every plate holds it and it stays put under gravity from all six directions."""
+    from graspkit.metrics.simulate import STRICT_DIRECTIONS, STRICT_HAND_PIECES, _simulate, hand_pieces
+
+    cube = trimesh.creation.box((0.05, 0.05, 0.05))
+    plates = []
+    for ax in (0, 1):
+        for s in (-1, 1):
+            e = [0.05, 0.05, 0.05]
+            e[ax] = 0.01
+            p = trimesh.creation.box(e)
+            t = np.zeros(3)
+            t[ax] = s * (0.03 - 0.0005)
+            p.apply_translation(t)
+            plates.append(p)
+    cage = trimesh.util.concatenate(plates)
+    pieces = hand_pieces(cage.faces, cage.vertices, STRICT_HAND_PIECES)
+    assert sum(len(p) for p in pieces) == len(cage.faces)
+    assert np.array_equal(np.sort(np.concatenate(pieces), axis=0), np.sort(cage.faces, axis=0))  # each face once
+    dec = ObjectDecomposition(cube.vertices, cube.faces, tmp_path)
+    split = [_simulate(cage.vertices, cage.faces, dec, d, 0.8, 0.8, 240, None, STRICT_HAND_PIECES) for d in STRICT_DIRECTIONS.values()]
+    whole = [_simulate(cage.vertices, cage.faces, dec, d, 0.8, 0.8, 240, None, 1) for d in STRICT_DIRECTIONS.values()]
+    assert max(split) < 0.003
+    assert max(whole) > 2 * max(split)  # the single-body artifact the split removes

@@ -69,11 +69,28 @@ def test_optimiser_lowers_the_energy():
 
 
 def test_synthesize_validates_with_real_physics(tmp_path):
-    box = trimesh.creation.box((0.05, 0.05, 0.10))
-    res = synthesize(box, 2, seed=0, config=SynthConfig(iterations=20, require_hold=True), cache_dir=str(tmp_path))
+    from graspkit.metrics.simulate import ObjectDecomposition, strict_test
+
+    box = trimesh.creation.box((0.03, 0.05, 0.09))
+    res = synthesize(box, 8, seed=0, config=SynthConfig(require_hold=True), cache_dir=str(tmp_path))
     m = res.all_grasps.metrics
-    assert res.n_candidates == 2 and sum(res.reject_reasons.values()) + res.n_accepted == 2
+    assert sum(res.reject_reasons.values()) + res.n_accepted == 8  # every wanted candidate accounted for
     assert np.isfinite(m["penetration_volume_cm3[exact]"]).all() and np.isfinite(m["penetration_depth_cm[exact]"]).all()
-    # an accepted grasp passed every gate: penetration bounds, contact and the strict hold test
+    assert res.n_accepted >= 1
+    # an accepted grasp passed every gate: penetration bounds, contact and the strict hold test ...
     for i in np.flatnonzero(m["accepted"] == 1):
         assert m["penetration_depth_cm[exact]"][i] <= 0.3 and m["holds[strict]"][i] == 1 and m["contact[gtta]"][i] == 1
+    # ... and holds when simulated again in full (no early stop), as a fresh hand mesh from its parameters
+    g = res.grasps
+    model = HandModel(dtype=torch.float64)
+    p = torch.as_tensor(g.params[:1])
+    with torch.no_grad():
+        out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+    again = strict_test(out.vertices[0].numpy(), out.faces.numpy(), ObjectDecomposition(box.vertices, box.faces, tmp_path))
+    assert again.holds and max(again.displacement_m.values()) < 0.02
+
+
+def test_synthesize_by_optimisation_still_runs(tmp_path):
+    box = trimesh.creation.box((0.05, 0.05, 0.10))
+    res = synthesize(box, 2, seed=0, config=SynthConfig(method="optimize", iterations=20, require_hold=False), cache_dir=str(tmp_path))
+    assert res.n_candidates == 2 and sum(v for k, v in res.reject_reasons.items()) + res.n_accepted == 2

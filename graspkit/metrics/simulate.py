@@ -56,6 +56,14 @@ STRICT_FRICTION = 0.8
 STRICT_TIME_S = 1.0
 #: A grasp holds when the object moves less than this in every direction, metres.
 STRICT_HOLD_M = 0.02
+#: The static hand is simulated as this many separate bodies (its faces clustered by k-means on their centroids,
+#: seeded): Bullet keeps one contact manifold of at most 4 points per pair of bodies, so a hand that is one concave
+#: mesh touches each convex piece of the object at 4 points at most, whatever the grasp; a wrap with contacts on
+#: several sides then squirts out. Measured on 62 closed grasps of 8 training objects: 5 held as one body, 24 as 20.
+STRICT_HAND_PIECES = 20
+#: Hand pieces farther than this from the object's bounding box are left out of the scene, metres: the object would
+#: have to move (or swing its far end) that far to reach them, past the 2 cm at which the test has already failed.
+STRICT_PIECE_REACH_M = 0.03
 #: The six gravity directions.
 STRICT_DIRECTIONS = {"-z": (0, 0, -1), "+z": (0, 0, 1), "-x": (-1, 0, 0), "+x": (1, 0, 0), "-y": (0, -1, 0), "+y": (0, 1, 0)}
 
@@ -120,6 +128,7 @@ class ObjectDecomposition:
 
         v = np.asarray(vertices, dtype=np.float64)
         self.center = v.mean(axis=0)  # GTTA's "centre of mass" (simulate.py:127-129), computed on a copy
+        self.bounds = np.stack([v.min(axis=0), v.max(axis=0)])  # (2, 3) metres, for skipping far hand pieces
         key = hashlib.sha256(np.ascontiguousarray(v).tobytes() + np.ascontiguousarray(faces).tobytes()).hexdigest()[:16]
         self._tmp = None
         if cache_dir is None:
@@ -146,9 +155,24 @@ class ObjectDecomposition:
         self.path = self.path.resolve()  # pybullet resolves relative paths against its own data folders
 
 
-def _simulate(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir, friction_hand, friction_obj, steps, stop_beyond_m: float | None = None) -> float:
+def hand_pieces(hand_f: np.ndarray, hand_v: np.ndarray, k: int) -> list[np.ndarray]:
+    """The hand's faces (F, 3) split into at most ``k`` spatially compact groups (k-means of the face centroids,
+    seeded, so the split is deterministic); every face lands in exactly one group."""
+    if k <= 1:
+        return [np.asarray(hand_f)]
+    from scipy.cluster.vq import kmeans2
+
+    f = np.asarray(hand_f)
+    centroids = np.asarray(hand_v, dtype=np.float64)[f].mean(axis=1)
+    _, label = kmeans2(centroids, min(k, len(f)), seed=0, minit="++")
+    return [f[label == j] for j in range(k) if (label == j).any()]
+
+
+def _simulate(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir, friction_hand, friction_obj, steps, stop_beyond_m: float | None = None,
+              pieces: int = 1) -> float:
     """Displacement (m) of the object's base after ``steps``; with ``stop_beyond_m``, the run ends as soon as the
-    displacement exceeds it (checked every 12 steps, 0.05 s), returning the displacement reached then."""
+    displacement exceeds it (checked every 12 steps, 0.05 s), returning the displacement reached then. ``pieces``:
+    the static hand as that many bodies (``hand_pieces``)."""
     pb = _pybullet()
 
     cid = pb.connect(pb.DIRECT)
@@ -157,11 +181,18 @@ def _simulate(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir, friction_ha
         pb.setPhysicsEngineParameter(fixedTimeStep=TIME_STEP_S, numSolverIterations=SOLVER_ITERATIONS, physicsClientId=cid)
         g = GRAVITY_MS2 * np.asarray(gravity_dir, dtype=np.float64) / np.linalg.norm(gravity_dir)
         pb.setGravity(*g.tolist(), physicsClientId=cid)
-        hand_shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=np.asarray(hand_v, dtype=np.float64).tolist(),
-                                             indices=np.asarray(hand_f, dtype=np.int32).reshape(-1).tolist(),
-                                             flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=cid)
-        hand_body = pb.createMultiBody(baseMass=0, baseCollisionShapeIndex=hand_shape, physicsClientId=cid)
-        pb.changeDynamics(hand_body, -1, lateralFriction=friction_hand, restitution=HAND_RESTITUTION, physicsClientId=cid)
+        hv = np.asarray(hand_v, dtype=np.float64)
+        for f in hand_pieces(hand_f, hv, pieces):
+            if pieces > 1:
+                pv = hv[f.reshape(-1)]
+                lo, hi = obj.bounds[0] - STRICT_PIECE_REACH_M, obj.bounds[1] + STRICT_PIECE_REACH_M
+                if (pv.max(axis=0) < lo).any() or (pv.min(axis=0) > hi).any():
+                    continue  # out of reach of the object (see STRICT_PIECE_REACH_M)
+            used, local = np.unique(f, return_inverse=True)
+            hand_shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=hv[used].tolist(), indices=local.astype(np.int32).reshape(-1).tolist(),
+                                                 flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=cid)
+            hand_body = pb.createMultiBody(baseMass=0, baseCollisionShapeIndex=hand_shape, physicsClientId=cid)
+            pb.changeDynamics(hand_body, -1, lateralFriction=friction_hand, restitution=HAND_RESTITUTION, physicsClientId=cid)
         obj_shape = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(obj.path), physicsClientId=cid)
         if obj_shape < 0:
             raise SimulationError(f"pybullet could not load the decomposition {obj.path}")
@@ -192,7 +223,8 @@ def gtta_displacement(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir=GTTA
 
 
 def strict_test(hand_v, hand_f, obj: ObjectDecomposition, stop_early: bool = False) -> StrictResult:
-    """graspkit's hold test: 1 s at friction 0.8 with gravity from each of six directions.
+    """graspkit's hold test: 1 s at friction 0.8 with gravity from each of six directions, the static hand as
+    ``STRICT_HAND_PIECES`` bodies.
 
     ``stop_early`` (for synthesis, where only the verdict matters): a direction's run ends once the object has moved
     more than the hold threshold, and the remaining directions are not run (their displacement is NaN). Grasps that
@@ -204,7 +236,7 @@ def strict_test(hand_v, hand_f, obj: ObjectDecomposition, stop_early: bool = Fal
     for name, d in STRICT_DIRECTIONS.items():
         try:
             res.displacement_m[name] = _simulate(hand_v, hand_f, obj, d, STRICT_FRICTION, STRICT_FRICTION, steps,
-                                                 STRICT_HOLD_M if stop_early else None)
+                                                 STRICT_HOLD_M if stop_early else None, STRICT_HAND_PIECES)
         except SimulationError:
             res.displacement_m[name] = float("nan")
             res.failed = True

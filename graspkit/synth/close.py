@@ -190,9 +190,9 @@ class PlaceConfig:
     #: Half-angle of the cone around the inward normal in which chords are cast, degrees (off-centre chords on round
     #: objects, which a hand's span reaches where a diameter is too wide).
     cone_deg: float = 30.0
-    #: A chord is opposed when its direction lies within this angle of both inward normals (a friction cone of
-    #: tan(38 deg) = 0.78, just under the strict test's friction 0.8), degrees.
-    antipodal_deg: float = 38.0
+    #: A chord is opposed when its direction lies within this angle of both inward normals, degrees. Well inside the
+    #: friction cone (0.8: 38 degrees): on 12 training objects 15 degrees gave 44 % validated candidates, 38 gave 30 %.
+    antipodal_deg: float = 15.0
     #: Rolls about the chord tried per placement; the one whose open pre-shape penetrates the object least wins.
     rolls: int = 8
     #: A placement whose best roll still penetrates deeper than this is dropped, mm (the chord is too far from an
@@ -200,6 +200,9 @@ class PlaceConfig:
     max_preshape_depth_mm: float = 10.0
     #: Chords cast per wanted placement (most are not opposed or do not fit a hand).
     oversample: int = 24
+    #: Power types placed palm-first (True, ``graspkit.synth.init``) or on opposed chords like the precision types
+    #: (False: measured 44 % vs 30 % validated on 12 training objects).
+    power_palm_first: bool = False
     #: Bend fractions of the canonical pose tabulated for the hand's span (0: flat fingers, 1: the canonical pose).
     fractions: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 
@@ -333,13 +336,15 @@ def placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Generator, ty
     from graspkit.hand.params import GraspSet
     from graspkit.synth.init import InitConfig, initial_placements
 
+    cfg = cfg or PlaceConfig()
     drawn = [types[i] for i in rng.integers(len(types), size=n)]
-    power = tuple(sorted({t for t in drawn if t in POWER_TYPES}))
-    n_power = sum(t in POWER_TYPES for t in drawn)
+    palm_first = POWER_TYPES if cfg.power_palm_first else ()
+    power = tuple(sorted({t for t in drawn if t in palm_first}))
+    n_power = sum(t in palm_first for t in drawn)
     parts = []
     if n_power:
         parts.append(initial_placements(mesh, closer.model, n_power, rng, InitConfig(standoff_m=0.03, grasp_types=power)))
-    others = tuple(sorted({t for t in drawn if t not in POWER_TYPES}))
+    others = tuple(sorted({t for t in drawn if t not in palm_first}))
     if n - n_power:
         parts.append(antipodal_placements(mesh, sdf, closer, n - n_power, rng, others, cfg)[0])
     parts = [p for p in parts if len(p)]

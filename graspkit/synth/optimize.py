@@ -29,6 +29,7 @@ import torch
 from graspkit.errors import InputError
 from graspkit.hand.anatomy import limit_violation, pose_to_angles
 from graspkit.hand.asset import FINGER_JOINTS, FINGERS
+from graspkit.synth.close import CloseConfig, PlaceConfig
 
 #: Fingers (and palm) in contact per grasp type (Feix taxonomy; the thumb always opposes).
 TYPE_CONTACTS = {
@@ -50,8 +51,9 @@ class SynthConfig:
     #: "close": antipodal / palm-first placement, approach and closing (``graspkit.synth.close``, GraspIt's
     #: auto-grasp); "optimize": the energy optimiser below.
     method: str = "close"
-    #: Closing: the squeeze (how far a link presses in before it stops, mm) and the pre-shape openings.
-    squeeze_mm: float = 1.0
+    #: Closing (squeeze, pre-shape, steps) and placement (chords, rolls) of the "close" method; dicts are accepted.
+    close: CloseConfig = field(default_factory=CloseConfig)
+    place: PlaceConfig = field(default_factory=PlaceConfig)
     #: A closed candidate goes to physics only if its thumb and at least this many links touch the object.
     min_touching_links: int = 3
     #: Adam iterations.
@@ -89,6 +91,12 @@ class SynthConfig:
     require_hold: bool = True
     #: Grasp types drawn for this object (None: from its size, see ``types_for_object``).
     grasp_types: tuple[str, ...] | None = None
+
+    def __post_init__(self):
+        if isinstance(self.close, dict):
+            self.close = CloseConfig(**self.close)
+        if isinstance(self.place, dict):
+            self.place = PlaceConfig(**self.place)
 
 
 def types_for_object(extents: np.ndarray) -> tuple[str, ...]:
@@ -254,12 +262,12 @@ def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, m
     t0 = time.perf_counter()
     touching = None
     if cfg.method == "close":
-        from graspkit.synth.close import CloseConfig, Closer, placements
+        from graspkit.synth.close import Closer, placements
         from graspkit.synth.geometry import SDFGrid
 
-        closer = Closer(model, CloseConfig(squeeze_mm=cfg.squeeze_mm))
+        closer = Closer(model, cfg.close)
         sdf = SDFGrid.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), cfg.sdf_resolution, cfg.sdf_margin, dtype=model.v_template.dtype)
-        init = placements(mesh, sdf, closer, n, rng, tuple(types))
+        init = placements(mesh, sdf, closer, n, rng, tuple(types), cfg.place)
         params, facts = closer.close(sdf, init.params, init.grasp_type)
         touching = facts["touching"]
         terms = {"total": np.full(len(params), np.nan)}

@@ -1,0 +1,136 @@
+"""Grasp synthesis on a set of objects (default: the ten YCB evaluation objects): quality of the validated grasps
+and throughput, against the synthesis issue's targets. Prints JSON and a table.
+
+    python benchmarks/bench_synth.py [OBJECT_OR_DIR ...] [--per-object 20] [--batch 24] [--max-rounds 6] [-o OUT.json]
+
+Per object, ``graspkit.synth.optimize.synthesize`` runs in rounds of ``--batch`` candidates (seeds seed, seed + 1, ...)
+until ``--per-object`` grasps are validated or ``--max-rounds`` is spent; the metrics are those of the first
+``--per-object`` validated grasps. "Raw" rates are over every candidate made (a candidate turned down before the
+physics test counts as not holding). The YCB objects are evaluation only: nothing here trains or tunes on them.
+Run it with nothing else on the CPU: timings are this machine's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT = ROOT.parent / "shared" / "objects" / "ycb"
+
+TARGETS = {"penetration_volume_cm3[exact]": 1.0, "penetration_depth_mm[exact]": 3.0, "sim_displacement_cm[gtta]": 1.0,
+           "raw_hold_rate_pct[strict]": 60.0, "contact_ratio_pct[gtta]": 100.0, "entropy[params61]": 2.8, "validated_per_hour": 1000.0}
+
+
+def _objects(args: list[str]) -> list[Path]:
+    paths = [Path(a) for a in args] or [DEFAULT]
+    out = []
+    for p in paths:
+        out += sorted(p.glob("*.obj")) if p.is_dir() else [p]
+    return out
+
+
+def run_object(path: Path, per_object: int, batch: int, max_rounds: int, seed: int, cache_dir: str) -> dict:
+    from graspkit.meshio import load_mesh
+    from graspkit.metrics.diversity import kmeans_diversity
+    from graspkit.synth.optimize import synthesize
+
+    mesh = load_mesh(path, units="auto").require_mesh()
+    t0 = time.perf_counter()
+    accepted, cand, simulated, held = [], 0, 0, 0
+    reasons: dict = {}
+    for r in range(max_rounds):
+        res = synthesize(mesh, batch, seed=seed + r, cache_dir=cache_dir)
+        cand += res.n_candidates
+        for k, v in res.reject_reasons.items():
+            reasons[k] = reasons.get(k, 0) + v
+        if res.all_grasps is not None:
+            h = res.all_grasps.metrics["holds[strict]"]
+            simulated += int(np.isfinite(h).sum())
+            held += int((h == 1).sum())
+        if res.grasps is not None:
+            accepted.append(res.grasps)
+        if sum(len(g) for g in accepted) >= per_object:
+            break
+    seconds = time.perf_counter() - t0
+    n_acc = sum(len(g) for g in accepted)
+    row = {"object": path.stem, "candidates": cand, "simulated": simulated, "validated": n_acc, "seconds": seconds,
+           "raw_hold_rate_pct[strict]": 100.0 * held / cand if cand else float("nan"),
+           "hold_rate_of_simulated_pct[strict]": 100.0 * held / simulated if simulated else float("nan"), "reject_reasons": reasons}
+    if n_acc:
+        m = {k: np.concatenate([g.metrics[k] for g in accepted])[:per_object] for k in accepted[0].metrics}
+        params = np.concatenate([g.params for g in accepted])[:per_object]
+        types = [t for g in accepted for t in g.grasp_type][:per_object]
+        row.update({
+            "n_metrics": int(len(params)),
+            "penetration_volume_cm3[exact]": float(np.mean(m["penetration_volume_cm3[exact]"])),
+            "penetration_depth_mm[exact]": float(np.mean(m["penetration_depth_cm[exact]"]) * 10),
+            "sim_displacement_cm[gtta]": float(np.nanmean(m["sim_displacement_cm[gtta]"])),
+            "contact_ratio_pct[gtta]": float(100 * np.mean(m["contact[gtta]"])),
+            "hold_rate_pct[strict]": float(100 * np.mean(m["holds[strict]"] == 1)),
+            "grasp_types": {t: types.count(t) for t in sorted(set(types))},
+        })
+        d = kmeans_diversity(params, "params61", seed=0)
+        row["entropy[params61]"] = d.entropy if d else None
+    return row
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("objects", nargs="*")
+    ap.add_argument("--per-object", type=int, default=20)
+    ap.add_argument("--batch", type=int, default=24)
+    ap.add_argument("--max-rounds", type=int, default=6)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--cache-dir", default=None, help="V-HACD cache (default: a folder under the system's temp dir).")
+    ap.add_argument("-o", "--output", type=Path)
+    args = ap.parse_args()
+    import tempfile
+
+    import torch
+
+    torch.set_num_threads(1)
+    cache = args.cache_dir or str(Path(tempfile.gettempdir()) / "graspkit-bench-synth")
+    rows = []
+    for p in _objects(args.objects):
+        rows.append(run_object(p, args.per_object, args.batch, args.max_rounds, args.seed, cache))
+        print(f"{p.stem}: {rows[-1]['validated']} validated of {rows[-1]['candidates']} in {rows[-1]['seconds']:.0f} s", file=sys.stderr, flush=True)
+    keys = ["penetration_volume_cm3[exact]", "penetration_depth_mm[exact]", "sim_displacement_cm[gtta]", "contact_ratio_pct[gtta]", "entropy[params61]"]
+    summary = {k: float(np.mean([r[k] for r in rows if r.get(k) is not None])) for k in keys if any(r.get(k) is not None for r in rows)}
+    cand = sum(r["candidates"] for r in rows)
+    held = sum(r["raw_hold_rate_pct[strict]"] * r["candidates"] / 100 for r in rows if r["candidates"])
+    secs = sum(r["seconds"] for r in rows)
+    val = sum(r["validated"] for r in rows)
+    summary.update({"raw_hold_rate_pct[strict]": 100 * held / cand if cand else None, "candidates": cand, "validated": val, "seconds": secs,
+                    "candidates_per_hour": 3600 * cand / secs, "validated_per_hour": 3600 * val / secs,
+                    "objects_with_enough": sum(r["validated"] >= args.per_object for r in rows), "objects": len(rows)})
+    result = {"benchmark": "synth", "per_object": args.per_object, "batch": args.batch, "max_rounds": args.max_rounds, "seed": args.seed,
+              "threads": 1, "summary": summary, "targets": TARGETS, "objects": rows}
+    text = json.dumps(result, indent=2, default=float)
+    print(text)
+    if args.output:
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+        args.output.write_text(text + "\n")
+    print("\n| object | validated / candidates | raw hold % | vol cm³ | depth mm | disp gtta cm | contact % | entropy |", file=sys.stderr)
+    print("|---|---|---|---|---|---|---|---|", file=sys.stderr)
+    f = lambda r, k, fmt: (fmt % r[k]) if r.get(k) is not None else "-"  # noqa: E731
+    for r in rows:
+        print(f"| {r['object']} | {r['validated']} / {r['candidates']} | {f(r, 'raw_hold_rate_pct[strict]', '%.0f')} | "
+              f"{f(r, 'penetration_volume_cm3[exact]', '%.2f')} | {f(r, 'penetration_depth_mm[exact]', '%.1f')} | "
+              f"{f(r, 'sim_displacement_cm[gtta]', '%.2f')} | {f(r, 'contact_ratio_pct[gtta]', '%.0f')} | {f(r, 'entropy[params61]', '%.2f')} |",
+              file=sys.stderr)
+    s = summary
+    print(f"| **all** | {s['validated']} / {s['candidates']} | {s['raw_hold_rate_pct[strict]']:.0f} | "
+          f"{s.get('penetration_volume_cm3[exact]', float('nan')):.2f} | {s.get('penetration_depth_mm[exact]', float('nan')):.1f} | "
+          f"{s.get('sim_displacement_cm[gtta]', float('nan')):.2f} | {s.get('contact_ratio_pct[gtta]', float('nan')):.0f} | "
+          f"{s.get('entropy[params61]', float('nan')):.2f} |", file=sys.stderr)
+    print(f"\n{s['validated_per_hour']:.0f} validated / {s['candidates_per_hour']:.0f} candidates per hour on one core", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()

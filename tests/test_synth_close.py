@@ -1,0 +1,68 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from graspkit.hand import HandModel
+from graspkit.hand.anatomy import limit_violation, pose_to_angles
+from graspkit.metrics.penetration import Solid
+from graspkit.synth.close import CloseConfig, Closer, PlaceConfig, antipodal_placements, opposed_chords, span_table
+from graspkit.synth.geometry import SDFGrid
+
+
+@pytest.fixture(scope="module")
+def model():
+    return HandModel(dtype=torch.float64)
+
+
+def test_span_opens_as_the_fingers_unbend(model):
+    table = span_table(model, ("precision", "medium_wrap"), (0.0, 0.5, 1.0))
+    for t in table.values():
+        assert t["width"][0] > t["width"][2]  # flat fingers span wider than the canonical pose
+        assert np.allclose(np.linalg.norm(t["axis"], axis=1), 1.0)
+
+
+def test_opposed_chords_are_opposed_and_end_on_the_surface():
+    box = trimesh.creation.box((0.04, 0.06, 0.10))
+    cfg = PlaceConfig(antipodal_deg=15.0)
+    ends, length = opposed_chords(box, 400, np.random.default_rng(0), cfg)
+    assert len(ends) > 20
+    d = (ends[:, 1] - ends[:, 0]) / length[:, None]
+    cos = np.cos(np.radians(15.0)) - 1e-6
+    _, _, tri_a = trimesh.proximity.closest_point(box, ends[:, 0])
+    _, _, tri_b = trimesh.proximity.closest_point(box, ends[:, 1])
+    na, nb = box.face_normals[tri_a], box.face_normals[tri_b]
+    assert ((-na * d).sum(1) >= cos).all() and ((nb * d).sum(1) >= cos).all()  # both inward normals along the chord
+    assert np.abs(Solid(box.vertices, box.faces).signed_distance(ends.reshape(-1, 3))).max() < 1e-4
+    # on a box, opposed chords run between opposite faces: no shorter than the thinnest side, no longer than the
+    # longest side tilted by 15 degrees
+    assert length.min() >= 0.04 - 1e-6 and length.max() <= 0.10 / np.cos(np.radians(15)) + 1e-6
+
+
+def test_closing_stops_each_finger_at_the_surface(model):
+    """After approach and closing, touching links press in by about the squeeze, no deeper than the squeeze plus
+    one closing step's travel, the thumb touches, and the pose stays inside the joint limits."""
+    rng = np.random.default_rng(0)
+    cyl = trimesh.creation.cylinder(radius=0.025, height=0.12, sections=48)
+    sdf = SDFGrid.from_mesh(cyl.vertices, cyl.faces, 64, 0.05, dtype=torch.float64)
+    closer = Closer(model, CloseConfig(squeeze_mm=1.0))
+    pre, _ = antipodal_placements(cyl, sdf, closer, 8, rng, ("precision", "medium_wrap", "power_sphere"))
+    assert len(pre) >= 4
+    params, facts = closer.close(sdf, pre.params, pre.grasp_type)
+    p = torch.as_tensor(params)
+    with torch.no_grad():
+        out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+    solid = Solid(cyl.vertices, cyl.faces)
+    thumb_touches = 0
+    for b in range(len(params)):
+        depth_mm = -solid.signed_distance(out.vertices[b].numpy()).min() * 1000
+        assert depth_mm < 3.0  # squeeze 1 mm + under 1 mm of closing step + the grid's interpolation error
+        thumb_touches += bool(facts["touching"][b, 13:].any())
+    assert thumb_touches >= len(params) - 1
+    assert float(limit_violation(p[:, 13:58], model.asset.joint_frames, model.asset.limits).max()) < 1e-6
+    # the fingers did close: every hand bends more than its open pre-shape
+    bend_after = pose_to_angles(p[:, 13:58], model.asset.joint_frames)[..., 2].sum(-1)
+    bend_pre = (pose_to_angles(torch.as_tensor(pre.params[:, 13:58]), model.asset.joint_frames)[..., 2] * closer.fractions(pre.grasp_type)).sum(-1)
+    assert (bend_after > bend_pre + 0.3).all()
