@@ -153,3 +153,26 @@ def test_shared_shape_path_matches_general_path(model64):
     t = torch.randn(2, 16, 3, generator=g, dtype=torch.float64)
     v = model64.v_template
     assert torch.allclose(lbs.skin_shared_rest(v, model64.weights, R, t), lbs.skin_vertices(v.expand(2, -1, -1), model64.weights, R, t), atol=1e-12)
+
+
+def test_a_shape_per_hand_matches_blend_then_skin():
+    """The one-GEMM path for hands with their own betas equals blending the shape first and skinning after (numpy)."""
+    from graspkit.hand import lbs
+
+    model = HandModel(dtype=torch.float64)
+    g = torch.Generator().manual_seed(3)
+    B = 3
+    hp, b = torch.randn(B, 45, generator=g, dtype=torch.float64) * 0.4, torch.randn(B, 10, generator=g, dtype=torch.float64)
+    go, tr = torch.randn(B, 3, generator=g, dtype=torch.float64), torch.randn(B, 3, generator=g, dtype=torch.float64) * 0.1
+    out = model(hand_pose=hp, betas=b, global_orient=go, transl=tr).vertices.numpy()
+    a = model.asset
+    w = np.asarray(a.weights, dtype=np.float64)
+    w = w / w.sum(1, keepdims=True)
+    for i in range(B):
+        v_shaped = a.v_template + np.einsum("vck,k->vc", a.shapedirs[:, :, :10], b[i].numpy())
+        j_rest = a.j_template + np.einsum("jck,k->jc", a.jointdirs[:, :, :10], b[i].numpy())
+        rot = lbs.axis_angle_to_matrix(torch.cat([go[i:i + 1], hp[i:i + 1]], 1).reshape(1, 16, 3))
+        _, R, t = lbs.rigid_transforms(rot, torch.as_tensor(j_rest)[None], model.parents)
+        R, t = R[0].numpy(), t[0].numpy() + tr[i].numpy()
+        ref = np.einsum("vj,jab,vb->va", w, R, v_shaped) + w @ t
+        assert np.abs(out[i] - ref).max() < 1e-12

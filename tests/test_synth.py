@@ -94,3 +94,15 @@ def test_synthesize_by_optimisation_still_runs(tmp_path):
     box = trimesh.creation.box((0.05, 0.05, 0.10))
     res = synthesize(box, 2, seed=0, config=SynthConfig(method="optimize", iterations=20, require_hold=False), cache_dir=str(tmp_path))
     assert res.n_candidates == 2 and sum(v for k, v in res.reject_reasons.items()) + res.n_accepted == 2
+
+
+def test_type_cap_keeps_the_best_of_a_dominant_type():
+    from graspkit.synth.optimize import cap_types
+
+    types = ["pinch"] * 6 + ["tripod"] * 2
+    keep = np.ones(8, dtype=bool)
+    score = np.array([5, 1, 4, 2, 3, 6, 1, 1], dtype=float)
+    out = cap_types(types, keep, score, 0.5)
+    assert out[6] and out[7]  # the minority type is untouched
+    assert out[:6].sum() == 4 and set(np.flatnonzero(out[:6])) == {1, 3, 4, 2}  # the 4 lowest scores of the pinches
+    assert cap_types(["pinch"] * 3, np.ones(3, bool), np.zeros(3), 0.5).all()  # one type only: nothing to balance

@@ -108,3 +108,31 @@ def skin_shared_rest(v_rest: torch.Tensor, weights: torch.Tensor, R: torch.Tenso
     P = torch.cat([(weights[:, :, None] * v_rest[:, None, :]).reshape(V, J * 3), weights], dim=1)  # (V, J*4)
     M = torch.cat([R.permute(1, 3, 0, 2).reshape(J * 3, B * 3), t.permute(1, 0, 2).reshape(J, B * 3)], dim=0)  # (J*4, B*3)
     return (P @ M).reshape(V, B, 3).transpose(0, 1)
+
+
+def blended_shape_left(v_template: torch.Tensor, shapedirs: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    """(V, J*4 + J*3*K) constant left factor of ``skin_blended_shapes`` for a template (V, 3), shape directions
+    (V, 3, K) and weights (V, J): ``[w_vj t_vc | w_vj | w_vj S_vck]``."""
+    V, J = weights.shape
+    K = shapedirs.shape[2]
+    rest = (weights[:, :, None] * v_template[:, None, :]).reshape(V, J * 3)
+    shape = (weights[:, :, None, None] * shapedirs[:, None, :, :]).reshape(V, J * 3 * K)  # (V, J, 3, K) flattened
+    return torch.cat([rest, weights, shape], dim=1)
+
+
+def skin_blended_shapes(left: torch.Tensor, betas: torch.Tensor, R: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+    """LBS of hands that each have their own shape (no pose correctives), as one GEMM.
+
+    ``left`` from ``blended_shape_left``; betas (B, K), R (B, J, 3, 3), t (B, J, 3) -> (B, V, 3). Skinning is linear
+    in the rest vertices ``t_v + sum_k beta_bk S_vk``, so
+    ``v'_bi = sum_jc w_vj t_vc R_bjic + sum_j w_vj t_bji + sum_jck (w_vj S_vck) (beta_bk R_bjic)``: the per-vertex
+    work is a (V, J*(4+3K)) @ (J*(4+3K), B*3) product whose left factor is a constant of the model, instead of a
+    (B, V, 3) shape blend followed by a per-vertex blended transform (memory-bound, and twice again in backward).
+    """
+    B, J = R.shape[:2]
+    V = left.shape[0]
+    K = betas.shape[1]
+    n_rot = R.permute(1, 3, 0, 2).reshape(J * 3, B * 3)  # [(j, c), (b, i)] = R_bjic
+    n_t = t.permute(1, 0, 2).reshape(J, B * 3)
+    n_shape = torch.einsum("bk,bjic->jckbi", betas, R).reshape(J * 3 * K, B * 3)
+    return (left @ torch.cat([n_rot, n_t, n_shape], dim=0)).reshape(V, B, 3).transpose(0, 1)

@@ -114,6 +114,14 @@ class HandModel(torch.nn.Module):
         self.register_buffer("mirror", t(MIRROR))
         self.register_buffer("aa_mirror", t(AA_MIRROR))
 
+    def _blend_left(self) -> torch.Tensor:
+        """The constant left factor of ``lbs.skin_blended_shapes`` (built on first use, then kept)."""
+        cached = getattr(self, "_blend_left_cache", None)
+        if cached is None or cached.dtype != self.v_template.dtype or cached.device != self.v_template.device:
+            cached = lbs.blended_shape_left(self.v_template, self.shapedirs, self.weights)
+            self._blend_left_cache = cached
+        return cached
+
     # ------------------------------------------------------------------------------------------------------------
     @classmethod
     def from_mano(cls, path, side: Side | None = None, use_pca: bool = False, num_pca_comps: int = 6, flat_hand_mean: bool = True,
@@ -191,6 +199,8 @@ class HandModel(torch.nn.Module):
         t = t + transl[:, None]
         if shared_shape and self.posedirs is None:
             verts = lbs.skin_shared_rest(v_shaped[0], self.weights, R, t)  # one rest shape: the one-GEMM path
+        elif self.posedirs is None:
+            verts = lbs.skin_blended_shapes(self._blend_left(), betas, R, t)  # a shape per hand, still one GEMM
         else:
             verts = lbs.skin_vertices(v_shaped.expand(B, V, 3), self.weights, R, t)
         joints = joints + transl[:, None]

@@ -41,6 +41,12 @@ class DatasetConfig:
     synth: dict = field(default_factory=dict)
 
 
+def _version() -> str:
+    from graspkit import __version__
+
+    return __version__
+
+
 def shard_path(out_dir: Path, s: int) -> Path:
     return out_dir / f"shard_{s:05d}.npz"
 
@@ -87,6 +93,7 @@ def build_shard(s: int, cfg: DatasetConfig, out_dir: Path, cache_dir: str | None
         "params": np.concatenate(params) if params else np.zeros((0, 61)), "grasp_type": np.array(types, dtype=str),
         "object_index": np.array(obj_index, dtype=np.int64), "recipe_id": np.array(obj_rid, dtype=str),
         "objects": np.array(json.dumps(per_object)), "config": np.array(json.dumps(asdict(cfg))),
+        "synth_config": np.array(json.dumps(asdict(SynthConfig(**cfg.synth)))), "graspkit_version": np.array(_version()),
     }
     arrays.update({f"metric_{k}": np.concatenate(v) for k, v in metrics.items()})
     return save_npz_atomic(shard_path(out_dir, s), arrays)
@@ -123,7 +130,9 @@ def write_card(out_dir: Path, cfg: DatasetConfig) -> dict:
             types[str(t)] = types.get(str(t), 0) + 1
     secs = sum(o["seconds"] for o in objects)
     card = {
-        "schema": SCHEMA, "schema_version": SCHEMA_VERSION, "config": asdict(cfg), "recipe": "graspkit.synth.objects.training_recipes(n_objects, seed)",
+        "schema": SCHEMA, "schema_version": SCHEMA_VERSION, "config": asdict(cfg),
+        "synth_config": [json.loads(c) for c in sorted({str(sh["synth_config"]) for sh in shards if "synth_config" in sh})],
+        "graspkit_versions": sorted({str(sh["graspkit_version"]) for sh in shards if "graspkit_version" in sh}), "recipe": "graspkit.synth.objects.training_recipes(n_objects, seed)",
         "shards_done": len(shards), "shards_total": n_shards(cfg), "objects_done": len(objects), "objects_with_grasps": sum(o["accepted"] > 0 for o in objects),
         "objects_failed": sum("error" in o for o in objects),
         "candidates": cand, "validated_grasps": grasps, "yield_pct": 100.0 * grasps / cand if cand else None,

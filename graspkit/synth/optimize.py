@@ -89,6 +89,9 @@ class SynthConfig:
     max_depth_cm: float = 0.3
     max_volume_cm3: float = 2.0
     require_hold: bool = True
+    #: No grasp type may make up more than this share of an object's validated grasps (diversity: thin objects
+    #: would otherwise give mostly lateral pinches); the surplus with the largest displacement is dropped.
+    max_type_share: float = 0.5
     #: Grasp types drawn for this object (None: from its size, see ``types_for_object``).
     grasp_types: tuple[str, ...] | None = None
 
@@ -120,6 +123,22 @@ class SynthResult:
     seconds_optimise: float = 0.0
     seconds_validate: float = 0.0
     all_grasps: object | None = None  # every candidate, accepted or not, with an "accepted" metric
+
+
+def cap_types(types: list[str], keep: np.ndarray, score: np.ndarray, max_share: float) -> np.ndarray:
+    """(N,) bool: ``keep`` with each grasp type limited to ``max_share`` of the kept grasps (at least one each), the
+    grasps with the lowest ``score`` (N,) kept first; no cap when only one type is kept (nothing else to balance)."""
+    keep = np.asarray(keep, dtype=bool).copy()
+    kept_types = {types[i] for i in np.flatnonzero(keep)}
+    if len(kept_types) < 2 or max_share >= 1:
+        return keep
+    limit = max(1, int(np.ceil(max_share * keep.sum())))
+    for t in kept_types:
+        idx = [i for i in np.flatnonzero(keep) if types[i] == t]
+        if len(idx) > limit:
+            order = sorted(idx, key=lambda i: (np.nan_to_num(score[i], nan=np.inf), i))
+            keep[order[limit:]] = False
+    return keep
 
 
 def contact_distance(sd_mm: torch.Tensor, mask: torch.Tensor, target_mm: float) -> torch.Tensor:
@@ -332,8 +351,12 @@ def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, m
     t_val = time.perf_counter() - t1
     from graspkit.hand import hand_model_info
 
-    everything = GraspSet(params, hand_model_info(model), list(init.grasp_type), metrics)
     keep = metrics["accepted"] == 1
+    capped = cap_types(list(init.grasp_type), keep, metrics["sim_displacement_cm[gtta]"], cfg.max_type_share)
+    reasons["type_cap"] = int(keep.sum() - capped.sum())
+    metrics["accepted"][keep & ~capped] = 0
+    keep = capped
+    everything = GraspSet(params, hand_model_info(model), list(init.grasp_type), metrics)
     accepted = GraspSet(params[keep], hand_model_info(model), [t for t, k in zip(init.grasp_type, keep) if k],
                         {k: a[keep] for k, a in metrics.items()}) if keep.any() else None
     return SynthResult(accepted, n, int(keep.sum()), reasons, t_opt, t_val, everything)
