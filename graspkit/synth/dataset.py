@@ -132,7 +132,8 @@ def write_card(out_dir: Path, cfg: DatasetConfig) -> dict:
     card = {
         "schema": SCHEMA, "schema_version": SCHEMA_VERSION, "config": asdict(cfg),
         "synth_config": [json.loads(c) for c in sorted({str(sh["synth_config"]) for sh in shards if "synth_config" in sh})],
-        "graspkit_versions": sorted({str(sh["graspkit_version"]) for sh in shards if "graspkit_version" in sh}), "recipe": "graspkit.synth.objects.training_recipes(n_objects, seed)",
+        "graspkit_versions": sorted({str(sh["graspkit_version"]) for sh in shards if "graspkit_version" in sh}),
+        "recipe": "graspkit.synth.objects.training_recipes(n_objects, seed)",
         "shards_done": len(shards), "shards_total": n_shards(cfg), "objects_done": len(objects), "objects_with_grasps": sum(o["accepted"] > 0 for o in objects),
         "objects_failed": sum("error" in o for o in objects),
         "candidates": cand, "validated_grasps": grasps, "yield_pct": 100.0 * grasps / cand if cand else None,
