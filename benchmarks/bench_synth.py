@@ -35,7 +35,7 @@ def _objects(args: list[str]) -> list[Path]:
     return out
 
 
-def run_object(path: Path, per_object: int, batch: int, max_rounds: int, seed: int, cache_dir: str) -> dict:
+def run_object(path: Path, per_object: int, batch: int, max_rounds: int, seed: int, cache_dir: str, grasps_dir: Path | None = None) -> dict:
     from graspkit.meshio import load_mesh
     from graspkit.metrics.diversity import kmeans_diversity
     from graspkit.synth.optimize import synthesize
@@ -77,6 +77,11 @@ def run_object(path: Path, per_object: int, batch: int, max_rounds: int, seed: i
         })
         d = kmeans_diversity(params, "params61", seed=0)
         row["entropy[params61]"] = d.entropy if d else None
+        if grasps_dir is not None:
+            from graspkit.hand.params import GraspSet
+
+            grasps_dir.mkdir(parents=True, exist_ok=True)
+            GraspSet(params, accepted[0].hand_model, types, m).save(grasps_dir / f"{path.stem}.grasps.json")
     return row
 
 
@@ -89,6 +94,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cache-dir", default=None, help="V-HACD cache (default: a folder under the system's temp dir).")
     ap.add_argument("-o", "--output", type=Path)
+    ap.add_argument("--grasps-dir", type=Path, help="Also write each object's validated grasps (NAME.grasps.json) here.")
     args = ap.parse_args()
     import tempfile
 
@@ -98,7 +104,7 @@ def main() -> None:
     cache = args.cache_dir or str(Path(tempfile.gettempdir()) / "graspkit-bench-synth")
     rows = []
     for p in _objects(args.objects):
-        rows.append(run_object(p, args.per_object, args.batch, args.max_rounds, args.seed, cache))
+        rows.append(run_object(p, args.per_object, args.batch, args.max_rounds, args.seed, cache, args.grasps_dir))
         print(f"{p.stem}: {rows[-1]['validated']} validated of {rows[-1]['candidates']} in {rows[-1]['seconds']:.0f} s", file=sys.stderr, flush=True)
     keys = ["penetration_volume_cm3[exact]", "penetration_depth_mm[exact]", "sim_displacement_cm[gtta]", "contact_ratio_pct[gtta]", "entropy[params61]"]
     summary = {k: float(np.mean([r[k] for r in rows if r.get(k) is not None])) for k in keys if any(r.get(k) is not None for r in rows)}

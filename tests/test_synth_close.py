@@ -26,8 +26,9 @@ def test_span_opens_as_the_fingers_unbend(model):
 
 def test_opposed_chords_are_opposed_and_end_on_the_surface():
     box = trimesh.creation.box((0.04, 0.06, 0.10))
-    cfg = PlaceConfig(antipodal_deg=15.0)
-    ends, length = opposed_chords(box, 400, np.random.default_rng(0), cfg)
+    cfg = PlaceConfig(antipodal_deg=15.0, antipodal_deg_power=15.0)
+    ends, length, angle = opposed_chords(box, 400, np.random.default_rng(0), cfg)
+    assert (angle <= 15.0).all()
     assert len(ends) > 20
     d = (ends[:, 1] - ends[:, 0]) / length[:, None]
     cos = np.cos(np.radians(15.0)) - 1e-6

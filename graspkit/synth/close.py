@@ -189,10 +189,13 @@ class PlaceConfig:
 
     #: Half-angle of the cone around the inward normal in which chords are cast, degrees (off-centre chords on round
     #: objects, which a hand's span reaches where a diameter is too wide).
-    cone_deg: float = 30.0
+    cone_deg: float = 40.0
     #: A chord is opposed when its direction lies within this angle of both inward normals, degrees. Well inside the
     #: friction cone (0.8: 38 degrees): on 12 training objects 15 degrees gave 44 % validated candidates, 38 gave 30 %.
     antipodal_deg: float = 15.0
+    #: The same for power types, whose palm and wrapping fingers cage the object: looser, so that off-centre chords
+    #: of objects wider than the hand's span (a 10 cm can) qualify.
+    antipodal_deg_power: float = 38.0
     #: Rolls about the chord tried per placement; the one whose open pre-shape penetrates the object least wins.
     rolls: int = 8
     #: A placement whose best roll still penetrates deeper than this is dropped, mm (the chord is too far from an
@@ -243,9 +246,10 @@ def span_table(model, types, fractions) -> dict[str, dict[str, np.ndarray]]:
     return table
 
 
-def opposed_chords(mesh, n: int, rng: np.random.Generator, cfg: PlaceConfig) -> tuple[np.ndarray, np.ndarray]:
+def opposed_chords(mesh, n: int, rng: np.random.Generator, cfg: PlaceConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Up to ``n`` opposed chords: (M, 2, 3) entry and exit points (metres) whose inward normals both lie within
-    ``antipodal_deg`` of the chord, cast inside a cone of ``cone_deg`` around the inward normal; and (M,) lengths."""
+    ``max(antipodal_deg, antipodal_deg_power)`` of the chord, cast inside a cone of ``cone_deg`` around the inward
+    normal; (M,) lengths, metres; (M,) the larger of the two normal-to-chord angles, degrees."""
     from graspkit._deps import import_open3d
 
     o3d = import_open3d()
@@ -264,10 +268,11 @@ def opposed_chords(mesh, n: int, rng: np.random.Generator, cfg: PlaceConfig) -> 
     t = hit["t_hit"].numpy().astype(np.float64)
     n2 = hit["primitive_normals"].numpy().astype(np.float64)
     ok = np.isfinite(t) & (t > 1e-3)
-    cos = np.cos(np.radians(cfg.antipodal_deg))
-    ok &= (-(nrm * d).sum(1) > cos) & ((n2 * d).sum(1) > cos)  # the exit face's outward normal runs along the chord
+    # the exit face's outward normal runs along the chord
+    angle = np.degrees(np.arccos(np.clip(np.minimum(-(nrm * d).sum(1), (n2 * d).sum(1)), -1, 1)))
+    ok &= angle <= max(cfg.antipodal_deg, cfg.antipodal_deg_power)
     ends = np.stack([pts, origin + t[:, None] * d], axis=1)[ok]
-    return ends, t[ok]
+    return ends, t[ok], angle[ok]
 
 
 def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Generator, types: tuple[str, ...], cfg: PlaceConfig | None = None):
@@ -283,8 +288,10 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
     cfg = cfg or PlaceConfig()
     model = closer.model
     table = span_table(model, types, cfg.fractions)
-    ends, length = opposed_chords(mesh, n * cfg.oversample, rng, cfg)
+    ends, length, angle = opposed_chords(mesh, n * cfg.oversample, rng, cfg)
+    tol = np.array([cfg.antipodal_deg_power if t in POWER_TYPES else cfg.antipodal_deg for t in types])
     fits = np.array([[table[t]["width"].min() * 0.5 <= L <= table[t]["width"].max() for t in types] for L in length]).reshape(len(length), len(types))
+    fits &= angle[:, None] <= tol[None]
     usable = np.flatnonzero(fits.any(1))
     pick = rng.choice(usable, size=min(n, len(usable)), replace=False) if len(usable) else np.zeros(0, dtype=np.int64)
     j0 = model.j_template.numpy().astype(np.float64)[0]
