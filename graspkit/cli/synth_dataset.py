@@ -14,8 +14,8 @@ from graspkit.cli._batch import err_console, open_dataset_folder, usage_error, w
 
 def command(
     out_dir: Annotated[Path, typer.Argument(help="Dataset folder (shards, dataset_card.json).", show_default=False)],
-    n_objects: Annotated[int, typer.Option("--objects", help="Training objects.", min=1)] = 500,
-    per_object: Annotated[int, typer.Option("--per-object", help="Candidates per object.", min=1)] = 32,
+    n_objects: Annotated[int, typer.Option("--objects", help="Training objects.", min=1)] = 600,
+    per_object: Annotated[int, typer.Option("--per-object", help="Candidates per object.", min=1)] = 40,
     shard_size: Annotated[int, typer.Option("--shard-size", help="Objects per shard.", min=1)] = 10,
     seed: Annotated[int, typer.Option("--seed")] = 0,
     method: Annotated[str, typer.Option("--method", help="close (placement, approach, closing) or optimize (the energy optimiser).")] = "close",

@@ -1,21 +1,27 @@
 """close
 =====
 
-Grasp synthesis by approach and closing, the way GraspIt's auto-grasp (ObMan's planner) makes grasps, batched in torch:
+Grasp synthesis by placement, approach and closing, the way GraspIt's auto-grasp (ObMan's planner) makes grasps,
+batched in torch:
 
-1. **Pre-shape.** The grasp type's canonical pose with every bend scaled by ``open_fraction`` (the thumb keeps its
-   opposition twist and spread), placed by ``graspkit.synth.init`` with the palm facing the object.
-2. **Approach.** The hand moves along its palm normal until a vertex touches the object (SDF grid), or
-   ``approach_max_m`` is used up.
-3. **Close.** Every finger joint bends from the pre-shape towards its anatomical bend limit in ``close_steps`` steps.
+1. **Placement** (``placements``). An opposed chord through the object (its two inward normals within 15 degrees of
+   it; 38 for power types, whose palm and fingers cage the object) whose length the grasp type's thumb-to-fingers
+   span covers at some bend; the thumb pad goes on one end, the fingers' pads on the other, the hand rolled about the
+   chord so that its open pre-shape penetrates least (``antipodal_placements``). Power types can instead go
+   palm-first (``graspkit.synth.init``; ``PlaceConfig.power_palm_first``).
+2. **Pre-shape.** The grasp type's canonical pose with every bend scaled by ``open_fraction`` (flat fingers for power
+   types); the thumb keeps its opposition twist and spread.
+3. **Approach.** The hand backs off along its palm normal until nothing penetrates, then moves along it until a vertex
+   touches the object (SDF grid) or ``approach_max_m`` is used up.
+4. **Close.** Every finger joint bends from the pre-shape towards its anatomical bend limit in ``close_steps`` steps.
    A joint stops as soon as its own link or a link further out on the same finger presses ``squeeze_mm`` into the
    object; the joints distal to the touching link go on (fingers wrap, as GraspIt's auto-grasp does), the thumb
    closes into opposition along its anatomical bend axis.
 
-The squeeze matters: the physics test holds the hand static, so only opposed contacts that press slightly into the
-object produce the normal forces friction needs. Why not the energy optimiser (``graspkit.synth.optimize``) alone:
-measured on training objects, its contacts mostly did not oppose one another (issue #5's diagnosis); closing makes
-contact on every finger that reaches the object by construction and leaves the physics test to judge the hold.
+The squeeze matters: the physics test holds the hand static, so only contacts that press slightly into the object
+produce the normal forces friction needs. Why not the energy optimiser (``graspkit.synth.optimize``) alone: measured
+on training objects, its contacts mostly did not oppose one another (issue #5's diagnosis); placing the thumb and the
+fingers on an opposed chord and closing makes opposition by construction and leaves the physics test to judge the hold.
 
 Letters: B hands, L = 16 links (0 palm, then the 15 finger joints in MANO order), P hand points.
 """
@@ -29,6 +35,7 @@ import torch
 
 from graspkit.hand.anatomy import pose_to_angles
 from graspkit.hand.asset import FINGER_JOINTS
+from graspkit.hand.lbs import axis_angle_to_matrix
 
 #: Grasp types that hold the object against the palm (placed palm-first, closed from flat fingers).
 POWER_TYPES = ("medium_wrap", "power_sphere", "large_diameter")
@@ -131,8 +138,6 @@ class Closer:
         ang = ang_c.clone()
         ang[..., 2] = ang_c[..., 2] * self.fractions(types)
         # palm normal in the world: the hand's -z column of its global rotation
-        from graspkit.hand.lbs import axis_angle_to_matrix
-
         approach = -axis_angle_to_matrix(go)[:, :, 2]  # (B, 3) the direction the palm faces
         pose0 = self._angles_to_pose(ang)
         # back off along the palm normal until nothing touches (the pre-shape may start inside the object)

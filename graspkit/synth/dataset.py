@@ -30,9 +30,9 @@ class DatasetConfig:
     """What the dataset holds."""
 
     #: Training objects (recipes ``training_recipes(n_objects, seed)``).
-    n_objects: int = 500
+    n_objects: int = 600
     #: Candidates optimised per object.
-    candidates_per_object: int = 32
+    candidates_per_object: int = 40
     #: Objects per shard.
     shard_size: int = 10
     #: Seed of the recipes and of every object's synthesis (object i uses seed + i).
