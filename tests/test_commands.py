@@ -100,3 +100,20 @@ def test_soft_press_recipe_with_a_grasp_file(tmp_path):
     moved = trimesh.load(out / "deformed" / "toy.deformed.obj", process=False).vertices
     rest = trimesh.load(SAMPLES / "toy.obj", process=False).vertices
     assert 0.005 < abs(moved - rest).max() < 0.03
+
+
+def test_grasp_library_recipe(tmp_path):
+    objects = tmp_path / "objects"
+    objects.mkdir()
+    trimesh.creation.box((0.03, 0.05, 0.09)).export(objects / "box.obj")
+    (objects / "broken.stl").write_bytes(b"solid nothing\nendsolid nothing\n")
+    out = tmp_path / "out"
+    cmd = ["bash", str(ROOT / "commands" / "grasp-library.sh"), str(objects), str(out), "8"]
+    res = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=600)
+    assert res.returncode == 1, res.stderr  # the broken asset fails, the box is done
+    grasps = json.loads((out / "grasps" / "box.grasps.json").read_text())
+    assert len(grasps["grasps"]) >= 1
+    for f in ("export/box.usda", "export/box.glb", "previews/box.png", "grasps/box.hand_000.ply"):
+        assert (out / f).is_file(), f
+    res2 = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=600)  # resumable
+    assert json.loads((out / "grasps" / "summary.json").read_text())["counts"]["skipped"] == 1
