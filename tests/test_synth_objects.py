@@ -69,11 +69,14 @@ def test_dataset_resumes_without_duplicates_or_gaps(tmp_path):
 
     out = tmp_path / "ds"
     args = ["synth-dataset", out, "--objects", "3", "--per-object", "1", "--shard-size", "2", "--iterations", "3", "--no-hold", "-q"]
-    assert run_cli([*args, "--max-shards", "1"]).exit_code == 0  # a run stopped after one shard
+    assert run_cli([*args, "--worker", "1/2"]).exit_code == 0  # the second of two side-by-side workers
+    assert (out / "shard_00001.npz").exists() and not (out / "shard_00000.npz").exists()
+    second = (out / "shard_00001.npz").stat().st_mtime_ns
+    assert run_cli([*args, "--max-shards", "1"]).exit_code == 0  # one worker picks up the missing shard
     first = (out / "shard_00000.npz").stat().st_mtime_ns
-    assert not (out / "shard_00001.npz").exists()
-    assert run_cli(args).exit_code == 0  # resumed
+    assert run_cli(args).exit_code == 0  # resumed: nothing left
     assert (out / "shard_00000.npz").stat().st_mtime_ns == first  # finished shards are never redone
+    assert (out / "shard_00001.npz").stat().st_mtime_ns == second
     objects = [o["index"] for sh in read_shards(out) for o in json.loads(str(sh["objects"]))]
     assert sorted(objects) == [0, 1, 2]  # every object exactly once
     card = json.loads((out / "dataset_card.json").read_text())
