@@ -1,8 +1,12 @@
 """optimize
 ========
 
-Grasp synthesis by optimising a differentiable energy (after DexGraspNet and Liu et al. 2021, sized for a CPU;
-``../shared/notes/grasp-synthesis.md`` section 3), then validating every result in physics.
+``synthesize``, the entry point of grasp synthesis: candidates from ``SynthConfig.method`` ("close", the default:
+opposed placement, approach and closing, ``graspkit.synth.close``; or "optimize": the energy below), then validation
+of every candidate (penetration, contact, opposition, the strict physics test) and a per-type cap.
+
+The optimiser: a differentiable energy (after DexGraspNet and Liu et al. 2021, sized for a CPU;
+``../shared/notes/grasp-synthesis.md`` section 3).
 
 Energy per grasp (all lengths in mm inside the energy so the weights are comparable):
 
