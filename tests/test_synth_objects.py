@@ -83,6 +83,26 @@ def test_dataset_resumes_without_duplicates_or_gaps(tmp_path):
     assert card["shards_done"] == card["shards_total"] == 2
     assert card["candidates"] + card["reject_reasons"].get("no_placement", 0) == 3  # every wanted candidate accounted for
     assert run_cli(["synth-dataset", out, "--objects", "4", "-q"]).exit_code == 2  # another configuration in the same folder
+    assert run_cli([*args[:3], "5", *args[4:], "--max-shards", "0"]).exit_code == 2  # 3 objects do not fill whole shards of 2
+
+
+def test_dataset_grows_by_objects(tmp_path):
+    import json
+
+    from conftest import run_cli
+
+    from graspkit.synth.dataset import read_shards
+
+    assert training_recipes(6, seed=0) == training_recipes(9, seed=0)[:6]  # recipes are a prefix of a longer list
+    out = tmp_path / "ds"
+    args = ["synth-dataset", out, "--per-object", "1", "--shard-size", "2", "--no-hold", "-q"]
+    assert run_cli([*args, "--objects", "2"]).exit_code == 0
+    first = (out / "shard_00000.npz").stat().st_mtime_ns
+    assert run_cli([*args, "--objects", "4"]).exit_code == 0  # grown: one more shard, the first untouched
+    assert (out / "shard_00000.npz").stat().st_mtime_ns == first
+    assert sorted(o["index"] for sh in read_shards(out) for o in json.loads(str(sh["objects"]))) == [0, 1, 2, 3]
+    assert json.loads((out / "dataset_config.json").read_text())["n_objects"] == 4
+    assert run_cli([*args, "--objects", "3"]).exit_code == 2  # shrinking is another configuration
 
 
 def test_a_failing_object_is_recorded_not_fatal(tmp_path, monkeypatch):

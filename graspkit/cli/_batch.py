@@ -48,17 +48,26 @@ def worker_spec(spec: str) -> tuple[int, int]:
 
 
 def open_dataset_folder(out_dir: Path, config, n_shards: int, shard_path: Callable[[Path, int], Path], worker: tuple[int, int] = (0, 1),
-                        max_shards: int | None = None) -> list[int]:
+                        max_shards: int | None = None, growable: bool = False) -> list[int]:
     """A resumable dataset folder: record ``config`` (a dataclass) in ``dataset_config.json`` on first use, refuse a
     folder made with another one (usage error), and return the shards still to build (``s % N == I`` for worker
-    (I, N)), at most ``max_shards``."""
+    (I, N)), at most ``max_shards``.
+
+    ``growable``: a config that differs only by a larger ``n_objects`` is accepted (and recorded) when the recorded
+    count fills whole shards, so every finished shard keeps its objects; only for recipe lists whose first n entries
+    do not depend on how many are drawn (``graspkit.synth.objects.training_recipes``)."""
     from graspkit.meshio import write_bytes_atomic
 
     out_dir.mkdir(parents=True, exist_ok=True)
     cfg_file = out_dir / "dataset_config.json"
     want = json.loads(json.dumps(asdict(config)))
     if cfg_file.exists():
-        if json.loads(cfg_file.read_text()) != want:
+        have = json.loads(cfg_file.read_text())
+        grows = (growable and {k: v for k, v in have.items() if k != "n_objects"} == {k: v for k, v in want.items() if k != "n_objects"}
+                 and want.get("n_objects", 0) > have.get("n_objects", 0) and have.get("n_objects", 0) % have.get("shard_size", 1) == 0)
+        if grows:
+            write_bytes_atomic(cfg_file, (json.dumps(want, indent=2) + "\n").encode())
+        elif have != want:
             raise usage_error(f"{out_dir}: holds a dataset with another configuration ({cfg_file}); use a new folder")
     else:
         write_bytes_atomic(cfg_file, (json.dumps(want, indent=2) + "\n").encode())

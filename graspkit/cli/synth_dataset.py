@@ -26,7 +26,8 @@ def command(
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the dataset card on stdout.")] = False,
 ) -> None:
-    """Synthesize grasps shard by shard; rerun the same command to resume (finished shards are kept, none is redone)."""
+    """Synthesize grasps shard by shard; rerun the same command to resume (finished shards are kept, none is redone).
+    A larger --objects extends a finished or running dataset (its recipes are a prefix of the longer list)."""
     from rich.progress import Progress
 
     from graspkit.synth.dataset import DatasetConfig, build_shard, n_shards, shard_path, write_card
@@ -37,7 +38,7 @@ def command(
     if method == "optimize":
         synth["iterations"] = iterations
     cfg = DatasetConfig(n_objects=n_objects, candidates_per_object=per_object, shard_size=shard_size, seed=seed, synth=synth)
-    todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, worker_spec(worker), max_shards=max_shards)
+    todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, worker_spec(worker), max_shards=max_shards, growable=True)
     with Progress(console=err_console, disable=quiet or as_json) as progress:
         task = progress.add_task("synth-dataset", total=len(todo) * cfg.shard_size)
         for s in todo:
