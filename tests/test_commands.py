@@ -116,4 +116,6 @@ def test_grasp_library_recipe(tmp_path):
     for f in ("export/box.usda", "export/box.glb", "previews/box.png", "grasps/box.hand_000.ply"):
         assert (out / f).is_file(), f
     res2 = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=600)  # resumable
+    assert res2.returncode == 1  # the broken asset still fails
     assert json.loads((out / "grasps" / "summary.json").read_text())["counts"]["skipped"] == 1
+    assert json.loads((out / "export" / "summary.json").read_text())["counts"]["skipped"] == 1
