@@ -3,7 +3,7 @@
     python benchmarks/bench_hand.py [--repeats 20] [--threads N]
 
 Prints one JSON object, then a table. Target (issue): forward+backward of 256 hands under 30 ms on the 2-core machine.
-"one shape": all hands of the batch share their betas (as in synthesis), which takes the layer's two-GEMM skinning path.
+"one shape": all hands of the batch share their betas (as in synthesis); both paths skin with one GEMM.
 """
 
 from __future__ import annotations
