@@ -196,7 +196,8 @@ class PlaceConfig:
     #: objects, which a hand's span reaches where a diameter is too wide).
     cone_deg: float = 40.0
     #: A chord is opposed when its direction lies within this angle of both inward normals, degrees. Well inside the
-    #: friction cone (0.8: 38 degrees): on 12 training objects 15 degrees gave 44 % validated candidates, 38 gave 30 %.
+    #: friction cone (0.8: 38 degrees). On 12 training objects, 15 degrees with power types on chords gave 44 %
+    #: validated candidates, 38 degrees with power types palm-first 30 % (the two changes measured together).
     antipodal_deg: float = 15.0
     #: The same for power types, whose palm and wrapping fingers cage the object: looser, so that off-centre chords
     #: of objects wider than the hand's span (a 10 cm can) qualify.
@@ -209,7 +210,7 @@ class PlaceConfig:
     #: Chords cast per wanted placement (most are not opposed or do not fit a hand).
     oversample: int = 24
     #: Power types placed palm-first (True, ``graspkit.synth.init``) or on opposed chords like the precision types
-    #: (False: measured 44 % vs 30 % validated on 12 training objects).
+    #: (False; see ``antipodal_deg`` for what was measured).
     power_palm_first: bool = False
     #: Bend fractions of the canonical pose tabulated for the hand's span (0: flat fingers, 1: the canonical pose).
     fractions: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
