@@ -130,7 +130,7 @@ def test_strict_hand_is_split_so_every_side_gets_contacts(tmp_path):
     """Bullet keeps one 4-point contact manifold per pair of bodies. A cube caged by four plates 0.5 mm deep (one
     static mesh, as a hand is) gets 4 contact points in all and jitters; split into pieces (as ``strict`` simulates
     the hand) every plate holds it and it stays put under gravity from all six directions."""
-    from graspkit.metrics.simulate import STRICT_DIRECTIONS, STRICT_HAND_PIECES, _simulate, hand_pieces
+    from graspkit.metrics.simulate import STRICT_DIRECTIONS, STRICT_HAND_PIECES, _simulate, hand_pieces, pieces_in_reach
 
     cube = trimesh.creation.box((0.05, 0.05, 0.05))
     plates = []
@@ -148,7 +148,9 @@ def test_strict_hand_is_split_so_every_side_gets_contacts(tmp_path):
     assert sum(len(p) for p in pieces) == len(cage.faces)
     assert np.array_equal(np.sort(np.concatenate(pieces), axis=0), np.sort(cage.faces, axis=0))  # each face once
     dec = ObjectDecomposition(cube.vertices, cube.faces, tmp_path)
-    split = [_simulate(cage.vertices, cage.faces, dec, d, 0.8, 0.8, 240, None, STRICT_HAND_PIECES) for d in STRICT_DIRECTIONS.values()]
-    whole = [_simulate(cage.vertices, cage.faces, dec, d, 0.8, 0.8, 240, None, 1) for d in STRICT_DIRECTIONS.values()]
+    near = pieces_in_reach(cage.faces, cage.vertices, dec)
+    assert len(near) == len(pieces)  # every plate touches the cube: none is out of reach
+    split = [_simulate(cage.vertices, cage.faces, dec, d, 0.8, 0.8, 240, None, near) for d in STRICT_DIRECTIONS.values()]
+    whole = [_simulate(cage.vertices, cage.faces, dec, d, 0.8, 0.8, 240, None, None) for d in STRICT_DIRECTIONS.values()]
     assert max(split) < 0.003
     assert max(whole) > 2 * max(split)  # the single-body artifact the split removes

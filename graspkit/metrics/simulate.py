@@ -168,11 +168,23 @@ def hand_pieces(hand_f: np.ndarray, hand_v: np.ndarray, k: int) -> list[np.ndarr
     return [f[label == j] for j in range(k) if (label == j).any()]
 
 
+def pieces_in_reach(hand_f: np.ndarray, hand_v: np.ndarray, obj: ObjectDecomposition, k: int = STRICT_HAND_PIECES) -> list[np.ndarray]:
+    """``hand_pieces`` without the pieces farther than ``STRICT_PIECE_REACH_M`` from the object's bounding box."""
+    hv = np.asarray(hand_v, dtype=np.float64)
+    lo, hi = obj.bounds[0] - STRICT_PIECE_REACH_M, obj.bounds[1] + STRICT_PIECE_REACH_M
+    out = []
+    for f in hand_pieces(hand_f, hv, k):
+        pv = hv[f.reshape(-1)]
+        if not ((pv.max(axis=0) < lo).any() or (pv.min(axis=0) > hi).any()):
+            out.append(f)
+    return out
+
+
 def _simulate(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir, friction_hand, friction_obj, steps, stop_beyond_m: float | None = None,
-              pieces: int = 1) -> float:
+              pieces: list[np.ndarray] | None = None) -> float:
     """Displacement (m) of the object's base after ``steps``; with ``stop_beyond_m``, the run ends as soon as the
     displacement exceeds it (checked every 12 steps, 0.05 s), returning the displacement reached then. ``pieces``:
-    the static hand as that many bodies (``hand_pieces``)."""
+    the static hand as one body per face group (``pieces_in_reach``); None: the whole hand as one body."""
     pb = _pybullet()
 
     cid = pb.connect(pb.DIRECT)
@@ -182,12 +194,7 @@ def _simulate(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir, friction_ha
         g = GRAVITY_MS2 * np.asarray(gravity_dir, dtype=np.float64) / np.linalg.norm(gravity_dir)
         pb.setGravity(*g.tolist(), physicsClientId=cid)
         hv = np.asarray(hand_v, dtype=np.float64)
-        for f in hand_pieces(hand_f, hv, pieces):
-            if pieces > 1:
-                pv = hv[f.reshape(-1)]
-                lo, hi = obj.bounds[0] - STRICT_PIECE_REACH_M, obj.bounds[1] + STRICT_PIECE_REACH_M
-                if (pv.max(axis=0) < lo).any() or (pv.min(axis=0) > hi).any():
-                    continue  # out of reach of the object (see STRICT_PIECE_REACH_M)
+        for f in [np.asarray(hand_f)] if pieces is None else pieces:
             used, local = np.unique(f, return_inverse=True)
             hand_shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=hv[used].tolist(), indices=local.astype(np.int32).reshape(-1).tolist(),
                                                  flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=cid)
@@ -233,10 +240,11 @@ def strict_test(hand_v, hand_f, obj: ObjectDecomposition, stop_early: bool = Fal
     """
     res = StrictResult()
     steps = int(round(STRICT_TIME_S / TIME_STEP_S))
+    pieces = pieces_in_reach(hand_f, hand_v, obj)  # split once, used for all six directions
     for name, d in STRICT_DIRECTIONS.items():
         try:
             res.displacement_m[name] = _simulate(hand_v, hand_f, obj, d, STRICT_FRICTION, STRICT_FRICTION, steps,
-                                                 STRICT_HOLD_M if stop_early else None, STRICT_HAND_PIECES)
+                                                 STRICT_HOLD_M if stop_early else None, pieces)
         except SimulationError:
             res.displacement_m[name] = float("nan")
             res.failed = True
