@@ -104,9 +104,13 @@ class HandScene:
 
     def first_hit(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """(R,) float64 distance to the first hit along each unit direction, metres; inf on a miss."""
+        return self.first_hit_and_normal(origins, directions)[0]
+
+    def first_hit_and_normal(self, origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``first_hit`` and (R, 3) float64 unit normal of the triangle hit (its winding's outward side)."""
         rays = np.concatenate([origins, directions], axis=1).astype(np.float32)  # (R, 6)
         ans = self.scene.cast_rays(self._o3d.core.Tensor(rays))
-        return ans["t_hit"].numpy().astype(np.float64)
+        return ans["t_hit"].numpy().astype(np.float64), ans["primitive_normals"].numpy().astype(np.float64)
 
     def inside(self, points: np.ndarray, nsamples: int = 3) -> np.ndarray:
         """(P,) bool: points inside the (closed) mesh, by majority vote of ``nsamples`` ray-parity tests."""

@@ -34,11 +34,39 @@ import numpy as np
 import torch
 
 from graspkit.hand.anatomy import pose_to_angles
-from graspkit.hand.asset import FINGER_JOINTS
+from graspkit.hand.asset import FINGER_JOINTS, FINGERS
 from graspkit.hand.lbs import axis_angle_to_matrix
 
 #: Grasp types that hold the object against the palm (placed palm-first, closed from flat fingers).
 POWER_TYPES = ("medium_wrap", "power_sphere", "large_diameter")
+
+
+def angles_to_hand_pose(ang: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
+    """(B, 15, 3) anatomical angles -> (B, 45) axis-angle with (15, 3, 3) joint frames (orthonormal: omega = frame @
+    angles; the inverse of ``graspkit.hand.anatomy.pose_to_angles``)."""
+    return torch.einsum("jab,Bjb->Bja", frames, ang).reshape(ang.shape[0], 45)
+
+
+def bent_angles(hand_pose: torch.Tensor, fraction: torch.Tensor, frames: np.ndarray) -> torch.Tensor:
+    """(B, 15, 3) anatomical angles of (B, 45) poses with every bend scaled by ``fraction`` (B, 1); twist and spread
+    (the thumb's opposition) kept."""
+    ang = pose_to_angles(hand_pose, frames)
+    ang[..., 2] = ang[..., 2] * fraction
+    return ang
+
+
+def finger_pads(model) -> dict[str, np.ndarray]:
+    """Contact-prior vertex ids on the distal pad of each finger (FINGERS names; all of a finger's prior vertices
+    where its distal phalanx has none), and the palm's under "palm"."""
+    a = model.asset
+    dom, prior = np.asarray(a.weights).argmax(1), np.asarray(a.contact_prior)
+    pads = {}
+    for k, f in enumerate(FINGERS):
+        own = prior[a.parts[prior] == k + 1]
+        distal = own[dom[own] == FINGER_JOINTS[f][2]]
+        pads[f] = distal if len(distal) else own
+    pads["palm"] = prior[a.parts[prior] == 0]
+    return pads
 
 
 @dataclass
@@ -91,8 +119,7 @@ class Closer:
                     self.stop_links[j - 1, m] = True
 
     def _angles_to_pose(self, ang: torch.Tensor) -> torch.Tensor:
-        """(B, 15, 3) anatomical angles -> (B, 45) axis-angle (the frames are orthonormal: omega = frame @ angles)."""
-        return torch.einsum("jab,Bjb->Bja", self.frame_t, ang).reshape(ang.shape[0], 45)
+        return angles_to_hand_pose(ang, self.frame_t)
 
     def link_depth(self, sdf, hand_pose, go, tr, betas) -> tuple[torch.Tensor, torch.Tensor]:
         """(B, 16) deepest penetration per link, mm (positive inside; -inf for a link with no point), and (B, P) SDF, m."""
@@ -109,9 +136,7 @@ class Closer:
 
     def preshape(self, params: torch.Tensor, types) -> torch.Tensor:
         """(B, 45) the open pre-shape of hands (B, 61) holding their type's canonical pose."""
-        ang = pose_to_angles(params[:, 13:58], self.frames)
-        ang[..., 2] = ang[..., 2] * self.fractions(types)
-        return self._angles_to_pose(ang)
+        return self._angles_to_pose(bent_angles(params[:, 13:58], self.fractions(types), self.frames))
 
     @torch.no_grad()
     def preshape_depth(self, sdf, params: np.ndarray, types, chunk: int = 512) -> np.ndarray:
@@ -134,9 +159,7 @@ class Closer:
         if B == 0:
             return np.zeros((0, 61)), {"touching": np.zeros((0, 16), dtype=bool), "depth_mm": np.zeros((0, 16)), "approach_m": np.zeros(0)}
         betas, go, tr = p[:, :10], p[:, 10:13], p[:, 58:61].clone()
-        ang_c = pose_to_angles(p[:, 13:58], self.frames)  # (B, 15, 3) canonical angles
-        ang = ang_c.clone()
-        ang[..., 2] = ang_c[..., 2] * self.fractions(types)
+        ang = bent_angles(p[:, 13:58], self.fractions(types), self.frames)  # (B, 15, 3) the pre-shape's angles
         # palm normal in the world: the hand's -z column of its global rotation
         approach = -axis_angle_to_matrix(go)[:, :, 2]  # (B, 3) the direction the palm faces
         pose0 = self._angles_to_pose(ang)
@@ -165,14 +188,13 @@ class Closer:
         start, end = ang[..., 2].clone(), torch.maximum(self.bend_max.expand(B, 15), ang[..., 2])
         step = (end - start) / cfg.close_steps  # (B, 15)
         active = torch.ones(B, 15, dtype=torch.bool)
-        touching = torch.zeros(B, 16, dtype=torch.bool)
         for _ in range(cfg.close_steps):
             trial = ang.clone()
             trial[..., 2] = torch.minimum(ang[..., 2] + step * active, end)
             depth, _ = self.link_depth(sdf, self._angles_to_pose(trial), go, tr, betas)
             ang = trial
-            touching = depth > cfg.squeeze_mm
-            stop = (touching[:, None, :] & self.stop_links[None]).any(-1)  # (B, 15)
+            pressing = depth > cfg.squeeze_mm  # (B, 16) links pressed in by the squeeze
+            stop = (pressing[:, None, :] & self.stop_links[None]).any(-1)  # (B, 15)
             active = active & ~stop & (ang[..., 2] < end - 1e-6)
             if not active.any():
                 break
@@ -216,15 +238,6 @@ class PlaceConfig:
     fractions: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 
 
-def _pads(model) -> dict[str, np.ndarray]:
-    """Contact-prior vertices on the distal pad of each finger (FINGERS names)."""
-    from graspkit.hand.asset import FINGERS
-
-    a = model.asset
-    dom, prior = np.asarray(a.weights).argmax(1), np.asarray(a.contact_prior)
-    return {f: prior[(a.parts[prior] == k + 1) & (dom[prior] == FINGER_JOINTS[f][2])] for k, f in enumerate(FINGERS)}
-
-
 def span_table(model, types, fractions) -> dict[str, dict[str, np.ndarray]]:
     """Per grasp type and bend fraction (F,), in the hand's frame (no global rotation or translation), metres:
     ``width`` (F,) thumb pad to the other fingers' pads, ``axis`` (F, 3) unit thumb -> fingers, ``centre`` (F, 3) their
@@ -232,23 +245,20 @@ def span_table(model, types, fractions) -> dict[str, dict[str, np.ndarray]]:
     from graspkit.synth.optimize import TYPE_CONTACTS
 
     a = model.asset
-    pads = _pads(model)
-    palm_ids = np.asarray(a.contact_prior)[a.parts[a.contact_prior] == 0]
+    pads = finger_pads(model)
     table = {}
     dt = model.v_template.dtype
+    frames = torch.as_tensor(np.asarray(a.joint_frames)[1:], dtype=dt)
+    frac = torch.as_tensor(fractions, dtype=dt)[:, None]
     for t in types:
-        pose = model.canonical_pose(t).to(dt)
-        ang = pose_to_angles(pose[None], a.joint_frames).repeat(len(fractions), 1, 1)
-        ang[..., 2] = ang[..., 2] * torch.as_tensor(fractions, dtype=dt)[:, None]
-        fr = torch.as_tensor(np.asarray(a.joint_frames)[1:], dtype=dt)
+        pose = model.canonical_pose(t).to(dt)[None].expand(len(fractions), 45)
         with torch.no_grad():
-            v = model(hand_pose=torch.einsum("jab,Bjb->Bja", fr, ang).reshape(len(fractions), 45)).vertices.numpy().astype(np.float64)
+            v = model(hand_pose=angles_to_hand_pose(bent_angles(pose, frac, a.joint_frames), frames)).vertices.numpy().astype(np.float64)
         thumb = v[:, pads["thumb"]].mean(1)
         fingers = np.mean([v[:, pads[f]].mean(1) for f in TYPE_CONTACTS[t] if f not in ("thumb", "palm")], axis=0)
         d = fingers - thumb
         w = np.linalg.norm(d, axis=1)
-        table[t] = {"width": w, "axis": d / w[:, None], "centre": 0.5 * (thumb + fingers), "palm": v[:, palm_ids].mean(1),
-                    "fractions": np.asarray(fractions, dtype=np.float64)}
+        table[t] = {"width": w, "axis": d / w[:, None], "centre": 0.5 * (thumb + fingers), "palm": v[:, pads["palm"]].mean(1)}
     return table
 
 
@@ -256,9 +266,8 @@ def opposed_chords(mesh, n: int, rng: np.random.Generator, cfg: PlaceConfig) -> 
     """Up to ``n`` opposed chords: (M, 2, 3) entry and exit points (metres) whose inward normals both lie within
     ``max(antipodal_deg, antipodal_deg_power)`` of the chord, cast inside a cone of ``cone_deg`` around the inward
     normal; (M,) lengths, metres; (M,) the larger of the two normal-to-chord angles, degrees."""
-    from graspkit._deps import import_open3d
+    from graspkit.contact import HandScene
 
-    o3d = import_open3d()
     pts, fidx = mesh.sample(n, return_index=True, seed=int(rng.integers(2**31)))
     nrm = np.asarray(mesh.face_normals)[fidx]
     # random direction in the cone around -n
@@ -267,12 +276,8 @@ def opposed_chords(mesh, n: int, rng: np.random.Generator, cfg: PlaceConfig) -> 
     u /= np.linalg.norm(u, axis=1, keepdims=True) + 1e-12
     theta = np.radians(cfg.cone_deg) * np.sqrt(rng.uniform(size=(n, 1)))
     d = -np.cos(theta) * nrm + np.sin(theta) * u
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32)), o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.uint32)))
     origin = pts + 1e-5 * d
-    hit = scene.cast_rays(o3d.core.Tensor(np.concatenate([origin, d], axis=1).astype(np.float32)))
-    t = hit["t_hit"].numpy().astype(np.float64)
-    n2 = hit["primitive_normals"].numpy().astype(np.float64)
+    t, n2 = HandScene(mesh.vertices, mesh.faces).first_hit_and_normal(origin, d)
     ok = np.isfinite(t) & (t > 1e-3)
     # the exit face's outward normal runs along the chord
     angle = np.degrees(np.arccos(np.clip(np.minimum(-(nrm * d).sum(1), (n2 * d).sum(1)), -1, 1)))

@@ -32,8 +32,8 @@ import torch
 
 from graspkit.errors import InputError
 from graspkit.hand.anatomy import limit_violation, pose_to_angles
-from graspkit.hand.asset import FINGER_JOINTS, FINGERS
-from graspkit.synth.close import CloseConfig, PlaceConfig
+from graspkit.hand.asset import FINGER_JOINTS
+from graspkit.synth.close import CloseConfig, PlaceConfig, finger_pads
 
 #: Fingers (and palm) in contact per grasp type (Feix taxonomy; the thumb always opposes).
 TYPE_CONTACTS = {
@@ -172,16 +172,8 @@ class _Problem:
         pts, _ = mesh.sample(cfg.object_points, return_index=True, seed=int(rng.integers(2**31)))
         self.obj_points = torch.as_tensor(pts, dtype=dt)
         self.caps = CapsuleProxy.from_model(model)
-        a = model.asset
         self.hand_ids = torch.arange(0, model.num_vertices, cfg.hand_stride)
-        dom = a.weights.argmax(1)
-        prior = a.contact_prior
-        self.candidates = {}
-        for f_idx, finger in enumerate(FINGERS):
-            distal = FINGER_JOINTS[finger][2]
-            c = prior[(a.parts[prior] == f_idx + 1) & (dom[prior] == distal)]
-            self.candidates[finger] = c if len(c) else prior[a.parts[prior] == f_idx + 1]
-        self.candidates["palm"] = prior[a.parts[prior] == 0]
+        self.candidates = finger_pads(model)
         # capsule pairs on different fingers (the last four capsules are the palm's, left out)
         finger_of = torch.arange(15) // 3
         self.pairs = torch.tensor([(i, j) for i in range(15) for j in range(i + 1, 15) if finger_of[i] != finger_of[j]])
@@ -331,7 +323,7 @@ def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, m
         elif not contact:
             reasons["no_contact"] += 1
             ok = False
-        elif touching is not None and not (touching[i, 13:].any() and touching[i].sum() >= cfg.min_touching_links):
+        elif touching is not None and not (touching[i, list(FINGER_JOINTS["thumb"])].any() and touching[i].sum() >= cfg.min_touching_links):
             reasons["no_opposition"] += 1  # the thumb does not touch, or too few links do: no physics for it
             ok = False
         if ok:
