@@ -81,8 +81,10 @@ def command(
     bad = [t for t in grasp_types or [] if t not in TYPE_CONTACTS]
     if bad:
         raise usage_error(f"unknown --type {', '.join(bad)}; use {', '.join(TYPE_CONTACTS)}")
-    if method not in ("close", "optimize"):
-        raise usage_error(f"--method {method!r}: use close or optimize")
+    from graspkit.synth import METHODS
+
+    if method not in METHODS:
+        raise usage_error(f"--method {method!r}: use {' or '.join(METHODS)}")
     config = {"method": method, "iterations": iterations, "require_hold": not no_hold, "grasp_types": tuple(grasp_types) if grasp_types else None}
     code = run_batch("synth", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _worker,
                      {"units": units.value, "n": n, "seed": seed, "config": config, "keep_failed": keep_failed, "meshes": meshes,

@@ -30,10 +30,11 @@ def command(
     A larger --objects extends a finished or running dataset (its recipes are a prefix of the longer list)."""
     from rich.progress import Progress
 
+    from graspkit.synth import METHODS
     from graspkit.synth.dataset import DatasetConfig, build_shard, n_shards, shard_path, write_card
 
-    if method not in ("close", "optimize"):
-        raise usage_error(f"--method {method!r}: use close or optimize")
+    if method not in METHODS:
+        raise usage_error(f"--method {method!r}: use {' or '.join(METHODS)}")
     synth = {"method": method, "require_hold": not no_hold}
     if method == "optimize":
         synth["iterations"] = iterations

@@ -269,8 +269,10 @@ def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, m
     from graspkit.synth.init import InitConfig, initial_placements
 
     cfg = config or SynthConfig()
-    if cfg.method not in ("close", "optimize"):
-        raise InputError(f"unknown synthesis method {cfg.method!r}; use 'close' or 'optimize'")
+    from graspkit.synth import METHODS
+
+    if cfg.method not in METHODS:
+        raise InputError(f"unknown synthesis method {cfg.method!r}; use {' or '.join(METHODS)}")
     model = model or HandModel(dtype=torch.float32)
     rng = np.random.default_rng(seed)
     types = cfg.grasp_types or types_for_object(mesh.extents)
