@@ -8,7 +8,7 @@ from scipy.optimize import brentq
 from graspkit.deform.api import DeformConfig, deform_object
 from graspkit.deform.fem import FemConfig, NeoHookeanSolver, lame, neo_hookean
 from graspkit.deform.tetmesh import box_tets, tetrahedralize
-from graspkit.errors import InputError
+from graspkit.errors import InputError, MeshError
 from graspkit.metrics.penetration import Solid
 
 
@@ -86,6 +86,22 @@ def test_tetrahedralize_keeps_the_surface_and_caches(tmp_path):
     assert len(list(tmp_path.glob("*.npz"))) == 1
     again = tetrahedralize(ball.vertices, ball.faces, cache_dir=tmp_path)
     assert np.array_equal(again.tets, tm.tets) and np.array_equal(again.nodes, tm.nodes)
+
+
+def test_a_self_intersecting_surface_is_refused_and_leaves_no_litter(tmp_path, monkeypatch):
+    # two overlapping balls concatenated (not united): TetGen rejects the crossing faces and, left to itself, writes
+    # _skipped.face/.node into the working directory
+    a = trimesh.creation.icosphere(2, radius=0.03)
+    b = a.copy()
+    b.apply_translation([0.03, 0, 0])
+    both = trimesh.util.concatenate([a, b])
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    with pytest.raises(MeshError, match="self-intersections"):  # and the process lives on
+        tetrahedralize(both.vertices, both.faces, cache_dir=tmp_path / "cache")
+    assert list(work.iterdir()) == []
+    assert not list(tmp_path.rglob("*.npz"))  # nothing cached for a failure
 
 
 def _finger_press(depth: float):

@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -79,6 +80,16 @@ def _cache_dir(cache_dir: str | os.PathLike | None) -> Path:
     return Path(root) / "tets"
 
 
+def _run_tetgen(v: np.ndarray, f: np.ndarray, min_ratio: float) -> tuple[np.ndarray, np.ndarray]:
+    """The child-process side of ``tetrahedralize``: TetGen from a scratch working directory."""
+    import tetgen
+
+    with tempfile.TemporaryDirectory(prefix="graspkit-tetgen-") as scratch:
+        os.chdir(scratch)
+        nodes, tets, _, _ = tetgen.TetGen(v, f).tetrahedralize(quality=True, minratio=min_ratio, nobisect=True, quiet=True)
+    return np.asarray(nodes), np.asarray(tets)
+
+
 def tetrahedralize(vertices: np.ndarray, faces: np.ndarray, min_ratio: float = 1.5, cache_dir: str | os.PathLike | None = None,
                    use_cache: bool = True) -> TetMesh:
     """Fill the closed surface (V, 3) metres / (F, 3) with quality tets (radius-edge ratio ``min_ratio``), surface kept.
@@ -95,14 +106,25 @@ def tetrahedralize(vertices: np.ndarray, faces: np.ndarray, min_ratio: float = 1
         with np.load(path) as z:
             return TetMesh(z["nodes"], z["tets"].astype(np.int64), int(z["n_surface"]))
     try:
-        import tetgen
+        import tetgen  # noqa: F401  (checked here so a missing extra is reported in this process)
     except ImportError:
         raise DependencyError("the FEM needs a tetrahedralizer: pip install 'graspkit[datagen]' (brings TetGen, AGPL-3.0); "
                               "or use --method graph|arap") from None
-    try:
-        nodes, tets, _, _ = tetgen.TetGen(v, f).tetrahedralize(quality=True, minratio=min_ratio, nobisect=True, quiet=True)
-    except RuntimeError as exc:
-        raise MeshError(f"TetGen could not fill this surface ({exc}); it must be closed and free of self-intersections") from None
+    # TetGen calls abort() on some surfaces it rejects (self-intersecting ones), which would kill a whole batch, and
+    # dumps the rejected faces as _skipped.face/.node into the working directory: so it runs in a child process
+    # (spawned: no fork of a threaded torch), from a throwaway directory. A second or so per object; the result is cached.
+    import concurrent.futures
+    import multiprocessing
+
+    with concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        try:
+            nodes, tets = pool.submit(_run_tetgen, v, f, min_ratio).result()
+        except concurrent.futures.process.BrokenProcessPool:
+            raise MeshError("TetGen aborted on this surface; it must be closed and free of self-intersections "
+                            "(repair it, e.g. with a manifold3d round trip)") from None
+        except RuntimeError as exc:
+            raise MeshError(f"TetGen could not fill this surface ({exc}); it must be closed and free of "
+                            "self-intersections") from None
     nodes = np.asarray(nodes, dtype=np.float64)
     if len(nodes) < len(v) or np.abs(nodes[: len(v)] - v).max() > 1e-9 * max(1.0, np.abs(v).max()):
         raise MeshError("TetGen moved or dropped surface vertices (duplicate or degenerate faces?); repair the mesh first")
