@@ -1,13 +1,15 @@
 """Grasp synthesis on a set of objects (default: the ten YCB evaluation objects): quality of the validated grasps
 and throughput, against the synthesis issue's targets. Prints JSON and a table.
 
-    python benchmarks/bench_synth.py [OBJECT_OR_DIR ...] [--per-object 20] [--batch 24] [--max-rounds 6] [-o OUT.json]
+    python benchmarks/bench_synth.py [OBJECT_OR_DIR ...] [--per-object 20] [--batch 24] [--max-rounds 6] [--workers 1] [-o OUT.json]
 
 Per object, ``graspkit.synth.optimize.synthesize`` runs in rounds of ``--batch`` candidates (seeds seed, seed + 1, ...)
 until ``--per-object`` grasps are validated or ``--max-rounds`` is spent; the metrics are those of the first
 ``--per-object`` validated grasps. "Raw" rates are over every candidate made (a candidate turned down before the
 physics test counts as not holding). The YCB objects are evaluation only: nothing here trains or tunes on them.
-Run it with nothing else on the CPU: timings are this machine's.
+Run it with nothing else on the CPU: timings are this machine's. ``--workers N`` spreads the objects over N processes
+of one thread each (the machine's throughput: validated grasps over wall-clock time; per core: over the summed
+seconds of the objects).
 """
 
 from __future__ import annotations
@@ -85,6 +87,13 @@ def run_object(path: Path, per_object: int, batch: int, max_rounds: int, seed: i
     return row
 
 
+def _run_one(job: tuple) -> dict:
+    import torch
+
+    torch.set_num_threads(1)
+    return run_object(*job)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("objects", nargs="*")
@@ -92,6 +101,7 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=24)
     ap.add_argument("--max-rounds", type=int, default=6)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workers", type=int, default=1, help="Processes (one thread each) the objects are spread over.")
     ap.add_argument("--cache-dir", default=None, help="V-HACD cache (default: a folder under the system's temp dir).")
     ap.add_argument("-o", "--output", type=Path)
     ap.add_argument("--grasps-dir", type=Path, help="Also write each object's validated grasps (NAME.grasps.json) here.")
@@ -102,10 +112,25 @@ def main() -> None:
 
     torch.set_num_threads(1)
     cache = args.cache_dir or str(Path(tempfile.gettempdir()) / "graspkit-bench-synth")
+    jobs = [(p, args.per_object, args.batch, args.max_rounds, args.seed, cache, args.grasps_dir) for p in _objects(args.objects)]
     rows = []
-    for p in _objects(args.objects):
-        rows.append(run_object(p, args.per_object, args.batch, args.max_rounds, args.seed, cache, args.grasps_dir))
-        print(f"{p.stem}: {rows[-1]['validated']} validated of {rows[-1]['candidates']} in {rows[-1]['seconds']:.0f} s", file=sys.stderr, flush=True)
+    wall0 = time.perf_counter()
+
+    def report(row):
+        rows.append(row)
+        print(f"{row['object']}: {row['validated']} validated of {row['candidates']} in {row['seconds']:.0f} s", file=sys.stderr, flush=True)
+
+    if args.workers > 1:
+        import concurrent.futures
+        import multiprocessing
+
+        with concurrent.futures.ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            for row in pool.map(_run_one, jobs):
+                report(row)
+    else:
+        for job in jobs:
+            report(run_object(*job))
+    wall = time.perf_counter() - wall0
     keys = ["penetration_volume_cm3[exact]", "penetration_depth_mm[exact]", "sim_displacement_cm[gtta]", "contact_ratio_pct[gtta]", "entropy[params61]"]
     summary = {k: float(np.mean([r[k] for r in rows if r.get(k) is not None])) for k in keys if any(r.get(k) is not None for r in rows)}
     cand = sum(r["candidates"] for r in rows)
@@ -114,9 +139,11 @@ def main() -> None:
     val = sum(r["validated"] for r in rows)
     summary.update({"raw_hold_rate_pct[strict]": 100 * held / cand if cand else None, "candidates": cand, "validated": val, "seconds": secs,
                     "candidates_per_hour": 3600 * cand / secs, "validated_per_hour": 3600 * val / secs,
+                    "wall_seconds": wall, "workers": args.workers, "machine_validated_per_hour": 3600 * val / wall,
+                    "machine_candidates_per_hour": 3600 * cand / wall,
                     "objects_with_enough": sum(r["validated"] >= args.per_object for r in rows), "objects": len(rows)})
     result = {"benchmark": "synth", "per_object": args.per_object, "batch": args.batch, "max_rounds": args.max_rounds, "seed": args.seed,
-              "threads": 1, "summary": summary, "targets": TARGETS, "objects": rows}
+              "threads": 1, "workers": args.workers, "summary": summary, "targets": TARGETS, "objects": rows}
     text = json.dumps(result, indent=2, default=float)
     print(text)
     if args.output:
@@ -135,7 +162,9 @@ def main() -> None:
           f"{s.get('penetration_volume_cm3[exact]', float('nan')):.2f} | {s.get('penetration_depth_mm[exact]', float('nan')):.1f} | "
           f"{s.get('sim_displacement_cm[gtta]', float('nan')):.2f} | {s.get('contact_ratio_pct[gtta]', float('nan')):.0f} | "
           f"{s.get('entropy[params61]', float('nan')):.2f} |", file=sys.stderr)
-    print(f"\n{s['validated_per_hour']:.0f} validated / {s['candidates_per_hour']:.0f} candidates per hour on one core", file=sys.stderr)
+    print(f"\n{s['validated_per_hour']:.0f} validated / {s['candidates_per_hour']:.0f} candidates per hour per core; "
+          f"{s['machine_validated_per_hour']:.0f} / {s['machine_candidates_per_hour']:.0f} per hour on the machine "
+          f"({args.workers} worker(s))", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -8,9 +8,22 @@ import torch
 import trimesh
 
 from graspkit.hand import HandModel
+from graspkit.hand.anatomy import limit_violation
+from graspkit.synth.close import angles_to_hand_pose
 from graspkit.synth.geometry import CapsuleProxy, SDFGrid
 from graspkit.synth.init import InitConfig, initial_placements
-from graspkit.synth.optimize import SynthConfig, _Problem, contact_distance, force_closure, optimise, synthesize, types_for_object
+from graspkit.synth.optimize import (
+    SynthConfig,
+    _Problem,
+    contact_distance,
+    force_closure,
+    inside_depth,
+    optimise,
+    pose_prior,
+    self_penetration,
+    synthesize,
+    types_for_object,
+)
 
 
 def test_contact_distance_smooth_l1():
@@ -30,6 +43,36 @@ def test_force_closure_antipodal_vs_same_side():
     n_same = torch.tensor([[[1.0, 0, 0], [1.0, 0, 0]]])
     # net force (2, 0, 0) -> 4; torque: r2 x n = (0.5, 0.01, 0) x (1, 0, 0) = (0, 0, -0.01) -> 1e-4
     assert force_closure(same, n_same, c, 0.1).item() == pytest.approx(4.0 + 1e-4, rel=1e-6)
+
+
+def test_penetration_terms_sum_the_depth_inside_in_mm():
+    sd = torch.tensor([[-0.002, 0.001, -0.0005], [0.003, 0.0, 0.01]])  # metres, negative inside
+    assert torch.allclose(inside_depth(sd), torch.tensor([2.5, 0.0]))
+
+
+def test_self_penetration_counts_overlap_between_paired_capsules_only():
+    # three "capsules" of one sphere each: 0 and 1 overlap by 5 mm, 2 overlaps 0 by 10 mm but is not a pair of it
+    spheres = torch.tensor([[[[0.0, 0, 0]], [[0.015, 0, 0]], [[-0.01, 0, 0]]]])  # (1, 3, 1, 3)
+    radius = torch.tensor([0.01, 0.01, 0.01])
+    assert self_penetration(spheres, radius, torch.tensor([[0, 1]])).item() == pytest.approx(5.0, rel=1e-5)
+    assert self_penetration(spheres, radius, torch.tensor([[0, 1], [1, 2]])).item() == pytest.approx(5.0, rel=1e-5)  # 1-2: 25 mm apart
+    assert self_penetration(spheres, radius, torch.tensor([[0, 2]])).item() == pytest.approx(10.0, rel=1e-5)
+
+
+def test_pose_prior_and_joint_limits_by_hand():
+    ang = torch.zeros(1, 15, 3, dtype=torch.float64)
+    ang[0, 0, 2], ang[0, 4, 1] = 0.3, -0.15
+    assert pose_prior(ang, 0.3).item() == pytest.approx(1.0 + 0.25)
+    model = HandModel(dtype=torch.float64)
+    a = model.asset
+    frames = torch.as_tensor(np.asarray(a.joint_frames)[1:])
+    lim = torch.as_tensor(np.asarray(a.limits)[1:])
+    inside = 0.5 * (lim[..., 0] + lim[..., 1])[None]  # every angle mid-range
+    assert float(limit_violation(angles_to_hand_pose(inside, frames), a.joint_frames, a.limits)) == pytest.approx(0.0, abs=1e-10)
+    over = inside.clone()
+    over[0, 3, 2] = lim[3, 2, 1] + 0.1  # the index MCP bent 0.1 rad past its limit, the thumb IP 0.2 rad below its own
+    over[0, 14, 2] = lim[14, 2, 0] - 0.2
+    assert float(limit_violation(angles_to_hand_pose(over, frames), a.joint_frames, a.limits)) == pytest.approx(0.01 + 0.04, rel=1e-6)
 
 
 def test_sdf_grid_and_capsules():

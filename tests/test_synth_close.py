@@ -8,7 +8,7 @@ import trimesh
 from graspkit.hand import HandModel
 from graspkit.hand.anatomy import limit_violation, pose_to_angles
 from graspkit.metrics.penetration import Solid
-from graspkit.synth.close import CloseConfig, Closer, PlaceConfig, antipodal_placements, opposed_chords, span_table
+from graspkit.synth.close import THUMB_CMC, CloseConfig, Closer, PlaceConfig, antipodal_placements, bent_angles, opposed_chords, span_table
 from graspkit.synth.geometry import SDFGrid
 
 
@@ -22,6 +22,19 @@ def test_span_opens_as_the_fingers_unbend(model):
     for t in table.values():
         assert t["width"][0] > t["width"][2]  # flat fingers span wider than the canonical pose
         assert np.allclose(np.linalg.norm(t["axis"], axis=1), 1.0)
+
+
+def test_an_open_thumb_swings_out_at_fraction_0_and_back_at_1(model):
+    frames = model.asset.joint_frames
+    pose = model.canonical_pose("large_diameter").to(torch.float64)[None].expand(2, 45)
+    own = pose_to_angles(pose, frames)[0, THUMB_CMC, 2]
+    ang = bent_angles(pose, torch.tensor([[0.0], [1.0]], dtype=torch.float64), frames, np.radians(-20.0))
+    assert abs(float(ang[0, THUMB_CMC, 2]) - np.radians(-20.0)) < 1e-9 and abs(float(ang[1, THUMB_CMC, 2] - own)) < 1e-9
+    assert abs(float(ang[0, THUMB_CMC + 1, 2])) < 1e-9  # the thumb's other joints are flat like the fingers
+    # the extended thumb widens the open hand's span (about 10 cm to 12-13 cm for this hand)
+    flat = span_table(model, ("large_diameter",), (0.0,))["large_diameter"]["width"][0]
+    wide = span_table(model, ("large_diameter",), (0.0,), np.radians(-20.0))["large_diameter"]["width"][0]
+    assert wide > flat + 0.015
 
 
 def test_opposed_chords_are_opposed_and_end_on_the_surface():

@@ -47,11 +47,19 @@ def angles_to_hand_pose(ang: torch.Tensor, frames: torch.Tensor) -> torch.Tensor
     return torch.einsum("jab,Bjb->Bja", frames, ang).reshape(ang.shape[0], 45)
 
 
-def bent_angles(hand_pose: torch.Tensor, fraction: torch.Tensor, frames: np.ndarray) -> torch.Tensor:
+#: Index of the thumb's carpometacarpal joint among the 15 finger joints (MANO joint 13).
+THUMB_CMC = FINGER_JOINTS["thumb"][0] - 1
+
+
+def bent_angles(hand_pose: torch.Tensor, fraction: torch.Tensor, frames: np.ndarray, thumb_open_rad: float = 0.0) -> torch.Tensor:
     """(B, 15, 3) anatomical angles of (B, 45) poses with every bend scaled by ``fraction`` (B, 1); twist and spread
-    (the thumb's opposition) kept."""
+    (the thumb's opposition) kept. ``thumb_open_rad``: the thumb CMC's bend at fraction 0 (negative: extended, the
+    thumb swung away from the fingers, which widens the span; 0: flat like the fingers); it moves linearly to the
+    pose's own bend at fraction 1."""
     ang = pose_to_angles(hand_pose, frames)
+    cmc = ang[..., THUMB_CMC, 2].clone()
     ang[..., 2] = ang[..., 2] * fraction
+    ang[..., THUMB_CMC, 2] = thumb_open_rad + (cmc - thumb_open_rad) * fraction[..., 0]
     return ang
 
 
@@ -78,6 +86,9 @@ class CloseConfig:
     #: then the fingers wrap it, as GraspIt's power grasps do).
     open_fraction: float = 0.3
     open_fraction_power: float = 0.0
+    #: The thumb CMC's bend in a fully open pre-shape, degrees (negative: extended away from the fingers; the limit is
+    #: -20): widens the thumb-to-fingers span of open hands, which wide objects (a 10 cm can) need.
+    thumb_open_deg: float = 0.0
     #: Approach step and the longest approach along the palm normal.
     approach_step_m: float = 0.002
     approach_max_m: float = 0.08
@@ -95,6 +106,7 @@ class Closer:
 
     def __init__(self, model, cfg: CloseConfig | None = None):
         self.model, self.cfg = model, cfg or CloseConfig()
+        self.thumb_open = float(np.radians(self.cfg.thumb_open_deg))
         a = model.asset
         w = np.asarray(a.weights)
         ids = np.arange(0, model.num_vertices, self.cfg.stride)
@@ -136,7 +148,7 @@ class Closer:
 
     def preshape(self, params: torch.Tensor, types) -> torch.Tensor:
         """(B, 45) the open pre-shape of hands (B, 61) holding their type's canonical pose."""
-        return self._angles_to_pose(bent_angles(params[:, 13:58], self.fractions(types), self.frames))
+        return self._angles_to_pose(bent_angles(params[:, 13:58], self.fractions(types), self.frames, self.thumb_open))
 
     @torch.no_grad()
     def preshape_depth(self, sdf, params: np.ndarray, types, chunk: int = 512) -> np.ndarray:
@@ -159,7 +171,7 @@ class Closer:
         if B == 0:
             return np.zeros((0, 61)), {"touching": np.zeros((0, 16), dtype=bool), "depth_mm": np.zeros((0, 16)), "approach_m": np.zeros(0)}
         betas, go, tr = p[:, :10], p[:, 10:13], p[:, 58:61].clone()
-        ang = bent_angles(p[:, 13:58], self.fractions(types), self.frames)  # (B, 15, 3) the pre-shape's angles
+        ang = bent_angles(p[:, 13:58], self.fractions(types), self.frames, self.thumb_open)  # (B, 15, 3) the pre-shape
         # palm normal in the world: the hand's -z column of its global rotation
         approach = -axis_angle_to_matrix(go)[:, :, 2]  # (B, 3) the direction the palm faces
         pose0 = self._angles_to_pose(ang)
@@ -238,7 +250,7 @@ class PlaceConfig:
     fractions: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 
 
-def span_table(model, types, fractions) -> dict[str, dict[str, np.ndarray]]:
+def span_table(model, types, fractions, thumb_open_rad: float = 0.0) -> dict[str, dict[str, np.ndarray]]:
     """Per grasp type and bend fraction (F,), in the hand's frame (no global rotation or translation), metres:
     ``width`` (F,) thumb pad to the other fingers' pads, ``axis`` (F, 3) unit thumb -> fingers, ``centre`` (F, 3) their
     midpoint, ``palm`` (F, 3) the palm pads' centroid."""
@@ -253,7 +265,7 @@ def span_table(model, types, fractions) -> dict[str, dict[str, np.ndarray]]:
     for t in types:
         pose = model.canonical_pose(t).to(dt)[None].expand(len(fractions), 45)
         with torch.no_grad():
-            v = model(hand_pose=angles_to_hand_pose(bent_angles(pose, frac, a.joint_frames), frames)).vertices.numpy().astype(np.float64)
+            v = model(hand_pose=angles_to_hand_pose(bent_angles(pose, frac, a.joint_frames, thumb_open_rad), frames)).vertices.numpy().astype(np.float64)
         thumb = v[:, pads["thumb"]].mean(1)
         fingers = np.mean([v[:, pads[f]].mean(1) for f in TYPE_CONTACTS[t] if f not in ("thumb", "palm")], axis=0)
         d = fingers - thumb
@@ -298,7 +310,7 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
 
     cfg = cfg or PlaceConfig()
     model = closer.model
-    table = span_table(model, types, cfg.fractions)
+    table = span_table(model, types, cfg.fractions, closer.thumb_open)
     ends, length, angle = opposed_chords(mesh, n * cfg.oversample, rng, cfg)
     tol = np.array([cfg.antipodal_deg_power if t in POWER_TYPES else cfg.antipodal_deg for t in types])
     fits = np.array([[table[t]["width"].min() * 0.5 <= L <= table[t]["width"].max() for t in types] for L in length]).reshape(len(length), len(types))

@@ -158,6 +158,27 @@ def force_closure(x: torch.Tensor, n: torch.Tensor, center: torch.Tensor, size: 
     return n.sum(1).square().sum(-1) + torch.cross(r, n, dim=-1).sum(1).square().sum(-1)
 
 
+def inside_depth(sd_m: torch.Tensor) -> torch.Tensor:
+    """(B,) summed depth of points inside a solid, mm, from their signed distances (B, P), metres (negative inside):
+    the two penetration terms (hand points in the object's SDF, object points in the hand's capsules)."""
+    return torch.relu(-sd_m * 1000.0).sum(1)
+
+
+def self_penetration(spheres: torch.Tensor, radius: torch.Tensor, pairs: torch.Tensor) -> torch.Tensor:
+    """(B,) summed overlap, mm, of the spheres (B, C, S, 3) (S per capsule, metres; capsule c has radius (C,)[c])
+    between capsule pairs (P, 2): every sphere of one against every sphere of the other."""
+    pa, pb = spheres[:, pairs[:, 0]], spheres[:, pairs[:, 1]]  # (B, P, S, 3)
+    d = (pa[:, :, :, None] - pb[:, :, None]).norm(dim=-1)  # (B, P, S, S)
+    rr = (radius[pairs[:, 0]] + radius[pairs[:, 1]])[None, :, None, None]
+    return torch.relu(rr - d).sum((1, 2, 3)) * 1000.0
+
+
+def pose_prior(ang: torch.Tensor, sigma_rad: float) -> torch.Tensor:
+    """(B,) squared Mahalanobis distance of anatomical angle offsets (B, 15, 3), radians, from the grasp type's
+    canonical pose under an isotropic Gaussian of std ``sigma_rad``."""
+    return (ang / sigma_rad).square().sum((-1, -2))
+
+
 class _Problem:
     """Per-object, per-hand structures of the energy."""
 
@@ -207,19 +228,15 @@ class _Problem:
         sd_c = self.sdf(x) * 1000.0  # mm
         e_dis = contact_distance(sd_c, contact_mask, cfg.contact_target_mm)
         e_fc = force_closure(x, self.normals(x) * m[..., None], self.center, self.size)
-        e_pen = torch.relu(-self.sdf(hv) * 1000.0).sum(1)
+        e_pen = inside_depth(self.sdf(hv))
         tips = out.keypoints[:, [4, 8, 12, 16, 20]]
         a, b = self.caps.segments(out.joints, tips)
-        e_opn = torch.relu(-self.caps.signed_distance(self.obj_points.expand(B, -1, -1), a, b) * 1000.0).sum(1)
+        e_opn = inside_depth(self.caps.signed_distance(self.obj_points.expand(B, -1, -1), a, b))
         mids = torch.stack([a, 0.5 * (a + b), b], dim=2)[:, :15]  # (B, 15, 3, 3) three spheres per finger capsule
-        pa, pb = mids[:, self.pairs[:, 0]], mids[:, self.pairs[:, 1]]  # (B, P, 3, 3)
-        d = (pa[:, :, :, None] - pb[:, :, None]).norm(dim=-1)  # (B, P, 3, 3)
-        rr = (self.caps.radius[self.pairs[:, 0]] + self.caps.radius[self.pairs[:, 1]])[None, :, None, None]
-        e_spen = torch.relu(rr - d).sum((1, 2, 3)) * 1000.0
+        e_spen = self_penetration(mids, self.caps.radius[:15], self.pairs)
         frames, limits = self.model.asset.joint_frames, self.model.asset.limits
         e_lim = limit_violation(hp, frames, limits)
-        ang = pose_to_angles(hp - type_pose, frames)
-        e_prior = (ang / cfg.prior_sigma_rad).square().sum((-1, -2))
+        e_prior = pose_prior(pose_to_angles(hp - type_pose, frames), cfg.prior_sigma_rad)
         terms = {"dis": e_dis, "fc": e_fc, "pen": e_pen, "opn": e_opn, "spen": e_spen, "lim": e_lim, "prior": e_prior}
         terms["total"] = (cfg.w_dis * e_dis + cfg.w_fc * e_fc + cfg.w_pen * e_pen + cfg.w_opn * e_opn + cfg.w_spen * e_spen
                           + cfg.w_lim * e_lim + cfg.w_prior * e_prior)
