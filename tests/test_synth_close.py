@@ -80,3 +80,23 @@ def test_closing_stops_each_finger_at_the_surface(model):
     bend_after = pose_to_angles(p[:, 13:58], model.asset.joint_frames)[..., 2].sum(-1)
     bend_pre = (pose_to_angles(torch.as_tensor(pre.params[:, 13:58]), model.asset.joint_frames)[..., 2] * closer.fractions(pre.grasp_type)).sum(-1)
     assert (bend_after > bend_pre + 0.3).all()
+
+
+def test_surround_is_low_for_a_wrap_and_one_for_a_one_sided_or_distant_hand(model):
+    cyl = trimesh.creation.cylinder(radius=0.025, height=0.12, sections=48)
+    sdf = SDFGrid.from_mesh(cyl.vertices, cyl.faces, 64, 0.05, dtype=torch.float64)
+    closer = Closer(model)
+    pre, _ = antipodal_placements(cyl, sdf, closer, 8, np.random.default_rng(0), ("medium_wrap", "power_sphere"))
+    closed, _ = closer.close(sdf, pre.params, pre.grasp_type)
+    wraps = closer.surround(sdf, closed)
+    # a flat open hand resting on the top of a wide slab: every point near the surface sees the normal +z
+    slab = trimesh.creation.box((0.4, 0.4, 0.02))
+    slab_sdf = SDFGrid.from_mesh(slab.vertices, slab.faces, 48, 0.05, dtype=torch.float64)
+    flat = np.zeros((2, 61))
+    with torch.no_grad():
+        v = model(hand_pose=torch.zeros(1, 45, dtype=torch.float64)).vertices[0].numpy()
+    flat[0, 58:61] = [0, 0, 0.01 + 0.002 - v[:, 2].min()]  # 2 mm above the slab: near, not inside
+    flat[1, 58:61] = [0, 0, 0.5]  # far above: no point near
+    one_sided = closer.surround(slab_sdf, flat)
+    assert one_sided[0] > 0.95 and one_sided[1] == 1.0
+    assert np.median(wraps) < 0.8 and (wraps < one_sided[0]).all()

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from graspkit.errors import InputError
 from graspkit.hand.anatomy import pose_to_angles
 from graspkit.hand.asset import FINGER_JOINTS, FINGERS
 from graspkit.hand.lbs import axis_angle_to_matrix
@@ -141,6 +142,23 @@ class Closer:
         depth = depth.scatter_reduce(1, self.link.expand_as(sd), -sd * 1000.0, reduce="amax", include_self=True)
         return depth, sd
 
+    @torch.no_grad()
+    def surround(self, sdf, params: np.ndarray, near_m: float = 0.003, chunk: int = 256) -> np.ndarray:
+        """(B,) how one-sided closed hands (B, 61) are: the length of the mean outward surface normal (SDF gradient)
+        over the hand points inside the object or within ``near_m`` of it; 0 when the contacts surround the object
+        evenly, 1 when they all press from one side (1 too for a hand with no such point)."""
+        out = []
+        eye = torch.eye(3, dtype=self.model.v_template.dtype) * 1e-3
+        for lo in range(0, len(params), chunk):
+            p = torch.as_tensor(np.asarray(params[lo:lo + chunk]), dtype=self.model.v_template.dtype)
+            x = self.model(hand_pose=p[:, 13:58], global_orient=p[:, 10:13], transl=p[:, 58:61], betas=p[:, :10], vertex_ids=self.ids).vertices
+            g = torch.stack([sdf(x + eye[k]) - sdf(x - eye[k]) for k in range(3)], dim=-1)  # (B, P, 3)
+            n = torch.nn.functional.normalize(g, dim=-1)
+            near = (sdf(x) < near_m).to(n.dtype)[..., None]
+            mean = (n * near).sum(1) / near.sum(1).clamp(min=1.0)
+            out.append(torch.where(near.sum(1)[:, 0] > 0, mean.norm(dim=-1), torch.ones(len(p), dtype=n.dtype)).numpy())
+        return np.concatenate(out) if out else np.zeros(0)
+
     def fractions(self, types) -> torch.Tensor:
         """(B, 1) pre-shape bend fraction per grasp type."""
         f = [self.cfg.open_fraction_power if t in POWER_TYPES else self.cfg.open_fraction for t in types]
@@ -236,8 +254,12 @@ class PlaceConfig:
     #: The same for power types, whose palm and wrapping fingers cage the object: looser, so that off-centre chords
     #: of objects wider than the hand's span (a 10 cm can) qualify.
     antipodal_deg_power: float = 38.0
-    #: Rolls about the chord tried per placement; the one whose open pre-shape penetrates the object least wins.
+    #: Rolls about the chord tried per placement; the one whose open pre-shape penetrates the object least wins
+    #: (``roll_choice`` "penetration"), or, of those within ``max_preshape_depth_mm``, the one whose closed hand
+    #: surrounds the object most evenly ("wrap": every roll is closed, ``Closer.surround``; on training objects, closed
+    #: hands whose contacts' mean normal is under 0.5 held in physics 2.6 times as often as the rest).
     rolls: int = 8
+    roll_choice: str = "penetration"
     #: A placement whose best roll still penetrates deeper than this is dropped, mm (the chord is too far from an
     #: edge for the palm to fit).
     max_preshape_depth_mm: float = 10.0
@@ -350,6 +372,16 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
         depth = closer.preshape_depth(sdf, allp, row_types).reshape(len(meta), cfg.rolls)  # (C, rolls) mm
         noise = rng.uniform(0, 0.1, size=depth.shape)  # ties (no penetration) broken at random
         best = np.argmin(depth + noise, axis=1)
+        if cfg.roll_choice == "wrap":
+            fit = np.flatnonzero((depth <= cfg.max_preshape_depth_mm).ravel())
+            score = np.full(depth.size, np.inf)
+            if len(fit):
+                closed, _ = closer.close(sdf, allp[fit], [row_types[k] for k in fit])
+                score[fit] = closer.surround(sdf, closed)
+            score = score.reshape(depth.shape)
+            best = np.where(np.isfinite(score).any(1), np.argmin(score + 1e-3 * noise, axis=1), best)
+        elif cfg.roll_choice != "penetration":
+            raise InputError(f"roll_choice must be 'penetration' or 'wrap', not {cfg.roll_choice!r}")
         for c, (t, L) in enumerate(meta):
             if depth[c, best[c]] <= cfg.max_preshape_depth_mm:
                 params.append(allp[c * cfg.rolls + best[c]])
