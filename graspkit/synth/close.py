@@ -254,12 +254,14 @@ class PlaceConfig:
     #: The same for power types, whose palm and wrapping fingers cage the object: looser, so that off-centre chords
     #: of objects wider than the hand's span (a 10 cm can) qualify.
     antipodal_deg_power: float = 38.0
-    #: Rolls about the chord tried per placement; the one whose open pre-shape penetrates the object least wins
-    #: (``roll_choice`` "penetration"), or, of those within ``max_preshape_depth_mm``, the one whose closed hand
-    #: surrounds the object most evenly ("wrap": every roll is closed, ``Closer.surround``; on training objects, closed
-    #: hands whose contacts' mean normal is under 0.5 held in physics 2.6 times as often as the rest).
+    #: Rolls about the chord tried per placement; of those whose open pre-shape penetrates no deeper than
+    #: ``max_preshape_depth_mm``, the one whose closed hand surrounds the object most evenly wins ("wrap": every roll
+    #: is closed, ``Closer.surround``), or the one whose open pre-shape penetrates least ("penetration"). On 137
+    #: simulated candidates of 9 training objects, closed hands whose near-surface normals average under 0.5 held 2.6
+    #: times as often as the rest; on 11 training objects x 24 candidates, "wrap" validated 74 against 66, at the same
+    #: validated grasps per hour (the extra closing costs what the better yield saves).
     rolls: int = 8
-    roll_choice: str = "penetration"
+    roll_choice: str = "wrap"
     #: A placement whose best roll still penetrates deeper than this is dropped, mm (the chord is too far from an
     #: edge for the palm to fit).
     max_preshape_depth_mm: float = 10.0
