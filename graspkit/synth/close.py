@@ -7,7 +7,8 @@ batched in torch:
 1. **Placement** (``placements``). An opposed chord through the object (its two inward normals within 15 degrees of
    it; 38 for power types, whose palm and fingers cage the object) whose length the grasp type's thumb-to-fingers
    span covers at some bend; the thumb pad goes on one end, the fingers' pads on the other, the hand rolled about the
-   chord so that its open pre-shape penetrates least (``antipodal_placements``). Power types can instead go
+   chord so that, once closed, its contacts surround the object most evenly (``antipodal_placements``,
+   ``Closer.surround``). Power types can instead go
    palm-first (``graspkit.synth.init``; ``PlaceConfig.power_palm_first``).
 2. **Pre-shape.** The grasp type's canonical pose with every bend scaled by ``open_fraction`` (flat fingers for power
    types); the thumb keeps its opposition twist and spread.
