@@ -36,19 +36,8 @@ def main() -> None:
         pb = S._pybullet()
         cid = pb.connect(pb.DIRECT)
         try:
-            pb.setPhysicsEngineParameter(fixedTimeStep=S.TIME_STEP_S, numSolverIterations=S.SOLVER_ITERATIONS, physicsClientId=cid)
-            g = np.array([float(x) for x in args.gravity.split(",")])
-            pb.setGravity(*(S.GRAVITY_MS2 * g / np.linalg.norm(g)).tolist(), physicsClientId=cid)
-            for f in pieces:
-                used, local = np.unique(f, return_inverse=True)
-                sh = pb.createCollisionShape(pb.GEOM_MESH, vertices=hv[used].tolist(), indices=local.astype(np.int32).reshape(-1).tolist(),
-                                             flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=cid)
-                b = pb.createMultiBody(baseMass=0, baseCollisionShapeIndex=sh, physicsClientId=cid)
-                pb.changeDynamics(b, -1, lateralFriction=S.STRICT_FRICTION, restitution=S.HAND_RESTITUTION, physicsClientId=cid)
-            osh = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(dec.path), physicsClientId=cid)
-            body = pb.createMultiBody(baseMass=S.OBJECT_MASS_KG, baseCollisionShapeIndex=osh, basePosition=dec.center.tolist(),
-                                      physicsClientId=cid)
-            pb.changeDynamics(body, -1, lateralFriction=S.STRICT_FRICTION, restitution=S.OBJECT_RESTITUTION, physicsClientId=cid)
+            g = tuple(float(x) for x in args.gravity.split(","))
+            body = S.build_scene(cid, hv, hf, dec, g, S.STRICT_FRICTION, S.STRICT_FRICTION, pieces)
             start = np.array(pb.getBasePositionAndOrientation(body, physicsClientId=cid)[0])
             rows = []
             for k in range(args.steps):

@@ -100,3 +100,10 @@ def test_surround_is_low_for_a_wrap_and_one_for_a_one_sided_or_distant_hand(mode
     one_sided = closer.surround(slab_sdf, flat)
     assert one_sided[0] > 0.95 and one_sided[1] == 1.0
     assert np.median(wraps) < 0.8 and (wraps < one_sided[0]).all()
+
+
+def test_an_unknown_roll_choice_is_refused_where_the_config_is_made():
+    from graspkit.errors import InputError
+
+    with pytest.raises(InputError, match="roll_choice"):
+        PlaceConfig(roll_choice="best")

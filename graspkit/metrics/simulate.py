@@ -180,6 +180,32 @@ def pieces_in_reach(hand_f: np.ndarray, hand_v: np.ndarray, obj: ObjectDecomposi
     return out
 
 
+def build_scene(cid: int, hand_v, hand_f, obj: ObjectDecomposition, gravity_dir, friction_hand: float, friction_obj: float,
+                pieces: list[np.ndarray] | None = None) -> int:
+    """Set up a simulation scene in the pybullet client ``cid``: the static hand (V, 3) m / (F, 3) (one body, or one per
+    face group of ``pieces``), the object's decomposition as a dynamic body of ``OBJECT_MASS_KG`` at its vertex mean,
+    gravity along ``gravity_dir``. Returns the object's body id."""
+    pb = _pybullet()
+    pb.resetSimulation(physicsClientId=cid)
+    pb.setPhysicsEngineParameter(fixedTimeStep=TIME_STEP_S, numSolverIterations=SOLVER_ITERATIONS, physicsClientId=cid)
+    g = GRAVITY_MS2 * np.asarray(gravity_dir, dtype=np.float64) / np.linalg.norm(gravity_dir)
+    pb.setGravity(*g.tolist(), physicsClientId=cid)
+    hv = np.asarray(hand_v, dtype=np.float64)
+    for f in [np.asarray(hand_f)] if pieces is None else pieces:
+        used, local = np.unique(f, return_inverse=True)
+        hand_shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=hv[used].tolist(), indices=local.astype(np.int32).reshape(-1).tolist(),
+                                             flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=cid)
+        hand_body = pb.createMultiBody(baseMass=0, baseCollisionShapeIndex=hand_shape, physicsClientId=cid)
+        pb.changeDynamics(hand_body, -1, lateralFriction=friction_hand, restitution=HAND_RESTITUTION, physicsClientId=cid)
+    obj_shape = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(obj.path), physicsClientId=cid)
+    if obj_shape < 0:
+        raise SimulationError(f"pybullet could not load the decomposition {obj.path}")
+    body = pb.createMultiBody(baseMass=OBJECT_MASS_KG, baseCollisionShapeIndex=obj_shape, basePosition=obj.center.tolist(),
+                              physicsClientId=cid)
+    pb.changeDynamics(body, -1, lateralFriction=friction_obj, restitution=OBJECT_RESTITUTION, physicsClientId=cid)
+    return body
+
+
 def _simulate(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir, friction_hand, friction_obj, steps, stop_beyond_m: float | None = None,
               pieces: list[np.ndarray] | None = None) -> float:
     """Displacement (m) of the object's base after ``steps``; with ``stop_beyond_m``, the run ends as soon as the
@@ -189,23 +215,7 @@ def _simulate(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir, friction_ha
 
     cid = pb.connect(pb.DIRECT)
     try:
-        pb.resetSimulation(physicsClientId=cid)
-        pb.setPhysicsEngineParameter(fixedTimeStep=TIME_STEP_S, numSolverIterations=SOLVER_ITERATIONS, physicsClientId=cid)
-        g = GRAVITY_MS2 * np.asarray(gravity_dir, dtype=np.float64) / np.linalg.norm(gravity_dir)
-        pb.setGravity(*g.tolist(), physicsClientId=cid)
-        hv = np.asarray(hand_v, dtype=np.float64)
-        for f in [np.asarray(hand_f)] if pieces is None else pieces:
-            used, local = np.unique(f, return_inverse=True)
-            hand_shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=hv[used].tolist(), indices=local.astype(np.int32).reshape(-1).tolist(),
-                                                 flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=cid)
-            hand_body = pb.createMultiBody(baseMass=0, baseCollisionShapeIndex=hand_shape, physicsClientId=cid)
-            pb.changeDynamics(hand_body, -1, lateralFriction=friction_hand, restitution=HAND_RESTITUTION, physicsClientId=cid)
-        obj_shape = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(obj.path), physicsClientId=cid)
-        if obj_shape < 0:
-            raise SimulationError(f"pybullet could not load the decomposition {obj.path}")
-        body = pb.createMultiBody(baseMass=OBJECT_MASS_KG, baseCollisionShapeIndex=obj_shape, basePosition=obj.center.tolist(),
-                                  physicsClientId=cid)
-        pb.changeDynamics(body, -1, lateralFriction=friction_obj, restitution=OBJECT_RESTITUTION, physicsClientId=cid)
+        body = build_scene(cid, hand_v, hand_f, obj, gravity_dir, friction_hand, friction_obj, pieces)
         start = np.array(pb.getBasePositionAndOrientation(body, physicsClientId=cid)[0])
         for k in range(steps):
             pb.stepSimulation(physicsClientId=cid)

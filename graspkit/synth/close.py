@@ -149,12 +149,10 @@ class Closer:
         over the hand points inside the object or within ``near_m`` of it; 0 when the contacts surround the object
         evenly, 1 when they all press from one side (1 too for a hand with no such point)."""
         out = []
-        eye = torch.eye(3, dtype=self.model.v_template.dtype) * 1e-3
         for lo in range(0, len(params), chunk):
             p = torch.as_tensor(np.asarray(params[lo:lo + chunk]), dtype=self.model.v_template.dtype)
             x = self.model(hand_pose=p[:, 13:58], global_orient=p[:, 10:13], transl=p[:, 58:61], betas=p[:, :10], vertex_ids=self.ids).vertices
-            g = torch.stack([sdf(x + eye[k]) - sdf(x - eye[k]) for k in range(3)], dim=-1)  # (B, P, 3)
-            n = torch.nn.functional.normalize(g, dim=-1)
+            n = sdf.normals(x)  # (B, P, 3)
             near = (sdf(x) < near_m).to(n.dtype)[..., None]
             mean = (n * near).sum(1) / near.sum(1).clamp(min=1.0)
             out.append(torch.where(near.sum(1)[:, 0] > 0, mean.norm(dim=-1), torch.ones(len(p), dtype=n.dtype)).numpy())
@@ -274,6 +272,10 @@ class PlaceConfig:
     #: Bend fractions of the canonical pose tabulated for the hand's span (0: flat fingers, 1: the canonical pose).
     fractions: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 
+    def __post_init__(self):
+        if self.roll_choice not in ("wrap", "penetration"):
+            raise InputError(f"roll_choice must be 'wrap' or 'penetration', not {self.roll_choice!r}")
+
 
 def span_table(model, types, fractions, thumb_open_rad: float = 0.0) -> dict[str, dict[str, np.ndarray]]:
     """Per grasp type and bend fraction (F,), in the hand's frame (no global rotation or translation), metres:
@@ -383,8 +385,6 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
                 score[fit] = closer.surround(sdf, closed)
             score = score.reshape(depth.shape)
             best = np.where(np.isfinite(score).any(1), np.argmin(score + 1e-3 * noise, axis=1), best)
-        elif cfg.roll_choice != "penetration":
-            raise InputError(f"roll_choice must be 'penetration' or 'wrap', not {cfg.roll_choice!r}")
         for c, (t, L) in enumerate(meta):
             if depth[c, best[c]] <= cfg.max_preshape_depth_mm:
                 params.append(allp[c * cfg.rolls + best[c]])

@@ -42,6 +42,13 @@ class SDFGrid:
         sd = Solid(vertices, faces).signed_distance(pts).reshape(resolution, resolution, resolution)
         return cls(torch.as_tensor(sd, dtype=dtype), torch.as_tensor(lo, dtype=dtype), torch.as_tensor(hi, dtype=dtype))
 
+    def normals(self, points: torch.Tensor, eps: float = 1e-3) -> torch.Tensor:
+        """(..., 3) metres -> (..., 3) unit outward normals (the SDF's gradient by central differences of ``eps``
+        metres; differentiable in the points)."""
+        e = torch.eye(3, dtype=points.dtype) * eps
+        g = torch.stack([(self(points + e[k]) - self(points - e[k])) / (2 * eps) for k in range(3)], dim=-1)
+        return torch.nn.functional.normalize(g, dim=-1, eps=1e-9)
+
     def __call__(self, points: torch.Tensor) -> torch.Tensor:
         """(..., 3) metres -> (...) signed distance by trilinear interpolation; outside the grid, the distance to the box
         is added to the clamped boundary value."""

@@ -209,12 +209,6 @@ class _Problem:
                 mask[b, k] = True
         return torch.as_tensor(ids), torch.as_tensor(mask)
 
-    def normals(self, x: torch.Tensor, eps: float = 1e-3) -> torch.Tensor:
-        """(B, K, 3) unit outward normals of the SDF by central differences (differentiable in x)."""
-        e = torch.eye(3, dtype=x.dtype) * eps
-        g = torch.stack([(self.sdf(x + e[k]) - self.sdf(x - e[k])) / (2 * eps) for k in range(3)], dim=-1)
-        return torch.nn.functional.normalize(g, dim=-1, eps=1e-9)
-
     def energy(self, hp, go, tr, contact_ids, contact_mask, type_pose) -> dict[str, torch.Tensor]:
         cfg = self.cfg
         B = hp.shape[0]
@@ -227,7 +221,7 @@ class _Problem:
         m = contact_mask.to(hp.dtype)
         sd_c = self.sdf(x) * 1000.0  # mm
         e_dis = contact_distance(sd_c, contact_mask, cfg.contact_target_mm)
-        e_fc = force_closure(x, self.normals(x) * m[..., None], self.center, self.size)
+        e_fc = force_closure(x, self.sdf.normals(x) * m[..., None], self.center, self.size)
         e_pen = inside_depth(self.sdf(hv))
         tips = out.keypoints[:, [4, 8, 12, 16, 20]]
         a, b = self.caps.segments(out.joints, tips)
