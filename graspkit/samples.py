@@ -17,6 +17,20 @@ if TYPE_CHECKING:
     from manifold3d import Manifold
 
 
+def to_manifold(vertices: np.ndarray, faces: np.ndarray) -> "Manifold | None":
+    """A manifold3d solid of a mesh (V, 3) metres / (F, 3), or None when the mesh is not a closed 2-manifold
+    (manifold3d 3.x flags that in ``status()``, 4.x raises ``ManifoldError``: both mean the same here)."""
+    import manifold3d
+    from manifold3d import Error, Manifold, Mesh
+
+    not_manifold = getattr(manifold3d, "ManifoldError", ())  # 4.x only; () catches nothing under 3.x
+    try:
+        man = Manifold(Mesh(vert_properties=np.asarray(vertices, dtype=np.float32), tri_verts=np.asarray(faces, dtype=np.uint32)))
+    except not_manifold:
+        return None
+    return man if man.status() == Error.NoError and man.num_tri() > 0 else None
+
+
 def to_trimesh(man: "Manifold") -> "trimesh.Trimesh":
     """A manifold3d solid as a trimesh (metres, outward normals)."""
     import trimesh

@@ -47,3 +47,19 @@ def test_sample_hand_presses_into_the_toy():
     assert res.penetrated.sum() > 100
     # the palm sinks 8-10 mm into the belly: deep enough to deform, not through the toy
     assert 0.006 < np.percentile(res.depth[res.penetrated], 95) < 0.012
+
+
+def test_to_manifold_accepts_closed_solids_and_refuses_open_ones():
+    """manifold3d 4.x raises on a non-manifold mesh where 3.x flagged it; graspkit sees None either way."""
+    from graspkit.metrics.penetration import exact_volume
+    from graspkit.samples import to_manifold
+
+    mug = make_mug()
+    man = to_manifold(mug.vertices, mug.faces)
+    assert man is not None and abs(man.volume() - mug.volume) < 1e-9
+    box = trimesh.creation.box((0.02, 0.02, 0.02))
+    open_box = trimesh.Trimesh(box.vertices, box.faces[:-2], process=False)  # one side missing
+    assert to_manifold(open_box.vertices, open_box.faces) is None
+    assert exact_volume(open_box.vertices, open_box.faces, box.vertices, box.faces) is None
+    shifted = box.vertices + [0.01, 0.0, 0.0]  # two 2 cm cubes overlapping by half: 4 cm^3
+    assert abs(exact_volume(shifted, box.faces, box.vertices, box.faces) - 4.0) < 1e-4

@@ -125,3 +125,12 @@ def test_a_failing_object_is_recorded_not_fatal(tmp_path, monkeypatch):
     objs = json.loads(str(read_shards(tmp_path)[0]["objects"]))
     assert [o["index"] for o in objs] == [0, 1] and "error" in objs[1] and "error" not in objs[0]
     assert write_card(tmp_path, cfg)["objects_failed"] == 1
+
+
+def test_a_random_urdf_with_a_non_manifold_body_is_refused_by_name():
+    """pybullet's random object 121 has a body that is not a closed 2-manifold: manifold3d 4.x raises on it, which
+    killed a dataset worker; it must be an InputError (recorded in the shard, the batch goes on)."""
+    from graspkit.errors import InputError
+
+    with pytest.raises(InputError, match="not a closed manifold"):
+        build_object({"kind": "random_urdf", "index": 121, "size_m": 0.171, "seed": 0})

@@ -110,13 +110,9 @@ def _depth_cm(hand_vertices: np.ndarray, obj: Solid) -> float:
 
 def exact_volume(hand_v, hand_f, obj_v, obj_f) -> float | None:
     """cm^3 of the boolean intersection (manifold3d), or None when either mesh is not a valid manifold."""
-    from manifold3d import Error, Manifold, Mesh
+    from graspkit.samples import to_manifold
 
-    def man(v, f):
-        m = Manifold(Mesh(vert_properties=np.asarray(v, dtype=np.float32), tri_verts=np.asarray(f, dtype=np.uint32)))
-        return m if m.status() == Error.NoError else None
-
-    a, b = man(hand_v, hand_f), man(obj_v, obj_f)
+    a, b = to_manifold(hand_v, hand_f), to_manifold(obj_v, obj_f)
     if a is None or b is None:
         return None
     return float((a ^ b).volume()) * M3_TO_CM3

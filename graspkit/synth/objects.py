@@ -60,16 +60,18 @@ def _union_bodies(mesh):
     interpenetrate): their boolean union by manifold3d. Ray-parity inside tests, and so the SDF grid and the
     penetration metrics, are wrong where bodies overlap (a point inside two bodies crosses four surfaces)."""
     import trimesh
-    from manifold3d import Manifold, Mesh, OpType
+    from manifold3d import Manifold, OpType
+
+    from graspkit.samples import to_manifold
 
     mesh = trimesh.Trimesh(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces), process=True)
     parts = []
     for body in mesh.split(only_watertight=False):
         if body.volume < 0:
             body.invert()
-        m = Manifold(Mesh(np.asarray(body.vertices, dtype=np.float32), np.asarray(body.faces, dtype=np.uint32)))
-        if m.num_tri() == 0:
-            raise InputError("a body of a random URDF object is not a closed manifold")
+        m = to_manifold(body.vertices, body.faces)
+        if m is None:
+            raise InputError("a body of a random URDF object is not a closed manifold; the object is skipped")
         parts.append(m)
     return _manifold_mesh(Manifold.batch_boolean(parts, OpType.Add) if len(parts) > 1 else parts[0])
 
