@@ -9,7 +9,7 @@ import trimesh
 
 from graspkit.metrics.diversity import canonical_keypoints_cm, kmeans_diversity
 from graspkit.metrics.penetration import DVQ_GRID_RES_M, GTTA_PITCH_M, contact_flags, penetration
-from graspkit.metrics.simulate import GRAVITY_MS2, GTTA_STEPS, TIME_STEP_S, ObjectDecomposition, gtta_displacement
+from graspkit.metrics.simulate import GRAVITY_MS2, GTTA_STEPS, TIME_STEP_S, ObjectDecomposition, gtta_displacement, kick_displacement
 
 
 def _sphere(r, c=(0, 0, 0), sub=5):
@@ -29,6 +29,16 @@ def test_far_hand_zero_volume_no_contact_free_fall(tmp_path):
     d = gtta_displacement(hand.vertices, hand.faces, ObjectDecomposition(box.vertices, box.faces, tmp_path))
     t = GTTA_STEPS * TIME_STEP_S
     assert d == pytest.approx(0.5 * GRAVITY_MS2 * t**2, abs=0.005)  # 10.4 cm within a few mm (semi-implicit Euler: 10.7)
+
+
+def test_kick_of_a_free_object_is_its_free_fall(tmp_path):
+    """No hand within reach: after n steps of semi-implicit Euler the object has fallen g dt^2 n (n + 1) / 2
+    (pybullet's default damping takes off well under 1 %)."""
+    box = trimesh.creation.box((0.06, 0.06, 0.04))
+    hand = _sphere(0.02, (0.5, 0, 0), 3)
+    dec = ObjectDecomposition(box.vertices, box.faces, tmp_path)
+    for n in (12, 24):
+        assert kick_displacement(hand.vertices, hand.faces, dec, n) == pytest.approx(GRAVITY_MS2 * TIME_STEP_S**2 * n * (n + 1) / 2, rel=0.01)
 
 
 def test_cube_inside_sphere_volumes():

@@ -107,3 +107,29 @@ def test_an_unknown_roll_choice_is_refused_where_the_config_is_made():
 
     with pytest.raises(InputError, match="roll_choice"):
         PlaceConfig(roll_choice="best")
+
+
+def test_kick_needs_the_decomposition_and_picks_the_roll_that_moves_the_object_least(model, tmp_path):
+    """``roll_choice="kick"`` simulates the best-surrounding closed rolls of each chord and keeps the one whose object
+    moves least in the first steps; "wrap" keeps the best-surrounding one, which is among those simulated, so on the
+    same chords (the same seed draws the same chords and rolls) kick's choices move the object no more than wrap's."""
+    from graspkit.errors import InputError
+    from graspkit.metrics.simulate import ObjectDecomposition, kick_displacement
+
+    cyl = trimesh.creation.cylinder(radius=0.03, height=0.12, sections=48)
+    sdf = SDFGrid.from_mesh(cyl.vertices, cyl.faces, 64, 0.05, dtype=torch.float64)
+    closer = Closer(model)
+    types = ("medium_wrap", "power_sphere")
+    with pytest.raises(InputError, match="decomposition"):
+        antipodal_placements(cyl, sdf, closer, 4, np.random.default_rng(0), types, PlaceConfig(roll_choice="kick"))
+    dec = ObjectDecomposition(cyl.vertices, cyl.faces, tmp_path)
+    kicked = {}
+    for choice in ("wrap", "kick"):
+        pre, _ = antipodal_placements(cyl, sdf, closer, 6, np.random.default_rng(3), types, PlaceConfig(roll_choice=choice), dec)
+        closed, _ = closer.close(sdf, pre.params, pre.grasp_type)
+        with torch.no_grad():
+            p = torch.as_tensor(closed)
+            out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+        kicked[choice] = np.array([kick_displacement(v.numpy(), out.faces.numpy(), dec) for v in out.vertices])
+    assert len(kicked["kick"]) == len(kicked["wrap"]) > 0
+    assert (kicked["kick"] <= kicked["wrap"] + 1e-9).all() and kicked["kick"].sum() < kicked["wrap"].sum()

@@ -239,6 +239,15 @@ def gtta_displacement(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir=GTTA
     return _simulate(hand_v, hand_f, obj, gravity_dir, GTTA_HAND_FRICTION, GTTA_OBJECT_FRICTION, GTTA_STEPS)
 
 
+def kick_displacement(hand_v, hand_f, obj: ObjectDecomposition, steps: int = 12) -> float:
+    """Displacement (m) of the object after the first ``steps`` of the strict scene (gravity -z): how hard the static
+    hand's contacts throw the object out before gravity matters. A predictor of the strict verdict for choosing among
+    closed hands (``PlaceConfig.roll_choice = "kick"``), not a verdict: measured on 78 closed candidates of 6
+    training objects, 12 steps rank held against dropped grasps with AUC 0.88 (1 for a perfect ranking)."""
+    return _simulate(hand_v, hand_f, obj, (0.0, 0.0, -1.0), STRICT_FRICTION, STRICT_FRICTION, steps, None,
+                     pieces_in_reach(hand_f, hand_v, obj))
+
+
 def strict_test(hand_v, hand_f, obj: ObjectDecomposition, stop_early: bool = False) -> StrictResult:
     """graspkit's hold test: 1 s at friction 0.8 with gravity from each of six directions, the static hand as
     ``STRICT_HAND_PIECES`` bodies.

@@ -239,6 +239,10 @@ class Closer:
 # Antipodal placement: the thumb and the fingers on the two ends of an opposed chord through the object
 
 
+#: How ``antipodal_placements`` picks a placement's roll about its chord (see ``PlaceConfig.rolls``).
+ROLL_CHOICES = ("wrap", "kick", "penetration")
+
+
 @dataclass
 class PlaceConfig:
     """Where hands start (before the approach and closing)."""
@@ -261,6 +265,13 @@ class PlaceConfig:
     #: validated grasps per hour (the extra closing costs what the better yield saves).
     rolls: int = 8
     roll_choice: str = "wrap"
+    #: With ``roll_choice="kick"``: the ``kick_rolls`` closed rolls that surround the object best are each simulated
+    #: for ``kick_steps`` steps of the strict scene, and the one whose object moves least wins
+    #: (``graspkit.metrics.simulate.kick_displacement``; needs the object's decomposition). On 20 training objects x
+    #: 24 candidates: 171 validated against "wrap"'s 161 of the same 359 candidates, but 451 against 470 validated
+    #: per hour (the simulations cost what the yield gains), so "wrap" stays the default.
+    kick_rolls: int = 3
+    kick_steps: int = 12
     #: A placement whose best roll still penetrates deeper than this is dropped, mm (the chord is too far from an
     #: edge for the palm to fit).
     max_preshape_depth_mm: float = 10.0
@@ -273,8 +284,10 @@ class PlaceConfig:
     fractions: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 
     def __post_init__(self):
-        if self.roll_choice not in ("wrap", "penetration"):
-            raise InputError(f"roll_choice must be 'wrap' or 'penetration', not {self.roll_choice!r}")
+        if self.roll_choice not in ROLL_CHOICES:
+            raise InputError(f"roll_choice must be one of {', '.join(ROLL_CHOICES)}, not {self.roll_choice!r}")
+        if self.kick_rolls < 1 or self.kick_steps < 1:
+            raise InputError(f"kick_rolls and kick_steps must be at least 1, not {self.kick_rolls} and {self.kick_steps}")
 
 
 def span_table(model, types, fractions, thumb_open_rad: float = 0.0) -> dict[str, dict[str, np.ndarray]]:
@@ -325,17 +338,21 @@ def opposed_chords(mesh, n: int, rng: np.random.Generator, cfg: PlaceConfig) -> 
     return ends, t[ok], angle[ok]
 
 
-def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Generator, types: tuple[str, ...], cfg: PlaceConfig | None = None):
+def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Generator, types: tuple[str, ...], cfg: PlaceConfig | None = None,
+                         decomposition=None):
     """``n`` pre-grasps (a GraspSet with the types' canonical poses; ``Closer`` opens and closes them): the thumb pad
     and the fingers' pads on the two ends of an opposed chord whose length the type's span covers, the chord's
     midpoint at the span's centre, rolled about the chord so that the palm has free space. Fewer than ``n`` when
-    the object has few chords a hand spans; (N,) chord lengths as the second value."""
+    the object has few chords a hand spans; (N,) chord lengths as the second value. ``decomposition`` (an
+    ``ObjectDecomposition`` of ``mesh``) is needed for ``roll_choice="kick"``."""
     from scipy.spatial.transform import Rotation
 
     from graspkit.hand import hand_model_info
     from graspkit.hand.params import GraspSet
 
     cfg = cfg or PlaceConfig()
+    if cfg.roll_choice == "kick" and decomposition is None:
+        raise InputError("roll_choice 'kick' simulates closed hands: pass the object's decomposition")
     model = closer.model
     table = span_table(model, types, cfg.fractions, closer.thumb_open)
     ends, length, angle = opposed_chords(mesh, n * cfg.oversample, rng, cfg)
@@ -377,14 +394,18 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
         depth = closer.preshape_depth(sdf, allp, row_types).reshape(len(meta), cfg.rolls)  # (C, rolls) mm
         noise = rng.uniform(0, 0.1, size=depth.shape)  # ties (no penetration) broken at random
         best = np.argmin(depth + noise, axis=1)
-        if cfg.roll_choice == "wrap":
+        if cfg.roll_choice in ("wrap", "kick"):
             fit = np.flatnonzero((depth <= cfg.max_preshape_depth_mm).ravel())
             score = np.full(depth.size, np.inf)
+            closed = np.zeros((depth.size, 61))
             if len(fit):
-                closed, _ = closer.close(sdf, allp[fit], [row_types[k] for k in fit])
-                score[fit] = closer.surround(sdf, closed)
+                closed[fit], _ = closer.close(sdf, allp[fit], [row_types[k] for k in fit])
+                score[fit] = closer.surround(sdf, closed[fit])
             score = score.reshape(depth.shape)
-            best = np.where(np.isfinite(score).any(1), np.argmin(score + 1e-3 * noise, axis=1), best)
+            tie = 1e-3  # surround ties broken at random
+            if cfg.roll_choice == "kick":
+                score, tie = _kick_scores(closer, decomposition, closed, score + tie * noise, cfg), 1e-6
+            best = np.where(np.isfinite(score).any(1), np.argmin(score + tie * noise, axis=1), best)
         for c, (t, L) in enumerate(meta):
             if depth[c, best[c]] <= cfg.max_preshape_depth_mm:
                 params.append(allp[c * cfg.rolls + best[c]])
@@ -394,7 +415,31 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
     return GraspSet(params, hand_model_info(model), out_types), np.asarray(widths)
 
 
-def placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Generator, types: tuple[str, ...], cfg: PlaceConfig | None = None):
+def _kick_scores(closer: "Closer", decomposition, closed: np.ndarray, surround: np.ndarray, cfg: PlaceConfig) -> np.ndarray:
+    """(C, R) the kick displacement (m) of each chord's ``kick_rolls`` best-surrounding closed rolls (``closed``
+    (C * R, 61), ``surround`` (C, R), inf where a roll does not fit), inf for the others."""
+    from graspkit.metrics.simulate import SimulationError, kick_displacement
+
+    C, R = surround.shape
+    out = np.full((C, R), np.inf)
+    order = np.argsort(surround, axis=1)[:, :cfg.kick_rolls]
+    rows = [c * R + r for c in range(C) for r in order[c] if np.isfinite(surround[c, r])]
+    if not rows:
+        return out
+    p = torch.as_tensor(closed[rows], dtype=closer.model.v_template.dtype)
+    with torch.no_grad():
+        hands = closer.model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+    faces = hands.faces.numpy()
+    for k, row in enumerate(rows):
+        try:
+            out.flat[row] = kick_displacement(hands.vertices[k].numpy().astype(np.float64), faces, decomposition, cfg.kick_steps)
+        except SimulationError:
+            pass  # left at inf: a roll pybullet cannot simulate is not chosen
+    return out
+
+
+def placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Generator, types: tuple[str, ...], cfg: PlaceConfig | None = None,
+               decomposition=None):
     """``n`` pre-grasps of ``types`` (drawn uniformly): power types palm-first (``graspkit.synth.init``: the palm facing
     the inflated hull, the fingers across the object's major axis), the others on opposed chords
     (``antipodal_placements``). Returns a GraspSet (possibly fewer hands: objects without chords a hand spans)."""
@@ -411,7 +456,7 @@ def placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Generator, ty
         parts.append(initial_placements(mesh, closer.model, n_power, rng, InitConfig(standoff_m=0.03, grasp_types=power)))
     others = tuple(sorted({t for t in drawn if t not in palm_first}))
     if n - n_power:
-        parts.append(antipodal_placements(mesh, sdf, closer, n - n_power, rng, others, cfg)[0])
+        parts.append(antipodal_placements(mesh, sdf, closer, n - n_power, rng, others, cfg, decomposition)[0])
     parts = [p for p in parts if len(p)]
     if not parts:
         from graspkit.hand import hand_model_info

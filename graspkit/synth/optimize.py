@@ -288,14 +288,15 @@ def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, m
     rng = np.random.default_rng(seed)
     types = cfg.grasp_types or types_for_object(mesh.extents)
     t0 = time.perf_counter()
-    touching = None
+    touching, decomposition = None, None
     if cfg.method == "close":
         from graspkit.synth.close import Closer, placements
         from graspkit.synth.geometry import SDFGrid
 
         closer = Closer(model, cfg.close)
         sdf = SDFGrid.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), cfg.sdf_resolution, cfg.sdf_margin, dtype=model.v_template.dtype)
-        init = placements(mesh, sdf, closer, n, rng, tuple(types), cfg.place)
+        decomposition = ObjectDecomposition(np.asarray(mesh.vertices), np.asarray(mesh.faces), cache_dir) if cfg.place.roll_choice == "kick" else None
+        init = placements(mesh, sdf, closer, n, rng, tuple(types), cfg.place, decomposition)
         params, facts = closer.close(sdf, init.params, init.grasp_type)
         touching = facts["touching"]
         terms = {"total": np.full(len(params), np.nan)}
@@ -316,7 +317,8 @@ def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, m
         out = model64(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
     faces = out.faces.numpy()
     v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
-    decomposition = ObjectDecomposition(v, f, cache_dir)
+    if decomposition is None:
+        decomposition = ObjectDecomposition(v, f, cache_dir)
     cache: dict = {}
     metrics = {k: np.full(n, np.nan) for k in ("penetration_volume_cm3[exact]", "penetration_depth_cm[exact]", "sim_displacement_cm[gtta]",
                                                 "holds[strict]", "contact[gtta]", "accepted", "energy")}
