@@ -164,3 +164,27 @@ def test_strict_hand_is_split_so_every_side_gets_contacts(tmp_path):
     whole = [_simulate(cage.vertices, cage.faces, dec, d, 0.8, 0.8, 240, None, None) for d in STRICT_DIRECTIONS.values()]
     assert max(split) < 0.003
     assert max(whole) > 2 * max(split)  # the single-body artifact the split removes
+
+
+def test_strict_hand_is_sixteen_convex_links_partitioning_the_skin(tmp_path):
+    """A hand of the model's topology is simulated as one convex solid per link, its vertices split by their largest
+    skinning weight: 16 groups, every vertex in one; links far from the object are left out; another topology falls
+    back to the mesh pieces."""
+    from graspkit.hand import HandModel
+    from graspkit.metrics.simulate import hand_link_groups, links_in_reach, strict_hand
+
+    model = HandModel(dtype=torch.float64)
+    hv = model().vertices[0].numpy()
+    groups = hand_link_groups(len(hv))
+    assert len(groups) == 16 and all(len(g) > 0 for g in groups)
+    assert np.array_equal(np.sort(np.concatenate(groups)), np.arange(len(hv)))
+    assert hand_link_groups(len(hv) + 1) is None
+    tip = hv[groups[15]]  # the thumb's distal link (MANO order: thumb joints 13-15)
+    near_tip = trimesh.creation.box((0.01, 0.01, 0.01))
+    near_tip.apply_translation(tip.mean(axis=0) + [0.0, 0.0, 0.02])
+    dec = ObjectDecomposition(near_tip.vertices, near_tip.faces, tmp_path)
+    reach = links_in_reach(hv, dec)
+    assert 1 <= len(reach) < 16 and any(np.array_equal(r, tip) for r in reach)
+    assert "links" in strict_hand(hv, model().faces.numpy(), dec)
+    box = trimesh.creation.box((0.02, 0.02, 0.02))
+    assert "pieces" in strict_hand(box.vertices, box.faces, dec)

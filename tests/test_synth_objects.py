@@ -134,3 +134,51 @@ def test_a_random_urdf_with_a_non_manifold_body_is_refused_by_name():
 
     with pytest.raises(InputError, match="not a closed manifold"):
         build_object({"kind": "random_urdf", "index": 121, "size_m": 0.171, "seed": 0})
+
+
+def test_revalidation_keeps_exactly_the_grasps_that_hold_now(tmp_path):
+    """A shard validated with an older strict hand (here: one made without the hold test and marked "pieces") is
+    checked again with the current test: the grasps kept hold, the dropped ones do not, the object's counts follow,
+    and a second pass changes nothing."""
+    import json
+
+    import torch
+    from conftest import run_cli
+
+    from graspkit.hand import HandModel
+    from graspkit.meshio import save_npz_atomic
+    from graspkit.metrics.simulate import STRICT_HAND_MODEL, ObjectDecomposition, strict_test
+    from graspkit.synth.dataset import read_shards
+
+    out = tmp_path / "ds"
+    assert run_cli(["synth-dataset", out, "--objects", "1", "--per-object", "6", "--shard-size", "1", "--no-hold", "-q"]).exit_code == 0
+    path = out / "shard_00000.npz"
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files if k != "strict_hand"}  # as written before the strict hand was recorded
+    n_before = len(arrays["params"])
+    assert n_before >= 2
+    save_npz_atomic(path, arrays)
+    assert run_cli(["synth-dataset", out, "--revalidate", "-q"]).exit_code == 0
+    sh = read_shards(out)[0]
+    assert str(sh["strict_hand"]) == STRICT_HAND_MODEL
+    entry = json.loads(str(sh["objects"]))[0]
+    kept = len(sh["params"])
+    assert entry["accepted"] == kept and entry["revalidated"]["dropped"] == n_before - kept
+    mesh = build_object(entry["recipe"])
+    dec = ObjectDecomposition(np.asarray(mesh.vertices), np.asarray(mesh.faces), tmp_path / "c")
+    model = HandModel(dtype=torch.float64)
+
+    def holds(params):
+        p = torch.as_tensor(params)
+        with torch.no_grad():
+            o = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+        return [strict_test(v.numpy(), o.faces.numpy(), dec, stop_early=True).holds for v in o.vertices]
+
+    assert 0 < kept < n_before  # the seeded case has both kinds
+    assert all(holds(sh["params"]))
+    dropped = np.array([not any(np.array_equal(r, k) for k in sh["params"]) for r in arrays["params"]])
+    assert dropped.sum() == n_before - kept and not any(holds(arrays["params"][dropped]))
+    card = json.loads((out / "dataset_card.json").read_text())
+    assert card["strict_hands"] == {STRICT_HAND_MODEL: 1} and card["validated_grasps"] == kept
+    mtime = path.stat().st_mtime_ns
+    assert run_cli(["synth-dataset", out, "--revalidate", "-q"]).exit_code == 0 and path.stat().st_mtime_ns == mtime

@@ -23,6 +23,8 @@ def command(
     no_hold: Annotated[bool, typer.Option("--no-hold", help="Accept without the strict hold test.")] = False,
     max_shards: Annotated[Optional[int], typer.Option("--max-shards", help="Stop after this many new shards (for slices of a long run).")] = None,
     worker: Annotated[str, typer.Option("--worker", help="I/N: this process builds the shards s with s % N == I (run N of them side by side).")] = "0/1",
+    revalidate: Annotated[bool, typer.Option("--revalidate", help="Instead of building: rerun the current strict test on the grasps of shards "
+                                             "validated with an older strict hand, drop those that no longer hold (resumable, --worker applies).")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the dataset card on stdout.")] = False,
 ) -> None:
@@ -39,6 +41,9 @@ def command(
     if method == "optimize":
         synth["iterations"] = iterations
     cfg = DatasetConfig(n_objects=n_objects, candidates_per_object=per_object, shard_size=shard_size, seed=seed, synth=synth)
+    if revalidate:
+        _revalidate(out_dir, cfg, worker_spec(worker), quiet or as_json)
+        raise typer.Exit(0)
     todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, worker_spec(worker), max_shards=max_shards, growable=True)
     with Progress(console=err_console, disable=quiet or as_json) as progress:
         task = progress.add_task("synth-dataset", total=len(todo) * cfg.shard_size)
@@ -52,3 +57,27 @@ def command(
         err_console.print(f"{out_dir}: {card['shards_done']}/{card['shards_total']} shards, {card['validated_grasps']} validated grasps from "
                           f"{card['candidates']} candidates")
     raise typer.Exit(0)
+
+
+def _revalidate(out_dir: Path, cfg, worker: tuple[int, int], quiet: bool) -> None:
+    from rich.progress import Progress
+
+    from graspkit.synth.dataset import revalidate_shard, write_card
+
+    cfg_file = out_dir / "dataset_config.json"
+    if not cfg_file.is_file():
+        raise usage_error(f"{out_dir}: no dataset here ({cfg_file} is missing)")
+    wi, wn = worker
+    shards = [p for p in sorted(out_dir.glob("shard_*.npz")) if int(p.stem.split("_")[1]) % wn == wi]
+    kept = dropped = 0
+    with Progress(console=err_console, disable=quiet) as progress:
+        task = progress.add_task("revalidate", total=len(shards))
+        for p in shards:
+            r = revalidate_shard(p, cache_dir=str(out_dir / ".cache"))
+            kept, dropped = kept + r["kept"], dropped + r["dropped"]
+            progress.update(task, advance=1)
+    from graspkit.synth.dataset import DatasetConfig
+
+    write_card(out_dir, DatasetConfig(**json.loads(cfg_file.read_text())))
+    if not quiet:
+        err_console.print(f"{out_dir}: {len(shards)} shards checked, {kept} grasps hold, {dropped} dropped")

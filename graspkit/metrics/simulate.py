@@ -7,7 +7,8 @@ Simulation displacement with pybullet: does the object stay in the (static) hand
   static concave-trimesh hand, the object convex-decomposed, 1 kg at its vertex mean, 35 steps of 1/240 s, 150 solver
   iterations; displacement of the object's base position.
 * ``strict`` (graspkit): the same scene with friction 0.8, 1 s of simulated time, gravity from each of 6 directions; the
-  grasp *holds* when the object moves less than 2 cm in all six.
+  grasp *holds* when the object moves less than 2 cm in all six. The static hand is 16 convex solids, one per MANO
+  link (``hand_link_groups``); a hand mesh of another topology is split into 20 triangle-mesh pieces instead.
 
 Convex decomposition: pybullet's built-in V-HACD (``pybullet.vhacd``, V-HACD 2.x's algorithm compiled into pybullet)
 with GTTA's parameters; GTTA called the external ``testVHACD`` 2.x binary, whose parameter names these follow. A failed
@@ -21,6 +22,7 @@ import os
 import tempfile
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -56,11 +58,20 @@ STRICT_FRICTION = 0.8
 STRICT_TIME_S = 1.0
 #: A grasp holds when the object moves less than this in every direction, metres.
 STRICT_HOLD_M = 0.02
-#: The static hand is simulated as this many separate bodies (its faces clustered by k-means on their centroids,
-#: seeded): Bullet keeps one contact manifold of at most 4 points per pair of bodies, so a hand that is one concave
-#: mesh touches each convex piece of the object at 4 points at most, whatever the grasp; a wrap with contacts on
-#: several sides then squirts out. Measured on 62 closed grasps of 8 training objects: 5 held as one body, 24 as 20.
+#: The static hand is simulated as separate bodies: Bullet keeps one contact manifold of at most 4 points per pair of
+#: bodies, so a hand that is one concave mesh touches each convex piece of the object at 4 points at most, whatever
+#: the grasp; a wrap with contacts on several sides then squirts out (on 62 closed grasps of 8 training objects: 5
+#: held as one body, 24 as 20 pieces). A hand of the hand model's topology is 16 convex solids, one per link: the
+#: convex hull of the vertices each joint carries most (the collision model of a simulated robot hand, and the
+#: research notes' recipe, ``grasp-synthesis.md`` 3.6). Solids, not open shells: a contact's depth and normal are
+#: those of a solid, and convex-convex contacts are cheap; on 78 closed candidates of 6 training objects a held
+#: grasp's test took 0.6 s instead of about 5 s with 20 open triangle-mesh pieces, and the verdicts agreed on 66
+#: (33 held in both, 8 only as pieces, 4 only as solids). Hands of another topology (no skinning to split by) are
+#: split into this many triangle-mesh pieces, their faces clustered by seeded k-means on their centroids.
 STRICT_HAND_PIECES = 20
+#: The strict hand's name, recorded with the grasps it validated ("links": convex link solids; "pieces": the 20
+#: triangle-mesh pieces every hand was simulated as until December 2026; see ``STRICT_HAND_PIECES``).
+STRICT_HAND_MODEL = "links"
 #: Hand pieces farther than this from the object's bounding box are left out of the scene, metres: the object would
 #: have to move (or swing its far end) that far to reach them, past the 2 cm at which the test has already failed.
 STRICT_PIECE_REACH_M = 0.03
@@ -155,6 +166,31 @@ class ObjectDecomposition:
         self.path = self.path.resolve()  # pybullet resolves relative paths against its own data folders
 
 
+@lru_cache(maxsize=4)
+def hand_link_groups(n_vertices: int) -> tuple[np.ndarray, ...] | None:
+    """The bundled hand's vertices grouped by link: 16 index arrays, vertex v in the group of the joint with the largest
+    skinning weight on it (MANO order, 0 the palm); every vertex in exactly one. None for a mesh of ``n_vertices``
+    that is not of the hand model's topology (778 vertices)."""
+    from graspkit.hand.asset import load_bundled_asset
+
+    w = np.asarray(load_bundled_asset().weights)  # (778, 16)
+    if n_vertices != len(w):
+        return None
+    link = w.argmax(axis=1)
+    return tuple(np.flatnonzero(link == j) for j in range(w.shape[1]))
+
+
+def links_in_reach(hand_v: np.ndarray, obj: ObjectDecomposition) -> list[np.ndarray] | None:
+    """The hand's links (``hand_link_groups``) as (P_k, 3) vertex arrays, metres, without those farther than
+    ``STRICT_PIECE_REACH_M`` from the object's bounding box; None when the hand is not of the model's topology."""
+    groups = hand_link_groups(len(hand_v))
+    if groups is None:
+        return None
+    hv = np.asarray(hand_v, dtype=np.float64)
+    lo, hi = obj.bounds[0] - STRICT_PIECE_REACH_M, obj.bounds[1] + STRICT_PIECE_REACH_M
+    return [hv[g] for g in groups if len(g) and not ((hv[g].max(axis=0) < lo).any() or (hv[g].min(axis=0) > hi).any())]
+
+
 def hand_pieces(hand_f: np.ndarray, hand_v: np.ndarray, k: int) -> list[np.ndarray]:
     """The hand's faces (F, 3) split into at most ``k`` spatially compact groups (k-means of the face centroids,
     seeded, so the split is deterministic); every face lands in exactly one group."""
@@ -181,20 +217,26 @@ def pieces_in_reach(hand_f: np.ndarray, hand_v: np.ndarray, obj: ObjectDecomposi
 
 
 def build_scene(cid: int, hand_v, hand_f, obj: ObjectDecomposition, gravity_dir, friction_hand: float, friction_obj: float,
-                pieces: list[np.ndarray] | None = None) -> int:
-    """Set up a simulation scene in the pybullet client ``cid``: the static hand (V, 3) m / (F, 3) (one body, or one per
-    face group of ``pieces``), the object's decomposition as a dynamic body of ``OBJECT_MASS_KG`` at its vertex mean,
-    gravity along ``gravity_dir``. Returns the object's body id."""
+                pieces: list[np.ndarray] | None = None, links: list[np.ndarray] | None = None) -> int:
+    """Set up a simulation scene in the pybullet client ``cid``: the static hand (V, 3) m / (F, 3) (one concave body,
+    one per face group of ``pieces``, or with ``links`` one convex solid per (P_k, 3) vertex array), the object's
+    decomposition as a dynamic body of ``OBJECT_MASS_KG`` at its vertex mean, gravity along ``gravity_dir``.
+    Returns the object's body id."""
     pb = _pybullet()
     pb.resetSimulation(physicsClientId=cid)
     pb.setPhysicsEngineParameter(fixedTimeStep=TIME_STEP_S, numSolverIterations=SOLVER_ITERATIONS, physicsClientId=cid)
     g = GRAVITY_MS2 * np.asarray(gravity_dir, dtype=np.float64) / np.linalg.norm(gravity_dir)
     pb.setGravity(*g.tolist(), physicsClientId=cid)
     hv = np.asarray(hand_v, dtype=np.float64)
-    for f in [np.asarray(hand_f)] if pieces is None else pieces:
-        used, local = np.unique(f, return_inverse=True)
-        hand_shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=hv[used].tolist(), indices=local.astype(np.int32).reshape(-1).tolist(),
-                                             flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=cid)
+    shapes = []
+    if links is not None:  # a mesh shape from vertices alone is their convex hull
+        shapes = [pb.createCollisionShape(pb.GEOM_MESH, vertices=np.asarray(lv, dtype=np.float64).tolist(), physicsClientId=cid) for lv in links]
+    else:
+        for f in [np.asarray(hand_f)] if pieces is None else pieces:
+            used, local = np.unique(f, return_inverse=True)
+            shapes.append(pb.createCollisionShape(pb.GEOM_MESH, vertices=hv[used].tolist(), indices=local.astype(np.int32).reshape(-1).tolist(),
+                                                  flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=cid))
+    for hand_shape in shapes:
         hand_body = pb.createMultiBody(baseMass=0, baseCollisionShapeIndex=hand_shape, physicsClientId=cid)
         pb.changeDynamics(hand_body, -1, lateralFriction=friction_hand, restitution=HAND_RESTITUTION, physicsClientId=cid)
     obj_shape = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(obj.path), physicsClientId=cid)
@@ -207,15 +249,16 @@ def build_scene(cid: int, hand_v, hand_f, obj: ObjectDecomposition, gravity_dir,
 
 
 def _simulate(hand_v, hand_f, obj: ObjectDecomposition, gravity_dir, friction_hand, friction_obj, steps, stop_beyond_m: float | None = None,
-              pieces: list[np.ndarray] | None = None) -> float:
+              pieces: list[np.ndarray] | None = None, links: list[np.ndarray] | None = None) -> float:
     """Displacement (m) of the object's base after ``steps``; with ``stop_beyond_m``, the run ends as soon as the
     displacement exceeds it (checked every 12 steps, 0.05 s), returning the displacement reached then. ``pieces``:
-    the static hand as one body per face group (``pieces_in_reach``); None: the whole hand as one body."""
+    the static hand as one body per face group (``pieces_in_reach``); ``links``: as convex solids
+    (``links_in_reach``); neither: the whole hand as one concave body."""
     pb = _pybullet()
 
     cid = pb.connect(pb.DIRECT)
     try:
-        body = build_scene(cid, hand_v, hand_f, obj, gravity_dir, friction_hand, friction_obj, pieces)
+        body = build_scene(cid, hand_v, hand_f, obj, gravity_dir, friction_hand, friction_obj, pieces, links)
         start = np.array(pb.getBasePositionAndOrientation(body, physicsClientId=cid)[0])
         for k in range(steps):
             pb.stepSimulation(physicsClientId=cid)
@@ -243,14 +286,21 @@ def kick_displacement(hand_v, hand_f, obj: ObjectDecomposition, steps: int = 12)
     """Displacement (m) of the object after the first ``steps`` of the strict scene (gravity -z): how hard the static
     hand's contacts throw the object out before gravity matters. A predictor of the strict verdict for choosing among
     closed hands (``PlaceConfig.roll_choice = "kick"``), not a verdict: measured on 78 closed candidates of 6
-    training objects, 12 steps rank held against dropped grasps with AUC 0.88 (1 for a perfect ranking)."""
-    return _simulate(hand_v, hand_f, obj, (0.0, 0.0, -1.0), STRICT_FRICTION, STRICT_FRICTION, steps, None,
-                     pieces_in_reach(hand_f, hand_v, obj))
+    training objects, 12 steps rank held against dropped grasps with AUC 0.88 (1 for a perfect ranking; measured with the hand as
+    20 mesh pieces, before the strict hand became convex links)."""
+    return _simulate(hand_v, hand_f, obj, (0.0, 0.0, -1.0), STRICT_FRICTION, STRICT_FRICTION, steps, None, **strict_hand(hand_v, hand_f, obj))
+
+
+def strict_hand(hand_v, hand_f, obj: ObjectDecomposition) -> dict:
+    """The ``_simulate``/``build_scene`` keywords of the strict scene's hand: ``links`` (convex solids per link) for a
+    hand of the model's topology, else ``pieces`` (``STRICT_HAND_PIECES`` triangle-mesh pieces)."""
+    links = links_in_reach(hand_v, obj)
+    return {"links": links} if links is not None else {"pieces": pieces_in_reach(hand_f, hand_v, obj)}
 
 
 def strict_test(hand_v, hand_f, obj: ObjectDecomposition, stop_early: bool = False) -> StrictResult:
-    """graspkit's hold test: 1 s at friction 0.8 with gravity from each of six directions, the static hand as
-    ``STRICT_HAND_PIECES`` bodies.
+    """graspkit's hold test: 1 s at friction 0.8 with gravity from each of six directions, the static hand as 16
+    convex link solids (``strict_hand``; ``STRICT_HAND_PIECES`` mesh pieces for a hand of another topology).
 
     ``stop_early`` (for synthesis, where only the verdict matters): a direction's run ends once the object has moved
     more than the hold threshold, and the remaining directions are not run (their displacement is NaN). Grasps that
@@ -259,11 +309,11 @@ def strict_test(hand_v, hand_f, obj: ObjectDecomposition, stop_early: bool = Fal
     """
     res = StrictResult()
     steps = int(round(STRICT_TIME_S / TIME_STEP_S))
-    pieces = pieces_in_reach(hand_f, hand_v, obj)  # split once, used for all six directions
+    hand = strict_hand(hand_v, hand_f, obj)  # split once, used for all six directions
     for name, d in STRICT_DIRECTIONS.items():
         try:
             res.displacement_m[name] = _simulate(hand_v, hand_f, obj, d, STRICT_FRICTION, STRICT_FRICTION, steps,
-                                                 STRICT_HOLD_M if stop_early else None, pieces)
+                                                 STRICT_HOLD_M if stop_early else None, **hand)
         except SimulationError:
             res.displacement_m[name] = float("nan")
             res.failed = True

@@ -269,7 +269,7 @@ class PlaceConfig:
     #: for ``kick_steps`` steps of the strict scene, and the one whose object moves least wins
     #: (``graspkit.metrics.simulate.kick_displacement``; needs the object's decomposition). On 20 training objects x
     #: 24 candidates: 171 validated against "wrap"'s 161 of the same 359 candidates, but 451 against 470 validated
-    #: per hour (the simulations cost what the yield gains), so "wrap" stays the default.
+    #: per hour (the simulations cost what the yield gains; strict hand then: 20 mesh pieces), so "wrap" stays the default.
     kick_rolls: int = 3
     kick_steps: int = 12
     #: A placement whose best roll still penetrates deeper than this is dropped, mm (the chord is too far from an

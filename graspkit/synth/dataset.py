@@ -20,6 +20,7 @@ import numpy as np
 
 from graspkit.errors import GraspkitError
 from graspkit.meshio import save_npz_atomic, write_bytes_atomic
+from graspkit.metrics.simulate import STRICT_HAND_MODEL
 
 SCHEMA = "graspkit.grasp_dataset"
 SCHEMA_VERSION = 1
@@ -94,9 +95,62 @@ def build_shard(s: int, cfg: DatasetConfig, out_dir: Path, cache_dir: str | None
         "object_index": np.array(obj_index, dtype=np.int64), "recipe_id": np.array(obj_rid, dtype=str),
         "objects": np.array(json.dumps(per_object)), "config": np.array(json.dumps(asdict(cfg))),
         "synth_config": np.array(json.dumps(asdict(SynthConfig(**cfg.synth)))), "graspkit_version": np.array(_version()),
+        "strict_hand": np.array(STRICT_HAND_MODEL),
     }
     arrays.update({f"metric_{k}": np.concatenate(v) for k, v in metrics.items()})
     return save_npz_atomic(shard_path(out_dir, s), arrays)
+
+
+def shard_strict_hand(arrays: dict) -> str:
+    """The strict hand that validated a shard's grasps (shards written before it was recorded used "pieces")."""
+    return str(arrays["strict_hand"]) if "strict_hand" in arrays else "pieces"
+
+
+def revalidate_shard(path: Path, cache_dir: str | None = None) -> dict:
+    """Run the current ``strict`` test again on every grasp of a shard validated with another strict hand, drop the
+    grasps that no longer hold, and rewrite the shard atomically (its objects' ``accepted`` and ``does_not_hold``
+    counts updated, ``revalidated`` added). Returns {"kept": k, "dropped": d, "seconds": s}; a shard already
+    validated with the current hand is left alone (0 dropped)."""
+    import torch
+
+    from graspkit.hand import HandModel
+    from graspkit.metrics.simulate import ObjectDecomposition, SimulationError, strict_test
+    from graspkit.synth.objects import build_object
+
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    if shard_strict_hand(arrays) == STRICT_HAND_MODEL:
+        return {"kept": len(arrays["params"]), "dropped": 0, "seconds": 0.0}
+    t0 = time.perf_counter()
+    objects = json.loads(str(arrays["objects"]))
+    keep = np.ones(len(arrays["params"]), dtype=bool)
+    model = HandModel(dtype=torch.float64)
+    for entry in objects:
+        rows = np.flatnonzero(arrays["object_index"] == entry["index"])
+        dropped = 0
+        if len(rows):
+            mesh = build_object(entry["recipe"])
+            dec = ObjectDecomposition(np.asarray(mesh.vertices), np.asarray(mesh.faces), cache_dir)
+            p = torch.as_tensor(arrays["params"][rows], dtype=torch.float64)
+            with torch.no_grad():
+                out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+            faces = out.faces.numpy()
+            for k, r in enumerate(rows):
+                try:
+                    keep[r] = strict_test(out.vertices[k].numpy(), faces, dec, stop_early=True).holds
+                except SimulationError:
+                    keep[r] = False
+                dropped += int(not keep[r])
+        entry["accepted"] -= dropped
+        entry["reject_reasons"]["does_not_hold"] = entry["reject_reasons"].get("does_not_hold", 0) + dropped
+        entry["revalidated"] = {"strict_hand": STRICT_HAND_MODEL, "from": shard_strict_hand(arrays), "dropped": dropped}
+    per_grasp = [k for k in arrays if k in ("params", "grasp_type", "object_index", "recipe_id") or k.startswith("metric_")]
+    for k in per_grasp:
+        arrays[k] = arrays[k][keep]
+    arrays["objects"] = np.array(json.dumps(objects))
+    arrays["strict_hand"] = np.array(STRICT_HAND_MODEL)
+    save_npz_atomic(path, arrays)
+    return {"kept": int(keep.sum()), "dropped": int((~keep).sum()), "seconds": time.perf_counter() - t0}
 
 
 def read_shards(out_dir: Path) -> list[dict]:
@@ -133,6 +187,8 @@ def write_card(out_dir: Path, cfg: DatasetConfig) -> dict:
         "schema": SCHEMA, "schema_version": SCHEMA_VERSION, "config": asdict(cfg),
         "synth_config": [json.loads(c) for c in sorted({str(sh["synth_config"]) for sh in shards if "synth_config" in sh})],
         "graspkit_versions": sorted({str(sh["graspkit_version"]) for sh in shards if "graspkit_version" in sh}),
+        "strict_hands": {h: sum(shard_strict_hand(sh) == h for sh in shards) for h in sorted({shard_strict_hand(sh) for sh in shards})},
+        "revalidated_dropped": sum(o.get("revalidated", {}).get("dropped", 0) for o in objects),
         "recipe": "graspkit.synth.objects.training_recipes(n_objects, seed)",
         "shards_done": len(shards), "shards_total": n_shards(cfg), "objects_done": len(objects), "objects_with_grasps": sum(o["accepted"] > 0 for o in objects),
         "objects_failed": sum("error" in o for o in objects),
