@@ -133,3 +133,22 @@ def test_kick_needs_the_decomposition_and_picks_the_roll_that_moves_the_object_l
         kicked[choice] = np.array([kick_displacement(v.numpy(), out.faces.numpy(), dec) for v in out.vertices])
     assert len(kicked["kick"]) == len(kicked["wrap"]) > 0
     assert (kicked["kick"] <= kicked["wrap"] + 1e-9).all() and kicked["kick"].sum() < kicked["wrap"].sum()
+
+
+def test_closing_again_gives_the_remembered_hands(model):
+    """``Closer.close`` remembers the hands it closed on one SDF grid: asking again (in another batch, mixed with new
+    hands) returns exactly what closing them alone gives, and a new grid forgets."""
+    cyl = trimesh.creation.cylinder(radius=0.03, height=0.12, sections=48)
+    sdf = SDFGrid.from_mesh(cyl.vertices, cyl.faces, 64, 0.05, dtype=torch.float64)
+    pre, _ = antipodal_placements(cyl, sdf, Closer(model), 8, np.random.default_rng(5), ("medium_wrap", "power_sphere"))
+    assert len(pre) >= 4
+    closer = Closer(model)
+    a, fa = closer.close(sdf, pre.params[:3], pre.grasp_type[:3])
+    b, fb = closer.close(sdf, pre.params[::-1], pre.grasp_type[::-1])  # three remembered, the rest new, reversed
+    fresh, ff = Closer(model).close(sdf, pre.params[::-1], pre.grasp_type[::-1])
+    assert np.array_equal(b, fresh) and all(np.array_equal(fb[k], ff[k]) for k in ff)
+    assert np.array_equal(b[::-1][:3], a) and np.array_equal(fb["touching"][::-1][:3], fa["touching"])
+    assert not np.array_equal(a[:, 13:58], pre.params[:3, 13:58])  # the fingers did close
+    other = SDFGrid.from_mesh(cyl.vertices * 1.1, cyl.faces, 64, 0.05, dtype=torch.float64)
+    c, _ = closer.close(other, pre.params[:3], pre.grasp_type[:3])
+    assert not np.array_equal(c, a)  # another object: closed anew, not recalled

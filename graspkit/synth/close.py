@@ -108,6 +108,7 @@ class Closer:
 
     def __init__(self, model, cfg: CloseConfig | None = None):
         self.model, self.cfg = model, cfg or CloseConfig()
+        self._memo, self._memo_sdf = {}, None  # closed hands of the last SDF grid (see ``close``)
         self.thumb_open = float(np.radians(self.cfg.thumb_open_deg))
         a = model.asset
         w = np.asarray(a.weights)
@@ -177,10 +178,36 @@ class Closer:
             out.append(depth.max(1).values.numpy())
         return np.concatenate(out) if out else np.zeros(0)
 
-    @torch.no_grad()
     def close(self, sdf, params: np.ndarray, types) -> tuple[np.ndarray, dict]:
         """Approach and close hands (N, 61) (pre-shape poses inside) on the object of ``sdf``; returns the closed
-        parameters and per-hand facts: ``touching`` (N, 16) links pressing on the object, ``approach_m`` (N,)."""
+        parameters and per-hand facts: ``touching`` (N, 16) links pressing on the object, ``depth_mm`` (N, 16),
+        ``approach_m`` (N,).
+
+        Hands already closed on the same ``sdf`` object are not closed again (the roll choice closes every roll, and
+        synthesis then closes the chosen ones: measured, the second pass was a fifth of a training object's time).
+        Each hand's closing depends on that hand alone, so a remembered result is the one a new pass would give."""
+        params = np.asarray(params, dtype=np.float64).reshape(-1, 61)
+        types = list(types)
+        if self._memo_sdf is not sdf:
+            self._memo, self._memo_sdf = {}, sdf
+        keys = [row.tobytes() + t.encode() for row, t in zip(params, types)]
+        todo, seen = [], set()
+        for i, k in enumerate(keys):  # each new hand once
+            if k not in self._memo and k not in seen:
+                seen.add(k)
+                todo.append(i)
+        if todo:
+            closed, facts = self._close(sdf, params[todo], [types[i] for i in todo])
+            for n, i in enumerate(todo):
+                self._memo[keys[i]] = (closed[n], {k: v[n] for k, v in facts.items()})
+        rows = [self._memo[k] for k in keys]
+        if not rows:
+            return np.zeros((0, 61)), {"touching": np.zeros((0, 16), dtype=bool), "depth_mm": np.zeros((0, 16)), "approach_m": np.zeros(0)}
+        return np.stack([r[0] for r in rows]), {k: np.stack([r[1][k] for r in rows]) for k in rows[0][1]}
+
+    @torch.no_grad()
+    def _close(self, sdf, params: np.ndarray, types) -> tuple[np.ndarray, dict]:
+        """``close`` without the memory."""
         cfg = self.cfg
         dt = self.model.v_template.dtype
         p = torch.as_tensor(np.asarray(params).reshape(-1, 61), dtype=dt)
