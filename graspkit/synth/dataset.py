@@ -183,6 +183,8 @@ def write_card(out_dir: Path, cfg: DatasetConfig) -> dict:
         for t in sh["grasp_type"]:
             types[str(t)] = types.get(str(t), 0) + 1
     secs = sum(o["seconds"] for o in objects)
+    fresh = [o for o in objects if "revalidated" not in o]
+    fresh_secs = sum(o["seconds"] for o in fresh)
     card = {
         "schema": SCHEMA, "schema_version": SCHEMA_VERSION, "config": asdict(cfg),
         "synth_config": [json.loads(c) for c in sorted({str(sh["synth_config"]) for sh in shards if "synth_config" in sh})],
@@ -196,6 +198,8 @@ def write_card(out_dir: Path, cfg: DatasetConfig) -> dict:
         "reject_reasons": reasons, "grasp_types": types, "metric_distributions": dist,
         "seconds_total": secs, "validated_per_hour": 3600.0 * grasps / secs if secs else None,
         "candidates_per_hour": 3600.0 * cand / secs if secs else None,
+        # the same over the objects synthesized with the current strict test (not revalidated): the present rate
+        "validated_per_hour_current": 3600.0 * sum(o["accepted"] for o in fresh) / fresh_secs if fresh_secs else None,
     }
     write_bytes_atomic(out_dir / "dataset_card.json", (json.dumps(card, indent=2) + "\n").encode())
     return card
