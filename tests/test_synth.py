@@ -115,9 +115,9 @@ def test_synthesize_validates_with_real_physics(tmp_path):
     from graspkit.metrics.simulate import ObjectDecomposition, strict_test
 
     box = trimesh.creation.box((0.03, 0.05, 0.09))
-    res = synthesize(box, 8, seed=0, config=SynthConfig(require_hold=True), cache_dir=str(tmp_path))
+    res = synthesize(box, 12, seed=0, config=SynthConfig(require_hold=True), cache_dir=str(tmp_path))
     m = res.all_grasps.metrics
-    assert sum(res.reject_reasons.values()) + res.n_accepted == 8  # every wanted candidate accounted for
+    assert sum(res.reject_reasons.values()) + res.n_accepted == 12  # every wanted candidate accounted for
     assert np.isfinite(m["penetration_volume_cm3[exact]"]).all() and np.isfinite(m["penetration_depth_cm[exact]"]).all()
     assert res.n_accepted >= 1
     # an accepted grasp passed every gate: penetration bounds, contact and the strict hold test ...

@@ -152,3 +152,21 @@ def test_closing_again_gives_the_remembered_hands(model):
     other = SDFGrid.from_mesh(cyl.vertices * 1.1, cyl.faces, 64, 0.05, dtype=torch.float64)
     c, _ = closer.close(other, pre.params[:3], pre.grasp_type[:3])
     assert not np.array_equal(c, a)  # another object: closed anew, not recalled
+
+
+def test_placements_are_drawn_from_chords_with_room_for_the_palm(model):
+    """On a wide flat box most opposed chords through its thickness leave the palm inside the box; drawing the wanted
+    placements from the chords checked to have room finds many more than drawing first and dropping, and every
+    placement's open pre-shape stays within the allowed depth."""
+    box = trimesh.creation.box((0.16, 0.21, 0.072))
+    sdf = SDFGrid.from_mesh(box.vertices, box.faces, 64, 0.05, dtype=torch.float64)
+    closer = Closer(model)
+    types = ("medium_wrap", "power_sphere")
+    found = {}
+    for k in (1, 8):
+        cfg = PlaceConfig(chords_checked=k, roll_choice="penetration")
+        pre, _ = antipodal_placements(box, sdf, closer, 12, np.random.default_rng(0), types, cfg)
+        found[k] = len(pre)
+        if len(pre):
+            assert (closer.preshape_depth(sdf, pre.params, pre.grasp_type) <= cfg.max_preshape_depth_mm + 1e-9).all()
+    assert found[8] >= 3 * max(found[1], 1) and found[8] <= 12

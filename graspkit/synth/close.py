@@ -304,6 +304,10 @@ class PlaceConfig:
     max_preshape_depth_mm: float = 10.0
     #: Chords cast per wanted placement (most are not opposed or do not fit a hand).
     oversample: int = 24
+    #: Opposed chords a hand spans whose rolls are checked for room for the palm, per wanted placement: the wanted
+    #: placements are drawn from the chords with room. 1: draw first, then drop the chords without room (on a
+    #: 21x16x7 cm box 23 of 24 drawn chords had none: the palm sits inside the box unless the chord is near an edge).
+    chords_checked: int = 8
     #: Power types placed palm-first (True, ``graspkit.synth.init``) or on opposed chords like the precision types
     #: (False; see ``antipodal_deg`` for what was measured).
     power_palm_first: bool = False
@@ -387,7 +391,7 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
     fits = np.array([[table[t]["width"].min() * 0.5 <= L <= table[t]["width"].max() for t in types] for L in length]).reshape(len(length), len(types))
     fits &= angle[:, None] <= tol[None]
     usable = np.flatnonzero(fits.any(1))
-    pick = rng.choice(usable, size=min(n, len(usable)), replace=False) if len(usable) else np.zeros(0, dtype=np.int64)
+    pick = rng.permutation(usable)[:n * cfg.chords_checked]
     j0 = model.j_template.numpy().astype(np.float64)[0]
     # every (chord, roll) pair as a hand; the roll whose open pre-shape penetrates least wins
     rows, meta = [], []
@@ -419,6 +423,10 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
         allp = np.asarray(rows)
         row_types = [t for t, _ in meta for _ in range(cfg.rolls)]
         depth = closer.preshape_depth(sdf, allp, row_types).reshape(len(meta), cfg.rolls)  # (C, rolls) mm
+        room = np.flatnonzero((depth <= cfg.max_preshape_depth_mm).any(1))[:n]  # the first n chords with room (random order)
+        sel = (room[:, None] * cfg.rolls + np.arange(cfg.rolls)[None]).reshape(-1)
+        allp, row_types, depth = allp[sel], [row_types[k] for k in sel], depth[room]
+        meta = [meta[c] for c in room]
         noise = rng.uniform(0, 0.1, size=depth.shape)  # ties (no penetration) broken at random
         best = np.argmin(depth + noise, axis=1)
         if cfg.roll_choice in ("wrap", "kick"):
