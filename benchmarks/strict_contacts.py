@@ -32,12 +32,12 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         dec = S.ObjectDecomposition(np.asarray(obj.vertices), np.asarray(obj.faces), tmp)
         hv, hf = np.asarray(hand.vertices, dtype=np.float64), np.asarray(hand.faces)
-        pieces = S.pieces_in_reach(hf, hv, dec)
+        hand_bodies = S.strict_hand(hv, hf, dec)  # the strict test's hand: convex links, or mesh pieces for other meshes
         pb = S._pybullet()
         cid = pb.connect(pb.DIRECT)
         try:
             g = tuple(float(x) for x in args.gravity.split(","))
-            body = S.build_scene(cid, hv, hf, dec, g, S.STRICT_FRICTION, S.STRICT_FRICTION, pieces)
+            body = S.build_scene(cid, hv, hf, dec, g, S.STRICT_FRICTION, S.STRICT_FRICTION, **hand_bodies)
             start = np.array(pb.getBasePositionAndOrientation(body, physicsClientId=cid)[0])
             rows = []
             for k in range(args.steps):
@@ -53,7 +53,7 @@ def main() -> None:
                              "net_normal_force_n": float(np.linalg.norm(net))})
         finally:
             pb.disconnect(cid)
-    print(json.dumps({"object": args.object, "hand": args.hand, "pieces": len(pieces), "steps": rows}, indent=1))
+    print(json.dumps({"object": args.object, "hand": args.hand, "hand_bodies": {k: len(v) for k, v in hand_bodies.items()}, "steps": rows}, indent=1))
 
 
 if __name__ == "__main__":
