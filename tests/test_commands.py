@@ -108,7 +108,7 @@ def test_grasp_library_recipe(tmp_path):
     trimesh.creation.box((0.03, 0.05, 0.09)).export(objects / "box.obj")
     (objects / "broken.stl").write_bytes(b"solid nothing\nendsolid nothing\n")
     out = tmp_path / "out"
-    cmd = ["bash", str(ROOT / "commands" / "grasp-library.sh"), str(objects), str(out), "8"]
+    cmd = ["bash", str(ROOT / "commands" / "grasp-library.sh"), str(objects), str(out), "12"]
     res = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=600)
     assert res.returncode == 1, res.stderr  # the broken asset fails, the box is done
     grasps = json.loads((out / "grasps" / "box.grasps.json").read_text())
