@@ -180,5 +180,6 @@ def test_revalidation_keeps_exactly_the_grasps_that_hold_now(tmp_path):
     assert dropped.sum() == n_before - kept and not any(holds(arrays["params"][dropped]))
     card = json.loads((out / "dataset_card.json").read_text())
     assert card["strict_hands"] == {STRICT_HAND_MODEL: 1} and card["validated_grasps"] == kept
+    assert card["objects_with_several_types"] == int(len(set(sh["grasp_type"].tolist())) >= 2)
     mtime = path.stat().st_mtime_ns
     assert run_cli(["synth-dataset", out, "--revalidate", "-q"]).exit_code == 0 and path.stat().st_mtime_ns == mtime

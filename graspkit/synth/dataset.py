@@ -179,9 +179,11 @@ def write_card(out_dir: Path, cfg: DatasetConfig) -> dict:
         if len(a):
             dist[k[7:]] = {"mean": float(a.mean()), "p50": float(np.percentile(a, 50)), "p90": float(np.percentile(a, 90)), "n": int(len(a))}
     types: dict = {}
+    per_object: dict = {}  # object index -> the grasp types it has
     for sh in shards:
-        for t in sh["grasp_type"]:
+        for i, t in zip(sh["object_index"], sh["grasp_type"]):
             types[str(t)] = types.get(str(t), 0) + 1
+            per_object.setdefault(int(i), set()).add(str(t))
     secs = sum(o["seconds"] for o in objects)
     fresh = [o for o in objects if "revalidated" not in o]
     fresh_secs = sum(o["seconds"] for o in fresh)
@@ -194,6 +196,7 @@ def write_card(out_dir: Path, cfg: DatasetConfig) -> dict:
         "recipe": "graspkit.synth.objects.training_recipes(n_objects, seed)",
         "shards_done": len(shards), "shards_total": n_shards(cfg), "objects_done": len(objects), "objects_with_grasps": sum(o["accepted"] > 0 for o in objects),
         "objects_failed": sum("error" in o for o in objects),
+        "objects_with_several_types": sum(len(v) >= 2 for v in per_object.values()),
         "candidates": cand, "validated_grasps": grasps, "yield_pct": 100.0 * grasps / cand if cand else None,
         "reject_reasons": reasons, "grasp_types": types, "metric_distributions": dist,
         "seconds_total": secs, "validated_per_hour": 3600.0 * grasps / secs if secs else None,
