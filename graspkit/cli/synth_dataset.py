@@ -42,7 +42,7 @@ def command(
         synth["iterations"] = iterations
     cfg = DatasetConfig(n_objects=n_objects, candidates_per_object=per_object, shard_size=shard_size, seed=seed, synth=synth)
     if revalidate:
-        _revalidate(out_dir, cfg, worker_spec(worker), quiet or as_json)
+        _revalidate(out_dir, worker_spec(worker), quiet or as_json)
         raise typer.Exit(0)
     todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, worker_spec(worker), max_shards=max_shards, growable=True)
     with Progress(console=err_console, disable=quiet or as_json) as progress:
@@ -59,10 +59,11 @@ def command(
     raise typer.Exit(0)
 
 
-def _revalidate(out_dir: Path, cfg, worker: tuple[int, int], quiet: bool) -> None:
+def _revalidate(out_dir: Path, worker: tuple[int, int], quiet: bool) -> None:
+    """Revalidate the folder's shards of this worker, then rewrite the card with the folder's recorded config."""
     from rich.progress import Progress
 
-    from graspkit.synth.dataset import revalidate_shard, write_card
+    from graspkit.synth.dataset import DatasetConfig, revalidate_shard, write_card
 
     cfg_file = out_dir / "dataset_config.json"
     if not cfg_file.is_file():
@@ -76,8 +77,6 @@ def _revalidate(out_dir: Path, cfg, worker: tuple[int, int], quiet: bool) -> Non
             r = revalidate_shard(p, cache_dir=str(out_dir / ".cache"))
             kept, dropped = kept + r["kept"], dropped + r["dropped"]
             progress.update(task, advance=1)
-    from graspkit.synth.dataset import DatasetConfig
-
     write_card(out_dir, DatasetConfig(**json.loads(cfg_file.read_text())))
     if not quiet:
         err_console.print(f"{out_dir}: {len(shards)} shards checked, {kept} grasps hold, {dropped} dropped")

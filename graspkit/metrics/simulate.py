@@ -187,8 +187,13 @@ def links_in_reach(hand_v: np.ndarray, obj: ObjectDecomposition) -> list[np.ndar
     if groups is None:
         return None
     hv = np.asarray(hand_v, dtype=np.float64)
+    return [hv[g] for g in groups if len(g) and _in_reach(hv[g], obj)]
+
+
+def _in_reach(points: np.ndarray, obj: ObjectDecomposition) -> bool:
+    """Whether the bounding box of ``points`` (P, 3) metres comes within ``STRICT_PIECE_REACH_M`` of the object's."""
     lo, hi = obj.bounds[0] - STRICT_PIECE_REACH_M, obj.bounds[1] + STRICT_PIECE_REACH_M
-    return [hv[g] for g in groups if len(g) and not ((hv[g].max(axis=0) < lo).any() or (hv[g].min(axis=0) > hi).any())]
+    return not ((points.max(axis=0) < lo).any() or (points.min(axis=0) > hi).any())
 
 
 def hand_pieces(hand_f: np.ndarray, hand_v: np.ndarray, k: int) -> list[np.ndarray]:
@@ -207,13 +212,7 @@ def hand_pieces(hand_f: np.ndarray, hand_v: np.ndarray, k: int) -> list[np.ndarr
 def pieces_in_reach(hand_f: np.ndarray, hand_v: np.ndarray, obj: ObjectDecomposition, k: int = STRICT_HAND_PIECES) -> list[np.ndarray]:
     """``hand_pieces`` without the pieces farther than ``STRICT_PIECE_REACH_M`` from the object's bounding box."""
     hv = np.asarray(hand_v, dtype=np.float64)
-    lo, hi = obj.bounds[0] - STRICT_PIECE_REACH_M, obj.bounds[1] + STRICT_PIECE_REACH_M
-    out = []
-    for f in hand_pieces(hand_f, hv, k):
-        pv = hv[f.reshape(-1)]
-        if not ((pv.max(axis=0) < lo).any() or (pv.min(axis=0) > hi).any()):
-            out.append(f)
-    return out
+    return [f for f in hand_pieces(hand_f, hv, k) if _in_reach(hv[f.reshape(-1)], obj)]
 
 
 def build_scene(cid: int, hand_v, hand_f, obj: ObjectDecomposition, gravity_dir, friction_hand: float, friction_obj: float,

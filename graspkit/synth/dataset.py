@@ -114,7 +114,7 @@ def revalidate_shard(path: Path, cache_dir: str | None = None) -> dict:
     import torch
 
     from graspkit.hand import HandModel
-    from graspkit.metrics.simulate import ObjectDecomposition, SimulationError, strict_test
+    from graspkit.metrics.simulate import ObjectDecomposition, strict_test
     from graspkit.synth.objects import build_object
 
     with np.load(path, allow_pickle=False) as z:
@@ -135,11 +135,8 @@ def revalidate_shard(path: Path, cache_dir: str | None = None) -> dict:
             with torch.no_grad():
                 out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
             faces = out.faces.numpy()
-            for k, r in enumerate(rows):
-                try:
-                    keep[r] = strict_test(out.vertices[k].numpy(), faces, dec, stop_early=True).holds
-                except SimulationError:
-                    keep[r] = False
+            for k, r in enumerate(rows):  # a failed simulation is recorded in the result, not raised: holds is False
+                keep[r] = strict_test(out.vertices[k].numpy(), faces, dec, stop_early=True).holds
                 dropped += int(not keep[r])
         entry["accepted"] -= dropped
         entry["reject_reasons"]["does_not_hold"] = entry["reject_reasons"].get("does_not_hold", 0) + dropped
