@@ -170,3 +170,13 @@ def test_placements_are_drawn_from_chords_with_room_for_the_palm(model):
         if len(pre):
             assert (closer.preshape_depth(sdf, pre.params, pre.grasp_type) <= cfg.max_preshape_depth_mm + 1e-9).all()
     assert found[8] >= 3 * max(found[1], 1) and found[8] <= 12
+
+
+def test_an_object_without_opposed_chords_gives_no_placements(model):
+    """A lone square sheet has no chord to span (every cast ray leaves it): an empty set, not a crash."""
+    sheet = trimesh.Trimesh([[-0.04, -0.04, 0], [0.04, -0.04, 0], [0.04, 0.04, 0], [-0.04, 0.04, 0]], [[0, 1, 2], [0, 2, 3]])
+    ends, length, _ = opposed_chords(sheet, 64, np.random.default_rng(0), PlaceConfig())
+    assert len(length) == 0
+    sdf = SDFGrid.from_mesh(sheet.vertices, sheet.faces, 16, 0.05, dtype=torch.float64)
+    pre, widths = antipodal_placements(sheet, sdf, Closer(model), 4, np.random.default_rng(0), ("precision", "medium_wrap"))
+    assert len(pre) == 0 and len(widths) == 0

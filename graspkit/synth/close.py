@@ -388,7 +388,7 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
     table = span_table(model, types, cfg.fractions, closer.thumb_open)
     ends, length, angle = opposed_chords(mesh, n * cfg.oversample, rng, cfg)
     tol = np.array([cfg.antipodal_deg_power if t in POWER_TYPES else cfg.antipodal_deg for t in types])
-    fits = np.array([[table[t]["width"].min() * 0.5 <= L <= table[t]["width"].max() for t in types] for L in length]).reshape(len(length), len(types))
+    fits = np.array([[table[t]["width"].min() * 0.5 <= L <= table[t]["width"].max() for t in types] for L in length], dtype=bool).reshape(len(length), len(types))
     fits &= angle[:, None] <= tol[None]
     usable = np.flatnonzero(fits.any(1))
     pick = rng.permutation(usable)[:n * cfg.chords_checked]
