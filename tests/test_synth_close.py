@@ -180,3 +180,35 @@ def test_an_object_without_opposed_chords_gives_no_placements(model):
     sdf = SDFGrid.from_mesh(sheet.vertices, sheet.faces, 16, 0.05, dtype=torch.float64)
     pre, widths = antipodal_placements(sheet, sdf, Closer(model), 4, np.random.default_rng(0), ("precision", "medium_wrap"))
     assert len(pre) == 0 and len(widths) == 0
+
+
+def test_the_thumb_swings_open_only_for_chords_too_wide_for_the_hand(model):
+    """A 10 cm can is wider than every power type's span with the thumb flat (8-9 cm): its placements come from
+    chords only the swung-open thumb spans, and their pre-shapes start with the thumb at -20 degrees; a 5 cm
+    cylinder's chords fit the flat thumb, and none of its hands opens the thumb."""
+    closer = Closer(model)
+    types = ("medium_wrap", "large_diameter", "power_sphere")
+    wide_deg = PlaceConfig().wide_thumb_open_deg
+    can = trimesh.creation.cylinder(radius=0.051, height=0.14, sections=64)
+    sdf = SDFGrid.from_mesh(can.vertices, can.faces, 64, 0.05, dtype=torch.float64)
+    flat, _ = antipodal_placements(can, sdf, closer, 8, np.random.default_rng(0), types, PlaceConfig(wide_thumb_open_deg=None))
+    pre, widths = antipodal_placements(can, sdf, closer, 8, np.random.default_rng(0), types)
+    assert len(pre) > len(flat)
+    opened = pre.metrics["thumb_open_rad"] < 0
+    assert opened.sum() >= len(pre) - len(flat)
+    flat_span = max(span_table(model, types, PlaceConfig().fractions)[t]["width"].max() for t in types)
+    assert (widths[opened] > flat_span).all()  # only chords the flat thumb cannot span
+    assert np.allclose(pre.metrics["thumb_open_rad"][opened], np.radians(wide_deg))
+    # the pre-shape's thumb CMC starts at the opening, and closing from there differs from closing with a flat thumb
+    frames = model.asset.joint_frames
+    i = int(np.flatnonzero(opened)[0])
+    p = torch.as_tensor(pre.params[i:i + 1])
+    shape = closer.preshape(p, pre.grasp_type[i:i + 1], pre.metrics["thumb_open_rad"][i:i + 1])
+    assert abs(float(pose_to_angles(shape, frames)[0, THUMB_CMC, 2]) - np.radians(wide_deg)) < 1e-6
+    a, _ = closer.close(sdf, pre.params[i:i + 1], pre.grasp_type[i:i + 1], pre.metrics["thumb_open_rad"][i:i + 1])
+    b, _ = closer.close(sdf, pre.params[i:i + 1], pre.grasp_type[i:i + 1])  # remembered apart: another opening
+    assert not np.allclose(a, b)
+    thin = trimesh.creation.cylinder(radius=0.025, height=0.12, sections=48)
+    sdf_thin = SDFGrid.from_mesh(thin.vertices, thin.faces, 64, 0.05, dtype=torch.float64)
+    pre_thin, _ = antipodal_placements(thin, sdf_thin, closer, 8, np.random.default_rng(0), types)
+    assert len(pre_thin) >= 4 and (pre_thin.metrics["thumb_open_rad"] == 0).all()

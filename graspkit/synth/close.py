@@ -11,7 +11,8 @@ batched in torch:
    ``Closer.surround``). Power types can instead go
    palm-first (``graspkit.synth.init``; ``PlaceConfig.power_palm_first``).
 2. **Pre-shape.** The grasp type's canonical pose with every bend scaled by ``open_fraction`` (flat fingers for power
-   types); the thumb keeps its opposition twist and spread.
+   types); the thumb keeps its opposition twist and spread. On a chord longer than every type's span the thumb also
+   swings open (``PlaceConfig.wide_thumb_open_deg``), as a hand opens for a wide can.
 3. **Approach.** The hand backs off along its palm normal until nothing penetrates, then moves along it until a vertex
    touches the object (SDF grid) or ``approach_max_m`` is used up.
 4. **Close.** Every finger joint bends from the pre-shape towards its anatomical bend limit in ``close_steps`` steps.
@@ -53,11 +54,11 @@ def angles_to_hand_pose(ang: torch.Tensor, frames: torch.Tensor) -> torch.Tensor
 THUMB_CMC = FINGER_JOINTS["thumb"][0] - 1
 
 
-def bent_angles(hand_pose: torch.Tensor, fraction: torch.Tensor, frames: np.ndarray, thumb_open_rad: float = 0.0) -> torch.Tensor:
+def bent_angles(hand_pose: torch.Tensor, fraction: torch.Tensor, frames: np.ndarray, thumb_open_rad: float | torch.Tensor = 0.0) -> torch.Tensor:
     """(B, 15, 3) anatomical angles of (B, 45) poses with every bend scaled by ``fraction`` (B, 1); twist and spread
-    (the thumb's opposition) kept. ``thumb_open_rad``: the thumb CMC's bend at fraction 0 (negative: extended, the
-    thumb swung away from the fingers, which widens the span; 0: flat like the fingers); it moves linearly to the
-    pose's own bend at fraction 1."""
+    (the thumb's opposition) kept. ``thumb_open_rad`` (a float or (B,) radians): the thumb CMC's bend at fraction 0
+    (negative: extended, the thumb swung away from the fingers, which widens the span; 0: flat like the fingers); it
+    moves linearly to the pose's own bend at fraction 1."""
     ang = pose_to_angles(hand_pose, frames)
     cmc = ang[..., THUMB_CMC, 2].clone()
     ang[..., 2] = ang[..., 2] * fraction
@@ -164,40 +165,52 @@ class Closer:
         f = [self.cfg.open_fraction_power if t in POWER_TYPES else self.cfg.open_fraction for t in types]
         return torch.as_tensor(f, dtype=self.model.v_template.dtype)[:, None]
 
-    def preshape(self, params: torch.Tensor, types) -> torch.Tensor:
-        """(B, 45) the open pre-shape of hands (B, 61) holding their type's canonical pose."""
-        return self._angles_to_pose(bent_angles(params[:, 13:58], self.fractions(types), self.frames, self.thumb_open))
+    def thumb_openings(self, thumb_open, n: int) -> np.ndarray:
+        """(n,) float64 radians: each hand's pre-shape thumb CMC bend (``thumb_open`` (n,) or None: the config's)."""
+        if thumb_open is None:
+            return np.full(n, self.thumb_open)
+        return np.broadcast_to(np.asarray(thumb_open, dtype=np.float64), (n,)).copy()
+
+    def preshape(self, params: torch.Tensor, types, thumb_open=None) -> torch.Tensor:
+        """(B, 45) the open pre-shape of hands (B, 61) holding their type's canonical pose; ``thumb_open`` (B,)
+        radians or None (see ``close``)."""
+        th = torch.as_tensor(self.thumb_openings(thumb_open, len(params)), dtype=params.dtype)
+        return self._angles_to_pose(bent_angles(params[:, 13:58], self.fractions(types), self.frames, th))
 
     @torch.no_grad()
-    def preshape_depth(self, sdf, params: np.ndarray, types, chunk: int = 512) -> np.ndarray:
+    def preshape_depth(self, sdf, params: np.ndarray, types, chunk: int = 512, thumb_open=None) -> np.ndarray:
         """(B,) deepest point of the open pre-shape inside the object, mm (negative: clear of it)."""
         out = []
+        th = self.thumb_openings(thumb_open, len(params))
         for lo in range(0, len(params), chunk):
             p = torch.as_tensor(params[lo:lo + chunk], dtype=self.model.v_template.dtype)
-            depth, _ = self.link_depth(sdf, self.preshape(p, types[lo:lo + chunk]), p[:, 10:13], p[:, 58:61], p[:, :10])
+            depth, _ = self.link_depth(sdf, self.preshape(p, types[lo:lo + chunk], th[lo:lo + chunk]), p[:, 10:13], p[:, 58:61], p[:, :10])
             out.append(depth.max(1).values.numpy())
         return np.concatenate(out) if out else np.zeros(0)
 
-    def close(self, sdf, params: np.ndarray, types) -> tuple[np.ndarray, dict]:
+    def close(self, sdf, params: np.ndarray, types, thumb_open=None) -> tuple[np.ndarray, dict]:
         """Approach and close hands (N, 61) (pre-shape poses inside) on the object of ``sdf``; returns the closed
         parameters and per-hand facts: ``touching`` (N, 16) links pressing on the object, ``depth_mm`` (N, 16),
-        ``approach_m`` (N,).
+        ``approach_m`` (N,). ``thumb_open`` (N,) radians: each pre-shape's thumb CMC bend (``antipodal_placements``
+        swings the thumb open on wide chords and says so in its GraspSet's ``thumb_open_rad`` metric); None: the
+        config's ``thumb_open_deg`` for every hand.
 
         Hands already closed on the same ``sdf`` object are not closed again (the roll choice closes every roll, and
         synthesis then closes the chosen ones: measured, the second pass was a fifth of a training object's time).
         Each hand's closing depends on that hand alone, so a remembered result is the one a new pass would give."""
         params = np.asarray(params, dtype=np.float64).reshape(-1, 61)
         types = list(types)
+        th = self.thumb_openings(thumb_open, len(params))
         if self._memo_sdf is not sdf:
             self._memo, self._memo_sdf = {}, sdf
-        keys = [row.tobytes() + t.encode() for row, t in zip(params, types)]
+        keys = [row.tobytes() + t.encode() + np.float64(a).tobytes() for row, t, a in zip(params, types, th)]
         todo, seen = [], set()
         for i, k in enumerate(keys):  # each new hand once
             if k not in self._memo and k not in seen:
                 seen.add(k)
                 todo.append(i)
         if todo:
-            closed, facts = self._close(sdf, params[todo], [types[i] for i in todo])
+            closed, facts = self._close(sdf, params[todo], [types[i] for i in todo], th[todo])
             for n, i in enumerate(todo):
                 self._memo[keys[i]] = (closed[n], {k: v[n] for k, v in facts.items()})
         rows = [self._memo[k] for k in keys]
@@ -206,7 +219,7 @@ class Closer:
         return np.stack([r[0] for r in rows]), {k: np.stack([r[1][k] for r in rows]) for k in rows[0][1]}
 
     @torch.no_grad()
-    def _close(self, sdf, params: np.ndarray, types) -> tuple[np.ndarray, dict]:
+    def _close(self, sdf, params: np.ndarray, types, thumb_open: np.ndarray) -> tuple[np.ndarray, dict]:
         """``close`` without the memory."""
         cfg = self.cfg
         dt = self.model.v_template.dtype
@@ -215,7 +228,7 @@ class Closer:
         if B == 0:
             return np.zeros((0, 61)), {"touching": np.zeros((0, 16), dtype=bool), "depth_mm": np.zeros((0, 16)), "approach_m": np.zeros(0)}
         betas, go, tr = p[:, :10], p[:, 10:13], p[:, 58:61].clone()
-        ang = bent_angles(p[:, 13:58], self.fractions(types), self.frames, self.thumb_open)  # (B, 15, 3) the pre-shape
+        ang = bent_angles(p[:, 13:58], self.fractions(types), self.frames, torch.as_tensor(thumb_open, dtype=dt))  # (B, 15, 3) the pre-shape
         # palm normal in the world: the hand's -z column of its global rotation
         approach = -axis_angle_to_matrix(go)[:, :, 2]  # (B, 3) the direction the palm faces
         pose0 = self._angles_to_pose(ang)
@@ -308,6 +321,14 @@ class PlaceConfig:
     #: placements are drawn from the chords with room. 1: draw first, then drop the chords without room (on a
     #: 21x16x7 cm box 23 of 24 drawn chords had none: the palm sits inside the box unless the chord is near an edge).
     chords_checked: int = 8
+    #: The thumb CMC's pre-shape bend, degrees, for chords longer than every type's span with the thumb as the closer
+    #: has it (``CloseConfig.thumb_open_deg``) but within the span with the thumb swung open to this (-20, the joint's
+    #: limit: open spans of 10-12 cm instead of 8-9): wide objects (a 10 cm can, 9 cm spheres and boxes). None: such
+    #: chords are not used. The wide chords are checked only after the others (see ``antipodal_placements``).
+    #: Measured with 24 candidates per object: 20 training objects 148 validated of 478 against 141 of 473 (the same
+    #: within noise; the thumb opened on every hand instead: 143 of 480, fewer on 4-6 cm bottles and capsules, more on
+    #: 8 cm spheres); a 10 cm can 1 of 16 against 0 of 9, a 9x10x15 cm box 2 of 20 against 0 of 2.
+    wide_thumb_open_deg: float | None = -20.0
     #: Power types placed palm-first (True, ``graspkit.synth.init``) or on opposed chords like the precision types
     #: (False; see ``antipodal_deg`` for what was measured).
     power_palm_first: bool = False
@@ -385,19 +406,33 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
     if cfg.roll_choice == "kick" and decomposition is None:
         raise InputError("roll_choice 'kick' simulates closed hands: pass the object's decomposition")
     model = closer.model
-    table = span_table(model, types, cfg.fractions, closer.thumb_open)
     ends, length, angle = opposed_chords(mesh, n * cfg.oversample, rng, cfg)
     tol = np.array([cfg.antipodal_deg_power if t in POWER_TYPES else cfg.antipodal_deg for t in types])
-    fits = np.array([[table[t]["width"].min() * 0.5 <= L <= table[t]["width"].max() for t in types] for L in length], dtype=bool).reshape(len(length), len(types))
-    fits &= angle[:, None] <= tol[None]
-    usable = np.flatnonzero(fits.any(1))
-    pick = rng.permutation(usable)[:n * cfg.chords_checked]
+
+    def fitting(table):  # (M, T) bool: the type's span covers the chord, which is opposed enough for the type
+        spans = np.array([[table[t]["width"].min() * 0.5, table[t]["width"].max()] for t in types]).reshape(len(types), 2)
+        return (spans[None, :, 0] <= length[:, None]) & (length[:, None] <= spans[None, :, 1]) & (angle[:, None] <= tol[None])
+
+    tables = [span_table(model, types, cfg.fractions, closer.thumb_open)]  # [the closer's thumb, the wide thumb]
+    thumbs = [closer.thumb_open]
+    fits = fitting(tables[0])
+    wide = np.zeros(len(length), dtype=bool)  # (M,) chords only a hand with the thumb swung open spans
+    if cfg.wide_thumb_open_deg is not None and np.radians(cfg.wide_thumb_open_deg) < closer.thumb_open:
+        thumbs.append(float(np.radians(cfg.wide_thumb_open_deg)))
+        tables.append(span_table(model, types, cfg.fractions, thumbs[1]))
+        fits_wide = fitting(tables[1])
+        wide = ~fits.any(1) & fits_wide.any(1)
+        fits = np.where(wide[:, None], fits_wide, fits)
+    # chords the closer's thumb spans first, in random order, then the wide ones: those fill in only where the others
+    # leave fewer than n placements with room (whole-hand wraps of a 6 cm capsule beat end-to-end ones of it)
+    usable = fits.any(1)
+    pick = np.concatenate([rng.permutation(np.flatnonzero(usable & ~wide)), rng.permutation(np.flatnonzero(usable & wide))])[:n * cfg.chords_checked]
     j0 = model.j_template.numpy().astype(np.float64)[0]
     # every (chord, roll) pair as a hand; the roll whose open pre-shape penetrates least wins
-    rows, meta = [], []
+    rows, meta, row_thumb = [], [], []
     for c in pick:
         t = types[rng.choice(np.flatnonzero(fits[c]))]
-        tb = table[t]
+        tb = tables[int(wide[c])][t]
         k = int(np.argmin(np.abs(tb["width"] - length[c])))  # the bend at which the span matches the chord
         a_h, g_h, palm_h = tb["axis"][k], tb["centre"][k], tb["palm"][k]
         p_thumb, p_fing = (ends[c, 0], ends[c, 1]) if rng.uniform() < 0.5 else (ends[c, 1], ends[c, 0])
@@ -417,15 +452,16 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
             R = np.stack([u, f2, np.cross(u, f2)], axis=1) @ E.T
             transl = mid - (R @ (g_h - j0) + j0)
             rows.append(np.concatenate([np.zeros(10), Rotation.from_matrix(R).as_rotvec(), pose, transl]))
+            row_thumb.append(thumbs[int(wide[c])])
         meta.append((t, length[c]))
-    params, out_types, widths = [], [], []
+    params, out_types, widths, out_thumb = [], [], [], []
     if rows:
-        allp = np.asarray(rows)
+        allp, row_thumb = np.asarray(rows), np.asarray(row_thumb)
         row_types = [t for t, _ in meta for _ in range(cfg.rolls)]
-        depth = closer.preshape_depth(sdf, allp, row_types).reshape(len(meta), cfg.rolls)  # (C, rolls) mm
+        depth = closer.preshape_depth(sdf, allp, row_types, thumb_open=row_thumb).reshape(len(meta), cfg.rolls)  # (C, rolls) mm
         room = np.flatnonzero((depth <= cfg.max_preshape_depth_mm).any(1))[:n]  # the first n chords with room (random order)
         sel = (room[:, None] * cfg.rolls + np.arange(cfg.rolls)[None]).reshape(-1)
-        allp, row_types, depth = allp[sel], [row_types[k] for k in sel], depth[room]
+        allp, row_types, depth, row_thumb = allp[sel], [row_types[k] for k in sel], depth[room], row_thumb[sel]
         meta = [meta[c] for c in room]
         noise = rng.uniform(0, 0.1, size=depth.shape)  # ties (no penetration) broken at random
         best = np.argmin(depth + noise, axis=1)
@@ -434,7 +470,7 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
             score = np.full(depth.size, np.inf)
             closed = np.zeros((depth.size, 61))
             if len(fit):
-                closed[fit], _ = closer.close(sdf, allp[fit], [row_types[k] for k in fit])
+                closed[fit], _ = closer.close(sdf, allp[fit], [row_types[k] for k in fit], row_thumb[fit])
                 score[fit] = closer.surround(sdf, closed[fit])
             score = score.reshape(depth.shape)
             tie = 1e-3  # surround ties broken at random
@@ -446,8 +482,9 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
                 params.append(allp[c * cfg.rolls + best[c]])
                 out_types.append(t)
                 widths.append(L)
+                out_thumb.append(row_thumb[c * cfg.rolls + best[c]])
     params = np.asarray(params).reshape(-1, 61)
-    return GraspSet(params, hand_model_info(model), out_types), np.asarray(widths)
+    return GraspSet(params, hand_model_info(model), out_types, {"thumb_open_rad": np.asarray(out_thumb, dtype=np.float64)}), np.asarray(widths)
 
 
 def _kick_scores(closer: "Closer", decomposition, closed: np.ndarray, surround: np.ndarray, cfg: PlaceConfig) -> np.ndarray:
@@ -477,7 +514,8 @@ def placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Generator, ty
                decomposition=None):
     """``n`` pre-grasps of ``types`` (drawn uniformly): power types palm-first (``graspkit.synth.init``: the palm facing
     the inflated hull, the fingers across the object's major axis), the others on opposed chords
-    (``antipodal_placements``). Returns a GraspSet (possibly fewer hands: objects without chords a hand spans)."""
+    (``antipodal_placements``). Returns a GraspSet (possibly fewer hands: objects without chords a hand spans) whose
+    ``thumb_open_rad`` metric (N,) is each pre-shape's thumb opening, for ``Closer.close``."""
     from graspkit.hand.params import GraspSet
     from graspkit.synth.init import InitConfig, initial_placements
 
@@ -496,5 +534,7 @@ def placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Generator, ty
     if not parts:
         from graspkit.hand import hand_model_info
 
-        return GraspSet(np.zeros((0, 61)), hand_model_info(closer.model), [])
-    return GraspSet(np.concatenate([p.params for p in parts]), parts[0].hand_model, [t for p in parts for t in p.grasp_type])
+        return GraspSet(np.zeros((0, 61)), hand_model_info(closer.model), [], {"thumb_open_rad": np.zeros(0)})
+    thumb = np.concatenate([p.metrics.get("thumb_open_rad", np.full(len(p), closer.thumb_open)) for p in parts])
+    return GraspSet(np.concatenate([p.params for p in parts]), parts[0].hand_model, [t for p in parts for t in p.grasp_type],
+                    {"thumb_open_rad": thumb})

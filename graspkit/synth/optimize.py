@@ -297,7 +297,7 @@ def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, m
         sdf = SDFGrid.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), cfg.sdf_resolution, cfg.sdf_margin, dtype=model.v_template.dtype)
         decomposition = ObjectDecomposition(np.asarray(mesh.vertices), np.asarray(mesh.faces), cache_dir) if cfg.place.roll_choice == "kick" else None
         init = placements(mesh, sdf, closer, n, rng, tuple(types), cfg.place, decomposition)
-        params, facts = closer.close(sdf, init.params, init.grasp_type)
+        params, facts = closer.close(sdf, init.params, init.grasp_type, init.metrics["thumb_open_rad"])
         touching = facts["touching"]
         terms = {"total": np.full(len(params), np.nan)}
     else:
