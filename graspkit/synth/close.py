@@ -395,7 +395,9 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
     """``n`` pre-grasps (a GraspSet with the types' canonical poses; ``Closer`` opens and closes them): the thumb pad
     and the fingers' pads on the two ends of an opposed chord whose length the type's span covers, the chord's
     midpoint at the span's centre, rolled about the chord so that the palm has free space. Fewer than ``n`` when
-    the object has few chords a hand spans; (N,) chord lengths as the second value. ``decomposition`` (an
+    the object has few chords a hand spans; (N,) chord lengths as the second value. The GraspSet's
+    ``thumb_open_rad`` metric (N,) is each pre-shape's thumb opening (``PlaceConfig.wide_thumb_open_deg`` on chords
+    too wide for the closer's thumb), to be passed to ``Closer.close``. ``decomposition`` (an
     ``ObjectDecomposition`` of ``mesh``) is needed for ``roll_choice="kick"``."""
     from scipy.spatial.transform import Rotation
 
@@ -424,7 +426,7 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
         wide = ~fits.any(1) & fits_wide.any(1)
         fits = np.where(wide[:, None], fits_wide, fits)
     # chords the closer's thumb spans first, in random order, then the wide ones: those fill in only where the others
-    # leave fewer than n placements with room (whole-hand wraps of a 6 cm capsule beat end-to-end ones of it)
+    # leave fewer than n placements with room (opening every hand's thumb lost grasps on 4-6 cm bottles and capsules)
     usable = fits.any(1)
     pick = np.concatenate([rng.permutation(np.flatnonzero(usable & ~wide)), rng.permutation(np.flatnonzero(usable & wide))])[:n * cfg.chords_checked]
     j0 = model.j_template.numpy().astype(np.float64)[0]
