@@ -4,7 +4,8 @@
 # render a preview with the first hand. Resumable: rerun the same line and finished objects are skipped; an object
 # that fails (open mesh, no grasp found) is reported and the batch goes on.
 #
-#   commands/grasp-library.sh OBJECT_DIR OUT_DIR [N=24] [graspkit synth options, e.g. --type pinch]
+#   commands/grasp-library.sh OBJECT_DIR OUT_DIR [N=24] [graspkit synth options, e.g. --type pinch, or --want 10: rounds
+#   of N candidates until 10 per object are validated]
 set -uo pipefail
 if [ $# -lt 2 ]; then
   echo "usage: $0 OBJECT_DIR OUT_DIR [N] [synth options]" >&2

@@ -17,7 +17,7 @@ HEAVY = ("torch", "open3d", "pxr", "pybullet", "pyrender")
 
 @pytest.mark.parametrize("args", [["--help"], ["voxelize", "--help"], ["contact", "--help"], ["smooth", "--help"],
                                   ["render", "--help"], ["export", "--help"], ["info", "--help"], ["doctor", "--help"],
-                                  ["hand", "--help"], ["eval", "--help"], ["synth", "--help"], ["deform", "--help"],
+                                  ["hand", "--help"], ["eval", "--help"], ["synth", "--help"], ["sample", "--help"], ["deform", "--help"],
                                   ["eval-deform", "--help"], ["synth-dataset", "--help"]])
 def test_help_imports_no_heavy_module(args):
     code = (
@@ -185,6 +185,30 @@ def test_synth_command_writes_grasps_with_metrics(tmp_path):
     s = trimesh.creation.icosphere(2, 0.04)
     trimesh.Trimesh(s.vertices, s.faces[:-4]).export(tmp_path / "open.obj")
     assert run_cli(["synth", tmp_path / "open.obj", "-n", "1", "-o", tmp_path / "o2", "-q"]).exit_code == 1
+
+
+def test_synth_want_makes_rounds_until_enough_are_validated(tmp_path):
+    from graspkit.hand.params import GraspSet
+
+    trimesh.creation.box((0.03, 0.05, 0.09)).export(tmp_path / "box.obj")
+    res = run_cli(["synth", tmp_path / "box.obj", "-n", "3", "--want", "4", "--max-rounds", "5", "--no-hold", "--seed", "5", "-o", tmp_path / "out", "-q"])
+    assert res.exit_code == 0, res.stdout
+    gs = GraspSet.load(tmp_path / "out" / "box.grasps.json")
+    prov = json.loads((tmp_path / "out" / "box.grasps.json.prov.json").read_text())
+    assert len(gs) == 4 == prov["n_accepted"] and (gs.metrics["accepted"] == 1).all()
+    assert prov["rounds"] >= 2 and prov["n_candidates"] == 3 * prov["rounds"]  # one round of 3 cannot validate 4
+
+
+def test_sample_writes_n_validated_grasps(tmp_path):
+    from graspkit.hand.params import GraspSet
+
+    trimesh.creation.box((0.03, 0.05, 0.09)).export(tmp_path / "box.obj")
+    res = run_cli(["sample", tmp_path / "box.obj", "-n", "3", "--batch", "2", "--no-hold", "--seed", "5", "--meshes", "-o", tmp_path / "out", "-q"])
+    assert res.exit_code == 0, res.stdout
+    gs = GraspSet.load(tmp_path / "out" / "box.grasps.json")
+    assert len(gs) == 3 and (gs.metrics["accepted"] == 1).all() and (gs.metrics["penetration_depth_cm[exact]"] <= 0.3).all()
+    assert (tmp_path / "out" / "box.hand_002.ply").is_file()
+    assert run_cli(["sample", tmp_path / "box.obj", "--method", "magic", "-o", tmp_path / "o2", "-q"]).exit_code == 2
 
 
 def test_eval_deform_command(tmp_path):

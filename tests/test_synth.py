@@ -7,6 +7,7 @@ import pytest
 import torch
 import trimesh
 
+from graspkit.errors import InputError
 from graspkit.hand import HandModel
 from graspkit.hand.anatomy import limit_violation
 from graspkit.synth.close import angles_to_hand_pose
@@ -149,3 +150,31 @@ def test_type_cap_keeps_the_best_of_a_dominant_type():
     assert out[6] and out[7]  # the minority type is untouched
     assert out[:6].sum() == 4 and set(np.flatnonzero(out[:6])) == {1, 3, 4, 2}  # the 4 lowest scores of the pinches
     assert cap_types(["pinch"] * 3, np.ones(3, bool), np.zeros(3), 0.5).all()  # one type only: nothing to balance
+
+
+def test_synthesize_rounds_stops_once_enough_are_validated(tmp_path):
+    from graspkit.synth.optimize import synthesize_rounds
+
+    box = trimesh.creation.box((0.03, 0.05, 0.09))
+    cfg = SynthConfig(require_hold=False)
+    model = HandModel()
+    res = synthesize_rounds(box, 4, 3, 6, seed=5, config=cfg, model=model, cache_dir=str(tmp_path))
+    # the rounds are synthesize's with seeds 5, 6, ...: the same candidates, counted and merged
+    alone = [synthesize(box, 3, seed=5 + r, config=cfg, model=model, cache_dir=str(tmp_path)) for r in range(res.rounds)]
+    validated = np.cumsum([a.n_accepted for a in alone])
+    assert res.n_candidates == sum(a.n_candidates for a in alone) == len(res.all_grasps)
+    np.testing.assert_allclose(res.all_grasps.params, np.concatenate([a.all_grasps.params for a in alone]))
+    assert validated[-1] >= 4 and (res.rounds == 1 or validated[-2] < 4)  # stopped at the first round that reached 4
+    assert res.n_accepted == 4 == len(res.grasps) and res.reject_reasons.get("surplus", 0) == validated[-1] - 4
+    np.testing.assert_allclose(res.grasps.params, np.concatenate([a.grasps.params for a in alone if a.grasps is not None])[:4])
+    assert int((res.all_grasps.metrics["accepted"] == 1).sum()) == 4  # the surplus is not marked accepted
+    with pytest.raises(InputError):
+        synthesize_rounds(box, 0, 3, 6, config=cfg, model=model)
+
+
+def test_synthesize_rounds_gives_up_on_an_object_no_hand_holds(tmp_path):
+    from graspkit.synth.optimize import synthesize_rounds
+
+    wall = trimesh.creation.box((0.4, 0.4, 0.3))  # no chord a hand spans: every round validates nothing
+    res = synthesize_rounds(wall, 1, 2, 50, config=SynthConfig(require_hold=False), cache_dir=str(tmp_path), patience=3)
+    assert res.rounds == 3 and res.n_accepted == 0 and res.grasps is None

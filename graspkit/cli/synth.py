@@ -21,7 +21,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     from graspkit.errors import MeshError
     from graspkit.meshio import load_mesh, save_mesh
     from graspkit.provenance import write_sidecar
-    from graspkit.synth.optimize import SynthConfig, synthesize
+    from graspkit.synth.optimize import SynthConfig, synthesize, synthesize_rounds
 
     t0 = time.perf_counter()
     lm = load_mesh(item.path, units=opts["units"])
@@ -29,7 +29,10 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     if not lm.watertight:
         raise MeshError(f"{item.path}: not watertight; synthesis needs a closed object (its signed distance field)")
     cfg = SynthConfig(**opts["config"])
-    res = synthesize(mesh, opts["n"], seed=opts["seed"], config=cfg, cache_dir=opts["cache_dir"])
+    if opts["want"]:  # rounds of -n candidates until --want are validated
+        res = synthesize_rounds(mesh, opts["want"], opts["n"], opts["max_rounds"], seed=opts["seed"], config=cfg, cache_dir=opts["cache_dir"])
+    else:
+        res = synthesize(mesh, opts["n"], seed=opts["seed"], config=cfg, cache_dir=opts["cache_dir"])
     out = res.all_grasps if opts["keep_failed"] else res.grasps
     if out is None:
         from graspkit.hand import HandModel, hand_model_info
@@ -48,17 +51,20 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
             posed = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
         for i in range(len(out)):
             save_mesh(model.to_trimesh(posed, i), outputs[0].with_name(outputs[0].name.replace(SUFFIX, f".hand_{i:03d}.ply")))
-    extra = {"n_candidates": res.n_candidates, "n_accepted": res.n_accepted, "reject_reasons": res.reject_reasons,
+    extra = {"n_candidates": res.n_candidates, "n_accepted": res.n_accepted, "rounds": res.rounds, "reject_reasons": res.reject_reasons,
              "seconds_optimise": res.seconds_optimise, "seconds_validate": res.seconds_validate}
     write_sidecar(outputs[0], [item.path], config=cfg, seed=opts["seed"], wall_time_s=time.perf_counter() - t0, command=opts["command"],
                   extra=extra)
-    return {"accepted": res.n_accepted, "candidates": res.n_candidates, "yield_pct": 100.0 * res.n_accepted / max(res.n_candidates, 1),
+    validated = res.n_accepted + res.reject_reasons.get("surplus", 0)  # the surplus of the last --want round validated too
+    return {"accepted": res.n_accepted, "candidates": res.n_candidates, "yield_pct": 100.0 * validated / max(res.n_candidates, 1),
             "s_per_candidate": (res.seconds_optimise + res.seconds_validate) / max(res.n_candidates, 1)}
 
 
 def command(
     inputs: c.Inputs,
-    n: Annotated[int, typer.Option("-n", help="Candidate grasps per object.", min=1)] = 32,
+    n: Annotated[int, typer.Option("-n", help="Candidate grasps per object (per round with --want).", min=1)] = 32,
+    want: Annotated[Optional[int], typer.Option("--want", help="Make rounds of -n candidates (seeds --seed, --seed + 1, ...) until this many are validated; writes that many.", min=1)] = None,
+    max_rounds: Annotated[int, typer.Option("--max-rounds", help="With --want: the most rounds per object (a 10 cm can validates 2 % of its candidates); an object with nothing validated after 10 rounds is given up.", min=1)] = 50,
     seed: Annotated[int, typer.Option("--seed", help="Seed of placements, contacts and noise.")] = 0,
     method: Annotated[str, typer.Option("--method", help="close: opposed placement, approach and closing (fast); optimize: the energy optimiser.")] = "close",
     iterations: Annotated[int, typer.Option("--iterations", help="Optimiser iterations (--method optimize).", min=1)] = 300,
@@ -74,7 +80,9 @@ def command(
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
-    """Synthesize grasps on each object: make -n candidates (closing or optimisation), validate (penetration, contact, physics), write OUT/NAME.grasps.json."""
+    """Synthesize grasps on each object: make -n candidates (closing or optimisation), validate (penetration, contact, physics), write OUT/NAME.grasps.json.
+
+    With --want K: rounds of -n candidates until K grasps are validated (or --max-rounds is spent)."""
     from graspkit.meshio import MESH_SUFFIXES
     from graspkit.synth.optimize import TYPE_CONTACTS
 
@@ -87,7 +95,7 @@ def command(
         raise usage_error(f"--method {method!r}: use {' or '.join(METHODS)}")
     config = {"method": method, "iterations": iterations, "require_hold": not no_hold, "grasp_types": tuple(grasp_types) if grasp_types else None}
     code = run_batch("synth", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _worker,
-                     {"units": units.value, "n": n, "seed": seed, "config": config, "keep_failed": keep_failed, "meshes": meshes,
+                     {"units": units.value, "n": n, "want": want, "max_rounds": max_rounds, "seed": seed, "config": config, "keep_failed": keep_failed, "meshes": meshes,
                       "cache_dir": str(out_dir / ".cache")},
                      **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json))
     raise typer.Exit(code)

@@ -127,6 +127,7 @@ class SynthResult:
     seconds_optimise: float = 0.0
     seconds_validate: float = 0.0
     all_grasps: object | None = None  # every candidate, accepted or not, with an "accepted" metric
+    rounds: int = 1  # rounds of candidates made (``synthesize_rounds``)
 
 
 def cap_types(types: list[str], keep: np.ndarray, score: np.ndarray, max_share: float) -> np.ndarray:
@@ -371,3 +372,63 @@ def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, m
     accepted = GraspSet(params[keep], hand_model_info(model), [t for t, k in zip(init.grasp_type, keep) if k],
                         {k: a[keep] for k, a in metrics.items()}) if keep.any() else None
     return SynthResult(accepted, n, int(keep.sum()), reasons, t_opt, t_val, everything)
+
+
+def _concat(sets: list) -> object | None:
+    """One GraspSet of several of the same hand (metrics: the names every set has), or None for none."""
+    from graspkit.hand.params import GraspSet
+
+    sets = [g for g in sets if g is not None and len(g)]
+    if not sets:
+        return None
+    keys = [k for k in sets[0].metrics if all(k in g.metrics for g in sets)]
+    return GraspSet(np.concatenate([g.params for g in sets]), sets[0].hand_model, [t for g in sets for t in g.grasp_type],
+                    {k: np.concatenate([np.asarray(g.metrics[k], dtype=np.float64) for g in sets]) for k in keys})
+
+
+def synthesize_rounds(mesh, want: int, batch: int, max_rounds: int, seed: int = 0, config: SynthConfig | None = None, model=None,
+                      cache_dir: str | None = None, progress=None, patience: int | None = 10) -> SynthResult:
+    """``synthesize`` in rounds of ``batch`` candidates (seeds ``seed``, ``seed + 1``, ...) until ``want`` grasps are
+    validated or ``max_rounds`` rounds are made: for objects whose yield is low (a 10 cm can: a few % of its
+    candidates hold), a number of validated grasps instead of a number of candidates. Returns the first ``want``
+    validated grasps (fewer when the rounds run out; the surplus of the last round is counted as
+    ``reject_reasons["surplus"]``) and every candidate made in ``all_grasps``; counts and seconds summed over rounds.
+    Each round's per-type cap (``SynthConfig.max_type_share``) applies within that round. ``patience``: give up once
+    the first this many rounds have validated nothing (an object no hand holds, e.g. one far wider than the hand, would
+    otherwise use up every round); None: never.
+
+    ``progress(stage, done, total)``: as ``synthesize``, plus ("rounds", validated so far, want) after each round.
+    """
+    if want < 1 or batch < 1 or max_rounds < 1:
+        raise InputError(f"want, batch and max_rounds must be at least 1, not {want}, {batch} and {max_rounds}")
+    from graspkit.hand import HandModel
+
+    model = model or HandModel(dtype=torch.float32)
+    accepted, everything, reasons = [], [], {}
+    n_cand = n_acc = 0
+    t_opt = t_val = 0.0
+    r = 0
+    while r < max_rounds and n_acc < want and not (patience is not None and r >= patience and n_acc == 0):
+        res = synthesize(mesh, batch, seed=seed + r, config=config, model=model, cache_dir=cache_dir, progress=progress)
+        r += 1
+        n_cand += res.n_candidates
+        n_acc += res.n_accepted
+        t_opt += res.seconds_optimise
+        t_val += res.seconds_validate
+        for k, v in res.reject_reasons.items():
+            reasons[k] = reasons.get(k, 0) + v
+        accepted.append(res.grasps)
+        everything.append(res.all_grasps)
+        if progress:
+            progress("rounds", min(n_acc, want), want)
+    grasps = _concat(accepted)
+    if grasps is not None and len(grasps) > want:
+        from graspkit.hand.params import GraspSet
+
+        reasons["surplus"] = len(grasps) - want
+        grasps = GraspSet(grasps.params[:want], grasps.hand_model, grasps.grasp_type[:want], {k: v[:want] for k, v in grasps.metrics.items()})
+    every = _concat(everything)
+    if every is not None and "accepted" in every.metrics:  # the surplus is not among the returned grasps: not accepted
+        ok = np.flatnonzero(every.metrics["accepted"] == 1)
+        every.metrics["accepted"][ok[want:]] = 0
+    return SynthResult(grasps, n_cand, 0 if grasps is None else len(grasps), reasons, t_opt, t_val, every, rounds=r)
