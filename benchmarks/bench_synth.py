@@ -2,7 +2,7 @@
 and throughput, against the synthesis issue's targets. Prints JSON and a table.
 
     python benchmarks/bench_synth.py [OBJECT_OR_DIR ...] [--per-object 20] [--batch 24] [--max-rounds 6] [--workers 1]
-        [-o OUT.json] [--grasps-dir DIR] [--no-reevaluate]
+        [-o OUT.json] [--grasps-dir DIR] [--no-reevaluate] [--card DATASET/dataset_card.json]
 
 Per object, ``graspkit.synth.optimize.synthesize_rounds`` runs rounds of ``--batch`` candidates (seeds seed, seed + 1,
 ...) until ``--per-object`` grasps are validated or ``--max-rounds`` is spent (``graspkit synth -n BATCH --want
@@ -112,6 +112,30 @@ def reevaluate(path: Path, grasps_file: Path, cache_dir: str) -> dict:
             "seconds": time.perf_counter() - t0}
 
 
+def card_evaluation(result: dict, command: str) -> dict:
+    """The dataset card's ``evaluation`` entry of a benchmark result: the targets and what was measured."""
+    s = result["summary"]
+    r = s.get("reevaluated", {})
+    measured = {k: r.get(k, s.get(k)) for k in TARGETS if k != "validated_per_hour"}
+    measured["entropy[params61]"] = s.get("entropy[params61]")
+    measured["validated_per_hour"] = s["machine_validated_per_hour"]
+    return {"benchmark": "benchmarks/bench_synth.py", "command": command, "inputs": result["inputs"], "evaluation_only": "the YCB objects are never trained on",
+            "per_object": result["per_object"], "objects_with_enough": s["objects_with_enough"], "n_objects": s["objects"],
+            "targets": TARGETS, "measured": measured,
+            "throughput": {k: s[k] for k in ("machine_validated_per_hour", "machine_candidates_per_hour", "validated_per_hour", "candidates_per_hour")},
+            "yield_pct[strict]": s["raw_hold_rate_pct[strict]"], "hold_rate_reevaluated_n": r.get("n"),
+            "per_object_rows": [{k: o.get(k) for k in ("object", "validated", "candidates", "rounds", "raw_hold_rate_pct[strict]")} for o in result["objects"]]}
+
+
+def write_card_evaluation(card_path: Path, result: dict, command: str) -> None:
+    """Put ``card_evaluation`` into an existing dataset card (``graspkit synth-dataset`` keeps it when it rewrites)."""
+    from graspkit.meshio import write_bytes_atomic
+
+    card = json.loads(card_path.read_text())
+    card["evaluation"] = card_evaluation(result, command)
+    write_bytes_atomic(card_path, (json.dumps(card, indent=2) + "\n").encode())
+
+
 def _reevaluate_one(job: tuple) -> dict:
     import torch
 
@@ -138,7 +162,10 @@ def main() -> None:
     ap.add_argument("-o", "--output", type=Path)
     ap.add_argument("--grasps-dir", type=Path, help="Write each object's measured grasps (NAME.grasps.json) here (default: a temporary folder).")
     ap.add_argument("--no-reevaluate", action="store_true", help="Skip reading the written grasps back through the evaluator.")
+    ap.add_argument("--card", type=Path, help="Write the targets and the measured values into this dataset card's 'evaluation' entry.")
     args = ap.parse_args()
+    if args.card and not args.card.is_file():
+        ap.error(f"--card {args.card}: no such dataset card (graspkit synth-dataset writes DIR/dataset_card.json)")
     import tempfile
 
     import torch
@@ -189,7 +216,10 @@ def main() -> None:
     if reeval:  # over every re-evaluated grasp (the measured ones of each object)
         n = sum(r["n"] for r in reeval)
         summary["reevaluated"] = {"n": n, **{k: sum(r[k] * r["n"] for r in reeval) / n for k in reeval[0] if k not in ("object", "n", "seconds")}}
-    result = {"benchmark": "synth", "per_object": args.per_object, "batch": args.batch, "max_rounds": args.max_rounds, "seed": args.seed,
+    command = " ".join(["python", "benchmarks/bench_synth.py", *sys.argv[1:]])
+    inputs = args.objects or [str(Path("..") / DEFAULT.relative_to(ROOT.parent))]
+    result = {"benchmark": "synth", "command": command, "inputs": inputs,
+              "per_object": args.per_object, "batch": args.batch, "max_rounds": args.max_rounds, "seed": args.seed,
               "threads": 1, "workers": args.workers, "summary": summary, "targets": TARGETS, "objects": rows,
               "reevaluated": reeval}
     text = json.dumps(result, indent=2, default=float)
@@ -197,6 +227,8 @@ def main() -> None:
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
         args.output.write_text(text + "\n")
+    if args.card:
+        write_card_evaluation(args.card, result, command)
     print("\n| object | validated / candidates | raw hold % | vol cm³ | depth mm | disp gtta cm | contact % | entropy |", file=sys.stderr)
     print("|---|---|---|---|---|---|---|---|", file=sys.stderr)
     f = lambda r, k, fmt: (fmt % r[k]) if r.get(k) is not None else "-"  # noqa: E731

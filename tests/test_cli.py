@@ -157,6 +157,7 @@ def test_eval_times_a_sampler_command(tmp_path):
         "obj, out, n = sys.argv[1], sys.argv[2], int(sys.argv[3])\n"
         "gs = initial_placements(trimesh.load(obj), HandModel(dtype=torch.float64), n, np.random.default_rng(0))\n"
         "gs.save(out + '/grasps.json')\n"
+        "open(out + '/summary.json', 'w').write('{\"n\": 3}')\n"  # not a grasp file, as graspkit commands write: left out
     )
     res = run_cli(["eval", "--sampler", f"{sys.executable} {script} {{object}} {{out}} {{n}}", "--n", "3", "--object", SAMPLES / "mug.obj",
                    "--no-strict", "--no-sim", "--protocol", "exact", "-o", tmp_path / "out", "--json"])

@@ -125,6 +125,12 @@ def test_a_failing_object_is_recorded_not_fatal(tmp_path, monkeypatch):
     objs = json.loads(str(read_shards(tmp_path)[0]["objects"]))
     assert [o["index"] for o in objs] == [0, 1] and "error" in objs[1] and "error" not in objs[0]
     assert write_card(tmp_path, cfg)["objects_failed"] == 1
+    # the benchmark's measured targets put into the card survive the card's rewrite from the shards
+    card = json.loads((tmp_path / "dataset_card.json").read_text())
+    card["evaluation"] = {"measured": {"hold_rate_pct[strict]": 100.0}}
+    (tmp_path / "dataset_card.json").write_text(json.dumps(card))
+    again = write_card(tmp_path, cfg)
+    assert again["evaluation"] == {"measured": {"hold_rate_pct[strict]": 100.0}} and again["objects_failed"] == 1
 
 
 def test_a_random_urdf_with_a_non_manifold_body_is_refused_by_name():

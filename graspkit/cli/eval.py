@@ -56,16 +56,18 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     return {"grasps": len(records)}
 
 
-def _run_sampler(template: str, obj: str, n: int, out_dir: Path) -> tuple[Path, dict]:
+def _run_sampler(template: str, obj: str, n: int, out_dir: Path) -> tuple[list[Path], dict]:
     """Run a sampler command twice (a warm-up into a scratch folder, then the timed run into out_dir/sampled).
 
     The template names ``{object}`` (the object file), ``{out}`` (a folder to write grasp files into) and ``{n}``.
-    Returns the folder and {"batch_s", "per_grasp_s", "n_grasps", "command"}.
+    Returns the grasp files it wrote (other files there, such as a graspkit command's summary.json and provenance
+    sidecars, are left out) and {"batch_s", "per_grasp_s", "n_grasps", "command"}.
     """
     import shlex
     import subprocess
     import tempfile
 
+    from graspkit.errors import SchemaError
     from graspkit.hand.params import GraspSet
 
     def run(folder: Path) -> float:
@@ -82,11 +84,17 @@ def _run_sampler(template: str, obj: str, n: int, out_dir: Path) -> tuple[Path, 
         run(Path(warm))  # warm-up: imports, caches, JIT; excluded from the timing
     folder = out_dir / "sampled"
     dt = run(folder)
-    files = [p for p in sorted(folder.rglob("*")) if p.suffix.lower() in c.GRASP_SUFFIXES and not p.name.endswith(".prov.json")]
-    n_grasps = sum(len(GraspSet.load(p)) for p in files)
+    files, n_grasps = [], 0
+    for p in sorted(folder.rglob("*")):
+        if p.suffix.lower() in c.GRASP_SUFFIXES and not p.name.endswith(".prov.json"):
+            try:
+                n_grasps += len(GraspSet.load(p))
+            except SchemaError:
+                continue  # JSON that is not a grasp file (summary.json)
+            files.append(p)
     if n_grasps == 0:
         raise usage_error(f"the sampler wrote no grasp files into {folder}")
-    return folder, {"batch_s": dt, "per_grasp_s": dt / n_grasps, "n_grasps": n_grasps, "command": template, "warm_up_excluded": True}
+    return files, {"batch_s": dt, "per_grasp_s": dt / n_grasps, "n_grasps": n_grasps, "command": template, "warm_up_excluded": True}
 
 
 def command(
@@ -123,8 +131,8 @@ def command(
     timing = None
     inputs = list(inputs or [])
     if sampler:
-        folder, timing = _run_sampler(sampler, obj, n, out_dir)
-        inputs.append(str(folder))
+        files, timing = _run_sampler(sampler, obj, n, out_dir)
+        inputs += [str(p) for p in files]
     if not inputs:
         raise usage_error("give grasp files or --sampler")
     code = run_batch("eval", inputs, suffixes, lambda it: [it.output(out_dir, SUFFIX)], _worker,

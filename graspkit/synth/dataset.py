@@ -159,7 +159,9 @@ def read_shards(out_dir: Path) -> list[dict]:
 
 
 def write_card(out_dir: Path, cfg: DatasetConfig) -> dict:
-    """Summarise every shard into dataset_card.json: counts, yield, rejection reasons, metric distributions."""
+    """Summarise every shard into dataset_card.json: counts, yield, rejection reasons, metric distributions. An
+    ``evaluation`` entry of an existing card (the synthesizer measured against the issue's targets on the YCB
+    objects, written by ``benchmarks/bench_synth.py --card``) is kept."""
     shards = read_shards(out_dir)
     objects = [o for sh in shards for o in json.loads(str(sh["objects"]))]
     grasps = int(sum(len(sh["params"]) for sh in shards))
@@ -201,5 +203,10 @@ def write_card(out_dir: Path, cfg: DatasetConfig) -> dict:
         # the same over the objects synthesized with the current strict test (not revalidated): the present rate
         "validated_per_hour_current": 3600.0 * sum(o["accepted"] for o in fresh) / fresh_secs if fresh_secs else None,
     }
-    write_bytes_atomic(out_dir / "dataset_card.json", (json.dumps(card, indent=2) + "\n").encode())
+    path = out_dir / "dataset_card.json"
+    if path.is_file():  # the synthesizer's measured targets (``benchmarks/bench_synth.py --card``) are not the shards'
+        old = json.loads(path.read_text())
+        if "evaluation" in old:
+            card["evaluation"] = old["evaluation"]
+    write_bytes_atomic(path, (json.dumps(card, indent=2) + "\n").encode())
     return card
