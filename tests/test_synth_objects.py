@@ -86,6 +86,39 @@ def test_dataset_resumes_without_duplicates_or_gaps(tmp_path):
     assert run_cli([*args[:3], "5", *args[4:], "--max-shards", "0"]).exit_code == 2  # 3 objects do not fill whole shards of 2
 
 
+def test_a_killed_dataset_run_resumes_without_duplicates_or_gaps(tmp_path):
+    """A worker killed (SIGKILL, no cleanup) while it builds a shard; the same line run again finishes the dataset."""
+    import json
+    import subprocess
+    import sys
+    import time
+
+    from conftest import run_cli
+
+    from graspkit.synth.dataset import read_shards
+
+    out = tmp_path / "ds"
+    args = ["synth-dataset", str(out), "--objects", "4", "--per-object", "1", "--shard-size", "1", "--iterations", "3", "--no-hold", "-q"]
+    proc = subprocess.Popen([sys.executable, "-m", "graspkit", *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / "shard_00000.npz").exists() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert proc.poll() is None, "the run finished before it could be killed"
+        proc.kill()  # mid-run: shard 0 written, shard 1 under way
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    done = sorted(p.name for p in out.glob("shard_*.npz"))
+    assert "shard_00000.npz" in done and len(done) < 4
+    assert run_cli(args).exit_code == 0  # the same line resumes
+    objects = [o["index"] for sh in read_shards(out) for o in json.loads(str(sh["objects"]))]
+    assert sorted(objects) == [0, 1, 2, 3]  # every object exactly once
+    card = json.loads((out / "dataset_card.json").read_text())
+    assert card["shards_done"] == card["shards_total"] == 4 and card["objects_done"] == 4
+
+
 def test_dataset_grows_by_objects(tmp_path):
     import json
 
