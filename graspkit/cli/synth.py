@@ -56,7 +56,8 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     write_sidecar(outputs[0], [item.path], config=cfg, seed=opts["seed"], wall_time_s=time.perf_counter() - t0, command=opts["command"],
                   extra=extra)
     validated = res.n_accepted + res.reject_reasons.get("surplus", 0)  # the surplus of the last --want round validated too
-    return {"accepted": res.n_accepted, "candidates": res.n_candidates, "yield_pct": 100.0 * validated / max(res.n_candidates, 1),
+    wanted = {"wanted": opts["want"], "rounds": res.rounds} if opts["want"] else {}  # fewer than wanted: the rounds ran out
+    return {"accepted": res.n_accepted, **wanted, "candidates": res.n_candidates, "yield_pct": 100.0 * validated / max(res.n_candidates, 1),
             "s_per_candidate": (res.seconds_optimise + res.seconds_validate) / max(res.n_candidates, 1)}
 
 
