@@ -190,6 +190,63 @@ def repair_mesh(mesh: "trimesh.Trimesh", repairs: list[str] | None = None) -> "t
     return m
 
 
+def close_holes(mesh: "trimesh.Trimesh", max_loop_vertices: int = 512) -> tuple["trimesh.Trimesh", int]:
+    """A watertight copy of ``mesh`` (V, 3) metres with each hole closed by a fan from its boundary loop's centroid
+    (one new vertex per hole; the mesh's own vertices and faces come first, unchanged), and the number of holes closed.
+    Returns the mesh unchanged with 0 when it is already watertight, or when it is not a manifold with simple boundary
+    loops of at most ``max_loop_vertices`` vertices (then the copy is not watertight and the caller refuses it).
+
+    Why not trimesh: ``trimesh.repair.fill_holes`` closes only holes of one triangle or quad, and a scan or a cup
+    without its lid has larger ones. A fan is right for the usual hole, a missing planar cap; for a strongly
+    non-planar loop it is a coarse patch, which is what synthesis needs (a closed object for its signed distance).
+    """
+    import trimesh
+
+    if mesh.is_watertight:
+        return mesh, 0
+    f = np.asarray(mesh.faces)
+    edges = np.stack([f, np.roll(f, -1, axis=1)], axis=2).reshape(-1, 2)  # directed edges (a, b) as the faces run
+    key = np.sort(edges, axis=1)
+    _, inv, count = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    if (count > 2).any():
+        return mesh, 0  # a non-manifold edge: no simple hole boundary to follow
+    boundary = edges[count[inv.reshape(-1)] == 1]  # (E, 2): each hole's rim, in the direction of the face it bounds
+    nxt: dict[int, int] = {}
+    for a, b in boundary:
+        if int(a) in nxt:
+            return mesh, 0  # two rims through one vertex: not a simple loop
+        nxt[int(a)] = int(b)
+    verts, faces, loops = [np.asarray(mesh.vertices, dtype=np.float64)], [f], 0
+    n = len(verts[0])
+    seen: set[int] = set()
+    for start in list(nxt):
+        if start in seen:
+            continue
+        loop, v = [], start
+        while v not in seen:
+            seen.add(v)
+            loop.append(v)
+            if v not in nxt or len(loop) > max_loop_vertices:
+                return mesh, 0
+            v = nxt[v]
+        if v != start or len(loop) < 3:
+            return mesh, 0
+        centre = verts[0][loop].mean(axis=0)
+        verts.append(centre[None])
+        # the rim edge (a, b) runs a -> b in its face, so the patch uses it as b -> a: consistent winding
+        faces.append(np.array([[loop[(i + 1) % len(loop)], loop[i], n] for i in range(len(loop))], dtype=f.dtype))
+        n += 1
+        loops += 1
+    closed = trimesh.Trimesh(np.concatenate(verts), np.concatenate(faces), process=False)
+    tri = closed.triangles
+    volume = float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0)  # signed, m³
+    if not closed.is_watertight or abs(volume) < 1e-9:  # a closed sheet (under 1 mm³) is no object
+        return mesh, 0
+    if volume < 0:
+        closed.invert()
+    return closed, loops
+
+
 def load_mesh(path: str | os.PathLike, units: Units = "auto", repair: bool = True, allow_points: bool = False) -> LoadedMesh:
     """Load a mesh (or, with ``allow_points``, a point cloud) from any supported file, in metres.
 

@@ -182,10 +182,17 @@ def test_synth_command_writes_grasps_with_metrics(tmp_path):
     assert (tmp_path / "out" / "box.hand_001.ply").is_file()
     prov = json.loads((tmp_path / "out" / "box.grasps.json.prov.json").read_text())
     assert prov["n_candidates"] == 2 and prov["seed"] == 0
-    # an open mesh is refused with a one-line error, the batch reports it
+    # an open mesh with a simple hole is closed first (and says so); one whose boundary is not a simple loop (a
+    # non-manifold fin on the rim) is refused with a one-line error, and the batch reports it
     s = trimesh.creation.icosphere(2, 0.04)
     trimesh.Trimesh(s.vertices, s.faces[:-4]).export(tmp_path / "open.obj")
-    assert run_cli(["synth", tmp_path / "open.obj", "-n", "1", "-o", tmp_path / "o2", "-q"]).exit_code == 1
+    assert run_cli(["synth", tmp_path / "open.obj", "-n", "1", "--no-hold", "-o", tmp_path / "o2", "-q"]).exit_code == 0
+    assert any("closed 1 hole" in r for r in json.loads((tmp_path / "o2" / "open.grasps.json.prov.json").read_text())["mesh_repairs"])
+    a, b = s.faces[0][:2]
+    fins = np.concatenate([s.faces, [[a, b, len(s.vertices)], [b, a, len(s.vertices) + 1]]])
+    trimesh.Trimesh(np.concatenate([s.vertices, [[0, 0, 0.1], [0, 0.1, 0]]]), fins, process=False).export(tmp_path / "fin.obj")
+    res = run_cli(["synth", tmp_path / "fin.obj", "-n", "1", "-o", tmp_path / "o3", "--json"])
+    assert res.exit_code == 1 and "not watertight" in res.stdout
 
 
 def test_synth_want_makes_rounds_until_enough_are_validated(tmp_path):

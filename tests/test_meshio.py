@@ -131,3 +131,21 @@ def test_atomic_path_leaves_nothing_on_error(tmp_path):
             tmp.write_bytes(b"half")
             raise RuntimeError("interrupted")
     assert not final.exists() and not list(tmp_path.iterdir())
+
+
+def test_close_holes_caps_a_cylinder_without_its_lid_and_refuses_a_sheet():
+    import trimesh
+
+    from graspkit.meshio import close_holes
+
+    cyl = trimesh.creation.cylinder(radius=0.03, height=0.1, sections=32)
+    lidless = trimesh.Trimesh(cyl.vertices, cyl.faces[cyl.triangles_center[:, 2] < 0.049], process=False)
+    assert not lidless.is_watertight
+    closed, holes = close_holes(lidless)
+    assert holes == 1 and closed.is_watertight
+    assert closed.volume == pytest.approx(cyl.volume, rel=1e-9)  # the lid was a fan from its centre too
+    np.testing.assert_array_equal(closed.faces[:len(lidless.faces)], lidless.faces)  # the mesh's own faces first, unchanged
+    np.testing.assert_array_equal(closed.vertices[:len(lidless.vertices)], lidless.vertices)
+    sheet = trimesh.Trimesh([[0, 0, 0], [0.1, 0, 0], [0.1, 0.1, 0], [0, 0.1, 0]], [[0, 1, 2], [0, 2, 3]], process=False)
+    same, holes = close_holes(sheet)  # closing a flat sheet encloses nothing
+    assert holes == 0 and same is sheet

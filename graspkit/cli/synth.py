@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import time
 from pathlib import Path
 from typing import Annotated, Optional
@@ -13,21 +14,28 @@ from graspkit.cli import _common as c
 from graspkit.cli._batch import run_batch, usage_error
 
 SUFFIX = ".grasps.json"
+log = logging.getLogger("graspkit")
 
 
 def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     import numpy as np
 
     from graspkit.errors import MeshError
-    from graspkit.meshio import load_mesh, save_mesh
+    from graspkit.meshio import close_holes, load_mesh, save_mesh
     from graspkit.provenance import write_sidecar
     from graspkit.synth.optimize import SynthConfig, synthesize, synthesize_rounds
 
     t0 = time.perf_counter()
     lm = load_mesh(item.path, units=opts["units"])
     mesh = lm.require_mesh()
-    if not lm.watertight:
-        raise MeshError(f"{item.path}: not watertight; synthesis needs a closed object (its signed distance field)")
+    repairs = list(lm.repairs)
+    if not lm.watertight:  # synthesis needs a closed object (its signed distance field): close simple holes first
+        mesh, holes = close_holes(mesh)
+        if not holes:
+            raise MeshError(f"{item.path}: not watertight, and its holes are not simple loops graspkit can close; synthesis needs a "
+                            "closed object (its signed distance field): close it in your modelling tool")
+        repairs.append(f"closed {holes} hole(s) with a fan each")
+        log.warning("%s: closed %d hole(s) for synthesis", item.path, holes)
     cfg = SynthConfig(**opts["config"])
     if opts["want"]:  # rounds of -n candidates until --want are validated
         res = synthesize_rounds(mesh, opts["want"], opts["n"], opts["max_rounds"], seed=opts["seed"], config=cfg, cache_dir=opts["cache_dir"])
@@ -51,7 +59,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
             posed = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
         for i in range(len(out)):
             save_mesh(model.to_trimesh(posed, i), outputs[0].with_name(outputs[0].name.replace(SUFFIX, f".hand_{i:03d}.ply")))
-    extra = {"n_candidates": res.n_candidates, "n_accepted": res.n_accepted, "rounds": res.rounds, "reject_reasons": res.reject_reasons,
+    extra = {"mesh_repairs": repairs, "n_candidates": res.n_candidates, "n_accepted": res.n_accepted, "rounds": res.rounds, "reject_reasons": res.reject_reasons,
              "seconds_optimise": res.seconds_optimise, "seconds_validate": res.seconds_validate}
     write_sidecar(outputs[0], [item.path], config=cfg, seed=opts["seed"], wall_time_s=time.perf_counter() - t0, command=opts["command"],
                   extra=extra)
