@@ -56,17 +56,15 @@ def run_object(path: Path, per_object: int, batch: int, max_rounds: int, seed: i
     cand, reasons = res.n_candidates, res.reject_reasons
     h = res.all_grasps.metrics["holds[strict]"] if res.all_grasps is not None else np.zeros(0)
     simulated, held = int(np.isfinite(h).sum()), int((h == 1).sum())
-    accepted = [res.grasps] if res.grasps is not None else []
-    n_acc = res.n_accepted + reasons.get("surplus", 0)  # every validated grasp, the first per_object of which are measured
+    n_acc = res.n_validated  # every validated grasp; the first per_object (res.grasps) are measured
     row = {"object": path.stem, "candidates": cand, "rounds": res.rounds, "simulated": simulated, "validated": n_acc, "seconds": seconds,
            "raw_hold_rate_pct[strict]": 100.0 * held / cand if cand else float("nan"),
            "hold_rate_of_simulated_pct[strict]": 100.0 * held / simulated if simulated else float("nan"), "reject_reasons": reasons}
-    if n_acc:
-        m = {k: np.concatenate([g.metrics[k] for g in accepted])[:per_object] for k in accepted[0].metrics}
-        params = np.concatenate([g.params for g in accepted])[:per_object]
-        types = [t for g in accepted for t in g.grasp_type][:per_object]
+    g = res.grasps
+    if g is not None:
+        m, types = g.metrics, g.grasp_type
         row.update({
-            "n_metrics": int(len(params)),
+            "n_metrics": len(g),
             "penetration_volume_cm3[exact]": float(np.mean(m["penetration_volume_cm3[exact]"])),
             "penetration_depth_mm[exact]": float(np.mean(m["penetration_depth_cm[exact]"]) * 10),
             "sim_displacement_cm[gtta]": float(np.nanmean(m["sim_displacement_cm[gtta]"])),
@@ -74,13 +72,11 @@ def run_object(path: Path, per_object: int, batch: int, max_rounds: int, seed: i
             "hold_rate_pct[strict]": float(100 * np.mean(m["holds[strict]"] == 1)),
             "grasp_types": {t: types.count(t) for t in sorted(set(types))},
         })
-        d = kmeans_diversity(params, "params61", seed=0)
+        d = kmeans_diversity(g.params, "params61", seed=0)
         row["entropy[params61]"] = d.entropy if d else None
         if grasps_dir is not None:
-            from graspkit.hand.params import GraspSet
-
             grasps_dir.mkdir(parents=True, exist_ok=True)
-            GraspSet(params, accepted[0].hand_model, types, m).save(grasps_dir / f"{path.stem}.grasps.json")
+            g.save(grasps_dir / f"{path.stem}.grasps.json")
     return row
 
 

@@ -205,9 +205,8 @@ def close_holes(mesh: "trimesh.Trimesh", max_loop_vertices: int = 512) -> tuple[
     if mesh.is_watertight:
         return mesh, 0
     f = np.asarray(mesh.faces)
-    edges = np.stack([f, np.roll(f, -1, axis=1)], axis=2).reshape(-1, 2)  # directed edges (a, b) as the faces run
-    key = np.sort(edges, axis=1)
-    _, inv, count = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    edges = np.asarray(mesh.edges)  # (3F, 2) directed edges (a, b) as the faces run
+    _, inv, count = np.unique(mesh.edges_sorted, axis=0, return_inverse=True, return_counts=True)
     if (count > 2).any():
         return mesh, 0  # a non-manifold edge: no simple hole boundary to follow
     boundary = edges[count[inv.reshape(-1)] == 1]  # (E, 2): each hole's rim, in the direction of the face it bounds

@@ -63,10 +63,36 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
              "seconds_optimise": res.seconds_optimise, "seconds_validate": res.seconds_validate}
     write_sidecar(outputs[0], [item.path], config=cfg, seed=opts["seed"], wall_time_s=time.perf_counter() - t0, command=opts["command"],
                   extra=extra)
-    validated = res.n_accepted + res.reject_reasons.get("surplus", 0)  # the surplus of the last --want round validated too
     wanted = {"wanted": opts["want"], "rounds": res.rounds} if opts["want"] else {}  # fewer than wanted: the rounds ran out
-    return {"accepted": res.n_accepted, **wanted, "candidates": res.n_candidates, "yield_pct": 100.0 * validated / max(res.n_candidates, 1),
+    return {"accepted": res.n_accepted, **wanted, "candidates": res.n_candidates, "yield_pct": 100.0 * res.n_validated / max(res.n_candidates, 1),
             "s_per_candidate": (res.seconds_optimise + res.seconds_validate) / max(res.n_candidates, 1)}
+
+
+#: Options ``synth`` and ``sample`` share.
+Method = Annotated[str, typer.Option("--method", help="close: opposed placement, approach and closing (fast); optimize: the energy optimiser.")]
+Iterations = Annotated[int, typer.Option("--iterations", help="Optimiser iterations (--method optimize).", min=1)]
+GraspTypes = Annotated[Optional[list[str]], typer.Option("--type", help="Grasp types to draw (default: chosen from the object's size); repeat.")]
+NoHold = Annotated[bool, typer.Option("--no-hold", help="Accept without the six-direction strict hold test.")]
+Meshes = Annotated[bool, typer.Option("--meshes", help="Also write a PLY hand mesh per written grasp.")]
+
+
+def run(name: str, inputs, *, n: int, want: int | None, max_rounds: int, seed: int, method: str, iterations: int, grasp_types, no_hold: bool,
+        keep_failed: bool, meshes: bool, units, out_dir: Path, force: bool, skip_existing: bool, jobs: int, quiet: bool, as_json: bool) -> int:
+    """Check the options and run ``_worker`` over the inputs as the batch ``name``; returns the exit code."""
+    from graspkit.meshio import MESH_SUFFIXES
+    from graspkit.synth import METHODS
+    from graspkit.synth.optimize import TYPE_CONTACTS
+
+    bad = [t for t in grasp_types or [] if t not in TYPE_CONTACTS]
+    if bad:
+        raise usage_error(f"unknown --type {', '.join(bad)}; use {', '.join(TYPE_CONTACTS)}")
+    if method not in METHODS:
+        raise usage_error(f"--method {method!r}: use {' or '.join(METHODS)}")
+    config = {"method": method, "iterations": iterations, "require_hold": not no_hold, "grasp_types": tuple(grasp_types) if grasp_types else None}
+    return run_batch(name, inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _worker,
+                     {"units": units.value, "n": n, "want": want, "max_rounds": max_rounds, "seed": seed, "config": config, "keep_failed": keep_failed,
+                      "meshes": meshes, "cache_dir": str(out_dir / ".cache")},
+                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json))
 
 
 def command(
@@ -75,12 +101,12 @@ def command(
     want: Annotated[Optional[int], typer.Option("--want", help="Make rounds of -n candidates (seeds --seed, --seed + 1, ...) until this many are validated; writes that many.", min=1)] = None,
     max_rounds: Annotated[int, typer.Option("--max-rounds", help="With --want: the most rounds per object (a 10 cm can validates 2 % of its candidates); an object with nothing validated after 10 rounds is given up.", min=1)] = 50,
     seed: Annotated[int, typer.Option("--seed", help="Seed of placements, contacts and noise.")] = 0,
-    method: Annotated[str, typer.Option("--method", help="close: opposed placement, approach and closing (fast); optimize: the energy optimiser.")] = "close",
-    iterations: Annotated[int, typer.Option("--iterations", help="Optimiser iterations (--method optimize).", min=1)] = 300,
-    grasp_types: Annotated[Optional[list[str]], typer.Option("--type", help="Grasp types to draw (default: chosen from the object's size); repeat.")] = None,
-    no_hold: Annotated[bool, typer.Option("--no-hold", help="Accept without the six-direction strict hold test.")] = False,
+    method: Method = "close",
+    iterations: Iterations = 300,
+    grasp_types: GraspTypes = None,
+    no_hold: NoHold = False,
     keep_failed: Annotated[bool, typer.Option("--keep-failed", help="Write every candidate, with an 'accepted' metric.")] = False,
-    meshes: Annotated[bool, typer.Option("--meshes", help="Also write a PLY hand mesh per written grasp.")] = False,
+    meshes: Meshes = False,
     units: c.Units = c.UnitsChoice.auto,
     out_dir: c.OutDir = c.DEFAULT_OUT,
     force: c.Force = False,
@@ -92,19 +118,6 @@ def command(
     """Synthesize grasps on each object: make -n candidates (closing or optimisation), validate (penetration, contact, physics), write OUT/NAME.grasps.json.
 
     With --want K: rounds of -n candidates until K grasps are validated (or --max-rounds is spent)."""
-    from graspkit.meshio import MESH_SUFFIXES
-    from graspkit.synth.optimize import TYPE_CONTACTS
-
-    bad = [t for t in grasp_types or [] if t not in TYPE_CONTACTS]
-    if bad:
-        raise usage_error(f"unknown --type {', '.join(bad)}; use {', '.join(TYPE_CONTACTS)}")
-    from graspkit.synth import METHODS
-
-    if method not in METHODS:
-        raise usage_error(f"--method {method!r}: use {' or '.join(METHODS)}")
-    config = {"method": method, "iterations": iterations, "require_hold": not no_hold, "grasp_types": tuple(grasp_types) if grasp_types else None}
-    code = run_batch("synth", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _worker,
-                     {"units": units.value, "n": n, "want": want, "max_rounds": max_rounds, "seed": seed, "config": config, "keep_failed": keep_failed, "meshes": meshes,
-                      "cache_dir": str(out_dir / ".cache")},
-                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json))
-    raise typer.Exit(code)
+    raise typer.Exit(run("synth", inputs, n=n, want=want, max_rounds=max_rounds, seed=seed, method=method, iterations=iterations, grasp_types=grasp_types,
+                         no_hold=no_hold, keep_failed=keep_failed, meshes=meshes, units=units, out_dir=out_dir, force=force,
+                         skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json))

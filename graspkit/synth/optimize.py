@@ -129,6 +129,11 @@ class SynthResult:
     all_grasps: object | None = None  # every candidate, accepted or not, with an "accepted" metric
     rounds: int = 1  # rounds of candidates made (``synthesize_rounds``)
 
+    @property
+    def n_validated(self) -> int:
+        """Candidates that passed validation: the accepted ones plus the surplus ``synthesize_rounds`` left out."""
+        return self.n_accepted + self.reject_reasons.get("surplus", 0)
+
 
 def cap_types(types: list[str], keep: np.ndarray, score: np.ndarray, max_share: float) -> np.ndarray:
     """(N,) bool: ``keep`` with each grasp type limited to ``max_share`` of the kept grasps (at least one each), the
