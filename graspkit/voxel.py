@@ -174,3 +174,51 @@ def build_hierarchy(mesh: "trimesh.Trimesh", config: HierarchyConfig | None = No
         levels.append(Level(v, fc, vertex_normals(v, fc), vs))
     maps = [cKDTree(levels[i + 1].vertices).query(levels[i].vertices)[1].astype(np.int64) for i in range(len(levels) - 1)]
     return VoxelHierarchy(levels, maps, size, config)
+
+
+def voxel_clusters(points: np.ndarray, voxel_size: float) -> tuple[np.ndarray, int]:
+    """Voxel clustering of a point set, the point-cloud form of ``cluster_vertices`` (which needs faces): points in the
+    same cell of a grid of ``voxel_size`` metres (anchored at the points' minimum) form one cluster.
+
+    points : (P, 3) metres. Returns ``assign`` (P,) int64, each point's cluster in [0, M), and M. Clusters are numbered
+    in lexicographic order of their cells, so the result does not depend on the order of the points' rows beyond that.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if voxel_size <= 0:
+        raise InputError(f"voxel size must be positive, got {voxel_size}")
+    cells = np.floor((p - p.min(axis=0)) / voxel_size).astype(np.int64)
+    _, assign = np.unique(cells, axis=0, return_inverse=True)
+    assign = assign.reshape(-1).astype(np.int64)
+    return assign, int(assign.max()) + 1 if len(assign) else 0
+
+
+def point_hierarchy(points: np.ndarray, fractions: tuple[float, ...] = (1.0 / 16.0, 1.0 / 8.0), k: int = 16) -> dict:
+    """The voxel hierarchy {0, O/16, O/8} of a point cloud (levels: the points, then voxel clusters of the previous
+    level's cluster centres) with each level's ``k`` nearest neighbours, for the Mesh UFormer encoder.
+
+    points : (P, 3) metres. Returns {"assign": [(M_l,) int64 map level l -> l + 1], "knn": [(M_l, k) int64 within
+    level l, itself first], "sizes": [M_0 = P, M_1, ...]}. A level with fewer than ``k`` points repeats its
+    neighbours (every row still has ``k`` entries). The mapping is by voxel membership, the same as the nearest
+    coarse vertex for clusters whose centre lies in their own cell.
+    """
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(points, dtype=np.float64)
+    size = object_size(p)
+    levels, assigns = [p], []
+    for f in fractions:
+        a, m = voxel_clusters(levels[-1], f * size)
+        centres = np.zeros((m, 3))
+        np.add.at(centres, a, levels[-1])
+        centres /= np.bincount(a, minlength=m)[:, None]
+        assigns.append(a)
+        levels.append(centres)
+    knn = []
+    for lv in levels:
+        kk = min(k, len(lv))
+        _, idx = cKDTree(lv).query(lv, kk)
+        idx = np.asarray(idx, dtype=np.int64).reshape(len(lv), kk)
+        if kk < k:
+            idx = idx[:, np.arange(k) % kk]
+        knn.append(idx)
+    return {"assign": assigns, "knn": knn, "sizes": [len(lv) for lv in levels]}

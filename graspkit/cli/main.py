@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 
 from graspkit import __version__
-from graspkit.cli import contact, deform, doctor, eval, eval_deform, export, hand, info, render, sample, smooth, synth, synth_dataset, synth_deform, voxelize
+from graspkit.cli import contact, deform, doctor, eval, eval_deform, export, hand, info, render, sample, smooth, synth, synth_dataset, synth_deform, train, voxelize
 from graspkit.cli._batch import setup_logging
 
 app = typer.Typer(
@@ -48,6 +48,7 @@ app.command("synth")(synth.command)
 app.command("sample")(sample.command)
 app.command("synth-dataset")(synth_dataset.command)
 app.command("synth-deform")(synth_deform.command)
+app.add_typer(train.app, name="train")
 app.command("info")(info.command)
 app.command("doctor")(doctor.command)
 

@@ -1,22 +1,89 @@
-"""graspkit sample: N grasps per object, each validated (``graspkit synth --want N``, by grasp count instead of candidates)."""
+"""graspkit sample: K grasps per object from the learned sampler (DVQ-VAE-2 by default), or by synthesis."""
 
 from __future__ import annotations
 
-from typing import Annotated
+import logging
+import time
+from pathlib import Path
+from typing import Annotated, Optional
 
 import typer
 
+from graspkit.batch import BatchInput
 from graspkit.cli import _common as c
-from graspkit.cli.synth import GraspTypes, Iterations, Meshes, Method, NoHold, run
+from graspkit.cli._batch import run_batch, usage_error
+from graspkit.cli.synth import SUFFIX, GraspTypes, Iterations, Meshes, NoHold, run
+
+log = logging.getLogger("graspkit")
+#: Learned samplers (shipped weights of these names); the others are synthesis methods.
+LEARNED = ("dvqvae2", "dvqvae", "cvae")
+SYNTHESIS = ("close", "optimize")
+
+
+def _closed_mesh(item: BatchInput, units: str):
+    from graspkit.errors import MeshError
+    from graspkit.meshio import close_holes, load_mesh
+
+    lm = load_mesh(item.path, units=units)
+    mesh = lm.require_mesh()
+    repairs = list(lm.repairs)
+    if not lm.watertight:
+        mesh, holes = close_holes(mesh)
+        if not holes:
+            raise MeshError(f"{item.path}: not watertight, and its holes are not simple loops graspkit can close; sampling needs a closed "
+                            "object (its signed distance field): close it in your modelling tool")
+        repairs.append(f"closed {holes} hole(s) with a fan each")
+    return mesh, repairs
+
+
+def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
+    import numpy as np
+
+    from graspkit.learn.sampler import SampleConfig, sample_grasps, sample_validated
+    from graspkit.meshio import save_mesh
+    from graspkit.provenance import write_sidecar
+
+    t0 = time.perf_counter()
+    mesh, repairs = _closed_mesh(item, opts["units"])
+    cfg = SampleConfig(n=opts["n"], model=opts["model"], refine=opts["refine"], up=opts["up"], temperature=opts["temperature"], seed=opts["seed"])
+    counts = {}
+    if opts["validate"]:
+        res, counts = sample_validated(mesh, cfg, opts["max_rounds"])
+    else:
+        res = sample_grasps(mesh, cfg)
+    g = res.grasps
+    g.save(outputs[0])
+    if opts["meshes"] and len(g):
+        import torch
+
+        from graspkit.hand import HandModel
+
+        model = HandModel(dtype=torch.float64)
+        p = torch.as_tensor(g.params)
+        with torch.no_grad():
+            posed = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+        for i in range(len(g)):
+            save_mesh(model.to_trimesh(posed, i), outputs[0].with_name(outputs[0].name.replace(SUFFIX, f".hand_{i:03d}.ply")))
+    write_sidecar(outputs[0], [item.path], config=cfg, seed=opts["seed"], wall_time_s=time.perf_counter() - t0, command=opts["command"],
+                  extra={"mesh_repairs": repairs, "model": res.model, "seconds": res.seconds, **counts})
+    out = {"grasps": len(g), "from_below": int(np.sum(g.metrics.get("from_below", 0))), "s": round(res.seconds["total"], 2)}
+    if counts:
+        out.update(counts)
+    return out
 
 
 def command(
     inputs: c.Inputs,
-    n: Annotated[int, typer.Option("-n", help="Validated grasps wanted per object.", min=1)] = 20,
-    method: Method = "close",
-    batch: Annotated[int, typer.Option("--batch", help="Candidates per round.", min=1)] = 24,
-    max_rounds: Annotated[int, typer.Option("--max-rounds", help="The most rounds per object (fewer than -n grasps are written when they run out; an object with nothing validated after 10 rounds is given up).", min=1)] = 50,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the first round (round r uses seed + r).")] = 0,
+    n: Annotated[int, typer.Option("-n", help="Grasps per object.", min=1)] = 20,
+    method: Annotated[str, typer.Option("--method", help="dvqvae2 (the learned DVQ-VAE-2, default), dvqvae, cvae (learned); close, optimize (synthesis, each grasp validated, minutes per object).")] = "dvqvae2",
+    model: Annotated[Optional[str], typer.Option("--model", help="Learned methods: a .safetensors file of graspkit train grasp instead of the shipped weights.")] = None,
+    refine: Annotated[bool, typer.Option("--refine/--no-refine", help="Learned methods: approach and close each hand on the object's SDF (no physics).")] = True,
+    validate: Annotated[bool, typer.Option("--validate", help="Learned methods: keep only grasps that hold in the six-direction strict test, in rounds until -n hold.")] = False,
+    up: Annotated[str, typer.Option("--up", help="The asset's up axis (z or y): drop grasps that cup it from below (hand centroid in the lowest 15 %% of the height); none: any.")] = "none",
+    temperature: Annotated[float, typer.Option("--temperature", help="Learned methods: sampling temperature.", min=0.0)] = 1.0,
+    batch: Annotated[int, typer.Option("--batch", help="Synthesis: candidates per round.", min=1)] = 24,
+    max_rounds: Annotated[int, typer.Option("--max-rounds", help="The most rounds per object (--validate, or synthesis).", min=1)] = 50,
+    seed: Annotated[int, typer.Option("--seed", help="Seed (round r uses seed + r).")] = 0,
     iterations: Iterations = 300,
     grasp_types: GraspTypes = None,
     no_hold: NoHold = False,
@@ -29,10 +96,26 @@ def command(
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
-    """Sample -n validated grasps on each object (synthesis in rounds of --batch candidates), write OUT/NAME.grasps.json.
+    """Sample -n grasps on each object, write OUT/NAME.grasps.json.
 
-    The learned sampler of the paper is not part of this release; until it is, sampling is synthesis: every written
-    grasp passed penetration, contact and the six-direction hold test."""
-    raise typer.Exit(run("sample", inputs, n=batch, want=n, max_rounds=max_rounds, seed=seed, method=method, iterations=iterations, grasp_types=grasp_types,
-                         no_hold=no_hold, keep_failed=False, meshes=meshes, units=units, out_dir=out_dir, force=force,
-                         skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json))
+    By default the learned DVQ-VAE-2 draws them in one batched pass and refines them by approach and closing (seconds
+    per object); --validate keeps only grasps that hold in physics. --method close|optimize synthesizes validated
+    grasps instead (minutes per object)."""
+    if up not in ("z", "y", "none"):
+        raise usage_error(f"--up {up!r}: use z, y or none")
+    if method in SYNTHESIS:
+        if model or validate or up != "none":
+            raise usage_error("--model, --validate and --up are options of the learned methods (synthesis always validates)")
+        raise typer.Exit(run("sample", inputs, n=batch, want=n, max_rounds=max_rounds, seed=seed, method=method, iterations=iterations,
+                             grasp_types=grasp_types, no_hold=no_hold, keep_failed=False, meshes=meshes, units=units, out_dir=out_dir, force=force,
+                             skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json))
+    if method not in LEARNED:
+        raise usage_error(f"--method {method!r}: use {', '.join(LEARNED + SYNTHESIS)}")
+    if model is None or not str(model).endswith(".safetensors"):
+        model = model or method
+    from graspkit.meshio import MESH_SUFFIXES
+
+    raise typer.Exit(run_batch("sample", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _learned_worker,
+                               {"units": units.value, "n": n, "model": model, "refine": refine, "validate": validate, "up": up,
+                                "temperature": temperature, "max_rounds": max_rounds, "seed": seed, "meshes": meshes},
+                               **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json)))

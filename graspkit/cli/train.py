@@ -1,0 +1,101 @@
+"""graspkit train: train the learned models on graspkit's own datasets (``train grasp``: the grasp samplers)."""
+
+from __future__ import annotations
+
+import json
+import shlex
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from graspkit.cli._batch import err_console, usage_error
+
+app = typer.Typer(help="Train the learned models on graspkit's datasets (seeded, resumable: rerun the same command to resume).",
+                  no_args_is_help=True, context_settings={"help_option_names": ["-h", "--help"]})
+
+KINDS = ("dvqvae2", "dvqvae", "cvae")
+
+
+@app.command("grasp")
+def grasp(
+    model: Annotated[str, typer.Option("--model", help="dvqvae2 (Mesh UFormer object encoders), dvqvae (PointNet) or cvae (GraspCVAE).")] = "dvqvae2",
+    data: Annotated[Path, typer.Option("--data", help="A graspkit synth-dataset folder.")] = Path("data/grasps"),
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Run folder (checkpoint.pt, log.csv, model.safetensors, model.card.json); default graspkit-out/train/MODEL.")] = None,
+    epochs: Annotated[int, typer.Option("--epochs", help="Epochs of the VQ-VAE / CVAE (each training grasp once per epoch).", min=1)] = 14,
+    prior_epochs: Annotated[int, typer.Option("--prior-epochs", help="Epochs of the PixelCNN prior (DVQ-VAE).", min=0)] = 40,
+    batch: Annotated[int, typer.Option("--batch", help="Grasps per batch.", min=1)] = 64,
+    lr: Annotated[float, typer.Option("--lr", help="Adam learning rate (cosine decay to 1 %).")] = 1e-3,
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    threads: Annotated[int, typer.Option("--threads", help="Torch threads (0: torch's default).", min=0)] = 0,
+    max_objects: Annotated[Optional[int], typer.Option("--max-objects", help="Use only the first N objects with grasps (quick runs, tests).", min=1)] = None,
+    workers: Annotated[int, typer.Option("--workers", help="Processes rebuilding the objects the first time (cached after).", min=1)] = 2,
+    ship: Annotated[Optional[str], typer.Option("--ship", help="Also copy the weights and card to graspkit/assets/models/NAME.safetensors.")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
+) -> None:
+    """Train a grasp sampler on a grasp dataset, split by object (validation objects are never trained on); writes the
+    weights (safetensors) and a model card. Load them with graspkit sample --model RUN/model.safetensors."""
+    if model not in KINDS:
+        raise usage_error(f"--model {model!r}: use {', '.join(KINDS)}")
+    if not data.is_dir():
+        raise usage_error(f"--data {data}: no such folder; make one with graspkit synth-dataset {data}")
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from graspkit.errors import GraspkitError
+    from graspkit.learn.data import load_grasp_data
+    from graspkit.learn.grasp import GraspModelConfig
+    from graspkit.learn.train import TrainConfig, train_grasp
+    from graspkit.learn.weights import models_dir, save_weights
+
+    out = out or Path("graspkit-out") / "train" / model
+    cfg = TrainConfig(model=GraspModelConfig(kind=model), epochs=epochs, prior_epochs=prior_epochs if model != "cvae" else 0, batch=batch, lr=lr,
+                      seed=seed, threads=threads)
+    try:
+        ds = load_grasp_data(data, workers=workers, max_objects=max_objects)
+        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeRemainingColumn(),
+                      TextColumn("{task.fields[terms]}"), console=err_console, disable=quiet) as progress:
+            tasks: dict = {}
+
+            def report(stage, done, total, terms):
+                if stage not in tasks:
+                    tasks[stage] = progress.add_task(stage, total=total, terms="")
+                shown = " ".join(f"{k} {v:.3g}" for k, v in terms.items() if k in ("loss", "vertex", "contact", "penetration", "vq", "kl", "prior_ce"))
+                progress.update(tasks[stage], completed=done, terms=shown)
+
+            state = train_grasp(ds, cfg, out, progress=report)
+    except GraspkitError as exc:
+        err_console.print(f"[bold red]error:[/] {exc}")
+        raise typer.Exit(1) from exc
+    import torch
+
+    from graspkit import __version__
+    from graspkit.learn.weights import load_model  # noqa: F401 - the card below is read back by it
+
+    ck = torch.load(out / "checkpoint.pt", weights_only=True)
+    from graspkit.learn.grasp import build_model
+
+    net = build_model(cfg.model)
+    net.load_state_dict(ck["model"])
+    hist = state["history"]
+    val = [r for r in hist if r["split"] == "val" and r["stage"] == "vae"]
+    pval = [r for r in hist if r["split"] == "val" and r["stage"] == "prior"]
+    card = {
+        "model": model, "graspkit_version": __version__, "parameters": int(sum(p.numel() for p in net.parameters())),
+        "data": {"folder": str(data), "sha256": ds.data_hash, "grasps": int(len(ds.params)), "objects": len(ds.objects),
+                 "train_grasps": int(len(ds.grasp_rows("train"))), "val_grasps": int(len(ds.grasp_rows("val"))),
+                 "val_objects": int((ds.split == "val").sum()), "split": "by object: sha256('split:' + recipe_id) < 10 %",
+                 "recipe": "graspkit synth-dataset (graspkit.synth.objects.training_recipes); YCB objects never used"},
+        "command": "graspkit train " + shlex.join(sys.argv[sys.argv.index("grasp"):] if "grasp" in sys.argv else sys.argv[1:]),
+        "seed": seed, "epochs": epochs, "prior_epochs": cfg.prior_epochs, "training_seconds": round(state["seconds"], 1),
+        "machine": "2-core CPU (torch threads %d)" % (threads or torch.get_num_threads()),
+        "validation": {"final": val[-1] if val else None, "prior_final": pval[-1] if pval else None},
+        "config": json.loads(json.dumps(cfg.__dict__, default=lambda o: o.__dict__)),
+    }
+    path = save_weights(net, json.loads(json.dumps(cfg.__dict__, default=lambda o: o.__dict__)), out / "model.safetensors", card)
+    if ship:
+        save_weights(net, card["config"], models_dir() / f"{ship}.safetensors", card)
+    if not quiet:
+        v = card["validation"]["final"] or {}
+        err_console.print(f"{path}: {card['parameters']:,} parameters, {card['training_seconds']:.0f} s, validation loss {v.get('loss', float('nan')):.3f}")
+    raise typer.Exit(0)

@@ -1,0 +1,376 @@
+"""nn
+==
+
+Building blocks of the learned models, pure torch on the CPU:
+
+* ``PointNet``: shared per-point MLP and a max-pool (Qi et al. 2017; GraspTTA's and DVQ-VAE's object encoder, without
+  the T-Net, inputs here are seen under random rotations in training, and without BatchNorm, so a batch of one
+  object behaves as in training; a per-point LayerNorm cost as much as the layers themselves on the CPU).
+* ``VectorQuantizer``: a codebook with EMA updates, k-means initialisation from the first batch, dead-code restart
+  from batch vectors, and its perplexity and usage (``../shared/notes/learning.md`` section 5: the release's quantizer,
+  uniform init with no EMA or restart, collapses on small codebooks).
+* ``scatter_mean`` / ``gather``: the maps between hierarchy levels (``index_add_`` over a cluster index; torch-scatter
+  is not needed).
+* ``PointTransformerLayer`` and ``MeshUFormer``: DVQ-VAE-2's section III.D: attention over each point's K nearest
+  neighbours with the normal-guided position encoding e_ij = MLP(|p_ij|, theta_ij), theta_ij the angle between
+  p_ij = p_j - p_i and the normal n_i, attention softmax(q_i . (k_j + e_ij) / sqrt(d)), output MLP(sum a_ij (v_j + e_ij));
+  scatter-mean down the voxel hierarchy, gather up with skip connections.
+* ``GatedPixelCNN``: the autoregressive prior over a 3x3 grid of codebook indices (van den Oord et al. 2016, gated
+  vertical and horizontal stacks, class-conditional), with the release's bugs fixed: the conditioning tokens (column
+  0) are given, not sampled, and the vocabulary is the codebook size.
+
+Batches of point sets of different sizes are flattened: a level holds (P, C) rows of all samples, ``batch`` (P,) the
+sample of each row, and neighbour / cluster indices are global rows.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+
+def mlp(sizes: list[int], last_act: bool = False) -> nn.Sequential:
+    """Linear layers with ReLU between them (and after the last when ``last_act``)."""
+    layers: list[nn.Module] = []
+    for i, (a, b) in enumerate(zip(sizes, sizes[1:])):
+        layers.append(nn.Linear(a, b))
+        if i < len(sizes) - 2 or last_act:
+            layers.append(nn.ReLU())
+    return nn.Sequential(*layers)
+
+
+class PointNet(nn.Module):
+    """x (B, N, C_in) -> (B, C_out): per-point MLP ``widths`` with ReLU, max-pool, then a linear head."""
+
+    def __init__(self, c_in: int, widths: tuple[int, ...] = (64, 128, 256), c_out: int = 256):
+        super().__init__()
+        layers: list[nn.Module] = []
+        prev = c_in
+        for w in widths:
+            layers += [nn.Linear(prev, w), nn.ReLU()]
+            prev = w
+        self.point = nn.Sequential(*layers)
+        self.head = nn.Linear(prev, c_out)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.point(x).max(dim=1).values)
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Vector quantization
+
+
+@dataclass
+class QuantOut:
+    """quantized : (B, D) straight-through (the forward value of the code, the gradient of the input)
+    codes : (B, D) the chosen codebook vectors (no gradient to the encoder)
+    indices : (B,) int64
+    loss : () commitment loss, beta * mean ||z - sg(e)||^2
+    perplexity : () exp of the entropy of the batch's code usage (1: one code, K: all codes equally)
+    """
+
+    quantized: torch.Tensor
+    codes: torch.Tensor
+    indices: torch.Tensor
+    loss: torch.Tensor
+    perplexity: torch.Tensor
+
+
+class VectorQuantizer(nn.Module):
+    """A codebook of ``K`` vectors of dimension ``D`` learned by exponential moving averages (VQ-VAE-2).
+
+    The codebook term of the paper's L_h / L_o (||sg(z) - e||^2) is replaced by the EMA update, which moves each code
+    to the mean of the vectors assigned to it; the commitment term beta ||z - sg(e)||^2 stays (beta 0.25, the original
+    VQ-VAE's weight on it; the release swaps the two weights, ``paper-code.md`` section 4.1). On the first training
+    batch the codebook is initialised by k-means on the batch (``kmeans_iters`` Lloyd steps from K rows drawn with
+    replacement); a code whose EMA count (its mean uses per batch) falls below ``dead_threshold`` is restarted at a
+    random vector of the current batch (0.02 with decay 0.99: a code unused for about 300 steps; a uniform use of 128
+    codes by batches of 64 is 0.5 per code). Random draws use torch's global generator, so a seeded run is deterministic.
+    """
+
+    def __init__(self, K: int, D: int, decay: float = 0.99, beta: float = 0.25, eps: float = 1e-5, dead_threshold: float = 0.02,
+                 kmeans_iters: int = 10):
+        super().__init__()
+        self.K, self.D, self.decay, self.beta, self.eps = K, D, decay, beta, eps
+        self.dead_threshold, self.kmeans_iters = dead_threshold, kmeans_iters
+        self.register_buffer("embed", torch.randn(K, D) * 0.01)  # (K, D)
+        self.register_buffer("cluster_size", torch.ones(K))  # (K,) EMA counts
+        self.register_buffer("embed_avg", self.embed.clone())  # (K, D) EMA sums
+        self.register_buffer("initted", torch.zeros((), dtype=torch.bool))
+        self.register_buffer("restarts", torch.zeros((), dtype=torch.long))  # dead codes restarted so far
+
+    def distances(self, z: torch.Tensor) -> torch.Tensor:
+        """(B, K) squared distances of z (B, D) to the codes."""
+        return (z.pow(2).sum(1, keepdim=True) - 2 * z @ self.embed.T + self.embed.pow(2).sum(1)[None])
+
+    @torch.no_grad()
+    def _kmeans_init(self, z: torch.Tensor) -> None:
+        c = z[torch.randint(len(z), (self.K,))].clone()
+        for _ in range(self.kmeans_iters):
+            a = torch.cdist(z, c).argmin(1)
+            counts = torch.bincount(a, minlength=self.K).to(z.dtype)
+            sums = torch.zeros_like(c).index_add_(0, a, z)
+            c = torch.where(counts[:, None] > 0, sums / counts.clamp(min=1)[:, None], c)
+        self.embed.copy_(c)
+        self.embed_avg.copy_(c)
+        self.cluster_size.fill_(1.0)
+        self.initted.fill_(True)
+
+    @torch.no_grad()
+    def _ema_update(self, z: torch.Tensor, idx: torch.Tensor) -> None:
+        onehot = F.one_hot(idx, self.K).to(z.dtype)  # (B, K)
+        self.cluster_size.mul_(self.decay).add_(onehot.sum(0), alpha=1 - self.decay)
+        self.embed_avg.mul_(self.decay).add_(onehot.T @ z, alpha=1 - self.decay)
+        n = self.cluster_size.sum()
+        size = (self.cluster_size + self.eps) / (n + self.K * self.eps) * n
+        self.embed.copy_(self.embed_avg / size[:, None])
+        dead = self.cluster_size < self.dead_threshold
+        if dead.any():
+            k = int(dead.sum())
+            new = z[torch.randint(len(z), (k,))]
+            self.embed[dead] = new
+            self.embed_avg[dead] = new
+            self.cluster_size[dead] = 1.0
+            self.restarts.add_(k)
+
+    def lookup(self, indices: torch.Tensor) -> torch.Tensor:
+        """(..., D) the codes of (...) int64 indices."""
+        return self.embed[indices]
+
+    def forward(self, z: torch.Tensor) -> QuantOut:
+        zd = z.detach()
+        if self.training and not bool(self.initted):
+            self._kmeans_init(zd)
+        idx = self.distances(zd).argmin(1)
+        if self.training:
+            self._ema_update(zd, idx)
+            idx = self.distances(zd).argmin(1)
+        codes = self.embed[idx]
+        loss = self.beta * F.mse_loss(z, codes)
+        probs = torch.bincount(idx, minlength=self.K).to(z.dtype) / len(idx)
+        perplexity = torch.exp(-(probs * torch.log(probs + 1e-10)).sum())
+        return QuantOut(z + (codes - z).detach(), codes, idx, loss, perplexity)
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Hierarchy maps and the point transformer
+
+
+def scatter_mean(x: torch.Tensor, index: torch.Tensor, size: int) -> torch.Tensor:
+    """(size, C) mean of the rows of x (P, C) per target row ``index`` (P,) int64 (0 for targets nothing maps to)."""
+    out = torch.zeros(size, x.shape[1], dtype=x.dtype, device=x.device).index_add_(0, index, x)
+    count = torch.bincount(index, minlength=size).to(x.dtype).clamp(min=1)
+    return out / count[:, None]
+
+
+def gather(x: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """(P, C): each fine row takes the coarse row it maps to (x (M, C), index (P,) int64): the decoder's unpooling."""
+    return x[index]
+
+
+class PointTransformerLayer(nn.Module):
+    """One layer over each point's K nearest neighbours with the normal-guided position encoding (see module doc);
+    residual, LayerNorm, feed-forward.
+
+    feat (P, C), pos (P, 3) metres, normal (P, 3) unit, knn (P, K) int64 rows -> (P, C).
+    """
+
+    def __init__(self, dim: int, hidden: int | None = None, pe_scale: float = 100.0, dropout: float = 0.0):
+        super().__init__()
+        self.q, self.k, self.v = nn.Linear(dim, dim), nn.Linear(dim, dim), nn.Linear(dim, dim)
+        self.pe = mlp([2, 16, dim])
+        self.out = nn.Linear(dim, dim)
+        self.norm1, self.norm2 = nn.LayerNorm(dim), nn.LayerNorm(dim)
+        self.ff = mlp([dim, hidden or 2 * dim, dim])
+        self.drop = nn.Dropout(dropout)
+        self.pe_scale = pe_scale  # distances enter in cm: |p_ij| of neighbours is then of order 1
+
+    @staticmethod
+    def encoding_inputs(pos: torch.Tensor, normal: torch.Tensor, knn: torch.Tensor) -> torch.Tensor:
+        """(P, K, 2): |p_ij| (metres) and theta_ij, the angle between p_ij and n_i (radians; pi/2 for j = i). Both are
+        invariant to a rigid motion of the points with their normals."""
+        d = pos[knn] - pos[:, None]  # (P, K, 3)
+        r = d.norm(dim=-1)
+        cos = (d * normal[:, None]).sum(-1) / r.clamp(min=1e-9)
+        theta = torch.acos(cos.clamp(-1.0 + 1e-6, 1.0 - 1e-6))
+        return torch.stack([r, theta], dim=-1)
+
+    def forward(self, feat: torch.Tensor, pos: torch.Tensor, normal: torch.Tensor, knn: torch.Tensor) -> torch.Tensor:
+        enc = self.encoding_inputs(pos, normal, knn)
+        e = self.pe(torch.stack([enc[..., 0] * self.pe_scale, enc[..., 1]], dim=-1))  # (P, K, C)
+        q, k, v = self.q(feat), self.k(feat)[knn], self.v(feat)[knn]  # (P, C), (P, K, C), (P, K, C)
+        a = torch.softmax((q[:, None] * (k + e)).sum(-1) / math.sqrt(q.shape[-1]), dim=1)  # (P, K)
+        h = self.out((self.drop(a)[..., None] * (v + e)).sum(1))
+        feat = self.norm1(feat + h)
+        return self.norm2(feat + self.ff(feat))
+
+
+@dataclass
+class Hierarchy:
+    """A flattened batch of voxel hierarchies (see ``graspkit.voxel.point_hierarchy``).
+
+    pos[l] : (P_l, 3) metres; normal[l] : (P_l, 3); knn[l] : (P_l, K) global rows of level l
+    assign[l] : (P_l,) global rows of level l + 1; batch[l] : (P_l,) sample of each row; sizes : P_l per level
+    B : samples in the batch
+    """
+
+    pos: list
+    normal: list
+    knn: list
+    assign: list
+    batch: list
+    sizes: list
+    B: int
+
+    @classmethod
+    def collate(cls, points: torch.Tensor, normals: torch.Tensor, assigns: list[list], knns: list[list]) -> "Hierarchy":
+        """points / normals (B, N, 3) (level 0, already moved: e.g. rotated); assigns[b][l] (M_l,), knns[b][l]
+        (M_l, K) numpy or torch int64 per sample. Coarse positions are the scatter-mean of the finer level, coarse
+        normals the normalised mean of its normals."""
+        B, N = points.shape[:2]
+        L = len(knns[0])
+        pos, nrm = [points.reshape(B * N, 3)], [normals.reshape(B * N, 3)]
+        knn, assign, batch, sizes = [], [], [torch.arange(B).repeat_interleave(N)], [B * N]
+        counts = [[N] * B] + [[int(len(knns[b][lv])) for b in range(B)] for lv in range(1, L)]
+        offsets = [torch.tensor([0] + list(torch.tensor(c).cumsum(0)[:-1].tolist())) for c in counts]
+        for lv in range(L):
+            knn.append(torch.cat([torch.as_tensor(knns[b][lv]) + offsets[lv][b] for b in range(B)]))
+        for lv in range(L - 1):
+            a = torch.cat([torch.as_tensor(assigns[b][lv]) + offsets[lv + 1][b] for b in range(B)])
+            m = sum(counts[lv + 1])
+            assign.append(a)
+            pos.append(scatter_mean(pos[lv], a, m))
+            n = scatter_mean(nrm[lv], a, m)
+            nrm.append(n / n.norm(dim=1, keepdim=True).clamp(min=1e-9))
+            batch.append(torch.arange(B).repeat_interleave(torch.tensor(counts[lv + 1])))
+            sizes.append(m)
+        return cls(pos, nrm, knn, assign, batch, sizes, B)
+
+
+class MeshUFormer(nn.Module):
+    """The Mesh UFormer over a flattened hierarchy: per level ``depth`` point-transformer layers, scatter-mean down to
+    the next level (features widened by a linear map), and, with ``decode``, gather back up with the encoder's skip
+    features added and ``depth`` more layers per level.
+
+    forward(feat (P_0, C_in), hier) -> (per-point features (P_0, dims[0]) if decode else None,
+    global features (B, 2 * dims[-1]): max and mean over the coarsest level).
+    """
+
+    def __init__(self, c_in: int, dims: tuple[int, ...] = (64, 96, 128), depth: int = 1, decode: bool = False, dropout: float = 0.0):
+        super().__init__()
+        self.inp = nn.Linear(c_in, dims[0])
+        self.enc = nn.ModuleList([nn.ModuleList([PointTransformerLayer(d, dropout=dropout) for _ in range(depth)]) for d in dims])
+        self.down = nn.ModuleList([nn.Linear(a, b) for a, b in zip(dims, dims[1:])])
+        self.decode = decode
+        if decode:
+            self.up = nn.ModuleList([nn.Linear(b, a) for a, b in zip(dims, dims[1:])])
+            self.dec = nn.ModuleList([nn.ModuleList([PointTransformerLayer(d, dropout=dropout) for _ in range(depth)]) for d in dims[:-1]])
+
+    def forward(self, feat: torch.Tensor, hier: Hierarchy):
+        x = self.inp(feat)
+        skips = []
+        for lv, layers in enumerate(self.enc):
+            for layer in layers:
+                x = layer(x, hier.pos[lv], hier.normal[lv], hier.knn[lv])
+            skips.append(x)
+            if lv < len(self.down):
+                x = self.down[lv](scatter_mean(x, hier.assign[lv], hier.sizes[lv + 1]))
+        b = hier.batch[len(self.enc) - 1]
+        gmax = torch.full((hier.B, x.shape[1]), -torch.inf, dtype=x.dtype).scatter_reduce(0, b[:, None].expand_as(x), x, "amax")
+        gmean = scatter_mean(x, b, hier.B)
+        g = torch.cat([gmax, gmean], dim=1)
+        if not self.decode:
+            return None, g
+        for lv in range(len(self.enc) - 2, -1, -1):
+            x = gather(self.up[lv](x), hier.assign[lv]) + skips[lv]
+            for layer in self.dec[lv]:
+                x = layer(x, hier.pos[lv], hier.normal[lv], hier.knn[lv])
+        return x, g
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Gated PixelCNN prior
+
+
+class _GatedLayer(nn.Module):
+    """One gated layer with a vertical stack (the rows above) and a horizontal stack (the row to the left; the cell's
+    own input is excluded by ``mask_a`` in the first layer, its earlier features are seen from then on), the class
+    embedding added inside both gates."""
+
+    def __init__(self, dim: int, kernel: int, n_classes: int, mask_a: bool, residual: bool):
+        super().__init__()
+        self.dim, self.kernel, self.mask_a, self.residual = dim, kernel, mask_a, residual
+        k = kernel // 2
+        self.v_conv = nn.Conv2d(dim, 2 * dim, (k + 1, kernel), padding=(k, k))
+        self.v_to_h = nn.Conv2d(2 * dim, 2 * dim, 1)
+        self.h_conv = nn.Conv2d(dim, 2 * dim, (1, k + 1), padding=(0, k))
+        self.h_out = nn.Conv2d(dim, dim, 1)
+        self.cls = nn.Embedding(n_classes, 4 * dim)
+
+    @staticmethod
+    def _gate(x: torch.Tensor) -> torch.Tensor:
+        a, b = x.chunk(2, dim=1)
+        return torch.tanh(a) * torch.sigmoid(b)
+
+    def forward(self, xv: torch.Tensor, xh: torch.Tensor, label: torch.Tensor):
+        H, W = xv.shape[2:]
+        if self.mask_a:  # nothing of the current cell (or, in the vertical stack, its row) may leak in
+            self.v_conv.weight.data[:, :, -1].zero_()
+            self.h_conv.weight.data[:, :, :, -1].zero_()
+        c = self.cls(label)[:, :, None, None]
+        cv, ch = c.chunk(2, dim=1)
+        # the kernel's last row is row i; zeroed in the first layer, so the vertical stack sees rows < i only, and
+        # from then on rows < i of the inputs through its own row of the previous layer
+        v = self.v_conv(xv)[:, :, :H, :]
+        out_v = self._gate(v + cv)
+        h = self.h_conv(xh)[:, :, :, :W]  # columns <= j of row i (< j in the first layer)
+        out_h = self._gate(h + self.v_to_h(v) + ch)
+        out_h = self.h_out(out_h)
+        if self.residual:
+            out_h = out_h + xh
+        return out_v, out_h
+
+
+class GatedPixelCNN(nn.Module):
+    """Prior over a (H, W) grid of codebook indices in raster order, conditioned on a class label.
+
+    ``given`` (H, W) bool marks cells that are inputs, never predicted (DVQ-VAE's column 0, the object index repeated):
+    they are embedded with their own table. forward(grid (B, H, W) int64, label (B,) int64) -> logits (B, K, H, W);
+    the logits of cell (i, j) depend only on cells before it in raster order (tests check it).
+    """
+
+    def __init__(self, K: int, n_classes: int, grid: tuple[int, int] = (3, 3), dim: int = 64, layers: int = 6, kernel: int = 3,
+                 given: torch.Tensor | None = None):
+        super().__init__()
+        self.K, self.grid = K, grid
+        self.register_buffer("given", given if given is not None else torch.zeros(grid, dtype=torch.bool))
+        self.embed = nn.Embedding(K, dim)
+        self.embed_given = nn.Embedding(n_classes if given is not None else 1, dim)
+        self.layers = nn.ModuleList([_GatedLayer(dim, kernel, n_classes, mask_a=(i == 0), residual=(i > 0)) for i in range(layers)])
+        self.head = nn.Sequential(nn.Conv2d(dim, 4 * dim, 1), nn.ReLU(), nn.Conv2d(4 * dim, K, 1))
+
+    def forward(self, grid: torch.Tensor, label: torch.Tensor) -> torch.Tensor:
+        g = self.given[None]
+        x = torch.where(g[..., None], self.embed_given(grid.clamp(max=self.embed_given.num_embeddings - 1)), self.embed(grid.clamp(max=self.K - 1)))
+        x = x.permute(0, 3, 1, 2)  # (B, dim, H, W)
+        xv, xh = x, x
+        for layer in self.layers:
+            xv, xh = layer(xv, xh, label)
+        return self.head(xh)
+
+    @torch.no_grad()
+    def sample(self, given_grid: torch.Tensor, label: torch.Tensor, temperature: float = 1.0, generator: torch.Generator | None = None) -> torch.Tensor:
+        """(B, H, W) int64: the given cells of ``given_grid`` kept, every other cell drawn in raster order."""
+        grid = given_grid.clone()
+        H, W = self.grid
+        for i in range(H):
+            for j in range(W):
+                if self.given[i, j]:
+                    continue
+                logits = self.forward(grid, label)[:, :, i, j] / max(temperature, 1e-6)
+                grid[:, i, j] = torch.multinomial(torch.softmax(logits, dim=1), 1, generator=generator)[:, 0]
+        return grid

@@ -1,0 +1,202 @@
+"""sampler
+=======
+
+``sample_grasps``: K grasps of an object from a learned sampler in one batched forward pass, then (by default) a
+cheap, physics-free refinement and, for assets that stand upright, a filter that keeps grasps a person would lift the
+object with.
+
+* The object is centred on its bounding box (the frame the models were trained in), sampled into ``points`` surface
+  points with normals (seeded) and its voxel hierarchy; the grasps are moved back to the asset's own frame.
+* Refinement (``refine``): the synthesizer's approach and closing (``graspkit.synth.close.Closer``) started from the
+  learned hand: its bend opened to ``refine_open`` of itself (twist, spread and the thumb's opposition kept), backed
+  off along the palm normal until nothing is inside the object, moved in until it touches, then every joint closed
+  until its link presses ``squeeze_mm`` into the object. The object's signed distance grid is the only geometry it
+  queries: no physics.
+* Upright assets (``up`` "z" or "y"): grasps whose hand centroid lies in the lowest ``low_fraction`` of the object's
+  height (or below it) cup the base from below; a person lifts a carton by its side or top. ``oversample`` times as many
+  grasps are drawn and the first K that pass are kept (the rest, if too few pass, are the highest ones).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from graspkit.errors import InputError
+
+UP_AXES = {"z": 2, "y": 1}
+
+
+@dataclass
+class SampleConfig:
+    """How ``sample_grasps`` samples."""
+
+    #: Grasps wanted.
+    n: int = 20
+    #: Shipped model name or a .safetensors path.
+    model: str = "dvqvae2"
+    #: Refine by approach and closing on the object's SDF.
+    refine: bool = True
+    #: Pre-shape of the refinement: the learned bend scaled by this (0 flat, 1 the learned pose).
+    refine_open: float = 0.5
+    #: The refinement's squeeze, mm.
+    squeeze_mm: float = 1.0
+    #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
+    up: str = "none"
+    #: With ``up``: the lowest share of the height a hand centroid must be above.
+    low_fraction: float = 0.15
+    #: With ``up``: draws per wanted grasp.
+    oversample: int = 3
+    #: Sampling temperature of the prior (DVQ-VAE) or scale of the latent (CVAE).
+    temperature: float = 1.0
+    #: SDF grid resolution of the refinement.
+    sdf_resolution: int = 64
+    #: Surface points of the object (the models were trained on 1024).
+    points: int = 1024
+    #: Seed of the point sampling and of the draws.
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.up not in ("z", "y", "none"):
+            raise InputError(f"up axis must be z, y or none, not {self.up!r}")
+        if self.n < 1 or self.oversample < 1:
+            raise InputError(f"n and oversample must be at least 1, not {self.n} and {self.oversample}")
+
+
+@dataclass
+class SampleResult:
+    """grasps : GraspSet (K, 61) in the asset's frame; seconds : per stage; model : name, kind and card of the model."""
+
+    grasps: object
+    seconds: dict = field(default_factory=dict)
+    model: dict = field(default_factory=dict)
+
+
+_MODELS: dict = {}
+
+
+def get_model(spec: str):
+    """(model, config, card) of a shipped name or weights path, loaded once per process."""
+    from graspkit.learn.weights import load_model, resolve
+
+    key = str(resolve(spec).resolve())
+    if key not in _MODELS:
+        _MODELS[key] = load_model(spec)
+    return _MODELS[key]
+
+
+def low_grasps(hand_vertices: np.ndarray, obj_vertices: np.ndarray, up: str, low_fraction: float) -> np.ndarray:
+    """(K,) bool: hands (K, V, 3) whose centroid lies in the lowest ``low_fraction`` of the object's extent along
+    ``up`` ("z" or "y"), or below the object."""
+    ax = UP_AXES[up]
+    lo, hi = float(obj_vertices[:, ax].min()), float(obj_vertices[:, ax].max())
+    return hand_vertices.mean(1)[:, ax] < lo + low_fraction * (hi - lo)
+
+
+def refine_grasps(mesh, params: np.ndarray, model, cfg: SampleConfig, sdf=None) -> tuple[np.ndarray, dict]:
+    """Approach and closing from the learned hands (see the module docstring); params (K, 61) -> (K, 61), facts."""
+    from graspkit.synth.close import CloseConfig, Closer
+    from graspkit.synth.geometry import SDFGrid
+
+    if sdf is None:
+        sdf = SDFGrid.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), cfg.sdf_resolution, 0.05, dtype=model.v_template.dtype)
+    closer = Closer(model, CloseConfig(open_fraction=cfg.refine_open, open_fraction_power=cfg.refine_open, squeeze_mm=cfg.squeeze_mm))
+    # thumb opening 0: the thumb's CMC bend is scaled like every other joint's, no extra swing
+    return closer.close(sdf, params, ["precision"] * len(params), np.zeros(len(params)))
+
+
+def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> SampleResult:
+    """K grasps of a closed mesh (metres) from a learned sampler; see the module docstring."""
+    from graspkit.hand import HandModel, hand_model_info
+    from graspkit.hand.params import GraspSet
+    from graspkit.learn.data import DataConfig, object_cloud
+    from graspkit.learn.grasp import ObjectBatch
+    from graspkit.learn.weights import resolve
+
+    cfg = cfg or SampleConfig()
+    t0 = time.perf_counter()
+    net, tcfg, card = get_model(cfg.model)
+    kind = tcfg["model"]["kind"]
+    t_load = time.perf_counter() - t0
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    centre = (v.min(0) + v.max(0)) / 2
+    import trimesh
+
+    centred = trimesh.Trimesh(v - centre, np.asarray(mesh.faces), process=False)
+    cloud = object_cloud(centred, DataConfig(points=cfg.points), cfg.seed)
+    ob = ObjectBatch.from_clouds([cloud], need_hier=kind == "dvqvae2")
+    draws = cfg.n * (cfg.oversample if cfg.up != "none" else 1)
+    g = torch.Generator().manual_seed(cfg.seed)
+    t1 = time.perf_counter()
+    with torch.no_grad():
+        out = net.sample(ob, draws, generator=g, temperature=cfg.temperature)
+    params = out.params.double().numpy()
+    params[:, 58:61] += centre
+    t_sample = time.perf_counter() - t1
+    hand = HandModel(dtype=torch.float32)
+    facts = None
+    t2 = time.perf_counter()
+    if cfg.refine:
+        params, facts = refine_grasps(mesh, params, hand, cfg)
+    t_refine = time.perf_counter() - t2
+    keep = np.arange(len(params))
+    low = np.zeros(len(params), dtype=bool)
+    if cfg.up != "none":
+        p = torch.as_tensor(params, dtype=torch.float32)
+        with torch.no_grad():
+            hv = hand(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61]).vertices.numpy()
+        low = low_grasps(hv, v, cfg.up, cfg.low_fraction)
+        height = hv.mean(1)[:, UP_AXES[cfg.up]]
+        ok, bad = np.flatnonzero(~low), np.flatnonzero(low)
+        keep = np.concatenate([ok, bad[np.argsort(-height[bad])]])
+    keep = keep[:cfg.n]
+    metrics = {"from_below": low[keep].astype(np.float64)}
+    if facts is not None:
+        metrics["touching_links"] = facts["touching"][keep].sum(1).astype(np.float64)
+        metrics["approach_m"] = np.asarray(facts["approach_m"], dtype=np.float64)[keep]
+    grasps = GraspSet(params[keep], hand_model_info(hand), [""] * len(keep), metrics)
+    path = resolve(cfg.model)
+    info = {"name": cfg.model, "kind": kind, "weights": str(path), "card": card and {k: card.get(k) for k in ("model", "command", "seed", "epochs", "data")}}
+    return SampleResult(grasps, {"load": t_load, "sample": t_sample, "refine": t_refine, "total": time.perf_counter() - t0}, info)
+
+
+def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: str | None = None, progress=None) -> tuple[SampleResult, dict]:
+    """``sample_grasps`` in rounds (seeds seed, seed + 1, ...) keeping only grasps that hold in the ``strict``
+    six-direction test (``graspkit.metrics.simulate.strict_test``), until ``cfg.n`` hold or ``max_rounds`` are
+    spent. Returns the result (at most n grasps, ``holds[strict]`` in its metrics) and counts {"rounds", "drawn",
+    "held"}."""
+    from dataclasses import replace
+
+    from graspkit.cache import cache_dir as default_cache
+    from graspkit.hand import HandModel
+    from graspkit.hand.params import GraspSet
+    from graspkit.metrics.simulate import ObjectDecomposition, strict_test
+
+    t0 = time.perf_counter()
+    dec = ObjectDecomposition(np.asarray(mesh.vertices), np.asarray(mesh.faces), cache_dir or str(default_cache("vhacd")))
+    hand = HandModel(dtype=torch.float64)
+    faces = hand.faces.numpy()
+    kept_p, kept_m, drawn, r, first = [], [], 0, 0, None
+    while r < max_rounds and sum(len(p) for p in kept_p) < cfg.n:
+        res = sample_grasps(mesh, replace(cfg, seed=cfg.seed + r))
+        first = first or res
+        g = res.grasps
+        p = torch.as_tensor(g.params)
+        with torch.no_grad():
+            hv = hand(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61]).vertices.numpy()
+        ok = np.array([strict_test(hv[i], faces, dec, stop_early=True).holds for i in range(len(g))], dtype=bool)
+        kept_p.append(g.params[ok])
+        kept_m.append({k: np.asarray(v)[ok] for k, v in g.metrics.items()})
+        drawn += len(g)
+        r += 1
+        if progress:
+            progress(min(sum(len(q) for q in kept_p), cfg.n), cfg.n)
+    params = np.concatenate(kept_p)[:cfg.n]
+    metrics = {k: np.concatenate([m[k] for m in kept_m])[:cfg.n] for k in kept_m[0]}
+    metrics["holds[strict]"] = np.ones(len(params))
+    out = GraspSet(params, first.grasps.hand_model, [""] * len(params), metrics)
+    seconds = {"total": time.perf_counter() - t0}
+    return SampleResult(out, seconds, first.model), {"rounds": r, "drawn": drawn, "held": int(sum(len(q) for q in kept_p))}

@@ -1,0 +1,93 @@
+"""weights
+=======
+
+Shipped and user weights of the learned samplers: a ``.safetensors`` file (tensors only, no pickle) whose metadata
+holds the model's config as JSON, and a model card ``NAME.card.json`` beside it (data hash, command, seed, epochs,
+training time, validation losses, benchmark numbers). The shipped models live in ``graspkit/assets/models/``; a
+user's own (``graspkit train grasp ... -o RUN``, then ``RUN/model.safetensors``) loads the same way by path.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import torch
+
+from graspkit.errors import ModelAssetError
+
+FORMAT = "graspkit.grasp_sampler"
+FORMAT_VERSION = 1
+
+
+def models_dir() -> Path:
+    """``graspkit/assets/models`` (the shipped weights)."""
+    return Path(__file__).resolve().parent.parent / "assets" / "models"
+
+
+def card_path(weights: str | Path) -> Path:
+    p = Path(weights)
+    return p.with_name(p.name.removesuffix(".safetensors") + ".card.json")
+
+
+def save_weights(model, config: dict, path: str | Path, card: dict | None = None) -> Path:
+    """Write the model's parameters and buffers (float32) with ``config`` (a TrainConfig as a dict) in the metadata,
+    and ``card`` beside it when given. Returns the path."""
+    from safetensors.torch import save_file
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tensors = {k: v.detach().contiguous().clone() for k, v in model.state_dict().items()}
+    tensors = {k: (v.float() if v.is_floating_point() else v) for k, v in tensors.items()}
+    tmp = path.with_name(f".{path.name}.tmp")
+    save_file(tensors, str(tmp), metadata={"format": FORMAT, "format_version": str(FORMAT_VERSION), "config": json.dumps(config)})
+    tmp.replace(path)
+    if card is not None:
+        card_path(path).write_text(json.dumps(card, indent=2) + "\n")
+    return path
+
+
+def read_card(weights: str | Path) -> dict | None:
+    p = card_path(weights)
+    return json.loads(p.read_text()) if p.is_file() else None
+
+
+def resolve(spec: str) -> Path:
+    """A shipped model's name (``dvqvae2``, ``dvqvae``, ``cvae``) or a path to a ``.safetensors`` file."""
+    p = Path(spec)
+    if p.suffix == ".safetensors" or p.exists():
+        if not p.is_file():
+            raise ModelAssetError(f"{p}: no such weights file; give a .safetensors file written by graspkit train grasp")
+        return p
+    shipped = models_dir() / f"{spec}.safetensors"
+    if not shipped.is_file():
+        names = sorted(q.name.removesuffix(".safetensors") for q in models_dir().glob("*.safetensors")) if models_dir().is_dir() else []
+        raise ModelAssetError(f"no shipped model {spec!r} (shipped: {', '.join(names) or 'none'}); give a name or a .safetensors path")
+    return shipped
+
+
+def load_model(spec: str, hand=None):
+    """(model in eval mode, TrainConfig dict, card or None) of a shipped name or a weights path."""
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file, safe_open
+
+    from graspkit.learn.grasp import GraspModelConfig, build_model
+
+    path = resolve(spec)
+    try:
+        with safe_open(str(path), "pt") as f:
+            meta = f.metadata() or {}
+        tensors = load_file(str(path))
+    except (SafetensorError, OSError) as exc:
+        raise ModelAssetError(f"{path}: not a readable safetensors file ({exc})") from exc
+    if meta.get("format") != FORMAT:
+        raise ModelAssetError(f"{path}: not a graspkit grasp sampler (format {meta.get('format')!r})")
+    if int(meta.get("format_version", "0")) > FORMAT_VERSION:
+        raise ModelAssetError(f"{path}: written by a newer graspkit (format {meta['format_version']}); upgrade graspkit")
+    config = json.loads(meta["config"])
+    model = build_model(GraspModelConfig(**config["model"]), hand)
+    missing, unexpected = model.load_state_dict(tensors, strict=False)
+    if missing or unexpected:
+        raise ModelAssetError(f"{path}: weights do not fit the model of its config (missing {missing[:3]}, unexpected {unexpected[:3]})")
+    model.eval()
+    return model, config, read_card(path)
