@@ -4,7 +4,7 @@ and throughput, against the synthesis issue's targets. Prints JSON and a table.
     python benchmarks/bench_synth.py [OBJECT_OR_DIR ...] [--per-object 20] [--batch 24] [--max-rounds 6] [--workers 1]
         [-o OUT.json] [--grasps-dir DIR] [--no-reevaluate] [--card DATASET/dataset_card.json]
 
-Per object, ``graspkit.synth.optimize.synthesize_rounds`` runs rounds of ``--batch`` candidates (seeds seed, seed + 1,
+Per object, ``graspkit.synth.api.synthesize_rounds`` runs rounds of ``--batch`` candidates (seeds seed, seed + 1,
 ...) until ``--per-object`` grasps are validated or ``--max-rounds`` is spent (``graspkit synth -n BATCH --want
 PER_OBJECT``); the metrics are those of the first ``--per-object`` validated grasps. Those are written to
 ``--grasps-dir`` and read back through the evaluator (``graspkit.evaluate``, what ``graspkit eval`` runs: every hand
@@ -47,7 +47,7 @@ def _objects(args: list[str]) -> list[Path]:
 def run_object(path: Path, per_object: int, batch: int, max_rounds: int, seed: int, cache_dir: str, grasps_dir: Path | None = None) -> dict:
     from graspkit.meshio import load_mesh
     from graspkit.metrics.diversity import kmeans_diversity
-    from graspkit.synth.optimize import synthesize_rounds
+    from graspkit.synth.api import synthesize_rounds
 
     mesh = load_mesh(path, units="auto").require_mesh()
     t0 = time.perf_counter()

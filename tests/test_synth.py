@@ -10,21 +10,12 @@ import trimesh
 from graspkit.errors import InputError
 from graspkit.hand import HandModel
 from graspkit.hand.anatomy import limit_violation
+from graspkit.synth.api import SynthConfig, synthesize
 from graspkit.synth.close import angles_to_hand_pose
 from graspkit.synth.geometry import CapsuleProxy, SDFGrid
 from graspkit.synth.init import InitConfig, initial_placements
-from graspkit.synth.optimize import (
-    SynthConfig,
-    _Problem,
-    contact_distance,
-    force_closure,
-    inside_depth,
-    optimise,
-    pose_prior,
-    self_penetration,
-    synthesize,
-    types_for_object,
-)
+from graspkit.synth.optimize import _Problem, contact_distance, force_closure, inside_depth, optimise, pose_prior, self_penetration
+from graspkit.synth.types import types_for_object
 
 
 def test_contact_distance_smooth_l1():
@@ -141,7 +132,7 @@ def test_synthesize_by_optimisation_still_runs(tmp_path):
 
 
 def test_type_cap_keeps_the_best_of_a_dominant_type():
-    from graspkit.synth.optimize import cap_types
+    from graspkit.synth.api import cap_types
 
     types = ["pinch"] * 6 + ["tripod"] * 2
     keep = np.ones(8, dtype=bool)
@@ -153,7 +144,7 @@ def test_type_cap_keeps_the_best_of_a_dominant_type():
 
 
 def test_synthesize_rounds_stops_once_enough_are_validated(tmp_path):
-    from graspkit.synth.optimize import synthesize_rounds
+    from graspkit.synth.api import synthesize_rounds
 
     box = trimesh.creation.box((0.03, 0.05, 0.09))
     cfg = SynthConfig(require_hold=False)
@@ -173,7 +164,7 @@ def test_synthesize_rounds_stops_once_enough_are_validated(tmp_path):
 
 
 def test_synthesize_rounds_gives_up_on_an_object_no_hand_holds(tmp_path):
-    from graspkit.synth.optimize import synthesize_rounds
+    from graspkit.synth.api import synthesize_rounds
 
     wall = trimesh.creation.box((0.4, 0.4, 0.3))  # no chord a hand spans: every round validates nothing
     res = synthesize_rounds(wall, 1, 2, 50, config=SynthConfig(require_hold=False), cache_dir=str(tmp_path), patience=3)

@@ -7,7 +7,24 @@ from typing import Annotated
 import typer
 
 from graspkit import __version__
-from graspkit.cli import contact, deform, doctor, eval, eval_deform, export, hand, info, render, sample, smooth, synth, synth_dataset, synth_deform, train, voxelize
+from graspkit.cli import (
+    contact,
+    deform,
+    doctor,
+    eval,
+    eval_deform,
+    export,
+    hand,
+    info,
+    render,
+    sample,
+    smooth,
+    synth,
+    synth_dataset,
+    synth_deform,
+    train,
+    voxelize,
+)
 from graspkit.cli._batch import setup_logging
 
 app = typer.Typer(

@@ -23,7 +23,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     from graspkit.errors import MeshError
     from graspkit.meshio import close_holes, load_mesh, save_mesh
     from graspkit.provenance import write_sidecar
-    from graspkit.synth.optimize import SynthConfig, synthesize, synthesize_rounds
+    from graspkit.synth.api import SynthConfig, synthesize, synthesize_rounds
 
     t0 = time.perf_counter()
     lm = load_mesh(item.path, units=opts["units"])
@@ -81,7 +81,7 @@ def run(name: str, inputs, *, n: int, want: int | None, max_rounds: int, seed: i
     """Check the options and run ``_worker`` over the inputs as the batch ``name``; returns the exit code."""
     from graspkit.meshio import MESH_SUFFIXES
     from graspkit.synth import METHODS
-    from graspkit.synth.optimize import TYPE_CONTACTS
+    from graspkit.synth.types import TYPE_CONTACTS
 
     bad = [t for t in grasp_types or [] if t not in TYPE_CONTACTS]
     if bad:

@@ -30,15 +30,17 @@ from graspkit.errors import InputError
 log = logging.getLogger("graspkit")
 
 #: Bump when what the cache holds changes.
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 @dataclass
 class DataConfig:
     """How the training set is made from a grasp dataset."""
 
-    #: Surface points per object (the encoders' input).
+    #: Surface points per object (the contact and penetration losses' object).
     points: int = 1024
+    #: The first this many of them are the encoders' input (and carry the voxel hierarchy).
+    encoder_points: int = 512
     #: Ground-truth contact: object points within this distance of the hand's vertices, mm.
     contact_mm: float = 5.0
     #: Share of objects held out for validation (by a hash of their recipe id).
@@ -53,9 +55,10 @@ class DataConfig:
 class ObjectCloud:
     """One object's encoder input, metres, in its own frame (centred on its bounding box).
 
-    points : (N, 3) float32 surface points
+    points : (N, 3) float32 surface points (a uniform random order: any prefix is a uniform subsample)
     normals : (N, 3) float32 unit outward normals
-    assign : [(M_l,) int64] voxel-cluster map of level l to level l + 1 (level 0: the points)
+    assign : [(M_l,) int64] voxel-cluster map of level l to level l + 1 (level 0: the first M_0 points, the encoders'
+        input)
     knn : [(M_l, K) int64] K nearest neighbours within each level
     """
 
@@ -114,7 +117,7 @@ def object_cloud(mesh, cfg: DataConfig, seed: int) -> ObjectCloud:
 
     pts, face = trimesh.sample.sample_surface(mesh, cfg.points, seed=seed)
     normals = np.asarray(mesh.face_normals)[face]
-    hier = point_hierarchy(pts, k=cfg.knn)
+    hier = point_hierarchy(pts[:cfg.encoder_points], k=cfg.knn)
     return ObjectCloud(pts.astype(np.float32), normals.astype(np.float32), hier["assign"], hier["knn"])
 
 

@@ -6,7 +6,7 @@ The learned grasp samplers, on graspkit's hand (MANO's layout; ``graspkit.hand.H
 * ``DVQVAE`` (``kind="dvqvae2"`` with Mesh UFormer object encoders, ``kind="dvqvae"`` with PointNets, the conference
   version and the paper's ablation): two object encoders give a type feature z_t (quantized to an index of a K=128
   codebook, the prior's condition; the decoder gets z_t itself, as the paper and the release do) and a pose feature
-  z_p; six part encoders (palm and five fingers, the hand asset's own part labels) over the centred hand vertices,
+  z_p; six part encoders (palm and five fingers, the hand asset's own part labels) over the hand vertices,
   each quantized by its own K=128 codebook; the posture decoder maps [codes, z_t] to betas and hand_pose, corrected by
   the skeletal gate ``pose + G(theta) * T(pose)`` (eq. 5-7; G a sigmoid, so bounded in (0, 1); T a one-layer
   transformer over the 15 joints' axis-angles; theta the interior angles at the 15 finger joints); the hand posed at
@@ -31,6 +31,20 @@ Where this departs from the paper, and why:
   needs normals, and the PointNet gets the same input so the ablation compares encoders, not inputs.
 * The part encoders and the re-encoder are PointNets in both variants (the paper allows either): a part holds 200-300
   vertices, and a transformer there would double the CPU training time.
+* The position decoder sees the part codes beside sg(z_h) and z_p. Without them it sees only the articulation and
+  the object, and on graspkit's data (several grasps of one articulation around each object, from every side) it
+  predicted the mean placement: the position loss stayed at 60 (about 7 cm of transl error) through the first epoch
+  of DVQ-VAE while the vertex loss fell. The part encoders see the hand in the object's frame, so the codes carry its
+  placement; the re-encoded posture still enters with its gradient stopped, as eq. (8) has it.
+* The part encoders see the hand in the object's frame, not centred on its mean (the paper centres it so the posture
+  path learns no position). Centred, the codes carry no placement, and the position stage must infer the hand's
+  place around the object from the object feature and the articulation alone, an ill-posed regression on graspkit's
+  data, where one articulation grasps an object from every side; while the placement was wrong, the decoder shrank
+  and contorted the hands to lower the vertex error (posture MSE 0.3 -> 5 in a short run on 100 objects).
+* L_v has a second part on the hands posed at the identity (the posture stage alone against the ground truth's
+  betas and hand_pose at the identity), so the articulation is learnt from vertices whatever the placement's error.
+* The contact and penetration terms are ramped in over the first ``contact_warmup`` of the steps (GraspTTA switches
+  its contact term on at epoch 5): early reconstructions lie anywhere, and these terms then fold the fingers away.
 * L_m (the contact-map consistency term) is left out: built from booleans it has zero gradient (``paper-code.md``
   section 7.5), and L_c already pulls the hand's contact prior to the ground-truth contact points.
 * L_p penalises hand points inside the object (the paper's direction; the release penalises object points inside the
@@ -156,12 +170,14 @@ def joint_angles(keypoints: torch.Tensor) -> torch.Tensor:
 
 @dataclass
 class ObjectBatch:
-    """Encoder input: points / normals (B, N, 3) metres in the object frame; ``hier`` the flattened voxel hierarchy
-    (Mesh UFormer encoders only)."""
+    """Encoder input: points / normals (B, M, 3) metres in the object frame; ``hier`` the flattened voxel hierarchy
+    (Mesh UFormer encoders only); surface / surface_normals (B, N, 3) the whole point cloud (N >= M; the losses')."""
 
     points: torch.Tensor
     normals: torch.Tensor
     hier: Hierarchy | None = None
+    surface: torch.Tensor | None = None
+    surface_normals: torch.Tensor | None = None
 
     @classmethod
     def from_clouds(cls, clouds: list, R: torch.Tensor | None = None, need_hier: bool = True) -> "ObjectBatch":
@@ -170,8 +186,10 @@ class ObjectBatch:
         n = torch.as_tensor(np.stack([c.normals for c in clouds]))
         if R is not None:
             p, n = p @ R.transpose(1, 2), n @ R.transpose(1, 2)
-        hier = Hierarchy.collate(p, n, [c.assign for c in clouds], [c.knn for c in clouds]) if need_hier else None
-        return cls(p, n, hier)
+        m = len(clouds[0].knn[0])
+        pe, ne = p[:, :m].contiguous(), n[:, :m].contiguous()
+        hier = Hierarchy.collate(pe, ne, [c.assign for c in clouds], [c.knn for c in clouds]) if need_hier else None
+        return cls(pe, ne, hier, p, n)
 
 
 class ObjectEncoder(nn.Module):
@@ -268,7 +286,7 @@ class DVQVAE(_Decoder):
         self.vq_parts = nn.ModuleList([VectorQuantizer(cfg.K, cfg.code_dim) for _ in range(6)])
         self.dec_posture = mlp([6 * cfg.code_dim + cfg.type_dim, cfg.hidden, cfg.hidden, 55])
         self.enc_recon = PointNet(3, (64, 128), cfg.hand_dim)
-        self.dec_position = mlp([cfg.hand_dim + cfg.pose_dim, cfg.hidden, 128, 9])
+        self.dec_position = mlp([cfg.hand_dim + cfg.pose_dim + 6 * cfg.code_dim, cfg.hidden, 128, 9])
         given = torch.zeros(3, 3, dtype=torch.bool)
         given[:, 0] = True
         self.prior = GatedPixelCNN(cfg.K, cfg.K, (3, 3), cfg.prior_dim, cfg.prior_layers, given=given)
@@ -279,9 +297,9 @@ class DVQVAE(_Decoder):
         return {"z_t": z_t, "z_p": z_p, "obj_index": q.indices, "obj_loss": q.loss, "obj_perplexity": q.perplexity}
 
     def encode_hand(self, vertices: torch.Tensor) -> list:
-        """Per part a QuantOut of the (B, V, 3) hand vertices, centred on their mean (the paper: so the posture path
-        learns no position)."""
-        v = (vertices - vertices.mean(1, keepdim=True)) * XYZ_SCALE
+        """Per part a QuantOut of the (B, V, 3) hand vertices in the object's frame (not centred: see the module
+        docstring)."""
+        v = vertices * XYZ_SCALE
         return [vq(enc(v[:, ids])) for enc, vq, ids in zip(self.enc_parts, self.vq_parts, self.part_ids)]
 
     def decode(self, codes: torch.Tensor, z_t: torch.Tensor, z_p: torch.Tensor) -> GraspOut:
@@ -294,10 +312,11 @@ class DVQVAE(_Decoder):
         ident = self.hand_at_identity(betas, pose)
         j0 = ident.joints[:, 0]
         z_h = self.enc_recon(((ident.vertices - j0[:, None]).detach() * XYZ_SCALE)[:, self.sub_ids])  # sg(z_h)
-        pos = self.dec_position(torch.cat([z_h, z_p], dim=1))
+        pos = self.dec_position(torch.cat([z_h, z_p, codes.reshape(len(codes), -1)], dim=1))
         R, t = rot6d_to_matrix(pos[:, :6]), pos[:, 6:9] * TRANSL_SCALE
         v = self.place(ident.vertices, j0, R, t)
-        return GraspOut(self.to_params(betas, pose, R, t), v, R, {"posture": torch.cat([betas, pose], 1), "transl": t, "gate": gate})
+        return GraspOut(self.to_params(betas, pose, R, t), v, R, {"posture": torch.cat([betas, pose], 1), "transl": t, "gate": gate,
+                                                                  "v_id": ident.vertices})
 
     def forward(self, ob: ObjectBatch, hand_vertices: torch.Tensor, obj_of: torch.Tensor) -> tuple[GraspOut, dict]:
         """ob: B_o objects; hand_vertices (B, V, 3) ground-truth hands; obj_of (B,) int64 the object of each grasp."""
@@ -354,7 +373,7 @@ class GraspCVAE(_Decoder):
         R, t = rot6d_to_matrix(out[:, 55:61]), out[:, 61:64] * TRANSL_SCALE
         ident = self.hand_at_identity(betas, pose)
         v = self.place(ident.vertices, ident.joints[:, 0], R, t)
-        return GraspOut(self.to_params(betas, pose, R, t), v, R, {"posture": out[:, :55], "transl": t})
+        return GraspOut(self.to_params(betas, pose, R, t), v, R, {"posture": out[:, :55], "transl": t, "v_id": ident.vertices})
 
     def forward(self, ob: ObjectBatch, hand_vertices: torch.Tensor, obj_of: torch.Tensor) -> tuple[GraspOut, dict]:
         f_obj = self.enc_obj(ob)[obj_of]
@@ -385,8 +404,8 @@ class LossWeights:
 
     #: L_E: commitment of part and object codes.
     vq: float = 1.0
-    #: L_posture, MSE on betas and hand_pose (the paper's lambda_h).
-    posture: float = 0.1
+    #: L_posture, MSE on betas and hand_pose (the paper's lambda_h; larger here: the paper's L_v is in metres).
+    posture: float = 10.0
     #: L_position, MSE on the rotation matrix entries and on transl (cm).
     position: float = 1.0
     #: L_v, mean squared vertex error (cm^2).
@@ -423,22 +442,25 @@ def contact_loss(prior_pts: torch.Tensor, obj_pts: torch.Tensor, contact: torch.
 
 
 def grasp_losses(model, out: GraspOut, extra: dict, gt_params: torch.Tensor, gt_vertices: torch.Tensor, ob: ObjectBatch, obj_of: torch.Tensor,
-                 contact: torch.Tensor, w: LossWeights, kl_scale: float = 1.0) -> dict[str, torch.Tensor]:
+                 contact: torch.Tensor, w: LossWeights, kl_scale: float = 1.0, contact_scale: float = 1.0) -> dict[str, torch.Tensor]:
     """Every term (batch means) and their weighted sum "loss"; ``obj_of`` (B,) the object of ``ob`` of each grasp."""
     from graspkit.hand.lbs import axis_angle_to_matrix
 
-    pts, nrm = ob.points[obj_of], ob.normals[obj_of]
+    pts = (ob.surface if ob.surface is not None else ob.points)[obj_of]
+    nrm = (ob.surface_normals if ob.surface_normals is not None else ob.normals)[obj_of]
 
     gt_post = torch.cat([gt_params[:, :10], gt_params[:, 13:58]], 1)
+    with torch.no_grad():
+        gt_id = model.hand_at_identity(gt_params[:, :10], gt_params[:, 13:58]).vertices  # (B, V, 3) ground truth at the identity
     terms = {
         "posture": F.mse_loss(out.aux["posture"], gt_post),
         "position": F.mse_loss(out.R, axis_angle_to_matrix(gt_params[:, 10:13])) + F.mse_loss(out.aux["transl"] * 100.0, gt_params[:, 58:61] * 100.0),
-        "vertex": ((out.vertices - gt_vertices) * 100.0).pow(2).sum(-1).mean(),
+        "vertex": ((out.vertices - gt_vertices) * 100.0).pow(2).sum(-1).mean() + ((out.aux["v_id"] - gt_id) * 100.0).pow(2).sum(-1).mean(),
         "contact": contact_loss(out.vertices[:, model.prior_ids], pts, contact).mean(),
-        "penetration": penetration_loss(out.vertices[:, model.sub_ids], pts, nrm).mean(),
+        "penetration": penetration_loss(out.vertices[:, model.sub_ids[::2]], pts, nrm).mean(),  # every 4th vertex
     }
-    loss = w.posture * terms["posture"] + w.position * terms["position"] + w.vertex * terms["vertex"] + w.contact * terms["contact"] \
-        + w.penetration * terms["penetration"]
+    loss = w.posture * terms["posture"] + w.position * terms["position"] + w.vertex * terms["vertex"] \
+        + contact_scale * (w.contact * terms["contact"] + w.penetration * terms["penetration"])
     if "loss_vq" in extra:
         terms["vq"] = extra["loss_vq"]
         loss = loss + w.vq * terms["vq"]

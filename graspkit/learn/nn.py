@@ -88,11 +88,12 @@ class VectorQuantizer(nn.Module):
     VQ-VAE's weight on it; the release swaps the two weights, ``paper-code.md`` section 4.1). On the first training
     batch the codebook is initialised by k-means on the batch (``kmeans_iters`` Lloyd steps from K rows drawn with
     replacement); a code whose EMA count (its mean uses per batch) falls below ``dead_threshold`` is restarted at a
-    random vector of the current batch (0.02 with decay 0.99: a code unused for about 300 steps; a uniform use of 128
-    codes by batches of 64 is 0.5 per code). Random draws use torch's global generator, so a seeded run is deterministic.
+    jittered vector of the current batch. The counts are shares of a batch: a uniform use of 128 codes is 0.008 per
+    code; 0.002 with decay 0.99 restarts a code used once in a batch about 140 steps after its last use. Random draws
+    use torch's global generator, so a seeded run is deterministic.
     """
 
-    def __init__(self, K: int, D: int, decay: float = 0.99, beta: float = 0.25, eps: float = 1e-5, dead_threshold: float = 0.02,
+    def __init__(self, K: int, D: int, decay: float = 0.99, beta: float = 0.25, eps: float = 1e-5, dead_threshold: float = 0.002,
                  kmeans_iters: int = 10):
         super().__init__()
         self.K, self.D, self.decay, self.beta, self.eps = K, D, decay, beta, eps
@@ -115,26 +116,29 @@ class VectorQuantizer(nn.Module):
             counts = torch.bincount(a, minlength=self.K).to(z.dtype)
             sums = torch.zeros_like(c).index_add_(0, a, z)
             c = torch.where(counts[:, None] > 0, sums / counts.clamp(min=1)[:, None], c)
+        counts = torch.bincount(torch.cdist(z, c).argmin(1), minlength=self.K).to(z.dtype)
         self.embed.copy_(c)
-        self.embed_avg.copy_(c)
-        self.cluster_size.fill_(1.0)
+        self.cluster_size.copy_(counts / len(z))  # the share each code took: unused ones restart at once
+        self.embed_avg.copy_(c * self.cluster_size[:, None])
         self.initted.fill_(True)
 
     @torch.no_grad()
     def _ema_update(self, z: torch.Tensor, idx: torch.Tensor) -> None:
         onehot = F.one_hot(idx, self.K).to(z.dtype)  # (B, K)
-        self.cluster_size.mul_(self.decay).add_(onehot.sum(0), alpha=1 - self.decay)
-        self.embed_avg.mul_(self.decay).add_(onehot.T @ z, alpha=1 - self.decay)
+        self.cluster_size.mul_(self.decay).add_(onehot.mean(0), alpha=1 - self.decay)  # (K,) share of the batch
+        self.embed_avg.mul_(self.decay).add_(onehot.T @ z / len(z), alpha=1 - self.decay)
         n = self.cluster_size.sum()
         size = (self.cluster_size + self.eps) / (n + self.K * self.eps) * n
         self.embed.copy_(self.embed_avg / size[:, None])
         dead = self.cluster_size < self.dead_threshold
         if dead.any():
             k = int(dead.sum())
-            new = z[torch.randint(len(z), (k,))]
+            # batch vectors, jittered by a tenth of the batch's spread so restarted copies of one vector separate
+            new = z[torch.randint(len(z), (k,))] + 0.1 * z.std(0, keepdim=True) * torch.randn(k, z.shape[1], dtype=z.dtype)
+            share = 1.0 / len(z)  # as if used once in a batch
             self.embed[dead] = new
-            self.embed_avg[dead] = new
-            self.cluster_size[dead] = 1.0
+            self.embed_avg[dead] = new * share
+            self.cluster_size[dead] = share
             self.restarts.add_(k)
 
     def lookup(self, indices: torch.Tensor) -> torch.Tensor:

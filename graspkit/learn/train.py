@@ -50,6 +50,8 @@ class TrainConfig:
     lr_final: float = 0.01
     #: KL weight warm-up (CVAE): the share of the steps over which it rises linearly from 0.
     kl_warmup: float = 0.2
+    #: Contact and penetration terms: the share of the steps over which they rise linearly from 0.
+    contact_warmup: float = 0.3
     #: Stage 2 (prior): epochs, rotations per training grasp, batch, learning rate.
     prior_epochs: int = 40
     prior_rotations: int = 4
@@ -226,7 +228,8 @@ def train_grasp(data, cfg: TrainConfig, run_dir: str | Path, progress=None, resu
             ob, obj_of, p, gv, contact = make_batch(data, chunks, R, hand, need_hier)
             out, extra = model(ob, gv, obj_of)
             kl_scale = min(1.0, step / max(cfg.kl_warmup * total, 1))
-            terms = grasp_losses(model, out, extra, p, gv, ob, obj_of, contact, cfg.weights, kl_scale)
+            c_scale = min(1.0, step / max(cfg.contact_warmup * total, 1))
+            terms = grasp_losses(model, out, extra, p, gv, ob, obj_of, contact, cfg.weights, kl_scale, c_scale)
             opt.zero_grad(set_to_none=True)
             terms["loss"].backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)

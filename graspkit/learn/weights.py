@@ -12,8 +12,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import torch
-
 from graspkit.errors import ModelAssetError
 
 FORMAT = "graspkit.grasp_sampler"

@@ -37,8 +37,10 @@ import torch
 
 from graspkit.errors import InputError
 from graspkit.hand.anatomy import pose_to_angles
-from graspkit.hand.asset import FINGER_JOINTS, FINGERS
+from graspkit.hand.asset import FINGER_JOINTS
 from graspkit.hand.lbs import axis_angle_to_matrix
+from graspkit.synth.geometry import finger_pads
+from graspkit.synth.types import TYPE_CONTACTS
 
 #: Grasp types that hold the object against the palm (placed palm-first, closed from flat fingers).
 POWER_TYPES = ("medium_wrap", "power_sphere", "large_diameter")
@@ -64,20 +66,6 @@ def bent_angles(hand_pose: torch.Tensor, fraction: torch.Tensor, frames: np.ndar
     ang[..., 2] = ang[..., 2] * fraction
     ang[..., THUMB_CMC, 2] = thumb_open_rad + (cmc - thumb_open_rad) * fraction[..., 0]
     return ang
-
-
-def finger_pads(model) -> dict[str, np.ndarray]:
-    """Contact-prior vertex ids on the distal pad of each finger (FINGERS names; all of a finger's prior vertices
-    where its distal phalanx has none), and the palm's under "palm"."""
-    a = model.asset
-    dom, prior = np.asarray(a.weights).argmax(1), np.asarray(a.contact_prior)
-    pads = {}
-    for k, f in enumerate(FINGERS):
-        own = prior[a.parts[prior] == k + 1]
-        distal = own[dom[own] == FINGER_JOINTS[f][2]]
-        pads[f] = distal if len(distal) else own
-    pads["palm"] = prior[a.parts[prior] == 0]
-    return pads
 
 
 @dataclass
@@ -346,8 +334,6 @@ def span_table(model, types, fractions, thumb_open_rad: float = 0.0) -> dict[str
     """Per grasp type and bend fraction (F,), in the hand's frame (no global rotation or translation), metres:
     ``width`` (F,) thumb pad to the other fingers' pads, ``axis`` (F, 3) unit thumb -> fingers, ``centre`` (F, 3) their
     midpoint, ``palm`` (F, 3) the palm pads' centroid."""
-    from graspkit.synth.optimize import TYPE_CONTACTS
-
     a = model.asset
     pads = finger_pads(model)
     table = {}

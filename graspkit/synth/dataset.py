@@ -38,7 +38,7 @@ class DatasetConfig:
     shard_size: int = 10
     #: Seed of the recipes and of every object's synthesis (object i uses seed + i).
     seed: int = 0
-    #: Synthesis settings (graspkit.synth.optimize.SynthConfig fields).
+    #: Synthesis settings (graspkit.synth.api.SynthConfig fields).
     synth: dict = field(default_factory=dict)
 
 
@@ -58,8 +58,8 @@ def n_shards(cfg: DatasetConfig) -> int:
 
 def build_shard(s: int, cfg: DatasetConfig, out_dir: Path, cache_dir: str | None = None, progress=None) -> Path:
     """Synthesize every object of shard ``s`` and write it atomically; returns its path."""
+    from graspkit.synth.api import SynthConfig, synthesize
     from graspkit.synth.objects import build_object, recipe_id, training_recipes
-    from graspkit.synth.optimize import SynthConfig, synthesize
 
     recipes = training_recipes(cfg.n_objects, cfg.seed)
     lo, hi = s * cfg.shard_size, min((s + 1) * cfg.shard_size, cfg.n_objects)

@@ -115,3 +115,17 @@ class CapsuleProxy:
         t = ((ap * d[:, None]).sum(-1) / (d * d).sum(-1).clamp_min(1e-12)[:, None]).clamp(0, 1)
         dist = (ap - t[..., None] * d[:, None]).norm(dim=-1) - self.radius  # (B, P, C)
         return dist.min(dim=-1).values
+
+
+def finger_pads(model) -> dict[str, np.ndarray]:
+    """Contact-prior vertex ids on the distal pad of each finger (FINGERS names; all of a finger's prior vertices
+    where its distal phalanx has none), and the palm's under "palm"."""
+    a = model.asset
+    dom, prior = np.asarray(a.weights).argmax(1), np.asarray(a.contact_prior)
+    pads = {}
+    for k, f in enumerate(FINGERS):
+        own = prior[a.parts[prior] == k + 1]
+        distal = own[dom[own] == FINGER_JOINTS[f][2]]
+        pads[f] = distal if len(distal) else own
+    pads["palm"] = prior[a.parts[prior] == 0]
+    return pads
