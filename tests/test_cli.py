@@ -211,8 +211,8 @@ def test_sample_close_writes_n_validated_grasps(tmp_path):
     from graspkit.hand.params import GraspSet
 
     trimesh.creation.box((0.03, 0.05, 0.09)).export(tmp_path / "box.obj")
-    res = run_cli(["sample", tmp_path / "box.obj", "-n", "3", "--method", "close", "--batch", "2", "--no-hold", "--seed", "5", "--meshes", "-o", tmp_path / "out",
-                   "-q"])
+    res = run_cli(["sample", tmp_path / "box.obj", "-n", "3", "--method", "close", "--batch", "2", "--no-hold", "--seed", "5", "--meshes",
+                   "-o", tmp_path / "out", "-q"])
     assert res.exit_code == 0, res.stdout
     gs = GraspSet.load(tmp_path / "out" / "box.grasps.json")
     assert len(gs) == 3 and (gs.metrics["accepted"] == 1).all() and (gs.metrics["penetration_depth_cm[exact]"] <= 0.3).all()

@@ -169,3 +169,29 @@ def test_synthesize_rounds_gives_up_on_an_object_no_hand_holds(tmp_path):
     wall = trimesh.creation.box((0.4, 0.4, 0.3))  # no chord a hand spans: every round validates nothing
     res = synthesize_rounds(wall, 1, 2, 50, config=SynthConfig(require_hold=False), cache_dir=str(tmp_path), patience=3)
     assert res.rounds == 3 and res.n_accepted == 0 and res.grasps is None
+
+
+def test_from_below_marks_hands_under_the_lowest_share_of_the_height():
+    from graspkit.synth.types import from_below
+
+    obj = np.array([[0, 0, 0.0], [0.05, 0.05, 0.20]])  # a 20 cm tall object standing on z = 0
+    hands = np.zeros((4, 2, 3))
+    hands[:, :, 2] = np.array([[-0.01], [0.02], [0.031], [0.15]])  # centroids below, in, just above the lowest 15 %, high
+    assert from_below(hands, obj, "z").tolist() == [True, True, False, False]
+    assert from_below(hands[:, :, [0, 2, 1]], obj[:, [0, 2, 1]], "y").tolist() == [True, True, False, False]
+
+
+def test_synthesize_up_turns_down_grasps_from_below():
+    box = trimesh.creation.box((0.05, 0.05, 0.12))
+    box.apply_translation([0, 0, 0.06])  # standing on z = 0
+    res = synthesize(box, 6, seed=1, config=SynthConfig(up="z", require_hold=False))
+    every = res.all_grasps
+    from graspkit.synth.types import from_below
+
+    model = HandModel(dtype=torch.float64)
+    p = torch.as_tensor(every.params)
+    with torch.no_grad():
+        hv = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61]).vertices.numpy()
+    low = from_below(hv, np.asarray(box.vertices), "z")
+    assert res.reject_reasons["from_below"] == int(low.sum()) >= 1  # seed 1 places one of six under the box
+    assert not (every.metrics["accepted"][low] == 1).any()

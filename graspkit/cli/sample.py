@@ -12,7 +12,7 @@ import typer
 from graspkit.batch import BatchInput
 from graspkit.cli import _common as c
 from graspkit.cli._batch import run_batch, usage_error
-from graspkit.cli.synth import SUFFIX, GraspTypes, Iterations, Meshes, NoHold, run
+from graspkit.cli.synth import SUFFIX, GraspTypes, Iterations, Meshes, NoHold, Up, run
 
 log = logging.getLogger("graspkit")
 #: Learned samplers (shipped weights of these names); the others are synthesis methods.
@@ -79,7 +79,7 @@ def command(
     model: Annotated[Optional[str], typer.Option("--model", help="Learned methods: a .safetensors file of graspkit train grasp instead of the shipped weights.")] = None,
     refine: Annotated[bool, typer.Option("--refine/--no-refine", help="Learned methods: approach and close each hand on the object's SDF (no physics).")] = True,
     validate: Annotated[bool, typer.Option("--validate", help="Learned methods: keep only grasps that hold in the six-direction strict test, in rounds until -n hold.")] = False,
-    up: Annotated[str, typer.Option("--up", help="The asset's up axis (z or y): drop grasps that cup it from below (hand centroid in the lowest 15 %% of the height); none: any.")] = "none",
+    up: Up = "none",
     temperature: Annotated[float, typer.Option("--temperature", help="Learned methods: sampling temperature.", min=0.0)] = 1.0,
     batch: Annotated[int, typer.Option("--batch", help="Synthesis: candidates per round.", min=1)] = 24,
     max_rounds: Annotated[int, typer.Option("--max-rounds", help="The most rounds per object (--validate, or synthesis).", min=1)] = 50,
@@ -104,11 +104,11 @@ def command(
     if up not in ("z", "y", "none"):
         raise usage_error(f"--up {up!r}: use z, y or none")
     if method in SYNTHESIS:
-        if model or validate or up != "none":
-            raise usage_error("--model, --validate and --up are options of the learned methods (synthesis always validates)")
+        if model or validate:
+            raise usage_error("--model and --validate are options of the learned methods (synthesis always validates)")
         raise typer.Exit(run("sample", inputs, n=batch, want=n, max_rounds=max_rounds, seed=seed, method=method, iterations=iterations,
                              grasp_types=grasp_types, no_hold=no_hold, keep_failed=False, meshes=meshes, units=units, out_dir=out_dir, force=force,
-                             skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json))
+                             skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, up=up))
     if method not in LEARNED:
         raise usage_error(f"--method {method!r}: use {', '.join(LEARNED + SYNTHESIS)}")
     if model is None or not str(model).endswith(".safetensors"):

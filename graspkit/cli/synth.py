@@ -74,10 +74,12 @@ Iterations = Annotated[int, typer.Option("--iterations", help="Optimiser iterati
 GraspTypes = Annotated[Optional[list[str]], typer.Option("--type", help="Grasp types to draw (default: chosen from the object's size); repeat.")]
 NoHold = Annotated[bool, typer.Option("--no-hold", help="Accept without the six-direction strict hold test.")]
 Meshes = Annotated[bool, typer.Option("--meshes", help="Also write a PLY hand mesh per written grasp.")]
+Up = Annotated[str, typer.Option("--up", help="The asset's up axis (z or y): drop grasps that cup it from below (hand centroid in the lowest 15 %% of the height); none: any.")]
 
 
 def run(name: str, inputs, *, n: int, want: int | None, max_rounds: int, seed: int, method: str, iterations: int, grasp_types, no_hold: bool,
-        keep_failed: bool, meshes: bool, units, out_dir: Path, force: bool, skip_existing: bool, jobs: int, quiet: bool, as_json: bool) -> int:
+        keep_failed: bool, meshes: bool, units, out_dir: Path, force: bool, skip_existing: bool, jobs: int, quiet: bool, as_json: bool,
+        up: str = "none") -> int:
     """Check the options and run ``_worker`` over the inputs as the batch ``name``; returns the exit code."""
     from graspkit.meshio import MESH_SUFFIXES
     from graspkit.synth import METHODS
@@ -88,7 +90,10 @@ def run(name: str, inputs, *, n: int, want: int | None, max_rounds: int, seed: i
         raise usage_error(f"unknown --type {', '.join(bad)}; use {', '.join(TYPE_CONTACTS)}")
     if method not in METHODS:
         raise usage_error(f"--method {method!r}: use {' or '.join(METHODS)}")
-    config = {"method": method, "iterations": iterations, "require_hold": not no_hold, "grasp_types": tuple(grasp_types) if grasp_types else None}
+    if up not in ("z", "y", "none"):
+        raise usage_error(f"--up {up!r}: use z, y or none")
+    config = {"method": method, "iterations": iterations, "require_hold": not no_hold, "grasp_types": tuple(grasp_types) if grasp_types else None,
+              "up": up}
     return run_batch(name, inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _worker,
                      {"units": units.value, "n": n, "want": want, "max_rounds": max_rounds, "seed": seed, "config": config, "keep_failed": keep_failed,
                       "meshes": meshes, "cache_dir": str(out_dir / ".cache")},
@@ -107,6 +112,7 @@ def command(
     no_hold: NoHold = False,
     keep_failed: Annotated[bool, typer.Option("--keep-failed", help="Write every candidate, with an 'accepted' metric.")] = False,
     meshes: Meshes = False,
+    up: Up = "none",
     units: c.Units = c.UnitsChoice.auto,
     out_dir: c.OutDir = c.DEFAULT_OUT,
     force: c.Force = False,
@@ -120,4 +126,4 @@ def command(
     With --want K: rounds of -n candidates until K grasps are validated (or --max-rounds is spent)."""
     raise typer.Exit(run("synth", inputs, n=n, want=want, max_rounds=max_rounds, seed=seed, method=method, iterations=iterations, grasp_types=grasp_types,
                          no_hold=no_hold, keep_failed=keep_failed, meshes=meshes, units=units, out_dir=out_dir, force=force,
-                         skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json))
+                         skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, up=up))

@@ -26,8 +26,10 @@ import numpy as np
 import torch
 
 from graspkit.errors import InputError
+from graspkit.synth.types import UP_AXES, from_below
 
-UP_AXES = {"z": 2, "y": 1}
+#: ``from_below`` under the name the benchmark used first.
+low_grasps = from_below
 
 
 @dataclass
@@ -88,14 +90,6 @@ def get_model(spec: str):
     return _MODELS[key]
 
 
-def low_grasps(hand_vertices: np.ndarray, obj_vertices: np.ndarray, up: str, low_fraction: float) -> np.ndarray:
-    """(K,) bool: hands (K, V, 3) whose centroid lies in the lowest ``low_fraction`` of the object's extent along
-    ``up`` ("z" or "y"), or below the object."""
-    ax = UP_AXES[up]
-    lo, hi = float(obj_vertices[:, ax].min()), float(obj_vertices[:, ax].max())
-    return hand_vertices.mean(1)[:, ax] < lo + low_fraction * (hi - lo)
-
-
 def refine_grasps(mesh, params: np.ndarray, model, cfg: SampleConfig, sdf=None) -> tuple[np.ndarray, dict]:
     """Approach and closing from the learned hands (see the module docstring); params (K, 61) -> (K, 61), facts."""
     from graspkit.synth.close import CloseConfig, Closer
@@ -148,7 +142,7 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> Sampl
         p = torch.as_tensor(params, dtype=torch.float32)
         with torch.no_grad():
             hv = hand(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61]).vertices.numpy()
-        low = low_grasps(hv, v, cfg.up, cfg.low_fraction)
+        low = from_below(hv, v, cfg.up, cfg.low_fraction)
         height = hv.mean(1)[:, UP_AXES[cfg.up]]
         ok, bad = np.flatnonzero(~low), np.flatnonzero(low)
         keep = np.concatenate([ok, bad[np.argsort(-height[bad])]])

@@ -72,8 +72,14 @@ class SynthConfig:
     max_type_share: float = 0.5
     #: Grasp types drawn for this object (None: from its size, see ``types_for_object``).
     grasp_types: tuple[str, ...] | None = None
+    #: "z" or "y": the asset stands upright on this axis, and grasps whose hand centroid lies in the lowest
+    #: ``low_fraction`` of its height are turned down ("from_below", before physics); "none": any grasp.
+    up: str = "none"
+    low_fraction: float = 0.15
 
     def __post_init__(self):
+        if self.up not in ("z", "y", "none"):
+            raise InputError(f"up axis must be z, y or none, not {self.up!r}")
         if isinstance(self.close, dict):
             self.close = CloseConfig(**self.close)
         if isinstance(self.place, dict):
@@ -173,6 +179,11 @@ def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, m
     metrics = {k: np.full(n, np.nan) for k in ("penetration_volume_cm3[exact]", "penetration_depth_cm[exact]", "sim_displacement_cm[gtta]",
                                                 "holds[strict]", "contact[gtta]", "accepted", "energy")}
     reasons = {"no_placement": n_asked - n, "penetration": 0, "no_contact": 0, "no_opposition": 0, "does_not_hold": 0, "simulation_failed": 0}
+    if cfg.up != "none":
+        from graspkit.synth.types import from_below
+
+        low = from_below(out.vertices.numpy(), v, cfg.up, cfg.low_fraction)
+        reasons["from_below"] = 0
     for i in range(n):
         hv = out.vertices[i].numpy()
         pen = penetration(hv, faces, v, f, "exact", True, cache)
@@ -182,7 +193,10 @@ def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, m
         contact = contact_flags(hv, v, f, None, cache)["gtta"]
         metrics["contact[gtta]"][i] = contact
         ok = True
-        if pen.depth_cm > cfg.max_depth_cm or pen.volume_cm3 > cfg.max_volume_cm3:
+        if cfg.up != "none" and low[i]:
+            reasons["from_below"] += 1
+            ok = False
+        elif pen.depth_cm > cfg.max_depth_cm or pen.volume_cm3 > cfg.max_volume_cm3:
             reasons["penetration"] += 1
             ok = False
         elif not contact:

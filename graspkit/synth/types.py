@@ -30,3 +30,16 @@ def types_for_object(extents: np.ndarray) -> tuple[str, ...]:
     if minor < 0.07:
         return ("tripod", "precision", "medium_wrap", "power_sphere")
     return ("medium_wrap", "large_diameter", "power_sphere", "disk")
+
+
+#: Up axes of assets that stand upright (``--up``), as indices of x, y, z.
+UP_AXES = {"z": 2, "y": 1}
+
+
+def from_below(hand_vertices: np.ndarray, obj_vertices: np.ndarray, up: str, low_fraction: float = 0.15) -> np.ndarray:
+    """(K,) bool: hands (K, V, 3) whose centroid lies in the lowest ``low_fraction`` of the object's extent along the
+    axis ``up`` ("z" or "y"), or below the object: grasps that cup an upright asset's base from below, where a person
+    lifts it by its side or top."""
+    ax = UP_AXES[up]
+    lo, hi = float(obj_vertices[:, ax].min()), float(obj_vertices[:, ax].max())
+    return np.asarray(hand_vertices).mean(1)[:, ax] < lo + low_fraction * (hi - lo)
