@@ -7,6 +7,7 @@ import pytest
 import torch
 import trimesh
 
+from graspkit.hand import HandModel
 from graspkit.metrics.diversity import canonical_keypoints_cm, kmeans_diversity
 from graspkit.metrics.penetration import DVQ_GRID_RES_M, GTTA_PITCH_M, contact_flags, penetration
 from graspkit.metrics.simulate import GRAVITY_MS2, GTTA_STEPS, TIME_STEP_S, ObjectDecomposition, gtta_displacement, kick_displacement
@@ -188,3 +189,51 @@ def test_strict_hand_is_sixteen_convex_links_partitioning_the_skin(tmp_path):
     assert "links" in strict_hand(hv, model().faces.numpy(), dec)
     box = trimesh.creation.box((0.02, 0.02, 0.02))
     assert "pieces" in strict_hand(box.vertices, box.faces, dec)
+
+
+def test_dvq_grid_is_the_release_float32_accumulation():
+    from graspkit.metrics.penetration import release_grid
+
+    lo, hi, res = np.array([-0.0125, 0.0031, 0.0095]), np.array([0.0125, 0.0113, 0.0125]), 0.001
+    g = release_grid(lo, hi, res)
+    for k in range(3):  # the release's loop: each coordinate is the previous one plus the float32 step
+        n = int((hi[k] + res - (lo[k] - res)) / res) + 1
+        x = [np.float32(lo[k] - res)]
+        for _ in range(n - 1):
+            x.append(np.float32(x[-1] + np.float32(res)))
+        assert np.array_equal(np.unique(g[:, k]), np.unique(np.array(x, dtype=np.float32)))
+
+
+def test_dvq_counts_grid_points_strictly_inside_both():
+    from graspkit.metrics.penetration import release_grid, release_volume_cm3
+
+    cube = trimesh.creation.box((0.025, 0.025, 0.025))
+    slab = trimesh.creation.box((0.01, 0.01, 0.01))
+    slab.apply_translation([0, 0, 0.0125 + 0.005 - 0.003])  # pressed 3 mm into the top face
+    vol = release_volume_cm3(np.asarray(slab.vertices), np.asarray(slab.faces), np.asarray(cube.vertices), np.asarray(cube.faces))
+    lo = np.maximum(slab.bounds[0], cube.bounds[0])
+    hi = np.minimum(slab.bounds[1], cube.bounds[1])
+    p = release_grid(lo, hi, 0.001).astype(np.float64)
+    strictly = lambda b: ((p > b.bounds[0]) & (p < b.bounds[1])).all(1)  # noqa: E731 - analytic inside of an axis-aligned box
+    assert vol == pytest.approx((strictly(slab) & strictly(cube)).sum() * 1e-3)
+    near = lambda b: ((p > b.bounds[0] - 1e-7) & (p < b.bounds[1] + 1e-7)).all(1)  # noqa: E731 - on the faces too, to float32's drift
+    assert vol < (near(slab) & near(cube)).sum() * 1e-3  # the points on (a float32 hair outside) the faces do not count
+
+
+def test_dvq_follows_the_release_on_a_flat_hand_pressed_into_a_cube():
+    """The release's rule on faces aligned with its grid: about half the true volume (docs/metrics.md)."""
+    from graspkit.metrics.penetration import Solid, _grid_volume, penetration
+
+    model = HandModel(dtype=torch.float64)
+    out = model(hand_pose=torch.zeros(1, 45))
+    hv, hf = out.vertices[0].numpy().copy(), out.faces.numpy()
+    palm = model.asset.parts == 0
+    hv -= [hv[palm, 0].mean(), hv[palm, 1].mean(), 0]
+    foot = (np.abs(hv[:, 0]) < 0.0125) & (np.abs(hv[:, 1]) < 0.0125)
+    hv[:, 2] += 0.0125 - 0.003 - hv[foot, 2].min()  # the palm 3 mm into the top of a 2.5 cm cube
+    cube = trimesh.creation.box((0.025, 0.025, 0.025))
+    cv, cf = np.asarray(cube.vertices), np.asarray(cube.faces)
+    exact = penetration(hv, hf, cv, cf, "exact").volume_cm3
+    dvq = penetration(hv, hf, cv, cf, "dvq").volume_cm3
+    parity = _grid_volume(Solid(hv, hf), Solid(cv, cf), 0.001)  # graspkit's ray-parity grid counts the face planes
+    assert 0.35 * exact < dvq < 0.7 * exact < exact < parity

@@ -8,7 +8,10 @@ Hand-object penetration volume and depth under three protocols, and the contact 
   ``exact-fallback-grid``.
 * ``dvq`` (Grasping Field / HALO / DVQ-VAE, the paper's Table 1): 1 mm grid over the intersection of the two bounding
   boxes padded by one cell; points inside both the hand and the object's *convex hull* count (HALO
-  ``halo/utils/intersection.py:63-133``, DVQ ``gen_diverse_grasp_ho3d.py:77-147,270-272``).
+  ``halo/utils/intersection.py:63-133``, DVQ ``gen_diverse_grasp_ho3d.py:77-147,270-272``). The release's own rule is
+  followed to the float: the grid is made by float32 additions of the step and a point counts when libigl's signed
+  distance to each mesh is strictly negative (``release_volume_cm3``), so on faces aligned with the grid (boxes) whole
+  planes of points on the surface are not counted and the volume is about half the true one; ``exact`` is the truth.
 * ``gtta`` (ObMan / GraspTTA): the object's 5 mm *surface* voxels (trimesh ``voxelized``, never filled), centres tested
   with ``hand.contains`` (GTTA ``gen_diverse_grasp_ho3d.py:19-29,116``).
 
@@ -104,6 +107,42 @@ def _grid_volume(hand: Solid, obj: Solid, res: float) -> float:
     return total * res**3 * M3_TO_CM3
 
 
+def release_grid(lo: np.ndarray, hi: np.ndarray, res: float) -> np.ndarray:
+    """(P, 3) float32: the dvq release's sample grid over the box [lo, hi] (metres) padded by one step: int(extent /
+    res) + 1 points per axis, each coordinate made by adding the float32 step to the previous one (HALO / DVQ
+    ``uniform_box_sampling``), so the points drift from the exact multiples of the step by float32 rounding. On a face
+    aligned with the box (an axis-aligned cube) a whole plane of points can land a hair outside the object."""
+    lo = np.asarray(lo, dtype=np.float64) - res
+    hi = np.asarray(hi, dtype=np.float64) + res
+    axes = []
+    for k in range(3):
+        n = int((hi[k] - lo[k]) / res) + 1
+        steps = np.full(n, np.float32(res), dtype=np.float32)
+        steps[0] = np.float32(lo[k])
+        axes.append(np.cumsum(steps, dtype=np.float32))  # sequential float32 additions, as the release's loop
+    g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+    return g.reshape(-1, 3)
+
+
+def release_volume_cm3(hand_v: np.ndarray, hand_f: np.ndarray, obj_v: np.ndarray, obj_f: np.ndarray, res: float = DVQ_GRID_RES_M) -> float:
+    """The dvq release's intersection volume (``intersection_eval``, HALO / DVQ-VAE), cm^3: the grid of
+    ``release_grid`` over the intersection of the two bounding boxes; a sample counts when libigl's signed distance to
+    the hand and then to the object is strictly negative (a sample on a surface does not count)."""
+    import igl
+
+    lo = np.maximum(hand_v.min(0), obj_v.min(0))
+    hi = np.minimum(hand_v.max(0), obj_v.max(0))
+    if (hi <= lo).any():
+        return 0.0
+    pts = release_grid(lo, hi, res).astype(np.float64)
+    s_hand = igl.signed_distance(pts, np.asarray(hand_v, np.float64), np.asarray(hand_f, np.int64))[0]
+    inside = pts[s_hand < 0]
+    if not len(inside):
+        return 0.0
+    s_obj = igl.signed_distance(inside, np.asarray(obj_v, np.float64), np.asarray(obj_f, np.int64))[0]
+    return int((s_obj < 0).sum()) * res**3 * M3_TO_CM3
+
+
 def _depth_cm(hand_vertices: np.ndarray, obj: Solid) -> float:
     return float(max(0.0, -obj.signed_distance(hand_vertices).min()) * 100.0)
 
@@ -147,7 +186,7 @@ def penetration(hand_v, hand_f, obj_v, obj_f, protocol: str = "exact", obj_water
         depth = float(max(0.0, -s_min) * 100.0)
         if s_min > 0:
             return PenetrationResult(0.0, 0.0, "dvq")
-        return PenetrationResult(_grid_volume(hand, hull, DVQ_GRID_RES_M), depth, "dvq")
+        return PenetrationResult(release_volume_cm3(hand_v, hand_f, hull.vertices, hull.faces), depth, "dvq")
     # gtta
     if "gtta_centres" not in cache:
         cache["gtta_centres"] = trimesh.Trimesh(obj_v, obj_f, process=False).voxelized(GTTA_PITCH_M).points
