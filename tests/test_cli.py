@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +19,7 @@ HEAVY = ("torch", "open3d", "pxr", "pybullet", "pyrender")
 @pytest.mark.parametrize("args", [["--help"], ["voxelize", "--help"], ["contact", "--help"], ["smooth", "--help"],
                                   ["render", "--help"], ["export", "--help"], ["info", "--help"], ["doctor", "--help"],
                                   ["hand", "--help"], ["eval", "--help"], ["synth", "--help"], ["sample", "--help"], ["deform", "--help"],
-                                  ["eval-deform", "--help"], ["synth-dataset", "--help"]])
+                                  ["eval-deform", "--help"], ["synth-dataset", "--help"], ["train", "--help"], ["train", "grasp", "--help"]])
 def test_help_imports_no_heavy_module(args):
     code = (
         "import sys\nfrom graspkit.cli.main import app\n"
@@ -229,3 +230,16 @@ def test_eval_deform_command(tmp_path):
     rows = json.loads(res.stdout[res.stdout.index("{"):])
     arap, rest = rows[str(tmp_path / "toy.deformed.obj")], rows[str(SAMPLES / "toy.obj")]
     assert arap["contact_distance_mm"] < rest["contact_distance_mm"] and rest["chamfer_noncontact_mm"] == 0.0
+
+
+def test_train_grasp_writes_weights_and_a_card(tmp_path, monkeypatch):
+    monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
+    data = Path(__file__).resolve().parents[1] / "data" / "grasps"
+    res = run_cli(["train", "grasp", "--model", "cvae", "--data", data, "--max-objects", "4", "--epochs", "1", "--batch", "16", "--workers", "1",
+                   "-o", tmp_path / "run", "-q"])
+    assert res.exit_code == 0, res.stdout
+    card = json.loads((tmp_path / "run" / "model.card.json").read_text())
+    assert card["model"] == "cvae" and card["epochs"] == 1 and card["seed"] == 0 and len(card["data"]["sha256"]) == 64
+    assert card["command"].startswith("graspkit train grasp --model cvae")
+    assert (tmp_path / "run" / "log.csv").is_file() and (tmp_path / "run" / "checkpoint.pt").is_file()
+    assert run_cli(["train", "grasp", "--model", "nope", "-o", tmp_path / "x"]).exit_code == 2

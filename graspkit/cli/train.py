@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import shlex
-import sys
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -49,6 +48,10 @@ def grasp(
     from graspkit.learn.weights import models_dir, save_weights
 
     out = out or Path("graspkit-out") / "train" / model
+    # the command that reproduces this run (every option that changes the result, spelled out)
+    command = shlex.join(["graspkit", "train", "grasp", "--model", model, "--data", str(data), "--epochs", str(epochs), "--prior-epochs",
+                          str(prior_epochs), "--batch", str(batch), "--lr", str(lr), "--seed", str(seed)]
+                         + (["--max-objects", str(max_objects)] if max_objects else []))
     cfg = TrainConfig(model=GraspModelConfig(kind=model), epochs=epochs, prior_epochs=prior_epochs if model != "cvae" else 0, batch=batch, lr=lr,
                       seed=seed, threads=threads)
     try:
@@ -86,7 +89,7 @@ def grasp(
                  "train_grasps": int(len(ds.grasp_rows("train"))), "val_grasps": int(len(ds.grasp_rows("val"))),
                  "val_objects": int((ds.split == "val").sum()), "split": "by object: sha256('split:' + recipe_id) < 10 %",
                  "recipe": "graspkit synth-dataset (graspkit.synth.objects.training_recipes); YCB objects never used"},
-        "command": "graspkit train " + shlex.join(sys.argv[sys.argv.index("grasp"):] if "grasp" in sys.argv else sys.argv[1:]),
+        "command": command,
         "seed": seed, "epochs": epochs, "prior_epochs": cfg.prior_epochs, "training_seconds": round(state["seconds"], 1),
         "machine": "2-core CPU (torch threads %d)" % (threads or torch.get_num_threads()),
         "validation": {"final": val[-1] if val else None, "prior_final": pval[-1] if pval else None},
