@@ -21,8 +21,9 @@ it is slow, minutes per object). Time: seconds for 20 grasps on the unrotated ob
 sampling, encoding, the SDF grid and the refinement included), the median of three runs after one warm-up.
 
 Pick-up grasps (``--up z``): the objects that stand upright in their files (height >= 0.7 x their largest horizontal
-extent) are sampled unrotated with ``up="z"`` and ``--per-object`` grasps; the share of grasps whose hand centroid lies
-in the lowest 15 % of the height (or below) is reported per method, with ``up="none"`` beside it.
+extent) are sampled unrotated with ``up="z"``, ``--up-per-object`` grasps each, by every refined learned method; the
+share of grasps whose hand centroid lies in the lowest 15 % of the height (or below) is reported, with ``up="none"``
+beside it.
 
 The YCB objects are evaluation only: nothing here trains or tunes on them. Run it with nothing else on the CPU.
 """
@@ -212,6 +213,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--no-time", action="store_true", help="Skip the timing runs.")
     ap.add_argument("--no-up", action="store_true", help="Skip the pick-up (up=z) measure.")
+    ap.add_argument("--up-per-object", type=int, default=20, help="Grasps per upright object for the pick-up measure.")
     ap.add_argument("--cache-dir", default=None)
     ap.add_argument("-o", "--output", type=Path)
     ap.add_argument("--card", action="store_true", help="Write each shipped model's numbers into its model card (graspkit/assets/models).")
@@ -238,7 +240,7 @@ def main() -> None:
         up_rows = []
         if not args.no_up:
             ups = [p for p in objects if upright(p)]
-            todo = [(m, p, args.per_object, args.seed) for m in methods if m != "close" for p in ups]
+            todo = [(m, p, args.up_per_object, args.seed) for m in methods if m != "close" and not m.endswith("-raw") for p in ups]
             up_rows = list(pool.map(run_up_job, todo))
     keys = ["penetration_volume_cm3[dvq]", "penetration_volume_cm3[exact]", "penetration_depth_mm[exact]", "sim_displacement_cm[gtta]",
             "quality_index[dvq]", "contact_ratio_pct[dvq]", "contact_ratio_pct[gtta]", "hold_rate_pct[strict]", "entropy_object", "cluster_size_object"]

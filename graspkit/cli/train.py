@@ -48,10 +48,11 @@ def grasp(
     from graspkit.learn.weights import models_dir, save_weights
 
     out = out or Path("graspkit-out") / "train" / model
-    # the command that reproduces this run (every option that changes the result, spelled out)
+    # the command that reproduces this run (every option that changes the result, spelled out; torch's sums depend on its
+    # thread count)
     command = shlex.join(["graspkit", "train", "grasp", "--model", model, "--data", str(data), "--epochs", str(epochs), "--prior-epochs",
                           str(prior_epochs), "--batch", str(batch), "--lr", str(lr), "--seed", str(seed)]
-                         + (["--max-objects", str(max_objects)] if max_objects else []))
+                         + (["--max-objects", str(max_objects)] if max_objects else []) + (["--threads", str(threads)] if threads else []))
     cfg = TrainConfig(model=GraspModelConfig(kind=model), epochs=epochs, prior_epochs=prior_epochs if model != "cvae" else 0, batch=batch, lr=lr,
                       seed=seed, threads=threads)
     try:

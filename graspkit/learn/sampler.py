@@ -12,6 +12,10 @@ object with.
   off along the palm normal until nothing is inside the object, moved in until it touches, then every joint closed
   until its link presses ``squeeze_mm`` into the object. The object's signed distance grid is the only geometry it
   queries: no physics.
+* Ranking (``rank_oversample``): that many refined draws per wanted grasp, the kept ones those whose thumb and at
+  least three links touch the object, then those whose contacts surround it most evenly (the synthesizer's checks
+  before its physics test; still no physics). On 6 held-out training objects x 8 grasps (DVQ-VAE):
+  ``benchmarks/bench_refine.py``, README.
 * Upright assets (``up`` "z" or "y"): grasps whose hand centroid lies in the lowest ``low_fraction`` of the object's
   height (or below it) cup the base from below; a person lifts a carton by its side or top. ``oversample`` times as many
   grasps are drawn and the first K that pass are kept (the rest, if too few pass, are the highest ones).
@@ -42,16 +46,20 @@ class SampleConfig:
     model: str = "dvqvae2"
     #: Refine by approach and closing on the object's SDF.
     refine: bool = True
-    #: Pre-shape of the refinement: the learned bend scaled by this (0 flat, 1 the learned pose).
-    refine_open: float = 0.5
+    #: Pre-shape of the refinement: the learned bend scaled by this (0 flat, 1 the learned pose). Chosen with
+    #: ``rank_oversample`` on held-out training-library objects (``benchmarks/bench_refine.py``), never on YCB.
+    refine_open: float = 0.15
     #: The refinement's squeeze, mm.
     squeeze_mm: float = 1.0
+    #: Refined draws per wanted grasp: the grasps kept are those whose thumb and most links touch the object and whose
+    #: contacts surround it most evenly (``Closer.surround``), the synthesizer's checks before physics; 1: no ranking.
+    rank_oversample: int = 4
     #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
     up: str = "none"
     #: With ``up``: the lowest share of the height a hand centroid must be above.
     low_fraction: float = 0.15
     #: With ``up``: draws per wanted grasp.
-    oversample: int = 3
+    oversample: int = 2
     #: Sampling temperature of the prior (DVQ-VAE) or scale of the latent (CVAE).
     temperature: float = 1.0
     #: SDF grid resolution of the refinement.
@@ -102,6 +110,21 @@ def refine_grasps(mesh, params: np.ndarray, model, cfg: SampleConfig, sdf=None) 
     return closer.close(sdf, params, ["precision"] * len(params), np.zeros(len(params)))
 
 
+def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig, sdf=None) -> np.ndarray:
+    """(K,) order of refined hands, best first: those whose thumb and at least three links touch the object (the
+    synthesizer's opposition check), then by how evenly their contacts surround it (``Closer.surround``, 0 best)."""
+    from graspkit.hand.asset import FINGER_JOINTS
+    from graspkit.synth.close import Closer
+    from graspkit.synth.geometry import SDFGrid
+
+    if sdf is None:
+        sdf = SDFGrid.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), cfg.sdf_resolution, 0.05, dtype=hand.v_template.dtype)
+    touching = facts["touching"]
+    opposed = touching[:, list(FINGER_JOINTS["thumb"])].any(1) & (touching.sum(1) >= 3)
+    surround = Closer(hand).surround(sdf, params)
+    return np.lexsort((surround, ~opposed))
+
+
 def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> SampleResult:
     """K grasps of a closed mesh (metres) from a learned sampler; see the module docstring."""
     from graspkit.hand import HandModel, hand_model_info
@@ -122,7 +145,7 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> Sampl
     centred = trimesh.Trimesh(v - centre, np.asarray(mesh.faces), process=False)
     cloud = object_cloud(centred, DataConfig(points=cfg.points), cfg.seed)
     ob = ObjectBatch.from_clouds([cloud], need_hier=kind == "dvqvae2")
-    draws = cfg.n * (cfg.oversample if cfg.up != "none" else 1)
+    draws = cfg.n * (cfg.oversample if cfg.up != "none" else 1) * (cfg.rank_oversample if cfg.refine else 1)
     g = torch.Generator().manual_seed(cfg.seed)
     t1 = time.perf_counter()
     with torch.no_grad():
@@ -133,10 +156,16 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> Sampl
     hand = HandModel(dtype=torch.float32)
     facts = None
     t2 = time.perf_counter()
+    sdf = None
     if cfg.refine:
-        params, facts = refine_grasps(mesh, params, hand, cfg)
+        from graspkit.synth.geometry import SDFGrid
+
+        sdf = SDFGrid.from_mesh(v, np.asarray(mesh.faces), cfg.sdf_resolution, 0.05, dtype=hand.v_template.dtype)
+        params, facts = refine_grasps(mesh, params, hand, cfg, sdf)
     t_refine = time.perf_counter() - t2
     keep = np.arange(len(params))
+    if facts is not None and cfg.rank_oversample > 1:
+        keep = rank_refined(mesh, params, facts, hand, cfg, sdf)
     low = np.zeros(len(params), dtype=bool)
     if cfg.up != "none":
         p = torch.as_tensor(params, dtype=torch.float32)
@@ -144,8 +173,8 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> Sampl
             hv = hand(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61]).vertices.numpy()
         low = from_below(hv, v, cfg.up, cfg.low_fraction)
         height = hv.mean(1)[:, UP_AXES[cfg.up]]
-        ok, bad = np.flatnonzero(~low), np.flatnonzero(low)
-        keep = np.concatenate([ok, bad[np.argsort(-height[bad])]])
+        ok, bad = keep[~low[keep]], keep[low[keep]]  # the ranking's order kept within each group
+        keep = np.concatenate([ok, bad[np.argsort(-height[bad], kind="stable")]])
     keep = keep[:cfg.n]
     metrics = {"from_below": low[keep].astype(np.float64)}
     if facts is not None:

@@ -10,7 +10,8 @@ so an object is encoded once per chunk (the object encoders are most of the cost
 per epoch. Validation runs on the held-out objects (``GraspData.split``) under fixed rotations after every epoch.
 
 A run folder holds ``checkpoint.pt`` (weights, optimiser, generator state, epoch, config and history; written
-atomically after every epoch; loaded with ``weights_only=True``), ``log.csv`` (one row per epoch and split) and, once
+atomically after every epoch; loaded with ``weights_only=True``; rerunning with other ``prior_*`` options once stage 1
+is done trains the prior again from its initial weights, as a fresh run with those options would), ``log.csv`` (one row per epoch and split) and, once
 done, ``model.safetensors`` with ``model.card.json`` (``graspkit.learn.weights``).
 """
 
@@ -185,26 +186,43 @@ def train_grasp(data, cfg: TrainConfig, run_dir: str | Path, progress=None, resu
     state = {"epoch": 0, "prior_epoch": 0, "history": [], "seconds": 0.0, "prior_best": None}
     rng = np.random.default_rng(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
+    pgen = torch.Generator().manual_seed(cfg.seed + 3)  # the prior stage's own: it starts the same however stage 1 ended
     prior_opt = torch.optim.Adam(model.prior.parameters(), lr=cfg.prior_lr) if hasattr(model, "prior") else None
     if resume and ckpt_path.is_file():
         ck = torch.load(ckpt_path, weights_only=True)
-        if ck["config"] != json.loads(json.dumps(asdict(cfg))):
-            raise InputError(f"{ckpt_path}: a checkpoint of another configuration; use another run folder or the same options")
+        want = json.loads(json.dumps(asdict(cfg)))
+        have = ck["config"]
+        prior_keys = [k for k in want if k.startswith("prior_")]
+        same_stage1 = {k: v for k, v in have.items() if k not in prior_keys} == {k: v for k, v in want.items() if k not in prior_keys}
+        state = json.loads(ck["state"])
+        restart_prior = same_stage1 and have != want and state["epoch"] >= cfg.epochs
+        if have != want and not restart_prior:
+            raise InputError(f"{ckpt_path}: a checkpoint of another configuration; use another run folder or the same options "
+                             "(only the prior's options may change, once the first stage is done)")
+        fresh_prior = {k: v.clone() for k, v in model.prior.state_dict().items()} if restart_prior else None
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["opt"])
-        if prior_opt is not None and ck.get("prior_opt"):
-            prior_opt.load_state_dict(ck["prior_opt"])
-        state = json.loads(ck["state"])
         rng = np.random.default_rng()
         rng.bit_generator.state = json.loads(ck["numpy_rng"])
         gen.set_state(ck["torch_gen"])
         torch.set_rng_state(ck["torch_rng"])
+        if restart_prior:  # as a fresh run with these options would: the prior's initial weights, its own generator
+            model.prior.load_state_dict(fresh_prior)
+            state["prior_epoch"] = 0
+            state["seconds"] = state.get("vae_seconds", max(r["seconds"] for r in state["history"] if r["stage"] == "vae"))
+            state["history"] = [r for r in state["history"] if r["stage"] != "prior"]
+            log.info("restarting the prior of %s with new options", run_dir)
+        else:
+            if prior_opt is not None and ck.get("prior_opt"):
+                prior_opt.load_state_dict(ck["prior_opt"])
+            if ck.get("prior_gen") is not None:
+                pgen.set_state(ck["prior_gen"])
         log.info("resumed %s at epoch %d", run_dir, state["epoch"])
 
     def save():
         _save_atomic({"model": model.state_dict(), "opt": opt.state_dict(), "prior_opt": prior_opt.state_dict() if prior_opt else None,
                       "config": json.loads(json.dumps(asdict(cfg))), "state": json.dumps(state), "numpy_rng": json.dumps(rng.bit_generator.state),
-                      "torch_gen": gen.get_state(), "torch_rng": torch.get_rng_state()}, ckpt_path)
+                      "torch_gen": gen.get_state(), "torch_rng": torch.get_rng_state(), "prior_gen": pgen.get_state()}, ckpt_path)
         _log_rows(run_dir / "log.csv", state["history"])
 
     train_rows, val_rows = data.grasp_rows("train"), data.grasp_rows("val")
@@ -253,6 +271,7 @@ def train_grasp(data, cfg: TrainConfig, run_dir: str | Path, progress=None, resu
         state["history"] += [row, vrow]
         log.info("epoch %d/%d: train loss %.3f, val loss %.3f (%.0f s)", state["epoch"], cfg.epochs, row["loss"], vrow.get("loss", float("nan")), secs)
         save()
+    state.setdefault("vae_seconds", state["seconds"])
     if prior_opt is not None and state["prior_epoch"] < cfg.prior_epochs:
         t0 = time.perf_counter()
         oi, pi = _prior_set(model, data, cfg, hand, train_rows, cfg.seed + 1)
@@ -260,7 +279,7 @@ def train_grasp(data, cfg: TrainConfig, run_dir: str | Path, progress=None, resu
         state["seconds"] += time.perf_counter() - t0
         while state["prior_epoch"] < cfg.prior_epochs:
             t0 = time.perf_counter()
-            perm = torch.randperm(len(oi), generator=gen)
+            perm = torch.randperm(len(oi), generator=pgen)
             tot, m = 0.0, 0
             for lo in range(0, len(perm), cfg.prior_batch):
                 idx = perm[lo:lo + cfg.prior_batch]

@@ -1,0 +1,102 @@
+"""The learned sampler's refinement settings on held-out *training-library* objects (the validation split of
+``data/grasps``, never the YCB evaluation objects): what the defaults of ``graspkit.learn.sampler.SampleConfig`` were
+chosen on. Prints JSON and a table.
+
+    python benchmarks/bench_refine.py [--model dvqvae2] [--objects 8] [--per-object 10] [--open 0.3,0.5,0.3r3] [--workers 2]
+
+A setting is the refinement's pre-shape opening (``refine_open``), optionally with ``rK``: K refined draws per grasp,
+the best kept by ``rank_refined``.
+
+Per setting: the same objects, seeds and draws; the refined grasps measured by ``graspkit.evaluate`` (exact
+penetration, contact [gtta], displacement [gtta], the strict hold test). ``raw`` is the unrefined sample.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(job: tuple) -> dict:
+    import torch
+
+    torch.set_num_threads(1)
+    from graspkit.evaluate import EvalConfig, evaluate_hand, prepare_object
+    from graspkit.learn.sampler import SampleConfig, sample_grasps
+    from graspkit.synth.objects import build_object
+
+    model, recipe, setting, n, seed = job
+    mesh = build_object(recipe)
+    opening, _, rank = ("0.5", "", "") if setting == "raw" else setting.partition("r")  # "0.3r3": open 0.3, 3 draws per grasp ranked
+    cfg = SampleConfig(n=n, model=model, refine=setting != "raw", refine_open=0.5 if setting == "raw" else float(opening),
+                       rank_oversample=int(rank) if rank else 1, seed=seed)
+    t0 = time.perf_counter()
+    res = sample_grasps(mesh, cfg)
+    secs = time.perf_counter() - t0
+    ec = EvalConfig(volume_protocols=("exact",))
+    obj = prepare_object(mesh, ec)
+    from graspkit.hand import HandModel
+
+    hand = HandModel(dtype=torch.float64)
+    p = torch.as_tensor(res.grasps.params)
+    with torch.no_grad():
+        out = hand(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+    hv, hf = out.vertices.numpy(), out.faces.numpy()
+    recs = [evaluate_hand(hv[i], hf, obj, ec) for i in range(len(hv))]
+    return {"setting": setting, "n": len(recs), "seconds": secs,
+            "vol_exact": float(np.mean([r["penetration_volume_cm3[exact]"] for r in recs])),
+            "depth_mm": float(np.mean([r["penetration_depth_cm[exact]"] for r in recs]) * 10),
+            "contact_gtta": float(np.mean([r["contact[gtta]"] for r in recs]) * 100),
+            "disp_gtta": float(np.nanmean([r["sim_displacement_cm[gtta]"] for r in recs])),
+            "hold_strict": float(np.mean([r["holds[strict]"] for r in recs]) * 100)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--model", default="dvqvae2")
+    ap.add_argument("--data", type=Path, default=ROOT / "data" / "grasps")
+    ap.add_argument("--objects", type=int, default=8)
+    ap.add_argument("--per-object", type=int, default=10)
+    ap.add_argument("--open", default="0.3,0.5,0.8")
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args()
+    import concurrent.futures
+    import multiprocessing
+
+    from graspkit.learn.data import split_of
+    from graspkit.synth.dataset import read_shards
+
+    recipes = []
+    for sh in read_shards(args.data):
+        for o in json.loads(str(sh["objects"])):
+            if o.get("accepted", 0) > 0 and split_of(o["recipe_id"], 0.1) == "val":
+                recipes.append(o["recipe"])
+    recipes = recipes[: args.objects]
+    settings = ["raw"] + args.open.split(",")
+    jobs = [(args.model, r, s, args.per_object, k) for s in settings for k, r in enumerate(recipes)]
+    with concurrent.futures.ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        rows = list(pool.map(run, jobs))
+    summary = {}
+    for s in settings:
+        rs = [r for r in rows if r["setting"] == s]
+        n = sum(r["n"] for r in rs)
+        summary[s] = {k: sum(r[k] * r["n"] for r in rs) / n for k in ("vol_exact", "depth_mm", "contact_gtta", "disp_gtta", "hold_strict")}
+        summary[s]["seconds_per_object"] = float(np.mean([r["seconds"] for r in rs]))
+        summary[s]["n"] = n
+    print(json.dumps({"benchmark": "refine", "model": args.model, "objects": len(recipes), "per_object": args.per_object, "summary": summary}, indent=2))
+    print("\n| refinement (open) | n | vol cm³ [exact] | depth mm | contact % [gtta] | disp cm [gtta] | hold % [strict] | s / object |", file=sys.stderr)
+    print("|---|---|---|---|---|---|---|---|", file=sys.stderr)
+    for s, v in summary.items():
+        print(f"| {s} | {v['n']} | {v['vol_exact']:.2f} | {v['depth_mm']:.1f} | {v['contact_gtta']:.0f} | {v['disp_gtta']:.2f} | {v['hold_strict']:.0f} | "
+              f"{v['seconds_per_object']:.2f} |", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,80 @@
+"""graspkit.learn.sampler with the shipped weights: K grasps of the right shape, finite, deterministic with a seed;
+the refinement touches without sinking in; --up keeps hands off the base; the CLI default is the learned sampler."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from conftest import SAMPLES, run_cli
+
+from graspkit.hand import HandModel
+from graspkit.learn.sampler import SampleConfig, sample_grasps
+from graspkit.learn.weights import models_dir
+from graspkit.meshio import load_mesh
+
+SHIPPED = ("dvqvae2", "dvqvae", "cvae")
+
+
+@pytest.fixture(scope="module")
+def mug():
+    return load_mesh(SAMPLES / "mug.obj").require_mesh()
+
+
+def _hands(params):
+    model = HandModel(dtype=torch.float64)
+    p = torch.as_tensor(params)
+    with torch.no_grad():
+        out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+    return out.vertices.numpy(), out.faces.numpy()
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_weights_have_a_card_and_sample(mug, name):
+    path = models_dir() / f"{name}.safetensors"
+    card = json.loads((models_dir() / f"{name}.card.json").read_text())
+    for key in ("data", "command", "seed", "epochs", "training_seconds", "validation"):
+        assert key in card, key
+    assert card["model"] == name and len(card["data"]["sha256"]) == 64 and path.stat().st_size < 15e6
+    a = sample_grasps(mug, SampleConfig(n=6, model=name, refine=False, seed=7))
+    b = sample_grasps(mug, SampleConfig(n=6, model=name, refine=False, seed=7))
+    c = sample_grasps(mug, SampleConfig(n=6, model=name, refine=False, seed=8))
+    assert a.grasps.params.shape == (6, 61) and np.isfinite(a.grasps.params).all()
+    assert np.array_equal(a.grasps.params, b.grasps.params) and not np.array_equal(a.grasps.params, c.grasps.params)
+    assert a.model["kind"] == name
+
+
+def test_refinement_touches_without_sinking_in(mug):
+    from graspkit.metrics.penetration import Solid
+
+    obj = Solid(np.asarray(mug.vertices), np.asarray(mug.faces))
+    res = sample_grasps(mug, SampleConfig(n=8, seed=1))
+    hv, _ = _hands(res.grasps.params)
+    depth_mm = np.array([-obj.signed_distance(v).min() * 1000 for v in hv])
+    near_mm = np.array([obj.distance(v).min() * 1000 for v in hv])
+    assert (depth_mm < 4.0).all()  # links stop at a 1 mm squeeze; a step's overshoot at most
+    assert (near_mm < 5.0).mean() >= 0.75  # the hands touch the mug (gtta's 5 mm contact)
+    assert (res.grasps.metrics["touching_links"] >= 1).mean() >= 0.75
+
+
+def test_up_keeps_hands_off_the_base(mug):
+    from graspkit.synth.types import from_below
+
+    res = sample_grasps(mug, SampleConfig(n=10, up="z", seed=2))
+    hv, _ = _hands(res.grasps.params)
+    low = from_below(hv, np.asarray(mug.vertices), "z")
+    assert np.array_equal(low, res.grasps.metrics["from_below"] == 1)
+    assert low.sum() <= 1
+
+
+def test_cli_sample_defaults_to_the_learned_sampler(tmp_path):
+    from graspkit.hand.params import GraspSet
+
+    res = run_cli(["sample", SAMPLES / "mug.obj", "-n", "3", "--seed", "4", "-o", tmp_path, "-q"])
+    assert res.exit_code == 0, res.stdout
+    gs = GraspSet.load(tmp_path / "mug.grasps.json")
+    prov = json.loads((tmp_path / "mug.grasps.json.prov.json").read_text())
+    assert len(gs) == 3 and prov["model"]["kind"] == "dvqvae2" and prov["model"]["card"]["command"].startswith("graspkit train grasp")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mug.grasps.json", "mug.grasps.json.prov.json", "summary.json"]
