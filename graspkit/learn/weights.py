@@ -40,6 +40,7 @@ def save_weights(model, config: dict, path: str | Path, card: dict | None = None
     tmp = path.with_name(f".{path.name}.tmp")
     save_file(tensors, str(tmp), metadata={"format": FORMAT, "format_version": str(FORMAT_VERSION), "config": json.dumps(config)})
     tmp.replace(path)
+    path.chmod(0o644)  # safetensors writes its file for the owner only
     if card is not None:
         card_path(path).write_text(json.dumps(card, indent=2) + "\n")
     return path
