@@ -18,7 +18,8 @@ frame and pooled over all objects in the rotated frames (as the paper pools its 
 A method name is a shipped model (``dvqvae2``, ``dvqvae``, ``cvae``; ``-raw``: without the refinement) or ``close``
 (synthesis, ``graspkit sample --method close``: validated grasps, ``--close-per-object`` per object, no rotation:
 it is slow, minutes per object). Time: seconds for 20 grasps on the unrotated object in this process (object
-sampling, encoding, the SDF grid and the refinement included), the median of three runs after one warm-up.
+sampling, encoding, the SDF grid and the refinement included), the median of three runs after one warm-up, on the
+first ``--time-objects`` objects.
 
 Pick-up grasps (``--up z``): the objects that stand upright in their files (height >= 0.7 x their largest horizontal
 extent) are sampled unrotated with ``up="z"``, ``--up-per-object`` grasps each, by every refined learned method; the
@@ -212,6 +213,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--no-time", action="store_true", help="Skip the timing runs.")
+    ap.add_argument("--time-objects", type=int, default=3, help="Time the methods on the first this many objects.")
     ap.add_argument("--no-up", action="store_true", help="Skip the pick-up (up=z) measure.")
     ap.add_argument("--up-per-object", type=int, default=20, help="Grasps per upright object for the pick-up measure.")
     ap.add_argument("--cache-dir", default=None)
@@ -229,7 +231,8 @@ def main() -> None:
     cache = args.cache_dir or str(Path(tempfile.gettempdir()) / "graspkit-bench-sample")
     objects = _objects(args.objects)
     methods = [m for m in args.methods.split(",") if m]
-    jobs = [(m, p, args.per_object, args.rotations, args.seed, cache, args.close_per_object, not args.no_time) for m in methods for p in objects]
+    timed = {p for p in objects[: args.time_objects]}
+    jobs = [(m, p, args.per_object, args.rotations, args.seed, cache, args.close_per_object, not args.no_time and p in timed) for m in methods for p in objects]
     rows = []
     wall0 = time.perf_counter()
     with concurrent.futures.ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:

@@ -124,23 +124,40 @@ def release_grid(lo: np.ndarray, hi: np.ndarray, res: float) -> np.ndarray:
     return g.reshape(-1, 3)
 
 
-def release_volume_cm3(hand_v: np.ndarray, hand_f: np.ndarray, obj_v: np.ndarray, obj_f: np.ndarray, res: float = DVQ_GRID_RES_M) -> float:
+def release_volume_cm3(hand_v: np.ndarray, hand_f: np.ndarray, obj_v: np.ndarray, obj_f: np.ndarray, res: float = DVQ_GRID_RES_M,
+                       hand_solid: "Solid | None" = None, obj_solid: "Solid | None" = None) -> float:
     """The dvq release's intersection volume (``intersection_eval``, HALO / DVQ-VAE), cm^3: the grid of
     ``release_grid`` over the intersection of the two bounding boxes; a sample counts when libigl's signed distance to
-    the hand and then to the object is strictly negative (a sample on a surface does not count)."""
-    import igl
-
+    the hand and then to the object is strictly negative (a sample on a surface does not count). ``hand_solid`` /
+    ``obj_solid``: the meshes' ray scenes when the caller has them."""
     lo = np.maximum(hand_v.min(0), obj_v.min(0))
     hi = np.minimum(hand_v.max(0), obj_v.max(0))
     if (hi <= lo).any():
         return 0.0
     pts = release_grid(lo, hi, res).astype(np.float64)
-    s_hand = igl.signed_distance(pts, np.asarray(hand_v, np.float64), np.asarray(hand_f, np.int64))[0]
-    inside = pts[s_hand < 0]
+    inside = pts[_strictly_inside(pts, hand_v, hand_f, hand_solid)]
     if not len(inside):
         return 0.0
-    s_obj = igl.signed_distance(inside, np.asarray(obj_v, np.float64), np.asarray(obj_f, np.int64))[0]
-    return int((s_obj < 0).sum()) * res**3 * M3_TO_CM3
+    return int(_strictly_inside(inside, obj_v, obj_f, obj_solid).sum()) * res**3 * M3_TO_CM3
+
+
+#: Points farther than this from a surface take open3d's sign; nearer ones libigl's (the release's) exact one.
+_NEAR_M = 1e-4
+
+
+def _strictly_inside(points: np.ndarray, v: np.ndarray, f: np.ndarray, solid: "Solid | None" = None) -> np.ndarray:
+    """(P,) bool: libigl's signed distance < 0, the release's test. libigl on every point of a 1 mm grid is the slow
+    part of the metric (seconds for a hand around a can), so open3d's signed distance decides the points farther than
+    0.1 mm from the surface, whose sign no float rounding can flip, and libigl only the points near it."""
+    import igl
+
+    solid = solid or Solid(v, f)
+    sd = solid.signed_distance(points)
+    out = sd < 0
+    near = np.abs(sd) < _NEAR_M
+    if near.any():
+        out[near] = igl.signed_distance(points[near], np.asarray(v, np.float64), np.asarray(f, np.int64))[0] < 0
+    return out
 
 
 def _depth_cm(hand_vertices: np.ndarray, obj: Solid) -> float:
@@ -186,7 +203,7 @@ def penetration(hand_v, hand_f, obj_v, obj_f, protocol: str = "exact", obj_water
         depth = float(max(0.0, -s_min) * 100.0)
         if s_min > 0:
             return PenetrationResult(0.0, 0.0, "dvq")
-        return PenetrationResult(release_volume_cm3(hand_v, hand_f, hull.vertices, hull.faces), depth, "dvq")
+        return PenetrationResult(release_volume_cm3(hand_v, hand_f, hull.vertices, hull.faces, hand_solid=hand, obj_solid=hull), depth, "dvq")
     # gtta
     if "gtta_centres" not in cache:
         cache["gtta_centres"] = trimesh.Trimesh(obj_v, obj_f, process=False).voxelized(GTTA_PITCH_M).points
