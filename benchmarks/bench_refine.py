@@ -47,7 +47,7 @@ def run(job: tuple) -> dict:
     hand = HandModel(dtype=torch.float64)
     p = torch.as_tensor(res.grasps.params)
     with torch.no_grad():
-        out = hand(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+        out = hand.pose_grasps(p)
     hv, hf = out.vertices.numpy(), out.faces.numpy()
     recs = [evaluate_hand(hv[i], hf, obj, ec) for i in range(len(hv))]
     return {"setting": setting, "n": len(recs), "seconds": secs,

@@ -39,9 +39,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_synth import _objects  # the same object list (files, folders, default: the YCB evaluation objects)
 
-ROOT = Path(__file__).resolve().parents[1]
-DEFAULT = ROOT.parent / "shared" / "objects" / "ycb"
 DEFAULT_METHODS = "dvqvae2,dvqvae2-raw,dvqvae,dvqvae-raw,cvae,cvae-raw"
 
 #: The issue's targets for the default output (learned + refinement, no physics filter).
@@ -61,14 +60,6 @@ PAPER_ROWS = {
 }
 
 
-def _objects(args: list[str]) -> list[Path]:
-    paths = [Path(a) for a in args] or [DEFAULT]
-    out = []
-    for p in paths:
-        out += sorted(p.glob("*.obj")) if p.is_dir() else [p]
-    return out
-
-
 def _rotations(n: int, seed: int) -> np.ndarray:
     import torch
 
@@ -85,7 +76,7 @@ def _params_to_vertices(params: np.ndarray):
     model = HandModel(dtype=torch.float64)
     p = torch.as_tensor(params, dtype=torch.float64)
     with torch.no_grad():
-        out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+        out = model.pose_grasps(p)
     return out.vertices.numpy(), out.faces.numpy(), out.keypoints.numpy()
 
 
@@ -183,8 +174,8 @@ def run_up_job(job: tuple) -> dict:
     import torch
 
     torch.set_num_threads(1)
-    from graspkit.learn.sampler import low_grasps
     from graspkit.meshio import load_mesh
+    from graspkit.synth.types import from_below
 
     method, path, n, seed = job
     mesh = load_mesh(path, units="auto").require_mesh()
@@ -192,7 +183,7 @@ def run_up_job(job: tuple) -> dict:
     for up in ("z", "none"):
         p, _ = sample_method(method, mesh, n, seed, up=up)
         hv, _, _ = _params_to_vertices(p)
-        out[f"from_below_pct[up={up}]"] = 100.0 * float(low_grasps(hv, np.asarray(mesh.vertices), "z", 0.15).mean())
+        out[f"from_below_pct[up={up}]"] = 100.0 * float(from_below(hv, np.asarray(mesh.vertices), "z", 0.15).mean())
     return out
 
 

@@ -36,7 +36,7 @@ def main() -> None:
         res = sample_grasps(obj, SampleConfig(n=args.per_object, model=args.model, refine=not args.no_refine, up=args.up, seed=args.seed))
         p = torch.as_tensor(res.grasps.params)
         with torch.no_grad():
-            out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+            out = model.pose_grasps(p)
         for i in range(len(p)):
             img = Image.fromarray(render_views([obj, model.to_trimesh(out, i)], RenderConfig(size=220, azimuths=(30.0, 150.0, 270.0))))
             ImageDraw.Draw(img).text((6, 6), f"{path.stem} #{i}  {args.model}{'' if not args.no_refine else ' (no refinement)'}", fill=(0, 0, 0))

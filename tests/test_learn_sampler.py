@@ -27,7 +27,7 @@ def _hands(params):
     model = HandModel(dtype=torch.float64)
     p = torch.as_tensor(params)
     with torch.no_grad():
-        out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+        out = model.pose_grasps(p)
     return out.vertices.numpy(), out.faces.numpy()
 
 

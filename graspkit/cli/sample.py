@@ -12,7 +12,7 @@ import typer
 from graspkit.batch import BatchInput
 from graspkit.cli import _common as c
 from graspkit.cli._batch import run_batch, usage_error
-from graspkit.cli.synth import SUFFIX, GraspTypes, Iterations, Meshes, NoHold, Up, run
+from graspkit.cli.synth import SUFFIX, GraspTypes, Iterations, Meshes, NoHold, Up, closed_mesh, run, write_hand_meshes
 
 log = logging.getLogger("graspkit")
 #: Learned samplers (shipped weights of these names); the others are synthesis methods.
@@ -20,31 +20,14 @@ LEARNED = ("dvqvae2", "dvqvae", "cvae")
 SYNTHESIS = ("close", "optimize")
 
 
-def _closed_mesh(item: BatchInput, units: str):
-    from graspkit.errors import MeshError
-    from graspkit.meshio import close_holes, load_mesh
-
-    lm = load_mesh(item.path, units=units)
-    mesh = lm.require_mesh()
-    repairs = list(lm.repairs)
-    if not lm.watertight:
-        mesh, holes = close_holes(mesh)
-        if not holes:
-            raise MeshError(f"{item.path}: not watertight, and its holes are not simple loops graspkit can close; sampling needs a closed "
-                            "object (its signed distance field): close it in your modelling tool")
-        repairs.append(f"closed {holes} hole(s) with a fan each")
-    return mesh, repairs
-
-
 def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     import numpy as np
 
     from graspkit.learn.sampler import SampleConfig, sample_grasps, sample_validated
-    from graspkit.meshio import save_mesh
     from graspkit.provenance import write_sidecar
 
     t0 = time.perf_counter()
-    mesh, repairs = _closed_mesh(item, opts["units"])
+    mesh, repairs = closed_mesh(item, opts["units"])
     cfg = SampleConfig(n=opts["n"], model=opts["model"], refine=opts["refine"], up=opts["up"], temperature=opts["temperature"], seed=opts["seed"])
     counts = {}
     if opts["validate"]:
@@ -54,16 +37,7 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     g = res.grasps
     g.save(outputs[0])
     if opts["meshes"] and len(g):
-        import torch
-
-        from graspkit.hand import HandModel
-
-        model = HandModel(dtype=torch.float64)
-        p = torch.as_tensor(g.params)
-        with torch.no_grad():
-            posed = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
-        for i in range(len(g)):
-            save_mesh(model.to_trimesh(posed, i), outputs[0].with_name(outputs[0].name.replace(SUFFIX, f".hand_{i:03d}.ply")))
+        write_hand_meshes(g, outputs[0])
     write_sidecar(outputs[0], [item.path], config=cfg, seed=opts["seed"], wall_time_s=time.perf_counter() - t0, command=opts["command"],
                   extra={"mesh_repairs": repairs, "model": res.model, "seconds": res.seconds, **counts})
     out = {"grasps": len(g), "from_below": int(np.sum(g.metrics.get("from_below", 0))), "s": round(res.seconds["total"], 2)}
@@ -111,8 +85,7 @@ def command(
                              skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, up=up))
     if method not in LEARNED:
         raise usage_error(f"--method {method!r}: use {', '.join(LEARNED + SYNTHESIS)}")
-    if model is None or not str(model).endswith(".safetensors"):
-        model = model or method
+    model = model or method
     from graspkit.meshio import MESH_SUFFIXES
 
     raise typer.Exit(run_batch("sample", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _learned_worker,

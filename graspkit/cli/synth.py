@@ -17,16 +17,13 @@ SUFFIX = ".grasps.json"
 log = logging.getLogger("graspkit")
 
 
-def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
-    import numpy as np
-
+def closed_mesh(item: BatchInput, units: str):
+    """(mesh, repairs) of an input for grasping: loaded, and simple holes closed (grasping needs the object's signed
+    distance field); a mesh whose holes are not simple loops is refused by name."""
     from graspkit.errors import MeshError
-    from graspkit.meshio import close_holes, load_mesh, save_mesh
-    from graspkit.provenance import write_sidecar
-    from graspkit.synth.api import SynthConfig, synthesize, synthesize_rounds
+    from graspkit.meshio import close_holes, load_mesh
 
-    t0 = time.perf_counter()
-    lm = load_mesh(item.path, units=opts["units"])
+    lm = load_mesh(item.path, units=units)
     mesh = lm.require_mesh()
     repairs = list(lm.repairs)
     if not lm.watertight:  # synthesis needs a closed object (its signed distance field): close simple holes first
@@ -36,6 +33,31 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
                             "closed object (its signed distance field): close it in your modelling tool")
         repairs.append(f"closed {holes} hole(s) with a fan each")
         log.warning("%s: closed %d hole(s) for synthesis", item.path, holes)
+    return mesh, repairs
+
+
+def write_hand_meshes(grasps, output: Path) -> None:
+    """A PLY hand mesh per grasp of ``grasps`` beside the grasp file ``output`` (NAME.hand_000.ply, ...)."""
+    import torch
+
+    from graspkit.hand import HandModel
+    from graspkit.meshio import save_mesh
+
+    model = HandModel(dtype=torch.float64)
+    with torch.no_grad():
+        posed = model.pose_grasps(grasps.params)
+    for i in range(len(grasps)):
+        save_mesh(model.to_trimesh(posed, i), output.with_name(output.name.replace(SUFFIX, f".hand_{i:03d}.ply")))
+
+
+def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
+    import numpy as np
+
+    from graspkit.provenance import write_sidecar
+    from graspkit.synth.api import SynthConfig, synthesize, synthesize_rounds
+
+    t0 = time.perf_counter()
+    mesh, repairs = closed_mesh(item, opts["units"])
     cfg = SynthConfig(**opts["config"])
     if opts["want"]:  # rounds of -n candidates until --want are validated
         res = synthesize_rounds(mesh, opts["want"], opts["n"], opts["max_rounds"], seed=opts["seed"], config=cfg, cache_dir=opts["cache_dir"])
@@ -49,16 +71,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         out = GraspSet(np.zeros((0, 61)), hand_model_info(HandModel()), [], {})
     out.save(outputs[0])
     if opts["meshes"] and len(out):
-        import torch
-
-        from graspkit.hand import HandModel
-
-        model = HandModel(dtype=torch.float64)
-        p = torch.as_tensor(out.params)
-        with torch.no_grad():
-            posed = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
-        for i in range(len(out)):
-            save_mesh(model.to_trimesh(posed, i), outputs[0].with_name(outputs[0].name.replace(SUFFIX, f".hand_{i:03d}.ply")))
+        write_hand_meshes(out, outputs[0])
     extra = {"mesh_repairs": repairs, "n_candidates": res.n_candidates, "n_accepted": res.n_accepted, "rounds": res.rounds, "reject_reasons": res.reject_reasons,
              "seconds_optimise": res.seconds_optimise, "seconds_validate": res.seconds_validate}
     write_sidecar(outputs[0], [item.path], config=cfg, seed=opts["seed"], wall_time_s=time.perf_counter() - t0, command=opts["command"],

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shlex
+from dataclasses import asdict
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -74,13 +75,13 @@ def grasp(
     import torch
 
     from graspkit import __version__
-    from graspkit.learn.weights import load_model  # noqa: F401 - the card below is read back by it
 
     ck = torch.load(out / "checkpoint.pt", weights_only=True)
     from graspkit.learn.grasp import build_model
 
     net = build_model(cfg.model)
     net.load_state_dict(ck["model"])
+    config = json.loads(json.dumps(asdict(cfg)))  # the TrainConfig as plain JSON (tuples as lists), as the checkpoint has it
     hist = state["history"]
     val = [r for r in hist if r["split"] == "val" and r["stage"] == "vae"]
     pval = [r for r in hist if r["split"] == "val" and r["stage"] == "prior"]
@@ -94,9 +95,9 @@ def grasp(
         "seed": seed, "epochs": epochs, "prior_epochs": cfg.prior_epochs, "training_seconds": round(state["seconds"], 1),
         "machine": "2-core CPU (torch threads %d)" % (threads or torch.get_num_threads()),
         "validation": {"final": val[-1] if val else None, "prior_final": pval[-1] if pval else None},
-        "config": json.loads(json.dumps(cfg.__dict__, default=lambda o: o.__dict__)),
+        "config": config,
     }
-    path = save_weights(net, json.loads(json.dumps(cfg.__dict__, default=lambda o: o.__dict__)), out / "model.safetensors", card)
+    path = save_weights(net, config, out / "model.safetensors", card)
     if ship:
         save_weights(net, card["config"], models_dir() / f"{ship}.safetensors", card)
     if not quiet:

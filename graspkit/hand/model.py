@@ -210,6 +210,12 @@ class HandModel(torch.nn.Module):
         keypoints = torch.cat([joints, verts[:, self.tips]], dim=1)[:, self.keypoint_order]  # (B, 21, 3)
         return HandOutput(verts, joints, keypoints, self.faces)
 
+    def pose_grasps(self, params) -> HandOutput:
+        """Hands of grasps in the 61-D layout (``graspkit.hand.params``): params (B, 61) -> ``forward`` of its betas,
+        global_orient, hand_pose and transl (a shape per hand)."""
+        p = torch.as_tensor(params, dtype=self.v_template.dtype, device=self.v_template.device)
+        return self(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+
     def canonical_pose(self, name: str) -> torch.Tensor:
         """(45,) hand_pose of a named canonical grasp (see ``canonical_pose_names``)."""
         poses = self.asset.meta.get("canonical_poses", {})

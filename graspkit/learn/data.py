@@ -165,7 +165,7 @@ def hand_contact_maps(params: np.ndarray, obj: np.ndarray, clouds: list[ObjectCl
     with torch.no_grad():
         for lo in range(0, len(params), chunk):
             p = torch.as_tensor(params[lo:lo + chunk], dtype=torch.float32)
-            hv = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61]).vertices
+            hv = model.pose_grasps(p).vertices
             d = torch.cdist(pts[torch.as_tensor(obj[lo:lo + chunk])], hv).min(-1).values  # (b, N) metres
             out[lo:lo + chunk] = (d < contact_mm / 1000.0).numpy()
     return out

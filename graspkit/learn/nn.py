@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
@@ -240,7 +241,7 @@ class Hierarchy:
         pos, nrm = [points.reshape(B * N, 3)], [normals.reshape(B * N, 3)]
         knn, assign, batch, sizes = [], [], [torch.arange(B).repeat_interleave(N)], [B * N]
         counts = [[N] * B] + [[int(len(knns[b][lv])) for b in range(B)] for lv in range(1, L)]
-        offsets = [torch.tensor([0] + list(torch.tensor(c).cumsum(0)[:-1].tolist())) for c in counts]
+        offsets = [np.concatenate([[0], np.cumsum(c)[:-1]]) for c in counts]  # each sample's first row per level
         for lv in range(L):
             knn.append(torch.cat([torch.as_tensor(knns[b][lv]) + offsets[lv][b] for b in range(B)]))
         for lv in range(L - 1):

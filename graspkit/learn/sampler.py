@@ -32,9 +32,6 @@ import torch
 from graspkit.errors import InputError
 from graspkit.synth.types import UP_AXES, from_below
 
-#: ``from_below`` under the name the benchmark used first.
-low_grasps = from_below
-
 
 @dataclass
 class SampleConfig:
@@ -89,13 +86,13 @@ _MODELS: dict = {}
 
 
 def get_model(spec: str):
-    """(model, config, card) of a shipped name or weights path, loaded once per process."""
+    """(model, config, card, weights path) of a shipped name or weights path, loaded once per process."""
     from graspkit.learn.weights import load_model, resolve
 
-    key = str(resolve(spec).resolve())
-    if key not in _MODELS:
-        _MODELS[key] = load_model(spec)
-    return _MODELS[key]
+    path = resolve(spec).resolve()
+    if path not in _MODELS:
+        _MODELS[path] = (*load_model(str(path)), path)
+    return _MODELS[path]
 
 
 def refine_grasps(mesh, params: np.ndarray, model, cfg: SampleConfig, sdf=None) -> tuple[np.ndarray, dict]:
@@ -131,11 +128,9 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> Sampl
     from graspkit.hand.params import GraspSet
     from graspkit.learn.data import DataConfig, object_cloud
     from graspkit.learn.grasp import ObjectBatch
-    from graspkit.learn.weights import resolve
-
     cfg = cfg or SampleConfig()
     t0 = time.perf_counter()
-    net, tcfg, card = get_model(cfg.model)
+    net, tcfg, card, path = get_model(cfg.model)
     kind = tcfg["model"]["kind"]
     t_load = time.perf_counter() - t0
     v = np.asarray(mesh.vertices, dtype=np.float64)
@@ -170,7 +165,7 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> Sampl
     if cfg.up != "none":
         p = torch.as_tensor(params, dtype=torch.float32)
         with torch.no_grad():
-            hv = hand(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61]).vertices.numpy()
+            hv = hand.pose_grasps(p).vertices.numpy()
         low = from_below(hv, v, cfg.up, cfg.low_fraction)
         height = hv.mean(1)[:, UP_AXES[cfg.up]]
         ok, bad = keep[~low[keep]], keep[low[keep]]  # the ranking's order kept within each group
@@ -181,7 +176,6 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> Sampl
         metrics["touching_links"] = facts["touching"][keep].sum(1).astype(np.float64)
         metrics["approach_m"] = np.asarray(facts["approach_m"], dtype=np.float64)[keep]
     grasps = GraspSet(params[keep], hand_model_info(hand), [""] * len(keep), metrics)
-    path = resolve(cfg.model)
     info = {"name": cfg.model, "kind": kind, "weights": str(path), "card": card and {k: card.get(k) for k in ("model", "command", "seed", "epochs", "data")}}
     return SampleResult(grasps, {"load": t_load, "sample": t_sample, "refine": t_refine, "total": time.perf_counter() - t0}, info)
 
@@ -209,7 +203,7 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
         g = res.grasps
         p = torch.as_tensor(g.params)
         with torch.no_grad():
-            hv = hand(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61]).vertices.numpy()
+            hv = hand.pose_grasps(p).vertices.numpy()
         ok = np.array([strict_test(hv[i], faces, dec, stop_early=True).holds for i in range(len(g))], dtype=bool)
         kept_p.append(g.params[ok])
         kept_m.append({k: np.asarray(v)[ok] for k, v in g.metrics.items()})

@@ -106,7 +106,7 @@ def make_batch(data, chunks: list[np.ndarray], R: torch.Tensor, hand, need_hier:
     ob = ObjectBatch.from_clouds([data.objects[int(data.obj[c[0]])] for c in chunks], R, need_hier)
     p = rotate_params(torch.as_tensor(data.params[rows]), R[obj_of], hand)
     with torch.no_grad():
-        gv = hand(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61]).vertices
+        gv = hand.pose_grasps(p).vertices
     return ob, obj_of, p, gv, torch.as_tensor(data.contact[rows])
 
 
