@@ -45,6 +45,12 @@ def test_deform_command_each_method(tmp_path, monkeypatch):
         assert out.vertices.shape == src.vertices.shape and np.array_equal(out.faces, src.faces)
         moved = np.linalg.norm(out.vertices - src.vertices, axis=1)
         assert 0.004 < moved.max() < 0.03, method
+        if method == "fem":
+            # the FEM's contact active set: this press used to leave 200 vertices deeper than 0.5 mm, the deepest 5 mm
+            from graspkit.metrics.penetration import Solid
+
+            hand = trimesh.load(SAMPLES / "hand.ply", process=False)
+            assert -Solid(hand.vertices, hand.faces).signed_distance(out.vertices).min() < 0.5e-3
     assert run_cli(["deform", SAMPLES / "toy.obj", "-o", tmp_path]).exit_code == 2
 
 

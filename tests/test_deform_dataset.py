@@ -49,7 +49,7 @@ def test_synth_deform_resumes_without_duplicates_and_pairs_are_physical(tmp_path
         rest = build_soft_object(recipe, edge_length=0.012)
         assert np.array_equal(sh["rest"], rest.vertices) and np.array_equal(sh["faces"], rest.faces)
         deformed = deformed_vertices(sh)
-        assert (sh["min_j"] > 0).all() and (sh["penetration_max_mm"] <= 2.0).all()
+        assert (sh["min_j"] > 0).all() and (sh["penetration_max_mm"] <= 0.5).all()
         assert ((sh["poisson"] >= 0.25) & (sh["poisson"] <= 0.45)).all()
         import torch
 
@@ -61,6 +61,6 @@ def test_synth_deform_resumes_without_duplicates_and_pairs_are_physical(tmp_path
             sd_def = hand.signed_distance(deformed[k])
             # the hand was sunk 3-15 mm into the rest shape, and the deformed shape makes way for it
             assert -sd_rest.min() > 0.9 * min(sh["depth_m"][k], 0.003)
-            assert -sd_def.min() < 0.0025
+            assert -sd_def.min() < 0.0006
             assert np.linalg.norm(deformed[k] - rest.vertices, axis=1).max() > 0.002
     assert run_cli(["synth-deform", out, "--objects", "3", "-q"]).exit_code == 2  # another configuration in the same folder

@@ -1,4 +1,4 @@
-"""graspkit train: train the learned models on graspkit's own datasets (``train grasp``: the grasp samplers)."""
+"""graspkit train: train the learned models on graspkit's own datasets (``train grasp``: the grasp samplers; ``train deform``: the learned deformation)."""
 
 from __future__ import annotations
 
@@ -103,4 +103,88 @@ def grasp(
     if not quiet:
         v = card["validation"]["final"] or {}
         err_console.print(f"{path}: {card['parameters']:,} parameters, {card['training_seconds']:.0f} s, validation loss {v.get('loss', float('nan')):.3f}")
+    raise typer.Exit(0)
+
+
+@app.command("deform")
+def deform(
+    data: Annotated[Path, typer.Option("--data", help="A graspkit synth-deform folder.")] = Path("data/deform"),
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Run folder (checkpoint.pt, log.csv, model.safetensors, model.card.json); default graspkit-out/train/uformer.")] = None,
+    model: Annotated[str, typer.Option("--model", help="uformer (the Mesh UFormer) or pointnet (the per-point regressor baseline).")] = "uformer",
+    epochs: Annotated[int, typer.Option("--epochs", help="Epochs (each training pair once per epoch).", min=1)] = 8,
+    batch: Annotated[int, typer.Option("--batch", help="Pairs per step.", min=1)] = 4,
+    lr: Annotated[float, typer.Option("--lr", help="Adam learning rate (cosine decay to 2 %).")] = 1e-3,
+    depth: Annotated[int, typer.Option("--depth", help="Point-transformer layers per level, encoder and decoder each.", min=1)] = 2,
+    pe: Annotated[str, typer.Option("--pe", help="Position encoding: normal (distance and angle to the normal) or xyz.")] = "normal",
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    threads: Annotated[int, typer.Option("--threads", help="Torch threads (0: torch's default).", min=0)] = 0,
+    device: Annotated[str, typer.Option("--device", help="cpu (the only device this command trains on yet).")] = "cpu",
+    max_shards: Annotated[Optional[int], typer.Option("--max-shards", help="Use only the first N shards (quick runs, tests).", min=1)] = None,
+    ship: Annotated[Optional[str], typer.Option("--ship", help="Also copy the weights and card to graspkit/assets/models/NAME.safetensors.")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
+) -> None:
+    """Train the learned deformation on FEM pairs; the dataset's held-back objects are the validation set and are never
+    trained on. Writes the weights (safetensors) and a model card; use them with graspkit deform --model RUN/model.safetensors."""
+    if model not in ("uformer", "pointnet"):
+        raise usage_error(f"--model {model!r}: use uformer or pointnet")
+    if pe not in ("normal", "xyz"):
+        raise usage_error(f"--pe {pe!r}: use normal or xyz")
+    if device != "cpu":
+        raise usage_error(f"--device {device!r}: training runs on the CPU only in this version (use --device cpu)")
+    if not data.is_dir():
+        raise usage_error(f"--data {data}: no such folder; make one with graspkit synth-deform {data}")
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from graspkit.errors import GraspkitError
+    from graspkit.learn.deform import DeformModelConfig, DeformNet, n_parameters
+    from graspkit.learn.deform_data import data_summary, load_deform_data
+    from graspkit.learn.train_deform import DeformTrainConfig, train_deform
+    from graspkit.learn.weights import DEFORM_FORMAT, models_dir, save_weights
+
+    out = out or Path("graspkit-out") / "train" / model
+    command = shlex.join(["graspkit", "train", "deform", "--model", model, "--data", str(data), "--epochs", str(epochs), "--batch", str(batch),
+                          "--lr", str(lr), "--depth", str(depth), "--pe", pe, "--seed", str(seed)]
+                         + (["--max-shards", str(max_shards)] if max_shards else []) + (["--threads", str(threads)] if threads else []))
+    cfg = DeformTrainConfig(model=DeformModelConfig(kind=model, depth=depth, pe=pe), epochs=epochs, batch=batch, lr=lr, seed=seed, threads=threads)
+    try:
+        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeRemainingColumn(),
+                      TextColumn("{task.fields[terms]}"), console=err_console, disable=quiet) as progress:
+            n_sh = len(sorted(data.glob("shard_*.npz"))[:max_shards])
+            t_load = progress.add_task("inputs", total=n_sh, terms="")
+            ds = load_deform_data(data, cfg.model, max_shards=max_shards, progress=lambda: progress.advance(t_load))
+            progress.update(t_load, completed=n_sh)
+            task = progress.add_task("train", total=None, terms="")
+
+            def report(done, total, terms):
+                shown = " ".join(f"{k} {v:.3g}" for k, v in terms.items() if k in ("loss", "error_mm", "chamfer"))
+                progress.update(task, completed=done, total=total, terms=shown)
+
+            state = train_deform(ds, cfg, out, progress=report)
+    except GraspkitError as exc:
+        err_console.print(f"[bold red]error:[/] {exc}")
+        raise typer.Exit(1) from exc
+    import torch
+
+    from graspkit import __version__
+
+    ck = torch.load(out / "checkpoint.pt", weights_only=True)
+    net = DeformNet(cfg.model)
+    net.load_state_dict(ck["model"])
+    config = json.loads(json.dumps(asdict(cfg)))
+    val = [r for r in state["history"] if r["split"] == "val"]
+    card = {
+        "model": model, "graspkit_version": __version__, "parameters": n_parameters(net),
+        "data": {"folder": str(data), "sha256": ds.data_hash, **data_summary(ds),
+                 "split": "the dataset's held-back objects (dataset_card.json heldout_objects) are the validation set",
+                 "recipe": "graspkit synth-deform (graspkit.deform.objects.soft_recipes, Neo-Hookean FEM); YCB objects never used"},
+        "command": command, "seed": seed, "epochs": epochs, "training_seconds": round(state["seconds"], 1),
+        "machine": "2-core CPU (torch threads %d)" % (threads or torch.get_num_threads()),
+        "validation": {"final": val[-1] if val else None}, "config": config,
+    }
+    path = save_weights(net, config, out / "model.safetensors", card, format=DEFORM_FORMAT)
+    if ship:
+        save_weights(net, config, models_dir() / f"{ship}.safetensors", card, format=DEFORM_FORMAT)
+    if not quiet:
+        v = card["validation"]["final"] or {}
+        err_console.print(f"{path}: {card['parameters']:,} parameters, {card['training_seconds']:.0f} s, validation error {v.get('error_mm', float('nan')):.3f} mm")
     raise typer.Exit(0)

@@ -4,6 +4,13 @@
 ``deform_object``: one press of a hand into an object with the Neo-Hookean FEM (graspkit.deform.fem) or a classical
 method (Deformation Graph, surface ARAP), the contact re-check loop, and optional Taubin smoothing of the displaced
 region. Vertex order and faces of the input are kept.
+
+FEM contact is an active set on the hand's signed distance: the penetrated vertices start at their contact targets
+(Dirichlet); after each solve (continued by warm-started Newton steps until every target is reached) the vertices
+found more than ``DeformConfig.penetration_tol_mm`` inside the hand join the constraints, at the exit point of a ray
+from where they are along their rest normal into the object (the direction their neighbours' contact rays took; the
+closest point of the hand where that ray runs along the hand's surface), and the solve goes on, until no vertex is
+inside or ``contact_rounds`` solves are spent.
 """
 
 from __future__ import annotations
@@ -22,8 +29,12 @@ RECHECK_TOL_M = 1e-4
 @dataclass
 class DeformConfig:
     method: str = "graph"
-    #: Contact re-checks: vertices that end inside the hand join the constraints, then solve again.
+    #: Contact re-checks (graph, arap): vertices that end inside the hand join the constraints, then solve again.
     recheck: int = 1
+    #: FEM: solves of the contact active set at most (the first one included).
+    contact_rounds: int = 10
+    #: FEM: vertices deeper than this inside the hand join the active set, mm (the goal: none deeper after the solve).
+    penetration_tol_mm: float = 0.3
     #: Taubin-smooth the displaced region afterwards (the paper smooths its predicted deformation).
     smooth: bool = False
     #: Options of the method's config (FemConfig, GraphConfig or ArapConfig fields), e.g. {"poisson": 0.4}.
@@ -94,7 +105,6 @@ def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = No
     # targets that would fold the surface (or a tet) are released; the re-check pushes those vertices out of the hand
     ct = untangle_targets(v, f, ct, tets=fem.mesh.tets if fem is not None and len(wv) == len(v) else None)
     idx, tgt = ct.indices, ct.targets
-    soft = {"idx": np.zeros(0, np.int64), "tgt": np.zeros((0, 3))}
 
     def solve(idx, tgt):
         if cfg.method == "graph":
@@ -102,33 +112,31 @@ def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = No
         if cfg.method == "arap":
             return deform_arap(v, f, idx, tgt, ArapConfig(**cfg.method_options))
         widx, first = np.unique(weld[idx], return_index=True)  # seam copies of one vertex share its target
-        sidx, sfirst = np.unique(weld[soft["idx"]], return_index=True)
-        r = fem.press(widx, tgt[first], x0=state["x"], soft_idx=sidx, soft_targets=soft["tgt"][sfirst],
-                      max_newton=fem.cfg.recheck_newton if state["x"] is not None else None)
+        r = fem.press(widx, tgt[first], x0=state["x"], max_newton=fem.cfg.recheck_newton if state["x"] is not None else None)
         state["x"] = r.nodes
         solver_info.update(newton_steps=solver_info.get("newton_steps", 0) + r.newton_steps, min_j=r.min_j, residual_n=r.residual_n,
-                           last_step_mm=r.last_step_mm, n_soft=int(len(sidx)), n_tets=int(len(fem.mesh.tets)), n_nodes=int(len(fem.mesh.nodes)))
+                           last_step_mm=r.last_step_mm, boundary_left_mm=r.boundary_left_mm, n_tets=int(len(fem.mesh.tets)),
+                           n_nodes=int(len(fem.mesh.nodes)))
         return r.nodes[weld]
 
     out = solve(idx, tgt)
-    if cfg.recheck:
+    if cfg.method == "fem" or cfg.recheck:
         from graspkit.metrics.penetration import Solid
 
         hand = Solid(hand_v, hand_f)
-    for _ in range(cfg.recheck):
-        # a free vertex that ended inside the hand joins the constraints at its closest point on the hand surface (the
-        # contact rays of the first pass need the object's normals, which are unreliable on the deformed surface)
-        free = np.setdiff1d(np.arange(len(v)), np.concatenate([idx, soft["idx"]]))
-        inside = free[hand.signed_distance(out[free]) < -RECHECK_TOL_M]
-        if not len(inside):
-            break
-        if cfg.method == "fem":  # FEM: soft springs, since sticking targets there can conflict with the first pass's
-            soft["idx"] = np.concatenate([soft["idx"], inside])
-            soft["tgt"] = np.concatenate([soft["tgt"], hand.closest_points(out[inside])])
-        else:
+    if cfg.method == "fem":
+        out, idx, tgt = _fem_active_set(v, f, out, idx, tgt, hand, hand_v, hand_f, solve, solver_info, cfg)
+    else:
+        for _ in range(cfg.recheck):
+            # a free vertex that ended inside the hand joins the constraints at its closest point on the hand surface (the
+            # contact rays of the first pass need the object's normals, which are unreliable on the deformed surface)
+            free = np.setdiff1d(np.arange(len(v)), idx)
+            inside = free[hand.signed_distance(out[free]) < -RECHECK_TOL_M]
+            if not len(inside):
+                break
             idx = np.concatenate([idx, inside])
             tgt = np.concatenate([tgt, hand.closest_points(out[inside])])
-        out = solve(idx, tgt)
+            out = solve(idx, tgt)
     if cfg.smooth and len(idx):
         import trimesh
 
@@ -138,3 +146,39 @@ def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = No
         out = taubin_smooth(mesh, mask=displaced_mask(v, out, 1e-4, 2, mesh)).vertices
     res = float(np.linalg.norm(out[idx] - tgt, axis=1).max() * 1000) if len(idx) else 0.0
     return DeformResult(out, int(len(idx)), res, float(np.linalg.norm(out - v, axis=1).max() * 1000), time.perf_counter() - t0, solver_info)
+
+
+#: FEM active set: a newly constrained vertex aims this far beyond the hand's surface, metres (the float32 distance
+#: queries and the next solve's small moves then leave it outside).
+ACTIVE_MARGIN_M = 2e-4
+#: FEM active set: a solve has reached its targets when none is further than this, mm.
+REACHED_MM = 0.01
+
+
+def _fem_active_set(v, f, out, idx, tgt, hand, hand_v, hand_f, solve, info: dict, cfg: DeformConfig):
+    """The FEM's contact loop (module docstring): returns (vertices, constrained indices, their targets)."""
+    from graspkit.contact import HandScene
+    from graspkit.deform.targets import RAY_SLACK, RAY_TOL_M
+    from graspkit.voxel import vertex_normals
+
+    normals = vertex_normals(v, f)
+    scene = HandScene(hand_v, hand_f)
+    rounds = 1
+    depth = -hand.signed_distance(out)
+    while rounds < cfg.contact_rounds:
+        if info.get("boundary_left_mm", 0.0) <= REACHED_MM:
+            free = np.setdiff1d(np.arange(len(v)), idx)
+            new = free[depth[free] * 1000.0 > cfg.penetration_tol_mm]
+            if not len(new):
+                break
+            t_hit = scene.first_hit(out[new], -normals[new])
+            ray_ok = np.isfinite(t_hit) & (t_hit <= RAY_SLACK * depth[new] + RAY_TOL_M)
+            q = out[new] - (np.where(ray_ok, t_hit, 0.0) + ACTIVE_MARGIN_M)[:, None] * normals[new]
+            if (~ray_ok).any():
+                q[~ray_ok] = hand.closest_points(out[new[~ray_ok]])
+            idx, tgt = np.concatenate([idx, new]), np.concatenate([tgt, q])
+        out = solve(idx, tgt)
+        depth = -hand.signed_distance(out)
+        rounds += 1
+    info.update(contact_rounds=rounds, n_active=int(len(idx)), penetration_max_mm=float(max(0.0, depth.max()) * 1000.0))
+    return out, idx, tgt

@@ -72,8 +72,9 @@ class DeformDatasetConfig:
     #: Placement attempts per pair before it is recorded as failed.
     attempts: int = 6
     #: A pair is turned down when an object vertex stays deeper than this inside the hand, or a contact target is
-    #: missed by more, mm (the Dirichlet targets conflict).
-    max_penetration_mm: float = 2.0
+    #: missed by more, mm (the contact active set could not be met; data/deform of 2026-12 was built with 2.0 before
+    #: the active set existed).
+    max_penetration_mm: float = 0.5
     fem: dict = field(default_factory=dict)
 
 

@@ -184,10 +184,13 @@ class PointTransformerLayer(nn.Module):
     feat (P, C), pos (P, 3) metres, normal (P, 3) unit, knn (P, K) int64 rows -> (P, C).
     """
 
-    def __init__(self, dim: int, hidden: int | None = None, pe_scale: float = 100.0, dropout: float = 0.0):
+    def __init__(self, dim: int, hidden: int | None = None, pe_scale: float = 100.0, dropout: float = 0.0, pe: str = "normal"):
         super().__init__()
         self.q, self.k, self.v = nn.Linear(dim, dim), nn.Linear(dim, dim), nn.Linear(dim, dim)
-        self.pe = mlp([2, 16, dim])
+        if pe not in ("normal", "xyz"):
+            raise ValueError(f"unknown position encoding {pe!r}; use 'normal' or 'xyz'")
+        self.pe_kind = pe  # "normal": (|p_ij|, theta_ij), the paper's; "xyz": p_ij itself, Point Transformer's standard one
+        self.pe = mlp([2 if pe == "normal" else 3, 16, dim])
         self.out = nn.Linear(dim, dim)
         self.norm1, self.norm2 = nn.LayerNorm(dim), nn.LayerNorm(dim)
         self.ff = mlp([dim, hidden or 2 * dim, dim])
@@ -205,8 +208,11 @@ class PointTransformerLayer(nn.Module):
         return torch.stack([r, theta], dim=-1)
 
     def forward(self, feat: torch.Tensor, pos: torch.Tensor, normal: torch.Tensor, knn: torch.Tensor) -> torch.Tensor:
-        enc = self.encoding_inputs(pos, normal, knn)
-        e = self.pe(torch.stack([enc[..., 0] * self.pe_scale, enc[..., 1]], dim=-1))  # (P, K, C)
+        if self.pe_kind == "normal":
+            enc = self.encoding_inputs(pos, normal, knn)
+            e = self.pe(torch.stack([enc[..., 0] * self.pe_scale, enc[..., 1]], dim=-1))  # (P, K, C)
+        else:
+            e = self.pe((pos[knn] - pos[:, None]) * self.pe_scale)
         q, k, v = self.q(feat), self.k(feat)[knn], self.v(feat)[knn]  # (P, C), (P, K, C), (P, K, C)
         a = torch.softmax((q[:, None] * (k + e)).sum(-1) / math.sqrt(q.shape[-1]), dim=1)  # (P, K)
         h = self.out((self.drop(a)[..., None] * (v + e)).sum(1))
@@ -233,14 +239,15 @@ class Hierarchy:
 
     @classmethod
     def collate(cls, points: torch.Tensor, normals: torch.Tensor, assigns: list[list], knns: list[list]) -> "Hierarchy":
-        """points / normals (B, N, 3) (level 0, already moved: e.g. rotated); assigns[b][l] (M_l,), knns[b][l]
-        (M_l, K) numpy or torch int64 per sample. Coarse positions are the scatter-mean of the finer level, coarse
-        normals the normalised mean of its normals."""
-        B, N = points.shape[:2]
+        """points / normals (B, N, 3) (level 0, already moved: e.g. rotated), or lists of B (N_b, 3) tensors when the
+        samples differ in size; assigns[b][l] (M_l,), knns[b][l] (M_l, K) numpy or torch int64 per sample. Coarse
+        positions are the scatter-mean of the finer level, coarse normals the normalised mean of its normals."""
+        B = len(points)
         L = len(knns[0])
-        pos, nrm = [points.reshape(B * N, 3)], [normals.reshape(B * N, 3)]
-        knn, assign, batch, sizes = [], [], [torch.arange(B).repeat_interleave(N)], [B * N]
-        counts = [[N] * B] + [[int(len(knns[b][lv])) for b in range(B)] for lv in range(1, L)]
+        n0 = [int(len(p)) for p in points]
+        pos, nrm = [torch.cat(list(points)).reshape(-1, 3)], [torch.cat(list(normals)).reshape(-1, 3)]
+        knn, assign, batch, sizes = [], [], [torch.arange(B).repeat_interleave(torch.tensor(n0))], [sum(n0)]
+        counts = [n0] + [[int(len(knns[b][lv])) for b in range(B)] for lv in range(1, L)]
         offsets = [np.concatenate([[0], np.cumsum(c)[:-1]]) for c in counts]  # each sample's first row per level
         for lv in range(L):
             knn.append(torch.cat([torch.as_tensor(knns[b][lv]) + offsets[lv][b] for b in range(B)]))
@@ -265,17 +272,23 @@ class MeshUFormer(nn.Module):
     global features (B, 2 * dims[-1]): max and mean over the coarsest level).
     """
 
-    def __init__(self, c_in: int, dims: tuple[int, ...] = (64, 96, 128), depth: int = 1, decode: bool = False, dropout: float = 0.0):
+    def __init__(self, c_in: int, dims: tuple[int, ...] = (64, 96, 128), depth: int = 1, decode: bool = False, dropout: float = 0.0,
+                 c_level: int = 0, global_context: bool = False, pe: str = "normal"):
         super().__init__()
         self.inp = nn.Linear(c_in, dims[0])
-        self.enc = nn.ModuleList([nn.ModuleList([PointTransformerLayer(d, dropout=dropout) for _ in range(depth)]) for d in dims])
+        self.enc = nn.ModuleList([nn.ModuleList([PointTransformerLayer(d, dropout=dropout, pe=pe) for _ in range(depth)]) for d in dims])
         self.down = nn.ModuleList([nn.Linear(a, b) for a, b in zip(dims, dims[1:])])
+        # c_level > 0: per-level inputs (e.g. the contact depth at every level, the paper's D) added after each down step
+        self.level_in = nn.ModuleList([nn.Linear(c_level, b) for b in dims[1:]]) if c_level else None
+        # global_context: the coarsest level's pooled features are added back to each of its points before decoding
+        self.context = nn.Linear(2 * dims[-1], dims[-1]) if global_context else None
         self.decode = decode
         if decode:
             self.up = nn.ModuleList([nn.Linear(b, a) for a, b in zip(dims, dims[1:])])
-            self.dec = nn.ModuleList([nn.ModuleList([PointTransformerLayer(d, dropout=dropout) for _ in range(depth)]) for d in dims[:-1]])
+            self.dec = nn.ModuleList([nn.ModuleList([PointTransformerLayer(d, dropout=dropout, pe=pe) for _ in range(depth)]) for d in dims[:-1]])
 
-    def forward(self, feat: torch.Tensor, hier: Hierarchy):
+    def forward(self, feat: torch.Tensor, hier: Hierarchy, level_feat: list | None = None):
+        """``level_feat``: with c_level, [(P_l, c_level) for l = 1 .. L-1], the per-level inputs."""
         x = self.inp(feat)
         skips = []
         for lv, layers in enumerate(self.enc):
@@ -284,12 +297,16 @@ class MeshUFormer(nn.Module):
             skips.append(x)
             if lv < len(self.down):
                 x = self.down[lv](scatter_mean(x, hier.assign[lv], hier.sizes[lv + 1]))
+                if self.level_in is not None:
+                    x = x + self.level_in[lv](level_feat[lv])
         b = hier.batch[len(self.enc) - 1]
         gmax = torch.full((hier.B, x.shape[1]), -torch.inf, dtype=x.dtype).scatter_reduce(0, b[:, None].expand_as(x), x, "amax")
         gmean = scatter_mean(x, b, hier.B)
         g = torch.cat([gmax, gmean], dim=1)
         if not self.decode:
             return None, g
+        if self.context is not None:
+            x = x + self.context(g)[b]
         for lv in range(len(self.enc) - 2, -1, -1):
             x = gather(self.up[lv](x), hier.assign[lv]) + skips[lv]
             for layer in self.dec[lv]:

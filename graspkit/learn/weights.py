@@ -16,6 +16,8 @@ from graspkit.errors import ModelAssetError
 
 FORMAT = "graspkit.grasp_sampler"
 FORMAT_VERSION = 1
+#: The learned deformation's weights (graspkit.learn.deform).
+DEFORM_FORMAT = "graspkit.deform_model"
 
 
 def models_dir() -> Path:
@@ -28,9 +30,9 @@ def card_path(weights: str | Path) -> Path:
     return p.with_name(p.name.removesuffix(".safetensors") + ".card.json")
 
 
-def save_weights(model, config: dict, path: str | Path, card: dict | None = None) -> Path:
+def save_weights(model, config: dict, path: str | Path, card: dict | None = None, format: str = FORMAT) -> Path:
     """Write the model's parameters and buffers (float32) with ``config`` (a TrainConfig as a dict) in the metadata,
-    and ``card`` beside it when given. Returns the path."""
+    and ``card`` beside it when given; ``format``: FORMAT (grasp samplers) or DEFORM_FORMAT. Returns the path."""
     from safetensors.torch import save_file
 
     path = Path(path)
@@ -38,7 +40,7 @@ def save_weights(model, config: dict, path: str | Path, card: dict | None = None
     tensors = {k: v.detach().contiguous().clone() for k, v in model.state_dict().items()}
     tensors = {k: (v.float() if v.is_floating_point() else v) for k, v in tensors.items()}
     tmp = path.with_name(f".{path.name}.tmp")
-    save_file(tensors, str(tmp), metadata={"format": FORMAT, "format_version": str(FORMAT_VERSION), "config": json.dumps(config)})
+    save_file(tensors, str(tmp), metadata={"format": format, "format_version": str(FORMAT_VERSION), "config": json.dumps(config)})
     tmp.replace(path)
     path.chmod(0o644)  # safetensors writes its file for the owner only
     if card is not None:
@@ -65,12 +67,9 @@ def resolve(spec: str) -> Path:
     return shipped
 
 
-def load_model(spec: str, hand=None):
-    """(model in eval mode, TrainConfig dict, card or None) of a shipped name or a weights path."""
+def _read(spec: str, format: str, what: str):
     from safetensors import SafetensorError
     from safetensors.torch import load_file, safe_open
-
-    from graspkit.learn.grasp import GraspModelConfig, build_model
 
     path = resolve(spec)
     try:
@@ -79,14 +78,35 @@ def load_model(spec: str, hand=None):
         tensors = load_file(str(path))
     except (SafetensorError, OSError) as exc:
         raise ModelAssetError(f"{path}: not a readable safetensors file ({exc})") from exc
-    if meta.get("format") != FORMAT:
-        raise ModelAssetError(f"{path}: not a graspkit grasp sampler (format {meta.get('format')!r})")
+    if meta.get("format") != format:
+        raise ModelAssetError(f"{path}: not a graspkit {what} (format {meta.get('format')!r})")
     if int(meta.get("format_version", "0")) > FORMAT_VERSION:
         raise ModelAssetError(f"{path}: written by a newer graspkit (format {meta['format_version']}); upgrade graspkit")
-    config = json.loads(meta["config"])
-    model = build_model(GraspModelConfig(**config["model"]), hand)
+    return path, tensors, json.loads(meta["config"])
+
+
+def _fill(model, tensors: dict, path: Path):
     missing, unexpected = model.load_state_dict(tensors, strict=False)
     if missing or unexpected:
         raise ModelAssetError(f"{path}: weights do not fit the model of its config (missing {missing[:3]}, unexpected {unexpected[:3]})")
     model.eval()
+    return model
+
+
+def load_deform_model(spec: str):
+    """(DeformNet in eval mode, DeformTrainConfig dict, card or None) of a shipped name (``uformer``) or a weights path."""
+    from graspkit.learn.deform import DeformNet
+    from graspkit.learn.train_deform import DeformTrainConfig
+
+    path, tensors, config = _read(spec, DEFORM_FORMAT, "deformation model")
+    model = _fill(DeformNet(DeformTrainConfig.from_dict(config).model), tensors, path)
     return model, config, read_card(path)
+
+
+def load_model(spec: str, hand=None):
+    """(model in eval mode, TrainConfig dict, card or None) of a shipped name or a weights path."""
+    from graspkit.learn.grasp import GraspModelConfig, build_model
+
+    path, tensors, config = _read(spec, FORMAT, "grasp sampler")
+    model = build_model(GraspModelConfig(**config["model"]), hand)
+    return _fill(model, tensors, path), config, read_card(path)

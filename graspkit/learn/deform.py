@@ -1,0 +1,382 @@
+"""deform
+======
+
+The learned deformation of DVQ-VAE-2 (section III.D-III.F): a Mesh UFormer that predicts, in one forward pass, how a
+soft object's surface moves under a hand, trained on graspkit's own Neo-Hookean FEM pairs (``data/deform``).
+
+Input per vertex (``vertex_features``; the hand enters only through the contact quantification of
+``graspkit.contact``, the paper's D):
+
+====  ===========================================================================================================
+0     penetrated (1 where the hand's surface is inside the object at the vertex)
+1     contact depth D, cm (0 where not penetrated)
+2-4   the contact target's displacement ``q_i - p_i`` (``graspkit.deform.targets``), cm (0 where not penetrated)
+5-7   the vertex normal
+8     signed distance to the hand surface, cm, clipped to [-3, 3]
+9     distance to the contact centroid over the object size (where the far-side anchors of the FEM sit)
+====  ===========================================================================================================
+
+and, at every coarser level of the hierarchy, the scatter-mean of channels 0-1 (D at every level, as the paper).
+
+Network: the Mesh UFormer of ``graspkit.learn.nn`` over the voxel hierarchy {0, O/16, O/8} of ``graspkit.voxel``
+(K = 16 neighbours, the normal-guided position encoding), scatter-mean down, gather up with skip connections; the
+head gives 4 numbers per vertex, a direction and a magnitude (softplus), whose product is the displacement.
+
+Departures from the paper, and why:
+
+- The penetrated vertices are moved onto their contact targets exactly, inside the forward pass (``torch.where``):
+  in the FEM ground truth they are Dirichlet targets, so the network has nothing to learn there and the contact
+  distance is met by construction. After the network, vertices left inside the hand are pushed onto its surface
+  (``push_out``), and the displaced region is Taubin-smoothed (the paper's step) before both.
+- The Laplacian term compares the uniform Laplacian coordinates of the prediction with the ground truth's (the
+  paper's PyTorch3D Laplacian loss smooths the prediction towards a flat surface, which a curved object is not), and
+  the normal term is 1 - cos between predicted and ground-truth face normals (PyTorch3D's normal consistency compares
+  neighbouring faces of the prediction only). All four terms keep the paper's weight 1, in mm.
+- A global context (the coarsest level's pooled features added back to its points) and feature 9: an FEM press is
+  not local (the anchors hold the far side), and three levels of 16 neighbours do not reach across an object.
+- Features in the world frame; rotation of object and hand together is the training augmentation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from torch import nn
+
+from graspkit.learn.nn import Hierarchy, MeshUFormer, mlp, scatter_mean
+
+#: Per-vertex input channels (module docstring) and per-level channels.
+C_IN = 10
+C_LEVEL = 2
+#: Clip of the hand signed-distance feature, cm.
+SD_CLIP_CM = 3.0
+
+
+@dataclass
+class DeformModelConfig:
+    """The deformation network (saved in the weights' metadata)."""
+
+    #: "uformer" (the paper's Mesh UFormer) or "pointnet" (the per-point regressor with a global feature, Table 2's PointNet).
+    kind: str = "uformer"
+    #: Widths of the hierarchy levels {0, O/16, O/8}.
+    dims: tuple = (32, 64, 128)
+    #: Point-transformer layers per level in the encoder and again in the decoder (the paper: 3).
+    depth: int = 2
+    #: Position encoding: "normal" (distance and angle to the normal, the paper's) or "xyz" (the standard relative position).
+    pe: str = "normal"
+    #: The coarsest level's pooled features added back before decoding.
+    global_context: bool = True
+    #: Neighbours per point (the paper's K).
+    knn: int = 16
+    #: Voxel sizes of the coarser levels as fractions of the object size.
+    fractions: tuple = (1.0 / 16.0, 1.0 / 8.0)
+
+
+@dataclass
+class DeformLossWeights:
+    """Loss weights (the paper: all 1)."""
+
+    displacement: float = 1.0  # mean squared vertex error, mm^2
+    laplacian: float = 1.0  # mean |L x - L x_gt|, mm
+    normal: float = 1.0  # mean 1 - cos of face normals
+    chamfer: float = 1.0  # symmetric mean nearest-neighbour distance, mm
+    #: Points of each mesh in the Chamfer term (a random subset per step).
+    chamfer_points: int = 1024
+
+
+class PointNetRegressor(nn.Module):
+    """Per-point MLP with the max-pooled global feature concatenated (PointNet's segmentation form): feat (P, C) with
+    the batch of each row -> (P, 4)."""
+
+    def __init__(self, c_in: int, width: int = 128):
+        super().__init__()
+        self.local = mlp([c_in, 64, width], last_act=True)
+        self.head = mlp([width + width, 256, 128, 4])
+
+    def forward(self, feat: torch.Tensor, batch: torch.Tensor, B: int) -> torch.Tensor:
+        h = self.local(feat)
+        g = torch.full((B, h.shape[1]), -torch.inf, dtype=h.dtype).scatter_reduce(0, batch[:, None].expand_as(h), h, "amax")
+        return self.head(torch.cat([h, g[batch]], dim=1))
+
+
+class DeformNet(nn.Module):
+    """forward(batch: DeformBatch) -> (P_0, 3) displacement, metres (penetrated vertices at their targets)."""
+
+    def __init__(self, cfg: DeformModelConfig | None = None):
+        super().__init__()
+        self.cfg = cfg = cfg or DeformModelConfig()
+        if cfg.kind == "uformer":
+            self.net = MeshUFormer(C_IN, tuple(cfg.dims), depth=cfg.depth, decode=True, c_level=C_LEVEL, global_context=cfg.global_context, pe=cfg.pe)
+            self.head = nn.Linear(cfg.dims[0], 4)
+        elif cfg.kind == "pointnet":
+            self.net = PointNetRegressor(C_IN)
+        else:
+            raise ValueError(f"unknown deformation model {cfg.kind!r}; use 'uformer' or 'pointnet'")
+
+    def forward(self, b: "DeformBatch") -> torch.Tensor:
+        if self.cfg.kind == "uformer":
+            out = self.head(self.net(b.feat, b.hier, b.level_feat)[0])
+        else:
+            out = self.net(b.feat, b.hier.batch[0], b.hier.B)
+        direction = out[:, :3] / out[:, :3].norm(dim=1, keepdim=True).clamp(min=1e-6)
+        disp = direction * nn.functional.softplus(out[:, 3:4]) / 100.0  # the network works in cm
+        return torch.where(b.constrained[:, None], b.target_disp, disp)
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Inputs
+
+
+@dataclass
+class DeformInputs:
+    """One object under one hand, the network's input (numpy, metres, the object's frame).
+
+    vertices (V, 3) float64; faces (F, 3) int64; normals (V, 3); feat (V, C_IN) float32; constrained (V,) bool;
+    target_disp (V, 3) float64 metres (0 where not constrained); hier: ``graspkit.voxel.point_hierarchy`` of the
+    vertices; edges (E, 2) int64 unique undirected edges.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray
+    feat: np.ndarray
+    constrained: np.ndarray
+    target_disp: np.ndarray
+    hier: dict
+    edges: np.ndarray = field(default=None)
+
+
+def mesh_edges(faces: np.ndarray) -> np.ndarray:
+    """(E, 2) int64 unique undirected edges of a triangle mesh (F, 3)."""
+    f = np.asarray(faces, dtype=np.int64)
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    return np.unique(e, axis=0)
+
+
+def object_geometry(vertices: np.ndarray, faces: np.ndarray, cfg: DeformModelConfig) -> dict:
+    """What depends on the object only (reused across presses): normals (V, 3), hierarchy, edges."""
+    from graspkit.voxel import point_hierarchy, vertex_normals
+
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    return {"normals": vertex_normals(v, f), "hier": point_hierarchy(v, tuple(cfg.fractions), cfg.knn), "edges": mesh_edges(f)}
+
+
+def vertex_features(vertices: np.ndarray, faces: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray, cfg: DeformModelConfig,
+                    geometry: dict | None = None) -> DeformInputs:
+    """The network's input for the hand (H, 3)/(G, 3) pressed into the object (V, 3)/(F, 3), metres."""
+    from graspkit.contact import quantify_contact
+    from graspkit.deform.targets import ContactTargets, contact_targets, untangle_targets
+    from graspkit.metrics.penetration import Solid
+    from graspkit.voxel import object_size, vertex_normals
+
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    hv, hf = np.asarray(hand_v, dtype=np.float64), np.asarray(hand_f, dtype=np.int64)
+    geo = geometry or object_geometry(v, f, cfg)
+    n = geo["normals"]
+    res = quantify_contact(v, n, hv, hf, vertex_normals(hv, hf))
+    ct = contact_targets(v, f, hv, hf)
+    ct = untangle_targets(v, f, ct) if len(ct.indices) else ct
+    constrained = np.zeros(len(v), bool)
+    constrained[ct.indices] = True
+    tdisp = np.zeros_like(v)
+    tdisp[ct.indices] = ct.targets - v[ct.indices]
+    ct = ContactTargets(ct.indices, ct.targets)
+    sd = Solid(hv, hf).signed_distance(v) * 100.0
+    centre = v[res.penetrated].mean(0) if res.penetrated.any() else v[np.argmin(sd)]
+    feat = np.zeros((len(v), C_IN), dtype=np.float32)
+    feat[:, 0] = res.penetrated
+    feat[:, 1] = np.where(res.penetrated, res.depth, 0.0) * 100.0
+    feat[:, 2:5] = tdisp * 100.0
+    feat[:, 5:8] = n
+    feat[:, 8] = np.clip(sd, -SD_CLIP_CM, SD_CLIP_CM)
+    feat[:, 9] = np.linalg.norm(v - centre, axis=1) / max(object_size(v), 1e-9)
+    return DeformInputs(v, f, n, feat, constrained, tdisp, geo["hier"], geo["edges"])
+
+
+#: Channels of the features that are vectors (rotate with the object).
+VECTOR_CHANNELS = ((2, 5), (5, 8))
+
+
+@dataclass
+class DeformBatch:
+    """A flattened batch of B presses. feat (P, C_IN) float32; level_feat [(P_l, C_LEVEL)]; constrained (P,) bool;
+    target_disp (P, 3) metres; hier: Hierarchy; faces [(F_b, 3) int64 global rows]; edges (E, 2) global rows;
+    face_batch (F,) sample of each face row of the concatenated faces."""
+
+    feat: torch.Tensor
+    level_feat: list
+    constrained: torch.Tensor
+    target_disp: torch.Tensor
+    hier: Hierarchy
+    faces: torch.Tensor
+    edges: torch.Tensor
+    face_batch: torch.Tensor
+
+    @classmethod
+    def collate(cls, items: list[DeformInputs], R: torch.Tensor | None = None) -> "DeformBatch":
+        """Items rotated by R (B, 3, 3) (object and hand together) when given."""
+        pts, nrm, feats, cons, tds, faces, edges, fb = [], [], [], [], [], [], [], []
+        off = 0
+        for i, it in enumerate(items):
+            p = torch.as_tensor(it.vertices, dtype=torch.float32)
+            nn_ = torch.as_tensor(it.normals, dtype=torch.float32)
+            ft = torch.as_tensor(it.feat, dtype=torch.float32).clone()
+            td = torch.as_tensor(it.target_disp, dtype=torch.float32)
+            if R is not None:
+                r = R[i].to(torch.float32)
+                p, nn_, td = p @ r.T, nn_ @ r.T, td @ r.T
+                for lo, hi in VECTOR_CHANNELS:
+                    ft[:, lo:hi] = ft[:, lo:hi] @ r.T
+            pts.append(p)
+            nrm.append(nn_)
+            feats.append(ft)
+            cons.append(torch.as_tensor(it.constrained))
+            tds.append(td)
+            faces.append(torch.as_tensor(it.faces, dtype=torch.int64) + off)
+            edges.append(torch.as_tensor(it.edges, dtype=torch.int64) + off)
+            fb.append(torch.full((len(it.faces),), i, dtype=torch.int64))
+            off += len(it.vertices)
+        hier = Hierarchy.collate(pts, nrm, [it.hier["assign"] for it in items], [it.hier["knn"] for it in items])
+        feat = torch.cat(feats)
+        level_feat, x = [], feat[:, :C_LEVEL]
+        for lv in range(len(hier.assign)):
+            x = scatter_mean(x, hier.assign[lv], hier.sizes[lv + 1])
+            level_feat.append(x)
+        return cls(feat, level_feat, torch.cat(cons), torch.cat(tds), hier, torch.cat(faces), torch.cat(edges), torch.cat(fb))
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Losses
+
+
+def uniform_laplacian(x: torch.Tensor, edges: torch.Tensor) -> torch.Tensor:
+    """(P, 3): x_i minus the mean of its edge neighbours (x (P, 3), edges (E, 2) undirected)."""
+    src = torch.cat([edges[:, 0], edges[:, 1]])
+    dst = torch.cat([edges[:, 1], edges[:, 0]])
+    mean = scatter_mean(x[dst], src, len(x))
+    return x - mean
+
+
+def face_normals(x: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
+    """(F, 3) unit face normals of x (P, 3) over faces (F, 3)."""
+    a, b, c = x[faces[:, 0]], x[faces[:, 1]], x[faces[:, 2]]
+    n = torch.cross(b - a, c - a, dim=1)
+    return n / n.norm(dim=1, keepdim=True).clamp(min=1e-12)
+
+
+def chamfer_mm(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Symmetric mean nearest-neighbour distance between point sets a (N, 3) and b (M, 3), metres in, mm out."""
+    d = torch.cdist(a, b)
+    return 0.5 * (d.min(1).values.mean() + d.min(0).values.mean()) * 1000.0
+
+
+def deform_losses(pred: torch.Tensor, gt: torch.Tensor, b: DeformBatch, w: DeformLossWeights, generator: torch.Generator | None = None) -> dict:
+    """Loss terms (each the mean over the batch's samples) of predicted displacements ``pred`` (P, 3) against ``gt``
+    (P, 3), metres."""
+    rest = b.hier.pos[0]
+    batch = b.hier.batch[0]
+    B = b.hier.B
+    x, xg = rest + pred, rest + gt
+    err2 = ((pred - gt) * 1000.0).pow(2).sum(1)  # (P,) mm^2
+    disp = scatter_mean(err2[:, None], batch, B)[:, 0].mean()
+    lap = (uniform_laplacian(x, b.edges) - uniform_laplacian(xg, b.edges)).norm(dim=1) * 1000.0
+    lap = scatter_mean(lap[:, None], batch, B)[:, 0].mean()
+    cos = (face_normals(x, b.faces) * face_normals(xg, b.faces)).sum(1)
+    normal = scatter_mean((1.0 - cos)[:, None], b.face_batch, B)[:, 0].mean()
+    ch = []
+    for i in range(B):
+        rows = torch.nonzero(batch == i)[:, 0]
+        if len(rows) > w.chamfer_points:
+            rows = rows[torch.randperm(len(rows), generator=generator)[: w.chamfer_points]]
+        ch.append(chamfer_mm(x[rows], xg[rows]))
+    chamfer = torch.stack(ch).mean()
+    with torch.no_grad():
+        err_mm = scatter_mean(err2.sqrt()[:, None], batch, B)[:, 0].mean()
+    loss = w.displacement * disp + w.laplacian * lap + w.normal * normal + w.chamfer * chamfer
+    return {"loss": loss, "displacement": disp, "laplacian": lap, "normal": normal, "chamfer": chamfer, "error_mm": err_mm}
+
+
+def random_rotations(n: int, generator: torch.Generator) -> torch.Tensor:
+    """(n, 3, 3) float64 uniform random rotations (QR of Gaussian matrices, determinant +1)."""
+    a = torch.randn(n, 3, 3, generator=generator, dtype=torch.float64)
+    q, r = torch.linalg.qr(a)
+    q = q * torch.sign(torch.diagonal(r, dim1=1, dim2=2))[:, None, :]
+    det = torch.linalg.det(q)
+    q[:, :, 0] *= det[:, None]
+    return q
+
+
+def n_parameters(model: nn.Module) -> int:
+    return int(sum(p.numel() for p in model.parameters()))
+
+
+def lr_at(step: int, total: int, lr: float, final: float) -> float:
+    """Cosine decay from ``lr`` to ``lr * final``."""
+    return lr * (final + (1 - final) * 0.5 * (1 + math.cos(math.pi * step / max(total, 1))))
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Prediction
+
+#: push_out moves vertices deeper than this inside the hand onto its surface, metres (float32 distance queries).
+PUSH_TOL_M = 1e-4
+
+
+def push_out(vertices: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray, rounds: int = 2) -> tuple[np.ndarray, int]:
+    """Vertices (V, 3) left inside the hand moved to their closest point on its surface; (vertices, how many moved)."""
+    from graspkit.metrics.penetration import Solid
+
+    hand = Solid(hand_v, hand_f)
+    x = np.array(vertices, dtype=np.float64)
+    moved = 0
+    for _ in range(rounds):
+        inside = np.flatnonzero(hand.signed_distance(x) < -PUSH_TOL_M)
+        if not len(inside):
+            break
+        x[inside] = hand.closest_points(x[inside])
+        moved += len(inside)
+    return x, moved
+
+
+@dataclass
+class DeformPrediction:
+    """vertices (V, 3) float64 metres (input order); n_constraints (vertices at contact targets); pushed_out (vertices
+    moved out of the hand after the network); seconds_features / seconds_network / seconds_post."""
+
+    vertices: np.ndarray
+    n_constraints: int
+    pushed_out: int
+    seconds_features: float
+    seconds_network: float
+    seconds_post: float
+
+
+def predict_deformation(model: DeformNet, vertices: np.ndarray, faces: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray,
+                        smooth: bool = True, geometry: dict | None = None) -> DeformPrediction:
+    """One press of the hand (H, 3)/(G, 3) into the object (V, 3)/(F, 3), metres: features, one forward pass, Taubin
+    smoothing of the displaced region, contact targets re-imposed, vertices left inside the hand pushed out."""
+    import time
+
+    t0 = time.perf_counter()
+    inp = vertex_features(vertices, faces, hand_v, hand_f, model.cfg, geometry)
+    t1 = time.perf_counter()
+    model.eval()
+    with torch.no_grad():
+        disp = model(DeformBatch.collate([inp])).double().numpy()
+    t2 = time.perf_counter()
+    x = inp.vertices + disp
+    if smooth:
+        import trimesh
+
+        from graspkit.smooth import displaced_mask, taubin_smooth
+
+        mesh = trimesh.Trimesh(x, inp.faces, process=False)
+        x = np.asarray(taubin_smooth(mesh, mask=displaced_mask(inp.vertices, x, 1e-4, 2, mesh)).vertices, dtype=np.float64)
+        x[inp.constrained] = inp.vertices[inp.constrained] + inp.target_disp[inp.constrained]
+    x, moved = push_out(x, hand_v, hand_f)
+    return DeformPrediction(x, int(inp.constrained.sum()), moved, t1 - t0, t2 - t1, time.perf_counter() - t2)
