@@ -5,7 +5,7 @@ chosen on. Prints JSON and a table.
     python benchmarks/bench_refine.py [--model dvqvae2] [--objects 8] [--per-object 10] [--open 0.3,0.5,0.3r3] [--workers 2]
 
 A setting is the refinement's pre-shape opening (``refine_open``), optionally with ``rK``: K refined draws per grasp,
-the best kept by ``rank_refined``.
+the best kept by ``rank_refined``, and ``fN``: the closing's fast-step factor (``close_fast``; f1: every step small).
 
 Per setting: the same objects, seeds and draws; the refined grasps measured by ``graspkit.evaluate`` (exact
 penetration, contact [gtta], displacement [gtta], the strict hold test). ``raw`` is the unrefined sample.
@@ -34,9 +34,10 @@ def run(job: tuple) -> dict:
 
     model, recipe, setting, n, seed = job
     mesh = build_object(recipe)
-    opening, _, rank = ("0.5", "", "") if setting == "raw" else setting.partition("r")  # "0.3r3": open 0.3, 3 draws per grasp ranked
-    cfg = SampleConfig(n=n, model=model, refine=setting != "raw", refine_open=0.5 if setting == "raw" else float(opening),
-                       rank_oversample=int(rank) if rank else 1, seed=seed)
+    base, _, fast = setting.partition("f")  # "0.15r4f1": the closing without fast steps
+    opening, _, rank = ("0.5", "", "") if base == "raw" else base.partition("r")  # "0.3r3": open 0.3, 3 draws per grasp ranked
+    cfg = SampleConfig(n=n, model=model, refine=base != "raw", refine_open=0.5 if base == "raw" else float(opening),
+                       rank_oversample=int(rank) if rank else 1, close_fast=int(fast) if fast else SampleConfig.close_fast, seed=seed)
     t0 = time.perf_counter()
     res = sample_grasps(mesh, cfg)
     secs = time.perf_counter() - t0

@@ -1,4 +1,4 @@
-"""graspkit deform: press a hand into a soft object (Neo-Hookean FEM, Deformation Graph or surface ARAP)."""
+"""graspkit deform: press a hand into a soft object (the learned Mesh UFormer, Neo-Hookean FEM, Deformation Graph or surface ARAP)."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ WRITABLE = (".obj", ".ply", ".stl", ".off", ".glb")
 
 
 class MethodChoice(str, Enum):
+    uformer = "uformer"
     fem = "fem"
     graph = "graph"
     arap = "arap"
@@ -50,7 +51,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     else:
         hand = load_mesh(opts["hand"], units=opts["units"]).require_mesh()
     options = {"young": opts["young"], "poisson": opts["poisson"], "anchor": opts["anchor"]} if opts["method"] == "fem" else {}
-    cfg = DeformConfig(method=opts["method"], smooth=opts["smooth"], method_options=options)
+    cfg = DeformConfig(method=opts["method"], model=opts["model"], smooth=opts["smooth"], method_options=options)
     res = deform_object(np.asarray(obj.vertices), np.asarray(obj.faces), np.asarray(hand.vertices), np.asarray(hand.faces), cfg)
     save_mesh(trimesh.Trimesh(res.vertices, obj.faces, process=False), outputs[0])
     metrics = {"n_constraints": res.n_constraints, "contact_residual_mm": res.contact_residual_mm, "max_displacement_mm": res.max_displacement_mm,
@@ -62,7 +63,8 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
 
 def command(
     inputs: Annotated[list[str], typer.Argument(help="Object meshes (files, folders, globs), then the HAND last: a mesh, or a grasp file (.json/.npz).", show_default=False)],
-    method: Annotated[MethodChoice, typer.Option("--method", help="fem: Neo-Hookean FEM (needs graspkit[datagen] for TetGen, AGPL); graph: Deformation Graph (Sumner 2007); arap: libigl surface ARAP.")] = MethodChoice.graph,
+    method: Annotated[MethodChoice, typer.Option("--method", help="uformer: the learned Mesh UFormer (one forward pass, trained on FEM); fem: Neo-Hookean FEM (needs graspkit[datagen] for TetGen, AGPL); graph: Deformation Graph (Sumner 2007); arap: libigl surface ARAP.")] = MethodChoice.uformer,
+    model: Annotated[str, typer.Option("--model", help="uformer: a shipped model's name or a .safetensors file of graspkit train deform.")] = "uformer",
     young: Annotated[float, typer.Option("--young", help="fem: Young's modulus, Pa (only scales forces under displacement loading).", min=1e-6)] = 5.0e4,
     poisson: Annotated[float, typer.Option("--poisson", help="fem: Poisson's ratio (0.3 foam-like, 0.45 nearly incompressible).", min=0.0, max=0.499)] = 0.3,
     material: Annotated[Optional[str], typer.Option("--material", help="fem: 'E,NU' (Pa, Poisson ratio), e.g. 50e3,0.3; overrides --young/--poisson.")] = None,
@@ -90,7 +92,7 @@ def command(
         if not (young > 0 and 0 <= poisson < 0.5):
             raise usage_error(f"--material {material!r}: need E > 0 and 0 <= NU < 0.5")
     code = run_batch("deform", objects, MESH_SUFFIXES, lambda it: _outputs(it, out_dir), _worker,
-                     {"units": units.value, "hand": hand, "method": method.value, "smooth": smooth, "young": young, "poisson": poisson, "grasp": grasp, "hand_model": hand_model,
+                     {"units": units.value, "hand": hand, "method": method.value, "model": model, "smooth": smooth, "young": young, "poisson": poisson, "grasp": grasp, "hand_model": hand_model,
                       "anchor": AnchorChoice(anchor).value},
                      **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json))
     raise typer.Exit(code)

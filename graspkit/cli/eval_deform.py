@@ -18,6 +18,7 @@ def command(
     hand: Annotated[Optional[str], typer.Option("--hand", help="The hand mesh that pressed it.", show_default=False)] = None,
     dataset: Annotated[Optional[Path], typer.Option("--dataset", help="A synth-deform dataset: press its held-back pairs with every method and compare with the FEM ground truth.", show_default=False)] = None,
     pairs: Annotated[int, typer.Option("--pairs", help="--dataset: how many held-back pairs.", min=1)] = 20,
+    methods: Annotated[str, typer.Option("--methods", help="--dataset: comma-separated methods (uformer, fem, graph, arap) or LABEL=WEIGHTS.safetensors for a model of one's own.")] = "uformer,graph,arap",
     gt: Annotated[Optional[str], typer.Option("--gt", help="Ground-truth deformed mesh (e.g. FEM), for per-vertex errors.")] = None,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Write the table as JSON here.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON on stdout.")] = False,
@@ -32,7 +33,7 @@ def command(
     if dataset is not None:
         if deformed or rest or hand:
             raise usage_error("--dataset replaces DEFORMED, --rest and --hand: give one or the other")
-        _dataset_table(dataset, pairs, out, as_json)
+        _dataset_table(dataset, pairs, tuple(m.strip() for m in methods.split(",") if m.strip()), out, as_json)
         return
     if not deformed or rest is None or hand is None:
         raise usage_error("give DEFORMED meshes with --rest and --hand, or --dataset DIR")
@@ -66,7 +67,7 @@ def command(
     raise typer.Exit(1 if failed else 0)
 
 
-def _dataset_table(dataset: Path, pairs: int, out: Optional[Path], as_json: bool) -> None:
+def _dataset_table(dataset: Path, pairs: int, methods: tuple, out: Optional[Path], as_json: bool) -> None:
     from rich.progress import Progress
     from rich.table import Table
 
@@ -77,7 +78,7 @@ def _dataset_table(dataset: Path, pairs: int, out: Optional[Path], as_json: bool
     try:
         with Progress(console=err_console, disable=as_json) as progress:
             task = progress.add_task("eval-deform", total=pairs)
-            res = evaluate_dataset(dataset, pairs, progress=lambda: progress.update(task, advance=1))
+            res = evaluate_dataset(dataset, pairs, methods, progress=lambda: progress.update(task, advance=1))
     except GraspkitError as exc:
         raise usage_error(str(exc)) from None
     text = result_json(res) + "\n"

@@ -21,14 +21,17 @@ import numpy as np
 
 from graspkit.errors import InputError
 
-METHODS = ("fem", "graph", "arap")
+METHODS = ("uformer", "fem", "graph", "arap")
 #: The re-check adds vertices deeper than this inside the hand, metres (float32 distance queries).
 RECHECK_TOL_M = 1e-4
 
 
 @dataclass
 class DeformConfig:
-    method: str = "graph"
+    #: "uformer" (the learned Mesh UFormer, graspkit.learn.deform), "fem", "graph" (Deformation Graph) or "arap".
+    method: str = "uformer"
+    #: uformer: a shipped model's name or a .safetensors path (graspkit train deform).
+    model: str = "uformer"
     #: Contact re-checks (graph, arap): vertices that end inside the hand join the constraints, then solve again.
     recheck: int = 1
     #: FEM: solves of the contact active set at most (the first one included).
@@ -85,6 +88,8 @@ def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = No
     t0 = time.perf_counter()
     v = np.asarray(obj_v, dtype=np.float64)
     f = np.asarray(obj_f, dtype=np.int64)
+    if cfg.method == "uformer":
+        return _deform_learned(v, f, np.asarray(hand_v, np.float64), np.asarray(hand_f, np.int64), cfg, t0)
     ct = contact_targets(v, f, hand_v, hand_f)
 
     solver_info: dict = {}
@@ -146,6 +151,26 @@ def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = No
         out = taubin_smooth(mesh, mask=displaced_mask(v, out, 1e-4, 2, mesh)).vertices
     res = float(np.linalg.norm(out[idx] - tgt, axis=1).max() * 1000) if len(idx) else 0.0
     return DeformResult(out, int(len(idx)), res, float(np.linalg.norm(out - v, axis=1).max() * 1000), time.perf_counter() - t0, solver_info)
+
+
+def _deform_learned(v, f, hand_v, hand_f, cfg: DeformConfig, t0: float) -> DeformResult:
+    """The learned deformation (graspkit.learn.deform.predict_deformation), then the optional extra smoothing."""
+    import time
+
+    from graspkit.learn.deform import get_deform_model, predict_deformation
+
+    model, _, path = get_deform_model(cfg.model)
+    p = predict_deformation(model, v, f, hand_v, hand_f)
+    out = p.vertices
+    if cfg.smooth:
+        import trimesh
+
+        from graspkit.smooth import displaced_mask, taubin_smooth
+
+        mesh = trimesh.Trimesh(out, f, process=False)
+        out = taubin_smooth(mesh, mask=displaced_mask(v, out, 1e-4, 2, mesh)).vertices
+    info = {"model": path.name, "pushed_out": p.pushed_out, "features_s": p.seconds_features, "network_s": p.seconds_network, "post_s": p.seconds_post}
+    return DeformResult(out, p.n_constraints, p.contact_residual_mm, float(np.linalg.norm(out - v, axis=1).max() * 1000), time.perf_counter() - t0, info)
 
 
 #: FEM active set: a newly constrained vertex aims this far beyond the hand's surface, metres (the float32 distance

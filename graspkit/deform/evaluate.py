@@ -17,8 +17,23 @@ import numpy as np
 
 from graspkit.errors import InputError
 
-#: Rows of the table: the FEM ground truth itself, the classical methods, no deformation.
-ROWS = ("fem", "graph", "arap", "none")
+#: Rows of the table: the FEM ground truth itself, the learned and the classical methods, no deformation.
+ROWS = ("fem", "uformer", "graph", "arap", "none")
+#: Methods pressed by default.
+DEFAULT_METHODS = ("uformer", "graph", "arap")
+
+
+def method_config(spec: str):
+    """(label, DeformConfig) of a method spec: a method name, or ``LABEL=WEIGHTS.safetensors`` for a learned model
+    of one's own (e.g. an ablation), pressed with method uformer."""
+    from graspkit.deform.api import METHODS, DeformConfig
+
+    if "=" in spec:
+        label, path = spec.split("=", 1)
+        return label, DeformConfig(method="uformer", model=path)
+    if spec not in METHODS:
+        raise InputError(f"unknown method {spec!r}; use {', '.join(METHODS)} or LABEL=WEIGHTS.safetensors")
+    return spec, DeformConfig(method=spec)
 
 
 @dataclass
@@ -52,16 +67,24 @@ def heldout_pairs(dataset_dir: Path, n_pairs: int) -> list[tuple[dict, int]]:
     return out
 
 
-def evaluate_dataset(dataset_dir: Path, n_pairs: int = 20, methods: tuple = ("graph", "arap"), progress=None) -> DeformEvalResult:
-    """The side-by-side metrics of fem (ground truth), ``methods`` and "none" on ``n_pairs`` held-back pairs."""
+def evaluate_dataset(dataset_dir: Path, n_pairs: int = 20, methods: tuple = DEFAULT_METHODS, progress=None) -> DeformEvalResult:
+    """The side-by-side metrics of fem (ground truth), ``methods`` (specs of ``method_config``) and "none" on
+    ``n_pairs`` held-back pairs. Learned models are loaded before the clock starts."""
     import torch
 
-    from graspkit.deform.api import DeformConfig, deform_object
+    from graspkit.deform.api import deform_object
     from graspkit.deform.dataset import deformed_vertices
     from graspkit.hand import load_hand_model
     from graspkit.metrics.deformation import deformation_metrics
 
     model = load_hand_model("bundled", dtype=torch.float64)
+    configs = dict(method_config(m) for m in methods)
+    for c in configs.values():
+        if c.method == "uformer":
+            from graspkit.learn.deform import get_deform_model
+
+            get_deform_model(c.model)
+    methods = tuple(configs)
     per_pair, seconds, ids = [], {m: [] for m in methods}, []
     chosen = heldout_pairs(dataset_dir, n_pairs)
     for sh, k in chosen:
@@ -74,7 +97,7 @@ def evaluate_dataset(dataset_dir: Path, n_pairs: int = 20, methods: tuple = ("gr
         results = {"fem": gt, "none": rest}
         for m in methods:
             t0 = time.perf_counter()
-            results[m] = deform_object(rest, faces, hv, hf, DeformConfig(method=m)).vertices
+            results[m] = deform_object(rest, faces, hv, hf, configs[m]).vertices
             seconds[m].append(time.perf_counter() - t0)
         row = {"shard": int(sh["shard"]), "pair": int(sh["pair"][k]), "object": int(sh["object_index"])}
         for name in ("fem", *methods, "none"):

@@ -345,11 +345,13 @@ def push_out(vertices: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray, round
 
 @dataclass
 class DeformPrediction:
-    """vertices (V, 3) float64 metres (input order); n_constraints (vertices at contact targets); pushed_out (vertices
-    moved out of the hand after the network); seconds_features / seconds_network / seconds_post."""
+    """vertices (V, 3) float64 metres (input order); n_constraints (vertices at contact targets); contact_residual_mm
+    (largest distance of those to their targets); pushed_out (vertices moved out of the hand after the network);
+    seconds_features / seconds_network / seconds_post."""
 
     vertices: np.ndarray
     n_constraints: int
+    contact_residual_mm: float
     pushed_out: int
     seconds_features: float
     seconds_network: float
@@ -379,4 +381,21 @@ def predict_deformation(model: DeformNet, vertices: np.ndarray, faces: np.ndarra
         x = np.asarray(taubin_smooth(mesh, mask=displaced_mask(inp.vertices, x, 1e-4, 2, mesh)).vertices, dtype=np.float64)
         x[inp.constrained] = inp.vertices[inp.constrained] + inp.target_disp[inp.constrained]
     x, moved = push_out(x, hand_v, hand_f)
-    return DeformPrediction(x, int(inp.constrained.sum()), moved, t1 - t0, t2 - t1, time.perf_counter() - t2)
+    c = inp.constrained
+    res = float(np.linalg.norm(x[c] - inp.vertices[c] - inp.target_disp[c], axis=1).max() * 1000.0) if c.any() else 0.0
+    return DeformPrediction(x, int(c.sum()), res, moved, t1 - t0, t2 - t1, time.perf_counter() - t2)
+
+
+_MODELS: dict = {}
+
+
+def get_deform_model(spec: str = "uformer"):
+    """(DeformNet, card or None, weights path) of a shipped name or a ``.safetensors`` path, loaded once per process."""
+    from graspkit.learn.weights import load_deform_model, resolve
+
+    path = resolve(spec)
+    key = str(path.resolve())
+    if key not in _MODELS:
+        model, _, card = load_deform_model(str(path))
+        _MODELS[key] = (model, card, path)
+    return _MODELS[key]

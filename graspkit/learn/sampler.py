@@ -48,6 +48,8 @@ class SampleConfig:
     refine_open: float = 0.15
     #: The refinement's squeeze, mm.
     squeeze_mm: float = 1.0
+    #: The closing's fast steps for fingers clear of the object (``CloseConfig.fast_factor``; 1: every step small).
+    close_fast: int = 4
     #: Refined draws per wanted grasp: the grasps kept are those whose thumb and most links touch the object and whose
     #: contacts surround it most evenly (``Closer.surround``), the synthesizer's checks before physics; 1: no ranking.
     rank_oversample: int = 4
@@ -102,7 +104,8 @@ def refine_grasps(mesh, params: np.ndarray, model, cfg: SampleConfig, sdf=None) 
 
     if sdf is None:
         sdf = SDFGrid.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), cfg.sdf_resolution, 0.05, dtype=model.v_template.dtype)
-    closer = Closer(model, CloseConfig(open_fraction=cfg.refine_open, open_fraction_power=cfg.refine_open, squeeze_mm=cfg.squeeze_mm))
+    closer = Closer(model, CloseConfig(open_fraction=cfg.refine_open, open_fraction_power=cfg.refine_open, squeeze_mm=cfg.squeeze_mm,
+                                       fast_factor=cfg.close_fast))
     # thumb opening 0: the thumb's CMC bend is scaled like every other joint's, no extra swing
     return closer.close(sdf, params, ["precision"] * len(params), np.zeros(len(params)))
 

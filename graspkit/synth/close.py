@@ -86,6 +86,12 @@ class CloseConfig:
     #: Closing steps from the pre-shape to the bend limits (about half a degree per step for a finger: a fingertip
     #: moves under 1 mm per step, which bounds the overshoot past the squeeze).
     close_steps: int = 180
+    #: A joint whose link and the links distal to it are all further than ``fast_clearance_mm`` from the object takes
+    #: ``fast_factor`` steps at once (a fingertip then moves under ``fast_factor`` mm, less than the clearance, so the
+    #: overshoot bound of one step at contact stands): fingers that touch nothing curl to their limits in a quarter of
+    #: the steps.
+    fast_factor: int = 4
+    fast_clearance_mm: float = 6.0
     #: A link stops closing once its deepest point is this far inside the object, mm (the squeeze).
     squeeze_mm: float = 1.0
     #: Hand vertices used (every k-th vertex of each link).
@@ -220,40 +226,51 @@ class Closer:
         # palm normal in the world: the hand's -z column of its global rotation
         approach = -axis_angle_to_matrix(go)[:, :, 2]  # (B, 3) the direction the palm faces
         pose0 = self._angles_to_pose(ang)
+        # Each loop below evaluates only the hands still moving: a hand's result depends on that hand alone, and a hand
+        # that stopped stays where it is, so leaving it out changes nothing but the cost (measured: 80 learned hands
+        # on the mug, 7.8 s -> see benchmarks/bench_sample.py).
         # back off along the palm normal until nothing touches (the pre-shape may start inside the object)
         back = torch.zeros(B, dtype=dt)
+        todo = torch.arange(B)
         for _ in range(int(cfg.approach_max_m / cfg.approach_step_m)):
-            depth, _ = self.link_depth(sdf, pose0, go, tr - back[:, None] * approach, betas)
+            depth, _ = self.link_depth(sdf, pose0[todo], go[todo], tr[todo] - back[todo, None] * approach[todo], betas[todo])
             inside = depth.max(1).values > 0.0
             if not inside.any():
                 break
-            back += 2 * cfg.approach_step_m * inside
+            todo = todo[inside]
+            back[todo] += 2 * cfg.approach_step_m
         tr = tr - back[:, None] * approach
-        moving = torch.ones(B, dtype=torch.bool)
         travelled = -back
+        todo = torch.arange(B)
         for _ in range(int(cfg.approach_max_m / cfg.approach_step_m)):
-            trial = tr + cfg.approach_step_m * approach * moving[:, None]
-            depth, _ = self.link_depth(sdf, pose0, go, trial, betas)
-            hit = depth.max(1).values > 0.0
-            ok = moving & ~hit
-            tr = torch.where(ok[:, None], trial, tr)
-            travelled += cfg.approach_step_m * ok
-            moving = ok
-            if not moving.any():
+            trial = tr[todo] + cfg.approach_step_m * approach[todo]
+            depth, _ = self.link_depth(sdf, pose0[todo], go[todo], trial, betas[todo])
+            ok = depth.max(1).values <= 0.0
+            todo = todo[ok]
+            tr[todo] = trial[ok]
+            travelled[todo] += cfg.approach_step_m
+            if not len(todo):
                 break
         # closing: each joint's bend moves from the pre-shape to its limit
         start, end = ang[..., 2].clone(), torch.maximum(self.bend_max.expand(B, 15), ang[..., 2])
         step = (end - start) / cfg.close_steps  # (B, 15)
         active = torch.ones(B, 15, dtype=torch.bool)
+        todo = torch.arange(B)
+        scale = torch.ones(B, 15, dtype=dt)  # fast_factor where a joint's links are clear of the object
         for _ in range(cfg.close_steps):
-            trial = ang.clone()
-            trial[..., 2] = torch.minimum(ang[..., 2] + step * active, end)
-            depth, _ = self.link_depth(sdf, self._angles_to_pose(trial), go, tr, betas)
-            ang = trial
-            pressing = depth > cfg.squeeze_mm  # (B, 16) links pressed in by the squeeze
-            stop = (pressing[:, None, :] & self.stop_links[None]).any(-1)  # (B, 15)
-            active = active & ~stop & (ang[..., 2] < end - 1e-6)
-            if not active.any():
+            a = ang[todo]
+            a[..., 2] = torch.minimum(a[..., 2] + step[todo] * scale[todo] * active[todo], end[todo])
+            depth, _ = self.link_depth(sdf, self._angles_to_pose(a), go[todo], tr[todo], betas[todo])
+            if cfg.fast_factor > 1:
+                nearest = torch.where(self.stop_links[None], depth[:, None, :], torch.tensor(-float("inf"), dtype=dt)).max(-1).values  # (b, 15)
+                scale[todo] = torch.where(nearest < -cfg.fast_clearance_mm, float(cfg.fast_factor), 1.0).to(dt)
+            ang[todo] = a
+            pressing = depth > cfg.squeeze_mm  # (b, 16) links pressed in by the squeeze
+            stop = (pressing[:, None, :] & self.stop_links[None]).any(-1)  # (b, 15)
+            act = active[todo] & ~stop & (a[..., 2] < end[todo] - 1e-6)
+            active[todo] = act
+            todo = todo[act.any(1)]
+            if not len(todo):
                 break
         depth, _ = self.link_depth(sdf, self._angles_to_pose(ang), go, tr, betas)
         out = p.clone()

@@ -1,0 +1,156 @@
+"""The learned deformation (graspkit.learn.deform): batching, invariances, the forward pass's contact rule, training,
+the shipped weights."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+from conftest import SAMPLES, run_cli
+from scipy.spatial.transform import Rotation
+
+from graspkit.learn.deform import (
+    C_IN,
+    DeformBatch,
+    DeformLossWeights,
+    DeformModelConfig,
+    DeformNet,
+    deform_losses,
+    mesh_edges,
+    uniform_laplacian,
+    vertex_features,
+)
+from graspkit.learn.nn import PointTransformerLayer
+from graspkit.voxel import point_hierarchy
+
+
+@pytest.fixture(scope="module")
+def press():
+    toy = trimesh.load(SAMPLES / "toy.obj", process=False)
+    hand = trimesh.load(SAMPLES / "hand.ply", process=False)
+    return np.asarray(toy.vertices), np.asarray(toy.faces), np.asarray(hand.vertices), np.asarray(hand.faces)
+
+
+def _sphere_inputs(subdiv: int, seed: int, cfg: DeformModelConfig):
+    """A sphere pressed by a small box: a cheap DeformInputs."""
+    s = trimesh.creation.icosphere(subdiv, 0.04)
+    rng = np.random.default_rng(seed)
+    box = trimesh.creation.icosphere(3, 0.015)  # a fingertip-sized ball
+    box.apply_translation([0, 0, 0.04 + 0.015 - 0.004 - 0.004 * rng.random()])
+    return vertex_features(s.vertices, s.faces, box.vertices, box.faces, cfg)
+
+
+def test_features_see_the_press_and_rotate_with_it():
+    cfg = DeformModelConfig()
+    s = trimesh.creation.icosphere(3, 0.04)
+    box = trimesh.creation.icosphere(3, 0.015)  # a fingertip-sized ball, 5 mm into the sphere
+    box.apply_translation([0, 0, 0.04 + 0.015 - 0.005])
+    a = vertex_features(s.vertices, s.faces, box.vertices, box.faces, cfg)
+    assert a.feat.shape == (len(s.vertices), C_IN) and a.constrained.sum() > 5
+    top = s.vertices[:, 2] > 0.0395
+    assert a.feat[top, 0].mean() > 0.9 and a.feat[s.vertices[:, 2] < 0.03, 0].sum() == 0  # penetrated: the cap under the ball
+    assert 0.4 < a.feat[a.constrained, 1].max() <= 0.51  # D: up to 5 mm, in cm
+    assert (a.target_disp[a.constrained][:, 2] < 0).all()  # the targets push the cap down
+    R = Rotation.from_rotvec([0.4, -0.7, 0.2]).as_matrix()
+    t = np.array([0.1, -0.05, 0.02])
+    b = vertex_features(s.vertices @ R.T + t, s.faces, box.vertices @ R.T + t, box.faces, cfg)
+    assert np.array_equal(a.constrained, b.constrained)
+    assert np.allclose(a.feat[:, [0, 1, 8, 9]], b.feat[:, [0, 1, 8, 9]], atol=2e-3)  # scalar channels invariant
+    assert np.allclose(a.feat[:, 2:5] @ R.T, b.feat[:, 2:5], atol=2e-3)  # vectors rotate
+    assert np.allclose(a.feat[:, 5:8] @ R.T, b.feat[:, 5:8], atol=1e-5)
+
+
+def test_position_encoding_of_the_object_hierarchy_is_invariant_to_a_rigid_motion():
+    s = trimesh.creation.icosphere(3, 0.04)
+    inp = vertex_features(s.vertices, s.faces, s.vertices[:10], np.array([[0, 1, 2]]), DeformModelConfig())
+    R = torch.as_tensor(Rotation.from_rotvec([1.0, 0.3, -0.5]).as_matrix()[None])
+    b0 = DeformBatch.collate([inp])
+    b1 = DeformBatch.collate([inp], R)
+    for lv in range(3):
+        e0 = PointTransformerLayer.encoding_inputs(b0.hier.pos[lv], b0.hier.normal[lv], b0.hier.knn[lv])
+        e1 = PointTransformerLayer.encoding_inputs(b1.hier.pos[lv], b1.hier.normal[lv], b1.hier.knn[lv])
+        assert torch.allclose(e0, e1, atol=2e-4)
+
+
+def test_batched_presses_of_different_sizes_match_single_runs():
+    cfg = DeformModelConfig(dims=(16, 24, 32), depth=1)
+    items = [_sphere_inputs(2, 0, cfg), _sphere_inputs(3, 1, cfg)]
+    assert len(items[0].vertices) != len(items[1].vertices)
+    torch.manual_seed(0)
+    net = DeformNet(cfg).eval()
+    with torch.no_grad():
+        both = net(DeformBatch.collate(items))
+        n0 = len(items[0].vertices)
+        assert torch.allclose(both[:n0], net(DeformBatch.collate(items[:1])), atol=1e-6)
+        assert torch.allclose(both[n0:], net(DeformBatch.collate(items[1:])), atol=1e-6)
+
+
+def test_forward_puts_penetrated_vertices_on_their_targets_and_losses_vanish_at_the_truth():
+    cfg = DeformModelConfig(dims=(16, 24, 32), depth=1)
+    inp = _sphere_inputs(3, 0, cfg)
+    b = DeformBatch.collate([inp])
+    torch.manual_seed(0)
+    pred = DeformNet(cfg)(b)
+    c = torch.as_tensor(inp.constrained)
+    assert torch.equal(pred[c], b.target_disp[c])
+    terms = deform_losses(b.target_disp.clone(), b.target_disp, b, DeformLossWeights())
+    assert float(terms["loss"]) == pytest.approx(0.0, abs=0.01)  # float32 cdist: the Chamfer of a set to itself is ~1e-3 mm
+    # the uniform Laplacian of a mesh moved rigidly is the Laplacian rotated
+    x = torch.as_tensor(inp.vertices, dtype=torch.float64)
+    e = torch.as_tensor(mesh_edges(inp.faces))
+    R = torch.as_tensor(Rotation.from_rotvec([0.2, 0.1, -0.3]).as_matrix())
+    assert torch.allclose(uniform_laplacian(x @ R.T + 1.0, e), uniform_laplacian(x, e) @ R.T, atol=1e-12)
+
+
+def test_tiny_training_lowers_the_loss(tmp_path, monkeypatch):
+    from graspkit.learn.deform_data import load_deform_data
+    from graspkit.learn.train_deform import DeformTrainConfig, train_deform
+
+    monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
+    cfg = DeformTrainConfig(model=DeformModelConfig(dims=(16, 24, 32), depth=1), epochs=6, batch=4, lr=3e-3, seed=0, threads=1)
+    data = load_deform_data("data/deform", cfg.model, max_shards=2)
+    assert set(data.split) == {"train"} and len(data.inputs) >= 15
+    state = train_deform(data, cfg, tmp_path / "run")
+    rows = [r for r in state["history"] if r["split"] == "train"]
+    assert rows[-1]["loss"] < 0.7 * rows[0]["loss"] and rows[-1]["error_mm"] < rows[0]["error_mm"]
+    # resuming a finished run changes nothing; another configuration in the same folder is refused
+    again = train_deform(data, cfg, tmp_path / "run")
+    assert again["history"] == state["history"]
+    from graspkit.errors import InputError
+
+    with pytest.raises(InputError):
+        train_deform(data, DeformTrainConfig(model=cfg.model, epochs=7, threads=1), tmp_path / "run")
+
+
+def test_shipped_weights_load_and_deform_the_sample_with_vertex_order_kept(press):
+    from graspkit.learn.deform import get_deform_model, predict_deformation
+    from graspkit.metrics.penetration import Solid
+
+    model, card, path = get_deform_model("uformer")
+    assert path.name == "uformer.safetensors" and card["command"].startswith("graspkit train deform")
+    assert len(card["data"]["sha256"]) == 64 and card["validation"]["final"]["error_mm"] > 0
+    v, f, hv, hf = press
+    a = predict_deformation(model, v, f, hv, hf)
+    b = predict_deformation(model, v, f, hv, hf)
+    assert a.vertices.shape == v.shape and np.isfinite(a.vertices).all() and np.array_equal(a.vertices, b.vertices)
+    assert -Solid(hv, hf).signed_distance(a.vertices).min() < 0.5e-3  # nothing left inside the hand
+    d = a.vertices - v
+    moved = np.linalg.norm(d, axis=1)
+    assert 0.004 < moved.max() < 0.03 and a.n_constraints > 100
+    # the press pushes the belly in (+y, away from the hand) and the far side moves far less than the contact
+    touched = moved > 0.5 * moved.max()
+    assert (d[touched, 1] > 0).mean() > 0.9
+    far = np.linalg.norm(v - v[touched].mean(0), axis=1) > 0.15
+    assert np.median(moved[far]) < 0.2 * moved.max()
+
+
+def test_cli_deform_defaults_to_the_learned_model(tmp_path):
+    import json
+
+    assert run_cli(["deform", SAMPLES / "toy.obj", SAMPLES / "hand.ply", "-o", tmp_path, "-q"]).exit_code == 0
+    out = trimesh.load(tmp_path / "toy.deformed.obj", process=False)
+    src = trimesh.load(SAMPLES / "toy.obj", process=False)
+    assert out.vertices.shape == src.vertices.shape and np.array_equal(out.faces, src.faces)
+    side = json.loads((tmp_path / "toy.deformed.obj.prov.json").read_text())
+    assert side["config"]["method"] == "uformer" and side["metrics"]["model"] == "uformer.safetensors"
