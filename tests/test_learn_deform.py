@@ -22,7 +22,6 @@ from graspkit.learn.deform import (
     vertex_features,
 )
 from graspkit.learn.nn import PointTransformerLayer
-from graspkit.voxel import point_hierarchy
 
 
 @pytest.fixture(scope="module")
