@@ -183,6 +183,8 @@ def test_synth_command_writes_grasps_with_metrics(tmp_path):
     assert (tmp_path / "out" / "box.hand_001.ply").is_file()
     prov = json.loads((tmp_path / "out" / "box.grasps.json.prov.json").read_text())
     assert prov["n_candidates"] == 2 and prov["seed"] == 0
+    # the output folder holds the outputs only: the V-HACD decomposition of the hold test lives in the cache
+    assert not [p.name for p in (tmp_path / "out").iterdir() if p.name.startswith(".")]
     # an open mesh with a simple hole is closed first (and says so); one whose boundary is not a simple loop (a
     # non-manifold fin on the rim) is refused with a one-line error, and the batch reports it
     s = trimesh.creation.icosphere(2, 0.04)

@@ -153,3 +153,22 @@ def test_cli_deform_defaults_to_the_learned_model(tmp_path):
     assert out.vertices.shape == src.vertices.shape and np.array_equal(out.faces, src.faces)
     side = json.loads((tmp_path / "toy.deformed.obj.prov.json").read_text())
     assert side["config"]["method"] == "uformer" and side["metrics"]["model"] == "uformer.safetensors"
+
+
+def test_harmonic_prior_meets_the_targets_holds_the_far_side_and_stays_between():
+    from graspkit.learn.deform import harmonic_prior
+
+    s = trimesh.creation.icosphere(3, 0.04)
+    v = np.asarray(s.vertices)
+    con = v[:, 2] > 0.036
+    td = np.zeros_like(v)
+    td[con, 2] = -0.005  # the cap pushed 5 mm down
+    x = harmonic_prior(v, mesh_edges(s.faces), con, td, 0.1)
+    assert np.array_equal(x[con], td[con])
+    far = np.argsort(-np.linalg.norm(v - (v[con] + td[con]).mean(0), axis=1))[: int(0.1 * len(v))]
+    assert np.abs(x[far]).max() == 0.0
+    # a harmonic field takes its extremes on the fixed vertices: every free z displacement lies in [-5 mm, 0]
+    assert x[:, 2].min() >= -0.005 - 1e-12 and x[:, 2].max() <= 1e-12
+    assert np.abs(x[:, :2]).max() < 1e-12  # nothing pushes sideways
+    mid = np.abs(v[:, 2]) < 0.005  # the equator moves, less than the cap
+    assert -0.005 < x[mid, 2].mean() < -0.0005

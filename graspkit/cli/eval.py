@@ -11,6 +11,7 @@ from typing import Annotated, Optional
 import typer
 
 from graspkit.batch import BatchInput
+from graspkit.cache import cache_dir
 from graspkit.cli import _common as c
 from graspkit.cli._batch import err_console, run_batch, usage_error
 
@@ -126,7 +127,7 @@ def command(
     if bad:
         raise usage_error(f"unknown --protocol {', '.join(bad)}; use {', '.join(PROTOCOLS)}")
     config = {"volume_protocols": protos, "simulate_gtta": not no_sim, "simulate_strict": not no_strict, "seed": seed,
-              "cache_dir": str(out_dir / ".cache")}
+              "cache_dir": str(cache_dir("vhacd"))}
     suffixes = (*c.GRASP_SUFFIXES, *MESH_SUFFIXES)
     timing = None
     inputs = list(inputs or [])

@@ -10,6 +10,7 @@ from typing import Annotated, Optional
 import typer
 
 from graspkit.batch import BatchInput
+from graspkit.cache import cache_dir
 from graspkit.cli import _common as c
 from graspkit.cli._batch import run_batch, usage_error
 
@@ -109,7 +110,7 @@ def run(name: str, inputs, *, n: int, want: int | None, max_rounds: int, seed: i
               "up": up}
     return run_batch(name, inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _worker,
                      {"units": units.value, "n": n, "want": want, "max_rounds": max_rounds, "seed": seed, "config": config, "keep_failed": keep_failed,
-                      "meshes": meshes, "cache_dir": str(out_dir / ".cache")},
+                      "meshes": meshes, "cache_dir": str(cache_dir("vhacd"))},
                      **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json))
 
 

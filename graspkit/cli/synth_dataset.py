@@ -9,6 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
+from graspkit.cache import cache_dir
 from graspkit.cli._batch import err_console, open_dataset_folder, usage_error, worker_spec
 
 
@@ -48,7 +49,7 @@ def command(
     with Progress(console=err_console, disable=quiet or as_json) as progress:
         task = progress.add_task("synth-dataset", total=len(todo) * cfg.shard_size)
         for s in todo:
-            build_shard(s, cfg, out_dir, cache_dir=str(out_dir / ".cache"), progress=lambda i, n: progress.update(task, advance=1))
+            build_shard(s, cfg, out_dir, cache_dir=str(cache_dir("vhacd")), progress=lambda i, n: progress.update(task, advance=1))
             write_card(out_dir, cfg)
     card = write_card(out_dir, cfg)
     if as_json:
@@ -74,7 +75,7 @@ def _revalidate(out_dir: Path, worker: tuple[int, int], quiet: bool) -> None:
     with Progress(console=err_console, disable=quiet) as progress:
         task = progress.add_task("revalidate", total=len(shards))
         for p in shards:
-            r = revalidate_shard(p, cache_dir=str(out_dir / ".cache"))
+            r = revalidate_shard(p, cache_dir=str(cache_dir("vhacd")))
             kept, dropped = kept + r["kept"], dropped + r["dropped"]
             progress.update(task, advance=1)
     write_card(out_dir, DatasetConfig(**json.loads(cfg_file.read_text())))

@@ -42,7 +42,7 @@ def command(
     with Progress(console=err_console, disable=quiet or as_json) as progress:
         task = progress.add_task("synth-deform", total=len(todo) * cfg.shard_size)
         for s in todo:
-            build_shard(s, cfg, out_dir, cache_dir=str(out_dir / ".cache"), progress=lambda: progress.update(task, advance=1), _ctx=ctx)
+            build_shard(s, cfg, out_dir, cache_dir=None, progress=lambda: progress.update(task, advance=1), _ctx=ctx)
             write_card(out_dir, cfg)
     card = write_card(out_dir, cfg)
     if as_json:

@@ -14,13 +14,15 @@ Input per vertex (``vertex_features``; the hand enters only through the contact 
 5-7   the vertex normal
 8     signed distance to the hand surface, cm, clipped to [-3, 3]
 9     distance to the contact centroid over the object size (where the far-side anchors of the FEM sit)
+10-12 the harmonic prior's displacement, cm (``harmonic_prior``)
 ====  ===========================================================================================================
 
 and, at every coarser level of the hierarchy, the scatter-mean of channels 0-1 (D at every level, as the paper).
 
 Network: the Mesh UFormer of ``graspkit.learn.nn`` over the voxel hierarchy {0, O/16, O/8} of ``graspkit.voxel``
 (K = 16 neighbours, the normal-guided position encoding), scatter-mean down, gather up with skip connections; the
-head gives 4 numbers per vertex, a direction and a magnitude (softplus), whose product is the displacement.
+head gives 4 numbers per vertex, a direction and a magnitude (softplus), whose product is the displacement added to
+the harmonic prior.
 
 Departures from the paper, and why:
 
@@ -34,6 +36,12 @@ Departures from the paper, and why:
   neighbouring faces of the prediction only). All four terms keep the paper's weight 1, in mm.
 - A global context (the coarsest level's pooled features added back to its points) and feature 9: an FEM press is
   not local (the anchors hold the far side), and three levels of 16 neighbours do not reach across an object.
+- The network predicts a correction to a harmonic prior (``harmonic_prior``: the contact displacements extended over
+  the surface by the uniform Laplacian, zero on the far side the FEM holds). Measured on 41 held-back pairs: the
+  prior alone is 1.52 mm mean from the FEM, moving only the contact vertices 2.11 mm; after one epoch without the
+  prior, the UFormer was at 1.89 mm and a PointNet regressor had collapsed onto the contact-only answer. The press
+  is mostly a smooth decay from the contact to the held side, which a Laplace solve gives in 0.02 s; the network
+  learns what the elastic body does beyond it.
 - Features in the world frame; rotation of object and hand together is the training augmentation.
 """
 
@@ -49,7 +57,7 @@ from torch import nn
 from graspkit.learn.nn import Hierarchy, MeshUFormer, mlp, scatter_mean
 
 #: Per-vertex input channels (module docstring) and per-level channels.
-C_IN = 10
+C_IN = 13
 C_LEVEL = 2
 #: Clip of the hand signed-distance feature, cm.
 SD_CLIP_CM = 3.0
@@ -73,6 +81,8 @@ class DeformModelConfig:
     knn: int = 16
     #: Voxel sizes of the coarser levels as fractions of the object size.
     fractions: tuple = (1.0 / 16.0, 1.0 / 8.0)
+    #: The harmonic prior's held share of the vertices, farthest from the contact (FemConfig.anchor_fraction's default).
+    anchor_fraction: float = 0.1
 
 
 @dataclass
@@ -122,7 +132,7 @@ class DeformNet(nn.Module):
         else:
             out = self.net(b.feat, b.hier.batch[0], b.hier.B)
         direction = out[:, :3] / out[:, :3].norm(dim=1, keepdim=True).clamp(min=1e-6)
-        disp = direction * nn.functional.softplus(out[:, 3:4]) / 100.0  # the network works in cm
+        disp = b.prior + direction * nn.functional.softplus(out[:, 3:4]) / 100.0  # the network works in cm
         return torch.where(b.constrained[:, None], b.target_disp, disp)
 
 
@@ -136,7 +146,7 @@ class DeformInputs:
 
     vertices (V, 3) float64; faces (F, 3) int64; normals (V, 3); feat (V, C_IN) float32; constrained (V,) bool;
     target_disp (V, 3) float64 metres (0 where not constrained); hier: ``graspkit.voxel.point_hierarchy`` of the
-    vertices; edges (E, 2) int64 unique undirected edges.
+    vertices; edges (E, 2) int64 unique undirected edges; prior (V, 3) float64 metres, the harmonic prior.
     """
 
     vertices: np.ndarray
@@ -147,6 +157,7 @@ class DeformInputs:
     target_disp: np.ndarray
     hier: dict
     edges: np.ndarray = field(default=None)
+    prior: np.ndarray = field(default=None)
 
 
 def mesh_edges(faces: np.ndarray) -> np.ndarray:
@@ -163,6 +174,37 @@ def object_geometry(vertices: np.ndarray, faces: np.ndarray, cfg: DeformModelCon
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     return {"normals": vertex_normals(v, f), "hier": point_hierarchy(v, tuple(cfg.fractions), cfg.knn), "edges": mesh_edges(f)}
+
+
+def harmonic_prior(vertices: np.ndarray, edges: np.ndarray, constrained: np.ndarray, target_disp: np.ndarray, anchor_fraction: float) -> np.ndarray:
+    """(V, 3) metres: the displacement that is ``target_disp`` on the ``constrained`` vertices, 0 on the
+    ``anchor_fraction`` of the vertices farthest from the targets' centroid (the FEM's far anchors), and harmonic
+    (uniform graph Laplacian over ``edges``) elsewhere. All zero when nothing is constrained. Why not libigl's
+    ``harmonic``: it wants a face list and solves per call; this is one sparse LU on the free block."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import splu
+
+    v = np.asarray(vertices, dtype=np.float64)
+    n = len(v)
+    out = np.zeros((n, 3))
+    con = np.flatnonzero(constrained)
+    if not len(con):
+        return out
+    i, j = edges[:, 0], edges[:, 1]
+    w = sp.coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
+    w = (w + w.T).tocsr()
+    lap = (sp.diags(np.asarray(w.sum(1)).ravel()) - w).tocsr()
+    centre = (v[con] + target_disp[con]).mean(0)
+    far = np.argsort(-np.linalg.norm(v - centre, axis=1))[: max(1, int(anchor_fraction * n))]
+    far = np.setdiff1d(far, con)
+    fixed = np.concatenate([con, far])
+    free = np.setdiff1d(np.arange(n), fixed)
+    out[con] = target_disp[con]
+    if len(free):
+        a = lap[free][:, free].tocsc()
+        a = a + sp.identity(len(free), format="csc") * 1e-9  # a free island with no fixed neighbour stays put
+        out[free] = splu(a).solve(-(lap[free][:, fixed] @ out[fixed]))
+    return out
 
 
 def vertex_features(vertices: np.ndarray, faces: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray, cfg: DeformModelConfig,
@@ -195,18 +237,20 @@ def vertex_features(vertices: np.ndarray, faces: np.ndarray, hand_v: np.ndarray,
     feat[:, 5:8] = n
     feat[:, 8] = np.clip(sd, -SD_CLIP_CM, SD_CLIP_CM)
     feat[:, 9] = np.linalg.norm(v - centre, axis=1) / max(object_size(v), 1e-9)
-    return DeformInputs(v, f, n, feat, constrained, tdisp, geo["hier"], geo["edges"])
+    prior = harmonic_prior(v, geo["edges"], constrained, tdisp, cfg.anchor_fraction)
+    feat[:, 10:13] = prior * 100.0
+    return DeformInputs(v, f, n, feat, constrained, tdisp, geo["hier"], geo["edges"], prior)
 
 
 #: Channels of the features that are vectors (rotate with the object).
-VECTOR_CHANNELS = ((2, 5), (5, 8))
+VECTOR_CHANNELS = ((2, 5), (5, 8), (10, 13))
 
 
 @dataclass
 class DeformBatch:
     """A flattened batch of B presses. feat (P, C_IN) float32; level_feat [(P_l, C_LEVEL)]; constrained (P,) bool;
     target_disp (P, 3) metres; hier: Hierarchy; faces [(F_b, 3) int64 global rows]; edges (E, 2) global rows;
-    face_batch (F,) sample of each face row of the concatenated faces."""
+    face_batch (F,) sample of each face row of the concatenated faces; prior (P, 3) metres."""
 
     feat: torch.Tensor
     level_feat: list
@@ -216,20 +260,22 @@ class DeformBatch:
     faces: torch.Tensor
     edges: torch.Tensor
     face_batch: torch.Tensor
+    prior: torch.Tensor
 
     @classmethod
     def collate(cls, items: list[DeformInputs], R: torch.Tensor | None = None) -> "DeformBatch":
         """Items rotated by R (B, 3, 3) (object and hand together) when given."""
-        pts, nrm, feats, cons, tds, faces, edges, fb = [], [], [], [], [], [], [], []
+        pts, nrm, feats, cons, tds, faces, edges, fb, pri = [], [], [], [], [], [], [], [], []
         off = 0
         for i, it in enumerate(items):
             p = torch.as_tensor(it.vertices, dtype=torch.float32)
             nn_ = torch.as_tensor(it.normals, dtype=torch.float32)
             ft = torch.as_tensor(it.feat, dtype=torch.float32).clone()
             td = torch.as_tensor(it.target_disp, dtype=torch.float32)
+            pr = torch.as_tensor(it.prior, dtype=torch.float32)
             if R is not None:
                 r = R[i].to(torch.float32)
-                p, nn_, td = p @ r.T, nn_ @ r.T, td @ r.T
+                p, nn_, td, pr = p @ r.T, nn_ @ r.T, td @ r.T, pr @ r.T
                 for lo, hi in VECTOR_CHANNELS:
                     ft[:, lo:hi] = ft[:, lo:hi] @ r.T
             pts.append(p)
@@ -237,6 +283,7 @@ class DeformBatch:
             feats.append(ft)
             cons.append(torch.as_tensor(it.constrained))
             tds.append(td)
+            pri.append(pr)
             faces.append(torch.as_tensor(it.faces, dtype=torch.int64) + off)
             edges.append(torch.as_tensor(it.edges, dtype=torch.int64) + off)
             fb.append(torch.full((len(it.faces),), i, dtype=torch.int64))
@@ -247,7 +294,7 @@ class DeformBatch:
         for lv in range(len(hier.assign)):
             x = scatter_mean(x, hier.assign[lv], hier.sizes[lv + 1])
             level_feat.append(x)
-        return cls(feat, level_feat, torch.cat(cons), torch.cat(tds), hier, torch.cat(faces), torch.cat(edges), torch.cat(fb))
+        return cls(feat, level_feat, torch.cat(cons), torch.cat(tds), hier, torch.cat(faces), torch.cat(edges), torch.cat(fb), torch.cat(pri))
 
 
 # ---------------------------------------------------------------------------------------------------------------------

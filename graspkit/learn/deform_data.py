@@ -26,7 +26,7 @@ from graspkit.learn.deform import DeformInputs, DeformModelConfig
 log = logging.getLogger("graspkit")
 
 #: Bump when what the cache holds changes.
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 @dataclass
@@ -74,7 +74,7 @@ def load_deform_data(data_dir: str | Path, cfg: DeformModelConfig | None = None,
     if not paths:
         raise InputError(f"{data_dir}: no shard_*.npz files; make a dataset with graspkit synth-deform {data_dir}")
     data_hash = shards_hash(data_dir)
-    geo_key = {"knn": cfg.knn, "fractions": list(cfg.fractions)}
+    geo_key = {"knn": cfg.knn, "fractions": list(cfg.fractions), "anchor_fraction": cfg.anchor_fraction}
     key = hashlib.sha256(json.dumps([CACHE_VERSION, data_hash, geo_key, max_shards]).encode()).hexdigest()[:16]
     path = cache_dir("learn") / f"deform_{key}.npz"
     if cache and path.is_file():
@@ -121,6 +121,7 @@ def _pack(d: DeformData) -> dict:
             for lv, k in enumerate(it.hier["knn"]):
                 out[f"o{o}_knn{lv}"] = k
         out[f"p{i}_feat"], out[f"p{i}_con"], out[f"p{i}_td"], out[f"p{i}_gt"] = it.feat, it.constrained, it.target_disp.astype(np.float32), g
+        out[f"p{i}_prior"] = it.prior.astype(np.float32)
     return out
 
 
@@ -135,7 +136,8 @@ def _unpack(z, data_hash: str) -> DeformData:
             hier["sizes"] = [len(k) for k in hier["knn"]]
             geo[o] = (z[f"o{o}_v"], z[f"o{o}_f"], z[f"o{o}_n"], z[f"o{o}_e"], hier)
         v, f, n, e, hier = geo[o]
-        inputs.append(DeformInputs(v, f, n, z[f"p{i}_feat"], z[f"p{i}_con"], z[f"p{i}_td"].astype(np.float64), hier, e))
+        inputs.append(DeformInputs(v, f, n, z[f"p{i}_feat"], z[f"p{i}_con"], z[f"p{i}_td"].astype(np.float64), hier, e,
+                                   z[f"p{i}_prior"].astype(np.float64)))
         gts.append(z[f"p{i}_gt"])
     return DeformData(inputs, gts, obj, split, ids, data_hash)
 
