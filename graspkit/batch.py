@@ -66,9 +66,12 @@ def collect_inputs(specs: Sequence[str | os.PathLike], suffixes: Iterable[str]) 
     suffixes = tuple(s.lower() for s in suffixes)
 
     def wanted(q: Path) -> bool:
-        # provenance sidecars and batch summaries are graspkit's own outputs, never inputs
+        # provenance sidecars, batch summaries and half-written temporaries are graspkit's own, never inputs
+        from graspkit.meshio import is_temporary
+
         name = q.name.lower()
-        return q.is_file() and q.suffix.lower() in suffixes and not name.endswith(".prov.json") and name != "summary.json"
+        return (q.is_file() and q.suffix.lower() in suffixes and not name.endswith(".prov.json") and name != "summary.json"
+                and not is_temporary(q))
 
     out: list[BatchInput] = []
     seen: set[Path] = set()

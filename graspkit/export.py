@@ -92,8 +92,12 @@ def export_usd(scene: ExportScene, path: str | os.PathLike) -> Path:
     if scene.up not in ("y", "z"):
         raise ExportError(f"{path}: up axis must be 'y' or 'z', got {scene.up!r}")
     suffix = path.suffix.lower()
-    with atomic_path(path) as tmp:
-        layer_path = tmp if suffix != ".usdz" else tmp.with_suffix(".usdc")
+    import tempfile
+
+    with atomic_path(path) as tmp, tempfile.TemporaryDirectory(prefix="graspkit-usdz-") as tmp_dir:
+        # a .usdz names its layer after the output (mug.usdz holds mug.usdc), so its bytes do not depend on the
+        # temporary file's name
+        layer_path = tmp if suffix != ".usdz" else Path(tmp_dir) / f"{path.stem}.usdc"
         stage = Usd.Stage.CreateNew(str(layer_path))
         UsdGeom.SetStageMetersPerUnit(stage, 1.0)
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if scene.up == "z" else UsdGeom.Tokens.y)

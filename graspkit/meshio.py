@@ -300,10 +300,48 @@ def load_mesh(path: str | os.PathLike, units: Units = "auto", repair: bool = Tru
 # atomic writing
 
 
+def is_temporary(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is named like ``atomic_path``'s temporaries (``.STEM.PID.tmp.SUFFIX``)."""
+    name = Path(path).name
+    parts = name.split(".")
+    return name.startswith(".") and len(parts) >= 4 and "tmp" in parts[2:] and parts[parts.index("tmp", 2) - 1].isdigit()
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
+
+
+def remove_stale_temporaries(final: str | os.PathLike) -> int:
+    """Remove the temporaries of ``final`` left by writers that died (SIGKILL, power loss: ``atomic_path`` could not
+    clean up); those of live processes are kept. Returns how many were removed."""
+    import glob as _glob
+
+    final = Path(final)
+    head = f".{final.stem}."
+    tail = f".tmp{final.suffix}"
+    n = 0
+    for q in final.parent.glob(_glob.escape(head) + "*" + _glob.escape(tail)):
+        pid = q.name[len(head):len(q.name) - len(tail)]
+        if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+            try:
+                q.unlink()
+                n += 1
+            except FileNotFoundError:  # removed by a concurrent run
+                pass
+    return n
+
+
 class atomic_path:
     """Context manager yielding a temporary path beside ``final`` (same suffix); renamed onto it on success.
 
-    An interrupt or error leaves no half-written file: the temporary is removed and ``final`` is untouched.
+    An interrupt or error leaves no half-written file: the temporary is removed and ``final`` is untouched. A
+    temporary of ``final`` left by a writer that was killed is removed on entry.
     """
 
     def __init__(self, final: str | os.PathLike):
@@ -312,6 +350,7 @@ class atomic_path:
 
     def __enter__(self) -> Path:
         self.final.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(self.final)
         return self.tmp
 
     def __exit__(self, exc_type, exc, tb) -> None:

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -87,3 +88,23 @@ def test_usage_errors_exit_2(tmp_path):
     assert run_cli(["voxelize", tmp_path / "missing.obj"]).exit_code == 2
     assert run_cli(["voxelize"]).exit_code == 2
     assert run_cli(["contact", tmp_path]).exit_code == 2
+
+
+def test_temporaries_of_killed_writers_are_never_inputs_and_are_cleaned_on_the_next_write(tmp_path):
+    import subprocess
+    import sys
+
+    from graspkit.meshio import is_temporary, remove_stale_temporaries, write_bytes_atomic
+
+    d = _folder(tmp_path)
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True).stdout.strip()
+    stale = d / f".ball1.voxels.{dead}.tmp.obj"  # what a SIGKILL mid-write leaves
+    stale.write_text("v 0 0 0\n")
+    live = d / f".ball2.voxels.{os.getppid()}.tmp.obj"  # a writer still running (this test's parent process)
+    live.write_text("v 0 0 0\n")
+    assert is_temporary(stale) and is_temporary(live) and not is_temporary(d / "ball1.obj")
+    items = collect_inputs([d], [".obj"])
+    assert not [i for i in items if i.path.name.startswith(".")]
+    assert remove_stale_temporaries(d / "ball2.voxels.obj") == 0 and live.exists()  # alive: kept
+    write_bytes_atomic(d / "ball1.voxels.obj", b"v 1 1 1\n")
+    assert not stale.exists() and (d / "ball1.voxels.obj").read_bytes() == b"v 1 1 1\n"

@@ -43,6 +43,17 @@ def test_usd_read_back_with_pxr(tmp_path, suffix):
         assert np.allclose(pts, hand.vertices, atol=1e-7)
 
 
+def test_usdz_names_its_layer_after_the_output_and_is_reproducible(tmp_path):
+    import zipfile
+
+    sc = _scene()
+    a = export_scene(sc, tmp_path / "a" / "scene.usdz").read_bytes()
+    b = export_scene(sc, tmp_path / "b" / "scene.usdz").read_bytes()
+    assert a == b
+    with zipfile.ZipFile(tmp_path / "a" / "scene.usdz") as z:
+        assert z.namelist() == ["scene.usdc"]
+
+
 def test_glb_read_back_with_trimesh_y_up(tmp_path):
     sc = _scene()
     path = export_scene(sc, tmp_path / "scene.glb")
