@@ -114,6 +114,13 @@ def _read_any(path: Path) -> object:
     if not data.strip():
         raise MeshError(f"{path}: the file is empty; re-export the asset")
     file_type = suffix.lstrip(".")
+    if suffix == ".obj":
+        import re
+
+        bad = re.search(rb"^f\b[^\n]*?[ \t]0(?=[/ \t\r\n]|$)", data, re.M)
+        if bad:  # trimesh shifts OBJ's 1-based indices by one; a 0 would silently become the last vertex
+            line = data.count(b"\n", 0, bad.start()) + 1
+            raise MeshError(f"{path}: line {line} has a face index 0, but OBJ indices start at 1; the file is corrupt, re-export the asset")
     kwargs: dict = {"file_type": file_type, "process": False}
     if suffix == ".obj":
         # A textured OBJ whose .mtl or image is missing must still load: geometry is all we need.
@@ -269,10 +276,19 @@ def load_mesh(path: str | os.PathLike, units: Units = "auto", repair: bool = Tru
     if not path.is_file():
         raise MeshError(f"{path}: no such file")
     repairs: list[str] = []
-    geom = _as_trimesh(_read_any(path), path, repairs)
+    raw = _read_any(path)
+    try:
+        geom = _as_trimesh(raw, path, repairs)
+    except (IndexError, ValueError) as exc:  # trimesh assembling a scene whose faces index past its vertices
+        raise MeshError(f"{path}: corrupt geometry ({type(exc).__name__}: {exc}); re-export the asset") from exc
     verts = np.asarray(geom.vertices, dtype=np.float64)
     if verts.size == 0:
         raise MeshError(f"{path}: contains no vertices; re-export the asset")
+    faces = np.asarray(getattr(geom, "faces", np.zeros((0, 3), np.int64)))
+    if faces.size and (faces.min() < 0 or faces.max() >= len(verts)):
+        # numpy would wrap a negative index (a PLY's -1, an OBJ's 0 after trimesh's 1-based shift) to the last vertex
+        raise MeshError(f"{path}: faces index vertices {int(faces.min())}..{int(faces.max())} but the file has {len(verts)} "
+                        f"(0..{len(verts) - 1}); the file is corrupt, re-export the asset")
     if not np.isfinite(verts).all():
         bad = int((~np.isfinite(verts)).any(axis=1).sum())
         raise MeshError(f"{path}: {bad} vertices have NaN or infinite coordinates; fix or re-export the asset")

@@ -97,6 +97,20 @@ def test_info_bad_file(tmp_path):
     assert run_cli(["info", p]).exit_code == 1
 
 
+def test_info_takes_folders_and_globs_and_reports_a_bad_file_beside_the_good(tmp_path):
+    import shutil
+
+    d = tmp_path / "assets"
+    d.mkdir()
+    shutil.copy(SAMPLES / "mug.obj", d / "mug.obj")
+    (d / "bad.obj").write_bytes(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n")
+    res = run_cli(["info", d, str(d / "*.obj"), "--json"])
+    assert res.exit_code == 1
+    described = json.loads(res.stdout[res.stdout.index("["):])
+    assert [Path(r["file"]).name for r in described] == ["mug.obj"]  # found twice, described once
+    assert "bad.obj" in res.stderr and "face index 0" in res.stderr and "Traceback" not in res.stderr
+
+
 def test_doctor_json():
     res = run_cli(["doctor", "--json"])
     data = json.loads(res.stdout[res.stdout.index("{"):])

@@ -36,6 +36,12 @@ def test_ycb_objects_load_in_metres():
         ("inf.obj", b"v 0 0 0\nv inf 0 0\nv 0 1 0\nf 1 2 3\n", "NaN or infinite"),
         ("nofaces.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\n", "no faces"),
         ("mesh.xyz", b"0 0 0\n", "unsupported extension"),
+        # indices numpy would wrap to the last vertex: OBJ's 0, a PLY's -1, and a PLY face past the vertex list
+        ("zero.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", "face index 0"),
+        ("neg.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                    b"element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 -1\n", "corrupt"),
+        ("past.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                     b"element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n", "corrupt"),
     ],
 )
 def test_bad_input_is_one_line_mesh_error(tmp_path, name, content, msg):

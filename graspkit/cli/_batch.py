@@ -24,7 +24,8 @@ from graspkit.batch import BatchInput, ItemResult, collect_inputs, output_state
 from graspkit.errors import GraspkitError
 
 log = logging.getLogger("graspkit")
-err_console = Console(stderr=True)
+# one-line messages stay one line in a log file or a pipe (rich wraps at 80 columns when stderr is not a terminal)
+err_console = Console(stderr=True, soft_wrap=not sys.stderr.isatty())
 
 #: worker(input, outputs, options) -> metrics dict; writes every path in outputs (atomically, with sidecars).
 Worker = Callable[[BatchInput, list[Path], dict], dict]
