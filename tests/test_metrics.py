@@ -237,3 +237,12 @@ def test_dvq_follows_the_release_on_a_flat_hand_pressed_into_a_cube():
     dvq = penetration(hv, hf, cv, cf, "dvq").volume_cm3
     parity = _grid_volume(Solid(hv, hf), Solid(cv, cf), 0.001)  # graspkit's ray-parity grid counts the face planes
     assert 0.35 * exact < dvq < 0.7 * exact < exact < parity
+
+
+def test_pybullet_import_prints_no_banner():
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", "from graspkit.metrics.simulate import _pybullet; print(_pybullet().__name__)"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == "pybullet" and "build time" not in r.stderr

@@ -95,6 +95,12 @@ def setup_logging(quiet: bool, verbose: bool = False) -> None:
     root.handlers[:] = [RichHandler(console=err_console, show_time=False, show_path=False)]
     root.setLevel(level)
     root.propagate = False
+    # trimesh logs what it skips (a texture image it cannot find: "unable to load image!" with a traceback) while the
+    # geometry, all graspkit reads, loads fine; shown with --verbose only
+    tm = logging.getLogger("trimesh")
+    tm.handlers[:] = [RichHandler(console=err_console, show_time=False, show_path=False)] if verbose else [logging.NullHandler()]
+    tm.setLevel(logging.DEBUG if verbose else logging.CRITICAL)
+    tm.propagate = False
 
 
 def _run_one(worker: Worker, item: BatchInput, outputs: list[Path], options: dict) -> ItemResult:

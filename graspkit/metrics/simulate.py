@@ -93,19 +93,20 @@ class StrictResult:
 
 
 @contextmanager
-def _quiet_stdout():
-    """Silence C-level writes to stdout (pybullet's V-HACD prints its whole manual and progress there)."""
+def _quiet_stdout(fd: int = 1):
+    """Silence C-level writes to stdout (pybullet's V-HACD prints its whole manual and progress there), or to the
+    file descriptor ``fd`` (2: stderr)."""
     import sys
 
-    sys.stdout.flush()
-    saved = os.dup(1)
+    (sys.stdout if fd == 1 else sys.stderr).flush()
+    saved = os.dup(fd)
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(devnull, 1)
+        os.dup2(devnull, fd)
         yield
     finally:
-        _libc_fflush()  # C stdio buffers what it printed; flush it into /dev/null before restoring stdout
-        os.dup2(saved, 1)
+        _libc_fflush()  # C stdio buffers what it printed; flush it into /dev/null before restoring the descriptor
+        os.dup2(saved, fd)
         os.close(devnull)
         os.close(saved)
 
@@ -120,10 +121,14 @@ def _libc_fflush() -> None:
 
 
 def _pybullet():
-    """The pybullet module (imported on first use; it writes one "pybullet build time" line to stderr)."""
-    import pybullet
+    """The pybullet module, imported on first use with its "pybullet build time" banner (written to stderr by its C
+    code, on every run of a batch) silenced."""
+    import sys
 
-    return pybullet
+    if "pybullet" not in sys.modules:
+        with _quiet_stdout(2):
+            import pybullet  # noqa: F401
+    return sys.modules["pybullet"]
 
 
 def _write_obj(path: Path, v: np.ndarray, f: np.ndarray) -> None:
