@@ -108,11 +108,13 @@ def collect_inputs(specs: Sequence[str | os.PathLike], suffixes: Iterable[str]) 
 def output_state(outputs: Sequence[Path], force: bool, skip_existing: bool) -> str:
     """Decide what to do with an item whose outputs may exist: "run", "skip", or "exists" (refuse).
 
-    All outputs present and ``skip_existing`` -> "skip"; any present without ``force`` -> "exists".
+    All outputs present and ``skip_existing`` -> "skip"; some present with ``skip_existing`` -> "run" (an interrupted
+    multi-output item resumes: each output is written atomically, so the ones present are whole and are written
+    again); any present without ``force`` or ``skip_existing`` -> "exists".
     """
     present = [o.exists() for o in outputs]
     if skip_existing and outputs and all(present):
         return "skip"
-    if any(present) and not force:
+    if any(present) and not (force or skip_existing):
         return "exists"
     return "run"

@@ -38,7 +38,8 @@ def test_output_state(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     assert output_state([a, b], force=False, skip_existing=True) == "run"
     a.write_text("x")
-    assert output_state([a, b], force=False, skip_existing=True) == "exists"
+    assert output_state([a, b], force=False, skip_existing=False) == "exists"
+    assert output_state([a, b], force=False, skip_existing=True) == "run"  # an interrupted item resumes
     assert output_state([a, b], force=True, skip_existing=False) == "run"
     b.write_text("x")
     assert output_state([a, b], force=False, skip_existing=True) == "skip"
@@ -108,3 +109,33 @@ def test_temporaries_of_killed_writers_are_never_inputs_and_are_cleaned_on_the_n
     assert remove_stale_temporaries(d / "ball2.voxels.obj") == 0 and live.exists()  # alive: kept
     write_bytes_atomic(d / "ball1.voxels.obj", b"v 1 1 1\n")
     assert not stale.exists() and (d / "ball1.voxels.obj").read_bytes() == b"v 1 1 1\n"
+
+
+def test_sigterm_ends_a_batch_with_a_summary_and_the_rerun_resumes(tmp_path):
+    import shutil
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from conftest import SAMPLES
+
+    d = tmp_path / "in"
+    d.mkdir()
+    for i in range(40):
+        shutil.copy(SAMPLES / "toy.obj", d / f"toy{i:02d}.obj")
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "graspkit", "voxelize", str(d), "-o", str(out), "-q"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    t0 = time.time()
+    while not list(out.glob("*.voxels.npz")) and time.time() - t0 < 120:
+        time.sleep(0.05)
+    p.send_signal(signal.SIGTERM)
+    p.communicate(timeout=120)
+    assert p.returncode == 143
+    summary = json.loads((out / "summary.json").read_text())
+    done = sorted(x.name for x in out.glob("*.voxels.npz"))
+    assert summary["interrupted"] and 1 <= summary["counts"]["ok"] == len(done) < 40
+    r = subprocess.run([*cmd, "--skip-existing"], capture_output=True, timeout=300)
+    assert r.returncode == 0 and len(list(out.glob("*.voxels.npz"))) == 40
+    assert json.loads((out / "summary.json").read_text())["counts"] == {"ok": 40 - len(done), "failed": 0, "skipped": len(done)}

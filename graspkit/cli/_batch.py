@@ -157,6 +157,17 @@ def run_batch(
 
     t_start = time.perf_counter()
     interrupted = False
+    # SIGTERM (a scheduler's stop, `kill`) ends the batch like Ctrl-C: finished outputs kept, a summary written
+    import signal
+    import threading
+
+    terminated = {"sig": None}
+
+    def _on_term(signum, frame):
+        terminated["sig"] = signum
+        raise KeyboardInterrupt
+
+    old_term = signal.signal(signal.SIGTERM, _on_term) if threading.current_thread() is threading.main_thread() else None
     progress = Progress(
         TextColumn(f"[bold]{name}[/]"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("eta"),
         TimeRemainingColumn(), TextColumn("{task.description}"), console=err_console, disable=quiet or as_json, transient=False,
@@ -175,14 +186,26 @@ def run_batch(
             else:
                 with ProcessPoolExecutor(max_workers=jobs) as pool:
                     futures = [pool.submit(_run_one, worker, item, outs, options) for item, outs in todo]
-                    for fut in as_completed(futures):
-                        res = fut.result()
-                        results.append(res)
-                        if res.status == "failed":
-                            progress.console.print(f"[red]failed[/] {res.message}")
-                        progress.advance(task)
+                    try:
+                        for fut in as_completed(futures):
+                            res = fut.result()
+                            results.append(res)
+                            if res.status == "failed":
+                                progress.console.print(f"[red]failed[/] {res.message}")
+                            progress.advance(task)
+                    except KeyboardInterrupt:
+                        pool.shutdown(wait=True, cancel_futures=True)  # items not started are dropped, running ones end
+                        raise
         except KeyboardInterrupt:
             interrupted = True
+    if old_term is not None:
+        signal.signal(signal.SIGTERM, old_term)
+    if interrupted:
+        # items whose every output was written before the interrupt (parallel workers finish theirs) count as done
+        finished = {r.input for r in results}
+        for item, outs in todo:
+            if str(item.path) not in finished and outs and all(o.exists() for o in outs):
+                results.append(ItemResult(str(item.path), "ok", outputs=[str(o) for o in outs], message="finished before the interrupt"))
 
     summary = {
         "command": name,
@@ -202,7 +225,7 @@ def run_batch(
         _print_summary(name, results, summary)
     if interrupted:
         err_console.print("[yellow]interrupted[/]: finished outputs are kept; rerun with --skip-existing to resume")
-        return 130
+        return 143 if terminated["sig"] is not None else 130
     return 1 if summary["counts"]["failed"] else 0
 
 
