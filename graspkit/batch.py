@@ -118,3 +118,44 @@ def output_state(outputs: Sequence[Path], force: bool, skip_existing: bool) -> s
     if any(present) and not (force or skip_existing):
         return "exists"
     return "run"
+
+
+def acquire_output_lock(outputs: Sequence[Path]) -> int | None:
+    """Claim an item's outputs for this process with a lock file beside the first (``.NAME.lock``, holding the pid;
+    created with O_EXCL, so two runs into one folder never write the same item at once). Returns None when claimed,
+    else the pid of the live process that holds it; a lock left by a dead process is taken over."""
+    from graspkit.meshio import _pid_alive
+
+    lock = lock_path(outputs)
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text().strip() or 0)
+            except (OSError, ValueError):
+                pid = 0
+            if pid and pid != os.getpid() and _pid_alive(pid):
+                return pid
+            try:
+                lock.unlink()
+            except FileNotFoundError:
+                pass
+            continue
+        with os.fdopen(fd, "w") as f:
+            f.write(str(os.getpid()))
+        return None
+    return -1
+
+
+def lock_path(outputs: Sequence[Path]) -> Path:
+    first = Path(outputs[0])
+    return first.with_name(f".{first.name}.lock")
+
+
+def release_output_lock(outputs: Sequence[Path]) -> None:
+    try:
+        lock_path(outputs).unlink()
+    except FileNotFoundError:
+        pass

@@ -139,3 +139,27 @@ def test_sigterm_ends_a_batch_with_a_summary_and_the_rerun_resumes(tmp_path):
     r = subprocess.run([*cmd, "--skip-existing"], capture_output=True, timeout=300)
     assert r.returncode == 0 and len(list(out.glob("*.voxels.npz"))) == 40
     assert json.loads((out / "summary.json").read_text())["counts"] == {"ok": 40 - len(done), "failed": 0, "skipped": len(done)}
+
+
+def test_two_runs_into_one_folder_never_write_the_same_item_and_the_summary_says_all_ok(tmp_path):
+    import shutil
+    import subprocess
+    import sys
+
+    from conftest import SAMPLES
+
+    d = tmp_path / "in"
+    d.mkdir()
+    for i in range(10):
+        shutil.copy(SAMPLES / "toy.obj", d / f"toy{i}.obj")
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "graspkit", "voxelize", str(d), "-o", str(out), "--json"]
+    runs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    res = [json.loads(r.communicate(timeout=300)[0]) for r in runs]
+    written = [sum(1 for it in s["items"] if it["status"] == "ok" and it["message"] != "written by a concurrent run") for s in res]
+    assert sum(written) == 10  # each item written by exactly one of the two runs
+    for s in res:
+        assert all(it["status"] in ("ok", "skipped", "failed") for it in s["items"])
+        assert not [it for it in s["items"] if it["status"] == "failed" and "exists" not in it["message"]]
+    final = json.loads((out / "summary.json").read_text())
+    assert final["counts"]["ok"] == 10 and not list(out.glob(".*"))

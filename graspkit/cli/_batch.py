@@ -104,6 +104,28 @@ def setup_logging(quiet: bool, verbose: bool = False) -> None:
 
 
 def _run_one(worker: Worker, item: BatchInput, outputs: list[Path], options: dict) -> ItemResult:
+    """One item under its output lock (``graspkit.batch.acquire_output_lock``); the outputs are checked again once
+    locked, as a concurrent run may have written them since this run started."""
+    from graspkit.batch import acquire_output_lock, output_state, release_output_lock
+
+    if not outputs:
+        return _run_unlocked(worker, item, outputs, options)
+    owner = acquire_output_lock(outputs)
+    if owner is not None:
+        return ItemResult(str(item.path), "skipped", message=f"{outputs[0]}: being written by another graspkit run (pid {owner})")
+    try:
+        state = output_state(outputs, options.get("_force", False), options.get("_skip_existing", False))
+        if state == "skip":
+            return ItemResult(str(item.path), "skipped", outputs=[str(o) for o in outputs], message="outputs exist")
+        if state == "exists":
+            existing = next(o for o in outputs if o.exists())
+            return ItemResult(str(item.path), "failed", message=f"{existing}: exists; pass --force to overwrite or --skip-existing to resume")
+        return _run_unlocked(worker, item, outputs, options)
+    finally:
+        release_output_lock(outputs)
+
+
+def _run_unlocked(worker: Worker, item: BatchInput, outputs: list[Path], options: dict) -> ItemResult:
     t0 = time.perf_counter()
     try:
         metrics = worker(item, outputs, options) or {}
@@ -141,7 +163,8 @@ def run_batch(
         raise usage_error(str(exc)) from None
     if jobs < 1:
         raise usage_error(f"--jobs must be at least 1, got {jobs}")
-    options = {**options, "command": [Path(sys.argv[0]).name, *sys.argv[1:]]}
+    options = {**options, "command": [Path(sys.argv[0]).name, *sys.argv[1:]], "_force": force, "_skip_existing": skip_existing}
+    t_wall = time.time()
     results: list[ItemResult] = []
     todo: list[tuple[BatchInput, list[Path]]] = []
     for item in items:
@@ -206,6 +229,19 @@ def run_batch(
         for item, outs in todo:
             if str(item.path) not in finished and outs and all(o.exists() for o in outs):
                 results.append(ItemResult(str(item.path), "ok", outputs=[str(o) for o in outs], message="finished before the interrupt"))
+
+    # another run into the same folder may have finished items this one found taken or written: its word counts
+    prev = out_dir / "summary.json"
+    if prev.is_file() and prev.stat().st_mtime >= t_wall:
+        try:
+            theirs = {it["input"]: it for it in json.loads(prev.read_text()).get("items", []) if it.get("status") == "ok"}
+        except (OSError, ValueError):
+            theirs = {}
+        for k, r in enumerate(results):
+            t = theirs.get(r.input)
+            if r.status != "ok" and t and t.get("outputs") and all(Path(o).exists() for o in t["outputs"]):
+                results[k] = ItemResult(r.input, "ok", outputs=t["outputs"], message="written by a concurrent run", seconds=t.get("seconds", 0.0),
+                                        metrics=t.get("metrics", {}))
 
     summary = {
         "command": name,
