@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from graspkit.errors import InputError
+from graspkit.meshio import is_temporary
 
 
 @dataclass
@@ -26,10 +27,13 @@ class BatchInput:
     path : the input file.
     rel : the input's path relative to the folder or glob root it was found under (keeps outputs of
         ``a/mug.obj`` and ``b/mug.obj`` apart).
+    error : why a folder scan found this entry but it cannot be read (a dangling link, a FIFO, an unreadable
+        folder); the batch reports it as a failed item instead of dropping it.
     """
 
     path: Path
     rel: Path
+    error: str = ""
 
     def output(self, out_dir: Path, suffix: str) -> Path:
         """Output path for this input: ``out_dir/rel_without_suffix + suffix`` (suffix like ``.voxels.npz``)."""
@@ -67,8 +71,6 @@ def collect_inputs(specs: Sequence[str | os.PathLike], suffixes: Iterable[str]) 
 
     def wanted(q: Path) -> bool:
         # provenance sidecars, batch summaries and half-written temporaries are graspkit's own, never inputs
-        from graspkit.meshio import is_temporary
-
         name = q.name.lower()
         return (q.is_file() and q.suffix.lower() in suffixes and not name.endswith(".prov.json") and name != "summary.json"
                 and not is_temporary(q))
@@ -76,21 +78,23 @@ def collect_inputs(specs: Sequence[str | os.PathLike], suffixes: Iterable[str]) 
     out: list[BatchInput] = []
     seen: set[Path] = set()
 
-    def add(p: Path, rel: Path) -> None:
-        key = p.resolve()
+    def add(p: Path, rel: Path, error: str = "") -> None:
+        key = p.absolute() if error else p.resolve()
         if key not in seen:
             seen.add(key)
-            out.append(BatchInput(path=p, rel=rel))
+            out.append(BatchInput(path=p, rel=rel, error=error))
 
     for spec in specs:
         s = os.fspath(spec)
         p = Path(s)
         if p.is_dir():
-            found = sorted(q for q in p.rglob("*") if wanted(q))
-            if not found:
+            found, problems = _scan_folder(p, wanted, suffixes)
+            if not found and not problems:
                 raise InputError(f"{p}: folder holds no {'/'.join(suffixes)} files")
             for q in found:
                 add(q, q.relative_to(p))
+            for q, why in problems:
+                add(q, q.relative_to(p), why)
         elif p.is_file():
             add(p, Path(p.name))
         elif _has_glob(s):
@@ -103,6 +107,34 @@ def collect_inputs(specs: Sequence[str | os.PathLike], suffixes: Iterable[str]) 
         else:
             raise InputError(f"{s}: no such file or folder")
     return out
+
+
+def _scan_folder(root: Path, wanted, suffixes: tuple) -> tuple[list[Path], list[tuple[Path, str]]]:
+    """(files, problems) under ``root``: the wanted files, and the entries a batch must not drop silently: names with a
+    wanted suffix that are not readable regular files (dangling or looping links, FIFOs, sockets), and sub-folders that
+    cannot be listed. Symlinked folders are not followed (a link loop cannot recurse)."""
+    found: list[Path] = []
+    problems: list[tuple[Path, str]] = []
+
+    def onerror(exc: OSError) -> None:
+        problems.append((Path(exc.filename), f"{exc.filename}: folder cannot be read ({exc.strerror}); check its permissions"))
+
+    for dirpath, dirnames, filenames in os.walk(root, onerror=onerror):
+        d = Path(dirpath)
+        dirnames.sort()
+        for name in sorted(filenames) + sorted(n for n in dirnames if (d / n).is_symlink()):
+            q = d / name
+            if wanted(q):
+                found.append(q)
+            elif q.suffix.lower() in suffixes and not is_temporary(q) and not q.is_file():
+                if q.is_symlink() and not q.exists():
+                    why = "a symbolic link to nothing (dangling, or a loop)"
+                elif q.is_dir():
+                    continue
+                else:
+                    why = "not a regular file (a FIFO, socket or device)"
+                problems.append((q, f"{q}: {why}; graspkit reads regular mesh files only"))
+    return sorted(found), problems
 
 
 def output_state(outputs: Sequence[Path], force: bool, skip_existing: bool) -> str:

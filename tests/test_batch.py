@@ -163,3 +163,24 @@ def test_two_runs_into_one_folder_never_write_the_same_item_and_the_summary_says
         assert not [it for it in s["items"] if it["status"] == "failed" and "exists" not in it["message"]]
     final = json.loads((out / "summary.json").read_text())
     assert final["counts"]["ok"] == 10 and not list(out.glob(".*"))
+
+
+def test_folder_scans_report_links_to_nothing_and_fifos_instead_of_dropping_them(tmp_path):
+    from conftest import SAMPLES
+
+    d = tmp_path / "in"
+    (d / "sub").mkdir(parents=True)
+    import shutil
+
+    shutil.copy(SAMPLES / "toy.obj", d / "toy.obj")
+    (d / "gone.obj").symlink_to(d / "missing.obj")
+    (d / "loop.obj").symlink_to(d / "loop.obj")
+    (d / "sub" / "up").symlink_to(d, target_is_directory=True)  # a folder link loop: not followed
+    os.mkfifo(d / "pipe.obj")
+    items = collect_inputs([d], [".obj"])
+    by = {i.rel.as_posix(): i.error for i in items}
+    assert set(by) == {"toy.obj", "gone.obj", "loop.obj", "pipe.obj"} and by["toy.obj"] == ""
+    assert "dangling" in by["gone.obj"] and "dangling" in by["loop.obj"] and "FIFO" in by["pipe.obj"]
+    res = run_cli(["voxelize", d, "-o", tmp_path / "out", "--json"])
+    summary = json.loads(res.stdout[res.stdout.index("{"):])
+    assert res.exit_code == 1 and summary["counts"] == {"ok": 1, "failed": 3, "skipped": 0}

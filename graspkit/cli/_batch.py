@@ -108,6 +108,8 @@ def _run_one(worker: Worker, item: BatchInput, outputs: list[Path], options: dic
     locked, as a concurrent run may have written them since this run started."""
     from graspkit.batch import acquire_output_lock, output_state, release_output_lock
 
+    if item.error:  # found by a folder scan but not readable: reported, never dropped
+        return ItemResult(str(item.path), "failed", message=item.error)
     if not outputs:
         return _run_unlocked(worker, item, outputs, options)
     owner = acquire_output_lock(outputs)
