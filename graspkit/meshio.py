@@ -253,6 +253,30 @@ def close_holes(mesh: "trimesh.Trimesh", max_loop_vertices: int = 512) -> tuple[
     return closed, loops
 
 
+#: load_mesh refuses coordinates beyond this, metres (1000 km: past it a float64 mesh loses sub-millimetre detail and
+#: no asset of a hand's world is there) ...
+MAX_COORD_M = 1.0e6
+#: ... and meshes smaller than this across, metres (a micrometre; what a wrong unit or a corrupt file gives).
+MIN_EXTENT_M = 1.0e-6
+
+
+def _ply_vertex_count(path: Path) -> int | None:
+    """The vertex count a PLY header declares (None when the header cannot be read)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(65536)
+    except OSError:
+        return None
+    end = head.find(b"end_header")
+    if not head.startswith(b"ply") or end < 0:
+        return None
+    for line in head[:end].splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[0] == b"element" and parts[1] == b"vertex" and parts[2].isdigit():
+            return int(parts[2])
+    return None
+
+
 def load_mesh(path: str | os.PathLike, units: Units = "auto", repair: bool = True, allow_points: bool = False) -> LoadedMesh:
     """Load a mesh (or, with ``allow_points``, a point cloud) from any supported file, in metres.
 
@@ -292,11 +316,21 @@ def load_mesh(path: str | os.PathLike, units: Units = "auto", repair: bool = Tru
     if not np.isfinite(verts).all():
         bad = int((~np.isfinite(verts)).any(axis=1).sum())
         raise MeshError(f"{path}: {bad} vertices have NaN or infinite coordinates; fix or re-export the asset")
+    claimed = _ply_vertex_count(path) if suffix == ".ply" else None
+    if claimed is not None and claimed != len(verts):
+        raise MeshError(f"{path}: the header declares {claimed} vertices but the file holds {len(verts)}; it is truncated or corrupt, "
+                        "re-export the asset")
     extent = float((verts.max(axis=0) - verts.min(axis=0)).max())
     scale, note = resolve_scale(extent, units, path)
     if note:
         repairs.append(note)
         log.warning("%s: %s", path, note)
+    far = float(np.abs(verts).max()) * scale
+    if far > MAX_COORD_M:
+        raise MeshError(f"{path}: coordinates reach {far:.3g} m, far beyond any asset (float64 keeps only {far * 2.2e-16:.2g} m of detail "
+                        "there); the file is corrupt or needs re-centring near the origin")
+    if extent * scale < MIN_EXTENT_M:
+        raise MeshError(f"{path}: the mesh is only {extent * scale:.3g} m across; check its units (--units) or re-export it")
     if isinstance(geom, trimesh.PointCloud):
         if not allow_points:
             raise MeshError(f"{path}: has no faces (a point cloud); this command needs a triangle mesh")

@@ -53,6 +53,24 @@ def test_bad_input_is_one_line_mesh_error(tmp_path, name, content, msg):
     assert msg in text and str(p) in text and "\n" not in text
 
 
+def test_truncated_ply_and_absurd_coordinates_are_refused(tmp_path):
+    from conftest import SAMPLES
+
+    data = (SAMPLES / "hand.ply").read_bytes()
+    cut = tmp_path / "cut.ply"
+    cut.write_bytes(data[: data.index(b"end_header") + 11 + 12 * 1000])  # mid-vertex-list
+    claim = tmp_path / "claim.ply"
+    claim.write_bytes(data.replace(b"element vertex 1610", b"element vertex 1000000000"))
+    s = trimesh.creation.icosphere(2, 0.05)
+    for name, v in (("huge.obj", s.vertices * 1e30), ("far.obj", s.vertices + 1e12), ("tiny.obj", s.vertices * 1e-9)):
+        trimesh.Trimesh(v, s.faces, process=False).export(tmp_path / name)
+    for name, msg in (("cut.ply", "truncated"), ("claim.ply", "declares 1000000000|not a readable"), ("huge.obj", "far beyond"), ("far.obj", "far beyond"),
+                      ("tiny.obj", "across")):
+        with pytest.raises(MeshError, match=msg):
+            load_mesh(tmp_path / name, units="m")
+    assert len(load_mesh(SAMPLES / "hand.ply").mesh.vertices) > 0
+
+
 def test_missing_file_is_mesh_error(tmp_path):
     with pytest.raises(MeshError, match="no such file"):
         load_mesh(tmp_path / "nope.obj")
