@@ -21,8 +21,8 @@ and, at every coarser level of the hierarchy, the scatter-mean of channels 0-1 (
 
 Network: the Mesh UFormer of ``graspkit.learn.nn`` over the voxel hierarchy {0, O/16, O/8} of ``graspkit.voxel``
 (K = 16 neighbours, the normal-guided position encoding), scatter-mean down, gather up with skip connections; the
-head gives 4 numbers per vertex, a direction and a magnitude (softplus), whose product is the displacement added to
-the harmonic prior.
+head gives 4 numbers per vertex, a direction and a (signed, zero at initialisation) magnitude, whose product is the
+displacement added to the harmonic prior.
 
 Departures from the paper, and why:
 
@@ -121,10 +121,18 @@ class DeformNet(nn.Module):
         if cfg.kind == "uformer":
             self.net = MeshUFormer(C_IN, tuple(cfg.dims), depth=cfg.depth, decode=True, c_level=C_LEVEL, global_context=cfg.global_context, pe=cfg.pe)
             self.head = nn.Linear(cfg.dims[0], 4)
+            last = self.head
         elif cfg.kind == "pointnet":
             self.net = PointNetRegressor(C_IN)
+            last = self.net.head[-1]
         else:
             raise ValueError(f"unknown deformation model {cfg.kind!r}; use 'uformer' or 'pointnet'")
+        # the magnitude starts at 0 (the prior itself) and is signed: a softplus magnitude started at 7 mm of random
+        # correction, and both networks learned to drive it to -inf, where its gradient dies (measured: validation error
+        # stuck at the prior's to 8 digits)
+        with torch.no_grad():
+            last.weight[3].zero_()
+            last.bias[3].zero_()
 
     def forward(self, b: "DeformBatch") -> torch.Tensor:
         if self.cfg.kind == "uformer":
@@ -132,7 +140,7 @@ class DeformNet(nn.Module):
         else:
             out = self.net(b.feat, b.hier.batch[0], b.hier.B)
         direction = out[:, :3] / out[:, :3].norm(dim=1, keepdim=True).clamp(min=1e-6)
-        disp = b.prior + direction * nn.functional.softplus(out[:, 3:4]) / 100.0  # the network works in cm
+        disp = b.prior + direction * out[:, 3:4] / 100.0  # the network works in cm
         return torch.where(b.constrained[:, None], b.target_disp, disp)
 
 
