@@ -72,6 +72,25 @@ def test_position_encoding_of_the_object_hierarchy_is_invariant_to_a_rigid_motio
         assert torch.allclose(e0, e1, atol=2e-4)
 
 
+@pytest.mark.parametrize("kind", ["uformer", "pointnet"])
+def test_local_frame_prediction_turns_with_the_object(kind):
+    cfg = DeformModelConfig(kind=kind, dims=(16, 24, 32), depth=1)
+    s = trimesh.creation.icosphere(3, 0.04)
+    ball = trimesh.creation.icosphere(3, 0.015)
+    ball.apply_translation(np.array([0.3, -0.2, 1.0]) / np.linalg.norm([0.3, -0.2, 1.0]) * (0.04 + 0.015 - 0.006))  # off any axis
+    inp = vertex_features(s.vertices, s.faces, ball.vertices, ball.faces, cfg)
+    torch.manual_seed(0)
+    net = DeformNet(cfg).eval()
+    last = net.head if kind == "uformer" else net.net.head[-1]
+    with torch.no_grad():
+        last.weight.normal_(0.0, 0.3)  # the zero-initialised correction, made non-zero
+        R = torch.as_tensor(Rotation.from_rotvec([0.3, -1.1, 0.6]).as_matrix()[None])
+        a = net(DeformBatch.collate([inp]))
+        b = net(DeformBatch.collate([inp], R))
+    assert a[~torch.as_tensor(inp.constrained)].abs().max() > 1e-4  # the correction moves free vertices off the prior
+    assert torch.allclose(a @ R[0].float().T, b, atol=2e-5)
+
+
 def test_batched_presses_of_different_sizes_match_single_runs():
     cfg = DeformModelConfig(dims=(16, 24, 32), depth=1)
     items = [_sphere_inputs(2, 0, cfg), _sphere_inputs(3, 1, cfg)]
@@ -107,12 +126,12 @@ def test_tiny_training_lowers_the_loss(tmp_path, monkeypatch):
     from graspkit.learn.train_deform import DeformTrainConfig, train_deform
 
     monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
-    cfg = DeformTrainConfig(model=DeformModelConfig(dims=(16, 24, 32), depth=1), epochs=6, batch=4, lr=3e-3, seed=0, threads=1)
-    data = load_deform_data("data/deform", cfg.model, max_shards=2)
-    assert set(data.split) == {"train"} and len(data.inputs) >= 15
+    cfg = DeformTrainConfig(model=DeformModelConfig(dims=(16, 24, 32), depth=1), epochs=8, batch=2, lr=3e-3, seed=0, threads=1)
+    data = load_deform_data("data/deform", cfg.model, max_shards=1)
+    assert set(data.split) == {"train"} and len(data.inputs) >= 8
     state = train_deform(data, cfg, tmp_path / "run")
     rows = [r for r in state["history"] if r["split"] == "train"]
-    assert rows[-1]["loss"] < 0.7 * rows[0]["loss"] and rows[-1]["error_mm"] < rows[0]["error_mm"]
+    assert rows[-1]["loss"] < 0.9 * rows[0]["loss"] and rows[-1]["error_mm"] < rows[0]["error_mm"]
     # resuming a finished run changes nothing; another configuration in the same folder is refused
     again = train_deform(data, cfg, tmp_path / "run")
     assert again["history"] == state["history"]

@@ -18,11 +18,14 @@ Input per vertex (``vertex_features``; the hand enters only through the contact 
 ====  ===========================================================================================================
 
 and, at every coarser level of the hierarchy, the scatter-mean of channels 0-1 (D at every level, as the paper).
+With ``frame="local"`` (the default) the network sees only what does not change when object and hand turn together
+(``local_frame_inputs``: channels 0, 1, 8, 9, and the prior and the target along each vertex's normal and tangent).
 
 Network: the Mesh UFormer of ``graspkit.learn.nn`` over the voxel hierarchy {0, O/16, O/8} of ``graspkit.voxel``
 (K = 16 neighbours, the normal-guided position encoding), scatter-mean down, gather up with skip connections; the
-head gives 4 numbers per vertex, a direction and a (signed, zero at initialisation) magnitude, whose product is the
-displacement added to the harmonic prior.
+head gives 4 numbers per vertex, all zero at initialisation: the correction along the vertex's normal, tangent and
+binormal and a factor of the prior itself (``frame="world"``: a direction and a magnitude, the paper's N x 4), added
+to the harmonic prior.
 
 Departures from the paper, and why:
 
@@ -42,7 +45,11 @@ Departures from the paper, and why:
   prior, the UFormer was at 1.89 mm and a PointNet regressor had collapsed onto the contact-only answer. The press
   is mostly a smooth decay from the contact to the held side, which a Laplace solve gives in 0.02 s; the network
   learns what the elastic body does beyond it.
-- Features in the world frame; rotation of object and hand together is the training augmentation.
+- Answers in each vertex's own frame (``frame="local"``) instead of the world's: the paper's world-frame N x 4 output
+  has to learn rotation equivariance from augmentation. Overfitting 10 pairs for 10 epochs (random rotations every
+  step), the local frame took the loss from 3.94 to 3.09, the world frame from 4.42 to 4.22; on 300 training pairs
+  and 3 epochs, validation error 1.42 mm against the prior's 1.59. Rotation of object and hand together stays the
+  augmentation (it moves the voxel grid against the object).
 """
 
 from __future__ import annotations
@@ -56,8 +63,9 @@ from torch import nn
 
 from graspkit.learn.nn import Hierarchy, MeshUFormer, mlp, scatter_mean
 
-#: Per-vertex input channels (module docstring) and per-level channels.
+#: Per-vertex input channels (module docstring) and per-level channels; C_LOCAL: the invariant channels of frame "local".
 C_IN = 13
+C_LOCAL = 9
 C_LEVEL = 2
 #: Clip of the hand signed-distance feature, cm.
 SD_CLIP_CM = 3.0
@@ -83,6 +91,10 @@ class DeformModelConfig:
     fractions: tuple = (1.0 / 16.0, 1.0 / 8.0)
     #: The harmonic prior's held share of the vertices, farthest from the contact (FemConfig.anchor_fraction's default).
     anchor_fraction: float = 0.1
+    #: "local": the network sees rotation-invariant inputs only and answers in each vertex's frame (normal, the prior's
+    #: tangent direction), so the prediction turns with the object by construction; "world": world-frame vectors in
+    #: and out (learnt from rotation augmentation).
+    frame: str = "local"
 
 
 @dataclass
@@ -118,30 +130,74 @@ class DeformNet(nn.Module):
     def __init__(self, cfg: DeformModelConfig | None = None):
         super().__init__()
         self.cfg = cfg = cfg or DeformModelConfig()
+        if cfg.frame not in ("local", "world"):
+            raise ValueError(f"unknown frame {cfg.frame!r}; use 'local' or 'world'")
+        c_in = C_LOCAL if cfg.frame == "local" else C_IN
         if cfg.kind == "uformer":
-            self.net = MeshUFormer(C_IN, tuple(cfg.dims), depth=cfg.depth, decode=True, c_level=C_LEVEL, global_context=cfg.global_context, pe=cfg.pe)
+            self.net = MeshUFormer(c_in, tuple(cfg.dims), depth=cfg.depth, decode=True, c_level=C_LEVEL, global_context=cfg.global_context, pe=cfg.pe)
             self.head = nn.Linear(cfg.dims[0], 4)
             last = self.head
         elif cfg.kind == "pointnet":
-            self.net = PointNetRegressor(C_IN)
+            self.net = PointNetRegressor(c_in)
             last = self.net.head[-1]
         else:
             raise ValueError(f"unknown deformation model {cfg.kind!r}; use 'uformer' or 'pointnet'")
         # the magnitude starts at 0 (the prior itself) and is signed: a softplus magnitude started at 7 mm of random
         # correction, and both networks learned to drive it to -inf, where its gradient dies (measured: validation error
         # stuck at the prior's to 8 digits)
+        # (frame "local": the three frame coefficients start at 0 too)
         with torch.no_grad():
-            last.weight[3].zero_()
-            last.bias[3].zero_()
+            rows = [3] if cfg.frame == "world" else [0, 1, 2, 3]
+            last.weight[rows] = 0.0
+            last.bias[rows] = 0.0
 
     def forward(self, b: "DeformBatch") -> torch.Tensor:
-        if self.cfg.kind == "uformer":
-            out = self.head(self.net(b.feat, b.hier, b.level_feat)[0])
+        if self.cfg.frame == "local":
+            feat, frame = local_frame_inputs(b)
         else:
-            out = self.net(b.feat, b.hier.batch[0], b.hier.B)
-        direction = out[:, :3] / out[:, :3].norm(dim=1, keepdim=True).clamp(min=1e-6)
-        disp = b.prior + direction * out[:, 3:4] / 100.0  # the network works in cm
+            feat, frame = b.feat, None
+        if self.cfg.kind == "uformer":
+            out = self.head(self.net(feat, b.hier, b.level_feat)[0])
+        else:
+            out = self.net(feat, b.hier.batch[0], b.hier.B)
+        if frame is None:
+            direction = out[:, :3] / out[:, :3].norm(dim=1, keepdim=True).clamp(min=1e-6)
+            corr = direction * out[:, 3:4]
+        else:  # coefficients along (normal, tangent, binormal), plus the 4th channel along the prior itself
+            corr = (out[:, :3, None] * frame).sum(1) + out[:, 3:4] * b.prior * 100.0
+        disp = b.prior + corr / 100.0  # the network works in cm
         return torch.where(b.constrained[:, None], b.target_disp, disp)
+
+
+def local_frame_inputs(b: "DeformBatch") -> tuple[torch.Tensor, torch.Tensor]:
+    """Rotation-invariant inputs (P, C_LOCAL) and each vertex's frame (P, 3, 3) (rows: the normal n, the tangent t
+    along the prior's component off the normal (else the sample's mean push's, else the way to the contact
+    centroid's), n x t). Channels: penetrated, D (cm),
+    hand distance (cm), distance to the contact over the size, the prior along n and t and its length (cm), the
+    contact target's displacement along n and t (cm)."""
+    n = b.hier.normal[0]
+    q = b.prior * 100.0
+    batch = b.hier.batch[0]
+    pos = b.hier.pos[0]
+    centre = scatter_mean(torch.where(b.constrained[:, None], pos + b.target_disp, torch.zeros_like(pos)), batch, b.hier.B)
+    share = scatter_mean(b.constrained[:, None].to(pos.dtype), batch, b.hier.B).clamp(min=1e-12)
+    towards = (centre / share)[batch] - pos  # (P, 3) to the sample's contact centroid
+    push = scatter_mean(b.target_disp, batch, b.hier.B)[batch]  # (P, 3) the sample's mean push
+
+    def perp(v):
+        return v - (v * n).sum(1, keepdim=True) * n
+
+    # the first of (the prior, the mean push, the way to the contact) with a part off the normal gives the tangent
+    t = perp(q)
+    for alt in (perp(push * 100.0), perp(towards * 100.0)):
+        weak = t.norm(dim=1, keepdim=True) < 1e-3
+        t = torch.where(weak, alt, t)
+    t = t / t.norm(dim=1, keepdim=True).clamp(min=1e-12)
+    frame = torch.stack([n, t, torch.cross(n, t, dim=1)], dim=1)
+    td = b.target_disp * 100.0
+    f = b.feat
+    feat = torch.stack([f[:, 0], f[:, 1], f[:, 8], f[:, 9], (q * n).sum(1), (q * t).sum(1), q.norm(dim=1), (td * n).sum(1), (td * t).sum(1)], dim=1)
+    return feat, frame
 
 
 # ---------------------------------------------------------------------------------------------------------------------
