@@ -35,16 +35,19 @@ RAY_SLACK = 3.0
 RAY_TOL_M = 2e-3
 
 
-def contact_targets(obj_v: np.ndarray, obj_f: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray) -> ContactTargets:
-    """Penetrated vertices of the object (V, 3) under the hand and their targets on the hand surface."""
+def contact_targets(obj_v: np.ndarray, obj_f: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray, contact=None, normals=None,
+                    hand_solid=None) -> ContactTargets:
+    """Penetrated vertices of the object (V, 3) under the hand and their targets on the hand surface. ``contact`` (the
+    ContactResult of ``quantify_contact`` with the default config), ``normals`` (V, 3) and ``hand_solid`` (a Solid of
+    the hand) may be given when already computed."""
     from graspkit.metrics.penetration import Solid
 
-    n = vertex_normals(obj_v, obj_f)
-    res = quantify_contact(obj_v, n, hand_v, hand_f, vertex_normals(hand_v, hand_f), ContactConfig())
+    n = vertex_normals(obj_v, obj_f) if normals is None else normals
+    res = contact if contact is not None else quantify_contact(obj_v, n, hand_v, hand_f, vertex_normals(hand_v, hand_f), ContactConfig())
     idx = np.flatnonzero(res.penetrated)
     tgt = obj_v[idx] - res.depth[idx, None] * n[idx]
     if len(idx):
-        hand = Solid(hand_v, hand_f)
+        hand = hand_solid if hand_solid is not None else Solid(hand_v, hand_f)
         dist = np.abs(hand.signed_distance(obj_v[idx]))
         long = res.depth[idx] > RAY_SLACK * dist + RAY_TOL_M
         if long.any():

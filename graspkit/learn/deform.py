@@ -275,7 +275,7 @@ def vertex_features(vertices: np.ndarray, faces: np.ndarray, hand_v: np.ndarray,
                     geometry: dict | None = None) -> DeformInputs:
     """The network's input for the hand (H, 3)/(G, 3) pressed into the object (V, 3)/(F, 3), metres."""
     from graspkit.contact import quantify_contact
-    from graspkit.deform.targets import ContactTargets, contact_targets, untangle_targets
+    from graspkit.deform.targets import contact_targets, untangle_targets
     from graspkit.metrics.penetration import Solid
     from graspkit.voxel import object_size, vertex_normals
 
@@ -285,14 +285,14 @@ def vertex_features(vertices: np.ndarray, faces: np.ndarray, hand_v: np.ndarray,
     geo = geometry or object_geometry(v, f, cfg)
     n = geo["normals"]
     res = quantify_contact(v, n, hv, hf, vertex_normals(hv, hf))
-    ct = contact_targets(v, f, hv, hf)
+    hand = Solid(hv, hf)
+    ct = contact_targets(v, f, hv, hf, contact=res, normals=n, hand_solid=hand)  # the same contact, computed once
     ct = untangle_targets(v, f, ct) if len(ct.indices) else ct
     constrained = np.zeros(len(v), bool)
     constrained[ct.indices] = True
     tdisp = np.zeros_like(v)
     tdisp[ct.indices] = ct.targets - v[ct.indices]
-    ct = ContactTargets(ct.indices, ct.targets)
-    sd = Solid(hv, hf).signed_distance(v) * 100.0
+    sd = hand.signed_distance(v) * 100.0
     centre = v[res.penetrated].mean(0) if res.penetrated.any() else v[np.argmin(sd)]
     feat = np.zeros((len(v), C_IN), dtype=np.float32)
     feat[:, 0] = res.penetrated
