@@ -31,8 +31,9 @@ Departures from the paper, and why:
 
 - The penetrated vertices are moved onto their contact targets exactly, inside the forward pass (``torch.where``):
   in the FEM ground truth they are Dirichlet targets, so the network has nothing to learn there and the contact
-  distance is met by construction. After the network, vertices left inside the hand are pushed onto its surface
-  (``push_out``), and the displaced region is Taubin-smoothed (the paper's step) before both.
+  distance is met by construction. After the network the imprint's rim (two rings around the contact) is
+  Taubin-smoothed (the paper smooths the whole prediction; measured, that adds 0.14 mm of error here) and vertices
+  left inside the hand are pushed onto its surface (``push_out``).
 - The Laplacian term compares the uniform Laplacian coordinates of the prediction with the ground truth's (the
   paper's PyTorch3D Laplacian loss smooths the prediction towards a flat surface, which a curved object is not), and
   the normal term is 1 - cos between predicted and ground-truth face normals (PyTorch3D's normal consistency compares
@@ -436,6 +437,8 @@ def lr_at(step: int, total: int, lr: float, final: float) -> float:
 
 #: push_out moves vertices deeper than this inside the hand onto its surface, metres (float32 distance queries).
 PUSH_TOL_M = 1e-4
+#: predict_deformation Taubin-smooths this many rings of vertices around the contact.
+SMOOTH_RINGS = 2
 
 
 def push_out(vertices: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray, rounds: int = 2) -> tuple[np.ndarray, int]:
@@ -472,7 +475,7 @@ class DeformPrediction:
 def predict_deformation(model: DeformNet, vertices: np.ndarray, faces: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray,
                         smooth: bool = True, geometry: dict | None = None) -> DeformPrediction:
     """One press of the hand (H, 3)/(G, 3) into the object (V, 3)/(F, 3), metres: features, one forward pass, Taubin
-    smoothing of the displaced region, contact targets re-imposed, vertices left inside the hand pushed out."""
+    smoothing of the imprint's rim (``smooth``), vertices left inside the hand pushed out."""
     import time
 
     t0 = time.perf_counter()
@@ -483,14 +486,18 @@ def predict_deformation(model: DeformNet, vertices: np.ndarray, faces: np.ndarra
         disp = model(DeformBatch.collate([inp])).double().numpy()
     t2 = time.perf_counter()
     x = inp.vertices + disp
-    if smooth:
+    if smooth and inp.constrained.any():
         import trimesh
 
-        from graspkit.smooth import displaced_mask, taubin_smooth
+        from graspkit.smooth import grow_mask, taubin_smooth
 
+        # the paper's Taubin step, on the imprint's rim only: SMOOTH_RINGS rings around the contact, the contact vertices
+        # kept on their targets (measured on 25 held-back pairs with the PointNet model: 1.506 mm mean from the FEM
+        # unsmoothed, 1.520 rim-smoothed, 1.646 with the whole displaced region smoothed, since the prior displaces
+        # nearly every vertex)
         mesh = trimesh.Trimesh(x, inp.faces, process=False)
-        x = np.asarray(taubin_smooth(mesh, mask=displaced_mask(inp.vertices, x, 1e-4, 2, mesh)).vertices, dtype=np.float64)
-        x[inp.constrained] = inp.vertices[inp.constrained] + inp.target_disp[inp.constrained]
+        rim = grow_mask(inp.constrained, mesh, SMOOTH_RINGS) & ~inp.constrained
+        x = np.asarray(taubin_smooth(mesh, mask=rim).vertices, dtype=np.float64)
     x, moved = push_out(x, hand_v, hand_f)
     c = inp.constrained
     res = float(np.linalg.norm(x[c] - inp.vertices[c] - inp.target_disp[c], axis=1).max() * 1000.0) if c.any() else 0.0
