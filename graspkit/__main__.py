@@ -1,6 +1,6 @@
 """``python -m graspkit`` runs the CLI."""
 
-from graspkit.cli.main import run
+from graspkit.cli import entry
 
 if __name__ == "__main__":
-    run()
+    entry()

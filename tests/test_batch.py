@@ -184,3 +184,29 @@ def test_folder_scans_report_links_to_nothing_and_fifos_instead_of_dropping_them
     res = run_cli(["voxelize", d, "-o", tmp_path / "out", "--json"])
     summary = json.loads(res.stdout[res.stdout.index("{"):])
     assert res.exit_code == 1 and summary["counts"] == {"ok": 1, "failed": 3, "skipped": 0}
+
+
+@pytest.mark.parametrize("delay", [0.3, 1.0, 2.0])
+def test_ctrl_c_at_any_moment_stops_the_batch_with_exit_130(tmp_path, delay):
+    import shutil
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from conftest import SAMPLES
+
+    d = tmp_path / "in"
+    d.mkdir()
+    for i in range(30):
+        shutil.copy(SAMPLES / "toy.obj", d / f"toy{i:02d}.obj")
+    out = tmp_path / "out"
+    p = subprocess.Popen([sys.executable, "-m", "graspkit", "contact", str(d), str(SAMPLES / "hand.ply"), "-o", str(out), "-q"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(delay)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130 and "Traceback" not in err, err[-2000:]
+    if (out / "summary.json").exists():  # stopped inside the batch: what is on disk is what the summary says
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["interrupted"] and summary["counts"]["ok"] == len(list(out.glob("*.contact.npz"))) < 30

@@ -103,6 +103,10 @@ def setup_logging(quiet: bool, verbose: bool = False) -> None:
     tm.propagate = False
 
 
+#: The signal that stopped the running batch (SIGINT or SIGTERM), None while it runs.
+STOP: dict = {"sig": None}
+
+
 def _run_one(worker: Worker, item: BatchInput, outputs: list[Path], options: dict) -> ItemResult:
     """One item under its output lock (``graspkit.batch.acquire_output_lock``); the outputs are checked again once
     locked, as a concurrent run may have written them since this run started."""
@@ -186,13 +190,18 @@ def run_batch(
     import signal
     import threading
 
-    terminated = {"sig": None}
+    terminated = STOP
+    terminated["sig"] = None
 
     def _on_term(signum, frame):
+        # remembered as well as raised: C code running at that moment (an extension module's import) may turn the
+        # exception into its own error and carry on; the batch loop and _run_one look at the flag
         terminated["sig"] = signum
         raise KeyboardInterrupt
 
-    old_term = signal.signal(signal.SIGTERM, _on_term) if threading.current_thread() is threading.main_thread() else None
+    main = threading.current_thread() is threading.main_thread()
+    old_term = signal.signal(signal.SIGTERM, _on_term) if main else None
+    old_int = signal.signal(signal.SIGINT, _on_term) if main else None
     progress = Progress(
         TextColumn(f"[bold]{name}[/]"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("eta"),
         TimeRemainingColumn(), TextColumn("{task.description}"), console=err_console, disable=quiet or as_json, transient=False,
@@ -202,8 +211,12 @@ def run_batch(
         try:
             if jobs == 1 or len(todo) <= 1:
                 for item, outs in todo:
+                    if STOP["sig"] is not None:
+                        raise KeyboardInterrupt
                     progress.update(task, description=item.rel.as_posix())
                     res = _run_one(worker, item, outs, options)
+                    if STOP["sig"] is not None:  # interrupted inside the item: its answer is not trusted
+                        raise KeyboardInterrupt
                     results.append(res)
                     if res.status == "failed":
                         progress.console.print(f"[red]failed[/] {res.message}")
@@ -225,6 +238,8 @@ def run_batch(
             interrupted = True
     if old_term is not None:
         signal.signal(signal.SIGTERM, old_term)
+        signal.signal(signal.SIGINT, old_int)
+    interrupted = interrupted or terminated["sig"] is not None
     if interrupted:
         # items whose every output was written before the interrupt (parallel workers finish theirs) count as done
         finished = {r.input for r in results}
@@ -263,7 +278,7 @@ def run_batch(
         _print_summary(name, results, summary)
     if interrupted:
         err_console.print("[yellow]interrupted[/]: finished outputs are kept; rerun with --skip-existing to resume")
-        return 143 if terminated["sig"] is not None else 130
+        return 143 if terminated["sig"] == signal.SIGTERM else 130
     return 1 if summary["counts"]["failed"] else 0
 
 

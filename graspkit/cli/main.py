@@ -71,5 +71,5 @@ app.command("doctor")(doctor.command)
 
 
 def run() -> None:
-    """Console-script entry point."""
+    """Run the CLI (``graspkit.cli.entry`` is the console script: it also handles an interrupt during start-up)."""
     app()
