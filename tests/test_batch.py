@@ -111,19 +111,26 @@ def test_temporaries_of_killed_writers_are_never_inputs_and_are_cleaned_on_the_n
     assert not stale.exists() and (d / "ball1.voxels.obj").read_bytes() == b"v 1 1 1\n"
 
 
-def test_sigterm_ends_a_batch_with_a_summary_and_the_rerun_resumes(tmp_path):
+def _toy_copies(tmp_path, n: int):
+    """A folder of ``n`` copies of the sample toy (input of the subprocess batch tests)."""
     import shutil
-    import signal
-    import subprocess
-    import sys
-    import time
 
     from conftest import SAMPLES
 
     d = tmp_path / "in"
     d.mkdir()
-    for i in range(40):
+    for i in range(n):
         shutil.copy(SAMPLES / "toy.obj", d / f"toy{i:02d}.obj")
+    return d
+
+
+def test_sigterm_ends_a_batch_with_a_summary_and_the_rerun_resumes(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    d = _toy_copies(tmp_path, 40)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "graspkit", "voxelize", str(d), "-o", str(out), "-q"]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
@@ -142,16 +149,10 @@ def test_sigterm_ends_a_batch_with_a_summary_and_the_rerun_resumes(tmp_path):
 
 
 def test_two_runs_into_one_folder_never_write_the_same_item_and_the_summary_says_all_ok(tmp_path):
-    import shutil
     import subprocess
     import sys
 
-    from conftest import SAMPLES
-
-    d = tmp_path / "in"
-    d.mkdir()
-    for i in range(10):
-        shutil.copy(SAMPLES / "toy.obj", d / f"toy{i}.obj")
+    d = _toy_copies(tmp_path, 10)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "graspkit", "voxelize", str(d), "-o", str(out), "--json"]
     runs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
@@ -188,7 +189,6 @@ def test_folder_scans_report_links_to_nothing_and_fifos_instead_of_dropping_them
 
 @pytest.mark.parametrize("delay", [0.3, 1.0, 2.0])
 def test_ctrl_c_at_any_moment_stops_the_batch_with_exit_130(tmp_path, delay):
-    import shutil
     import signal
     import subprocess
     import sys
@@ -196,10 +196,7 @@ def test_ctrl_c_at_any_moment_stops_the_batch_with_exit_130(tmp_path, delay):
 
     from conftest import SAMPLES
 
-    d = tmp_path / "in"
-    d.mkdir()
-    for i in range(30):
-        shutil.copy(SAMPLES / "toy.obj", d / f"toy{i:02d}.obj")
+    d = _toy_copies(tmp_path, 30)
     out = tmp_path / "out"
     p = subprocess.Popen([sys.executable, "-m", "graspkit", "contact", str(d), str(SAMPLES / "hand.ply"), "-o", str(out), "-q"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -2,17 +2,47 @@
 
 from __future__ import annotations
 
+#: The signal that stopped this command (SIGINT or SIGTERM), None while it runs; "entry": set by ``entry``. A batch
+#: looks at it between items: C code running when the signal came (an extension module's import) may swallow the
+#: KeyboardInterrupt the handler raises ("Exception ignored ..."), and the run must stop all the same.
+STOP: dict = {"sig": None, "entry": False}
+
+
+def on_stop_signal(signum, frame) -> None:
+    """SIGINT/SIGTERM handler of graspkit's commands: remember the signal, then interrupt."""
+    STOP["sig"] = signum
+    raise KeyboardInterrupt
+
 
 def entry() -> None:
     """Console-script entry point (``graspkit``, ``python -m graspkit``). An interrupt while the command is still
-    starting up (importing its modules) ends it with one line and exit 130, not a traceback; inside a batch the batch
-    handles it (summary, finished outputs kept)."""
+    starting up (importing its modules) ends it with one line and exit 130 (143 for SIGTERM), not a traceback or a run
+    that goes on; inside a batch the batch handles it (summary, finished outputs kept)."""
+    import signal
     import sys
 
+    STOP.update(sig=None, entry=True)
+    signal.signal(signal.SIGINT, on_stop_signal)
+    signal.signal(signal.SIGTERM, on_stop_signal)
+    code = 0
     try:
         from graspkit.cli.main import run
 
-        run()
+        try:
+            run()
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except KeyboardInterrupt:
-        sys.stderr.write("interrupted\n")
-        raise SystemExit(130) from None
+        code = -1
+    if STOP["sig"] is not None or code == -1:
+        if code not in (130, 143):
+            sys.stderr.write("interrupted\n")
+            code = 143 if STOP["sig"] == signal.SIGTERM else 130
+        # an interrupt that C code swallowed ("Exception ignored ...") leaves CPython's unhandled-interrupt flag set,
+        # and its normal exit would then kill the process with SIGINT (exit -2) whatever the code: leave directly
+        import os
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    raise SystemExit(code)

@@ -103,10 +103,6 @@ def setup_logging(quiet: bool, verbose: bool = False) -> None:
     tm.propagate = False
 
 
-#: The signal that stopped the running batch (SIGINT or SIGTERM), None while it runs.
-STOP: dict = {"sig": None}
-
-
 def _run_one(worker: Worker, item: BatchInput, outputs: list[Path], options: dict) -> ItemResult:
     """One item under its output lock (``graspkit.batch.acquire_output_lock``); the outputs are checked again once
     locked, as a concurrent run may have written them since this run started."""
@@ -190,18 +186,14 @@ def run_batch(
     import signal
     import threading
 
+    from graspkit.cli import STOP, on_stop_signal
+
     terminated = STOP
-    terminated["sig"] = None
-
-    def _on_term(signum, frame):
-        # remembered as well as raised: C code running at that moment (an extension module's import) may turn the
-        # exception into its own error and carry on; the batch loop and _run_one look at the flag
-        terminated["sig"] = signum
-        raise KeyboardInterrupt
-
+    if not STOP["entry"]:  # called in-process (tests, a notebook), not through the console script
+        STOP["sig"] = None
     main = threading.current_thread() is threading.main_thread()
-    old_term = signal.signal(signal.SIGTERM, _on_term) if main else None
-    old_int = signal.signal(signal.SIGINT, _on_term) if main else None
+    old_term = signal.signal(signal.SIGTERM, on_stop_signal) if main else None
+    old_int = signal.signal(signal.SIGINT, on_stop_signal) if main else None
     progress = Progress(
         TextColumn(f"[bold]{name}[/]"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("eta"),
         TimeRemainingColumn(), TextColumn("{task.description}"), console=err_console, disable=quiet or as_json, transient=False,
@@ -211,11 +203,11 @@ def run_batch(
         try:
             if jobs == 1 or len(todo) <= 1:
                 for item, outs in todo:
-                    if STOP["sig"] is not None:
+                    if terminated["sig"] is not None:
                         raise KeyboardInterrupt
                     progress.update(task, description=item.rel.as_posix())
                     res = _run_one(worker, item, outs, options)
-                    if STOP["sig"] is not None:  # interrupted inside the item: its answer is not trusted
+                    if terminated["sig"] is not None:  # interrupted inside the item: its answer is not trusted
                         raise KeyboardInterrupt
                     results.append(res)
                     if res.status == "failed":

@@ -116,6 +116,20 @@ def _save_atomic(obj, path: Path) -> None:
     os.replace(tmp, path)
 
 
+def rng_state(rng: np.random.Generator, gen: torch.Generator) -> dict:
+    """The generators' states as a checkpoint stores them (numpy's as JSON, torch's and the global torch one as tensors)."""
+    return {"numpy_rng": json.dumps(rng.bit_generator.state), "torch_gen": gen.get_state(), "torch_rng": torch.get_rng_state()}
+
+
+def restore_rng(ck: dict, gen: torch.Generator) -> np.random.Generator:
+    """Put back the states ``rng_state`` stored in ``ck``: sets ``gen`` and torch's global generator, returns numpy's."""
+    rng = np.random.default_rng()
+    rng.bit_generator.state = json.loads(ck["numpy_rng"])
+    gen.set_state(ck["torch_gen"])
+    torch.set_rng_state(ck["torch_rng"])
+    return rng
+
+
 def _log_rows(path: Path, rows: list[dict]) -> None:
     keys = sorted({k for r in rows for k in r}, key=lambda k: (k not in ("stage", "epoch", "split", "seconds"), k))
     with open(path, "w", newline="") as f:
@@ -202,10 +216,7 @@ def train_grasp(data, cfg: TrainConfig, run_dir: str | Path, progress=None, resu
         fresh_prior = {k: v.clone() for k, v in model.prior.state_dict().items()} if restart_prior else None
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["opt"])
-        rng = np.random.default_rng()
-        rng.bit_generator.state = json.loads(ck["numpy_rng"])
-        gen.set_state(ck["torch_gen"])
-        torch.set_rng_state(ck["torch_rng"])
+        rng = restore_rng(ck, gen)
         if restart_prior:  # as a fresh run with these options would: the prior's initial weights, its own generator
             model.prior.load_state_dict(fresh_prior)
             state["prior_epoch"] = 0
@@ -221,8 +232,8 @@ def train_grasp(data, cfg: TrainConfig, run_dir: str | Path, progress=None, resu
 
     def save():
         _save_atomic({"model": model.state_dict(), "opt": opt.state_dict(), "prior_opt": prior_opt.state_dict() if prior_opt else None,
-                      "config": json.loads(json.dumps(asdict(cfg))), "state": json.dumps(state), "numpy_rng": json.dumps(rng.bit_generator.state),
-                      "torch_gen": gen.get_state(), "torch_rng": torch.get_rng_state(), "prior_gen": pgen.get_state()}, ckpt_path)
+                      "config": json.loads(json.dumps(asdict(cfg))), "state": json.dumps(state), **rng_state(rng, gen),
+                      "prior_gen": pgen.get_state()}, ckpt_path)
         _log_rows(run_dir / "log.csv", state["history"])
 
     train_rows, val_rows = data.grasp_rows("train"), data.grasp_rows("val")

@@ -24,7 +24,7 @@ import torch
 
 from graspkit.errors import InputError
 from graspkit.learn.deform import DeformBatch, DeformLossWeights, DeformModelConfig, DeformNet, deform_losses, lr_at, random_rotations
-from graspkit.learn.train import _log_rows, _save_atomic
+from graspkit.learn.train import _log_rows, _save_atomic, restore_rng, rng_state
 
 log = logging.getLogger("graspkit")
 
@@ -101,15 +101,12 @@ def train_deform(data, cfg: DeformTrainConfig, run_dir: str | Path, progress=Non
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["opt"])
         state = json.loads(ck["state"])
-        rng = np.random.default_rng()
-        rng.bit_generator.state = json.loads(ck["numpy_rng"])
-        gen.set_state(ck["torch_gen"])
-        torch.set_rng_state(ck["torch_rng"])
+        rng = restore_rng(ck, gen)
         log.info("resumed %s at epoch %d", run_dir, state["epoch"])
 
     def save():
         _save_atomic({"model": model.state_dict(), "opt": opt.state_dict(), "config": json.loads(json.dumps(asdict(cfg))), "state": json.dumps(state),
-                      "numpy_rng": json.dumps(rng.bit_generator.state), "torch_gen": gen.get_state(), "torch_rng": torch.get_rng_state()}, ckpt_path)
+                      **rng_state(rng, gen)}, ckpt_path)
         _log_rows(run_dir / "log.csv", state["history"])
 
     train_rows, val_rows = data.rows("train"), data.rows("val")
