@@ -229,7 +229,9 @@ def mesh_edges(faces: np.ndarray) -> np.ndarray:
     """(E, 2) int64 unique undirected edges of a triangle mesh (F, 3)."""
     f = np.asarray(faces, dtype=np.int64)
     e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
-    return np.unique(e, axis=0)
+    n = int(f.max()) + 1 if len(f) else 1
+    key = np.unique(e[:, 0] * n + e[:, 1])  # one int64 per edge: a 1-D unique, several times faster than rows
+    return np.stack([key // n, key % n], axis=1)
 
 
 def object_geometry(vertices: np.ndarray, faces: np.ndarray, cfg: DeformModelConfig) -> dict:
@@ -260,7 +262,9 @@ def harmonic_prior(vertices: np.ndarray, edges: np.ndarray, constrained: np.ndar
     w = (w + w.T).tocsr()
     lap = (sp.diags(np.asarray(w.sum(1)).ravel()) - w).tocsr()
     centre = (v[con] + target_disp[con]).mean(0)
-    far = np.argsort(-np.linalg.norm(v - centre, axis=1))[: max(1, int(anchor_fraction * n))]
+    dist = np.linalg.norm(v - centre, axis=1)
+    m = max(1, int(anchor_fraction * n))
+    far = np.argpartition(-dist, m - 1)[:m] if m < n else np.arange(n)
     far = np.setdiff1d(far, con)
     fixed = np.concatenate([con, far])
     free = np.setdiff1d(np.arange(n), fixed)
