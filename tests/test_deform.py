@@ -85,10 +85,13 @@ def test_deform_takes_a_grasp_file_as_the_hand(tmp_path):
 def test_deform_material_option_is_validated_and_recorded(tmp_path, monkeypatch):
     import json
 
+    from graspkit.samples import make_toy
+
     monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
-    args = ["deform", SAMPLES / "toy.obj", SAMPLES / "hand.ply", "--method", "fem", "-o", tmp_path]
+    make_toy(0.012).export(tmp_path / "toy.obj")  # the sample toy's shape, coarse: the FEM solve takes seconds
+    args = ["deform", tmp_path / "toy.obj", SAMPLES / "hand.ply", "--method", "fem", "-o", tmp_path / "out"]
     assert run_cli([*args, "--material", "1,0.7"]).exit_code == 2
     assert run_cli([*args, "--material", "nonsense"]).exit_code == 2
     assert run_cli([*args, "--material", "20e3,0.45", "-q"]).exit_code == 0
-    prov = json.loads((tmp_path / "toy.deformed.obj.prov.json").read_text())
+    prov = json.loads((tmp_path / "out" / "toy.deformed.obj.prov.json").read_text())
     assert prov["config"]["method_options"]["poisson"] == 0.45 and prov["config"]["method_options"]["young"] == 20e3

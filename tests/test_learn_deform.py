@@ -159,7 +159,8 @@ def test_shipped_weights_load_and_deform_the_sample_with_vertex_order_kept(press
     # the press pushes the belly in (+y, away from the hand) and the far side moves far less than the contact
     touched = moved > 0.5 * moved.max()
     assert (d[touched, 1] > 0).mean() > 0.9
-    far = np.linalg.norm(v - v[touched].mean(0), axis=1) > 0.15
+    dist = np.linalg.norm(v - v[touched].mean(0), axis=1)
+    far = dist > np.percentile(dist, 70)  # the third of the toy farthest from the press
     assert np.median(moved[far]) < 0.2 * moved.max()
 
 
