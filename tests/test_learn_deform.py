@@ -192,3 +192,18 @@ def test_harmonic_prior_meets_the_targets_holds_the_far_side_and_stays_between()
     assert np.abs(x[:, :2]).max() < 1e-12  # nothing pushes sideways
     mid = np.abs(v[:, 2]) < 0.005  # the equator moves, less than the cap
     assert -0.005 < x[mid, 2].mean() < -0.0005
+
+
+def test_cli_train_deform_writes_weights_a_card_and_they_load(tmp_path, monkeypatch):
+    import json
+
+    from graspkit.learn.weights import load_deform_model
+
+    monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
+    out = tmp_path / "run"
+    assert run_cli(["train", "deform", "--max-shards", "1", "--epochs", "1", "--threads", "1", "-o", out, "-q"]).exit_code == 0
+    card = json.loads((out / "model.card.json").read_text())
+    assert card["command"].endswith("--max-shards 1 --threads 1") and card["data"]["pairs"] >= 8 and card["epochs"] == 1
+    model, config, back = load_deform_model(str(out / "model.safetensors"))
+    assert back == card and config["model"]["kind"] == "uformer"
+    assert run_cli(["train", "deform", "--device", "cuda", "-o", out]).exit_code == 2  # said plainly, not half-run

@@ -18,6 +18,15 @@ app = typer.Typer(help="Train the learned models on graspkit's datasets (seeded,
 KINDS = ("dvqvae2", "dvqvae", "cvae")
 
 
+def _trained(out: Path, net, cfg):
+    """(``net`` with the run's final weights from ``out/checkpoint.pt``, the training config as plain JSON: tuples as
+    lists, as the checkpoint has it)."""
+    import torch
+
+    net.load_state_dict(torch.load(out / "checkpoint.pt", weights_only=True)["model"])
+    return net, json.loads(json.dumps(asdict(cfg)))
+
+
 @app.command("grasp")
 def grasp(
     model: Annotated[str, typer.Option("--model", help="dvqvae2 (Mesh UFormer object encoders), dvqvae (PointNet) or cvae (GraspCVAE).")] = "dvqvae2",
@@ -75,13 +84,9 @@ def grasp(
     import torch
 
     from graspkit import __version__
-
-    ck = torch.load(out / "checkpoint.pt", weights_only=True)
     from graspkit.learn.grasp import build_model
 
-    net = build_model(cfg.model)
-    net.load_state_dict(ck["model"])
-    config = json.loads(json.dumps(asdict(cfg)))  # the TrainConfig as plain JSON (tuples as lists), as the checkpoint has it
+    net, config = _trained(out, build_model(cfg.model), cfg)
     hist = state["history"]
     val = [r for r in hist if r["split"] == "val" and r["stage"] == "vae"]
     pval = [r for r in hist if r["split"] == "val" and r["stage"] == "prior"]
@@ -167,10 +172,7 @@ def deform(
 
     from graspkit import __version__
 
-    ck = torch.load(out / "checkpoint.pt", weights_only=True)
-    net = DeformNet(cfg.model)
-    net.load_state_dict(ck["model"])
-    config = json.loads(json.dumps(asdict(cfg)))
+    net, config = _trained(out, DeformNet(cfg.model), cfg)
     val = [r for r in state["history"] if r["split"] == "val"]
     card = {
         "model": model, "graspkit_version": __version__, "parameters": n_parameters(net),
