@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from graspkit.errors import InputError
-from graspkit.meshio import is_temporary
 
 
 @dataclass
@@ -69,6 +68,8 @@ def collect_inputs(specs: Sequence[str | os.PathLike], suffixes: Iterable[str]) 
     """
     suffixes = tuple(s.lower() for s in suffixes)
 
+    from graspkit.meshio import is_temporary  # here, not at the top: the CLI's start-up path stays free of numpy
+
     def wanted(q: Path) -> bool:
         # provenance sidecars, batch summaries and half-written temporaries are graspkit's own, never inputs
         name = q.name.lower()
@@ -113,6 +114,8 @@ def _scan_folder(root: Path, wanted, suffixes: tuple) -> tuple[list[Path], list[
     """(files, problems) under ``root``: the wanted files, and the entries a batch must not drop silently: names with a
     wanted suffix that are not readable regular files (dangling or looping links, FIFOs, sockets), and sub-folders that
     cannot be listed. Symlinked folders are not followed (a link loop cannot recurse)."""
+    from graspkit.meshio import is_temporary
+
     found: list[Path] = []
     problems: list[tuple[Path, str]] = []
 

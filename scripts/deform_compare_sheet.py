@@ -43,9 +43,8 @@ def main() -> None:
     model = load_hand_model("bundled", dtype=torch.float64)
     rows = []
     for sh, k in heldout_pairs(args.dataset, args.pairs):
-        p = torch.as_tensor(sh["params"][k : k + 1])
         with torch.no_grad():
-            out = model(betas=p[:, :10], global_orient=p[:, 10:13], hand_pose=p[:, 13:58], transl=p[:, 58:61])
+            out = model.pose_grasps(sh["params"][k : k + 1])
         hv, hf = out.vertices[0].numpy(), out.faces.numpy()
         rest_v, faces = sh["rest"].astype(np.float64), sh["faces"].astype(np.int64)
         hand, rest = trimesh.Trimesh(hv, hf, process=False), trimesh.Trimesh(rest_v, faces, process=False)

@@ -143,14 +143,19 @@ def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = No
             tgt = np.concatenate([tgt, hand.closest_points(out[inside])])
             out = solve(idx, tgt)
     if cfg.smooth and len(idx):
-        import trimesh
-
-        from graspkit.smooth import displaced_mask, taubin_smooth
-
-        mesh = trimesh.Trimesh(out, f, process=False)
-        out = taubin_smooth(mesh, mask=displaced_mask(v, out, 1e-4, 2, mesh)).vertices
+        out = _smooth_displaced(v, f, out)
     res = float(np.linalg.norm(out[idx] - tgt, axis=1).max() * 1000) if len(idx) else 0.0
     return DeformResult(out, int(len(idx)), res, float(np.linalg.norm(out - v, axis=1).max() * 1000), time.perf_counter() - t0, solver_info)
+
+
+def _smooth_displaced(v: np.ndarray, f: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``DeformConfig.smooth``: Taubin smoothing of the vertices displaced from ``v`` by more than 0.1 mm, grown 2 rings."""
+    import trimesh
+
+    from graspkit.smooth import displaced_mask, taubin_smooth
+
+    mesh = trimesh.Trimesh(out, f, process=False)
+    return taubin_smooth(mesh, mask=displaced_mask(v, out, 1e-4, 2, mesh)).vertices
 
 
 def _deform_learned(v, f, hand_v, hand_f, cfg: DeformConfig, t0: float) -> DeformResult:
@@ -161,14 +166,7 @@ def _deform_learned(v, f, hand_v, hand_f, cfg: DeformConfig, t0: float) -> Defor
 
     model, _, path = get_deform_model(cfg.model)
     p = predict_deformation(model, v, f, hand_v, hand_f)
-    out = p.vertices
-    if cfg.smooth:
-        import trimesh
-
-        from graspkit.smooth import displaced_mask, taubin_smooth
-
-        mesh = trimesh.Trimesh(out, f, process=False)
-        out = taubin_smooth(mesh, mask=displaced_mask(v, out, 1e-4, 2, mesh)).vertices
+    out = _smooth_displaced(v, f, p.vertices) if cfg.smooth else p.vertices
     info = {"model": path.name, "pushed_out": p.pushed_out, "features_s": p.seconds_features, "network_s": p.seconds_network, "post_s": p.seconds_post}
     return DeformResult(out, p.n_constraints, p.contact_residual_mm, float(np.linalg.norm(out - v, axis=1).max() * 1000), time.perf_counter() - t0, info)
 
@@ -183,7 +181,7 @@ REACHED_MM = 0.01
 def _fem_active_set(v, f, out, idx, tgt, hand, hand_v, hand_f, solve, info: dict, cfg: DeformConfig):
     """The FEM's contact loop (module docstring): returns (vertices, constrained indices, their targets)."""
     from graspkit.contact import HandScene
-    from graspkit.deform.targets import RAY_SLACK, RAY_TOL_M
+    from graspkit.deform.targets import ray_exit_targets
     from graspkit.voxel import vertex_normals
 
     normals = vertex_normals(v, f)
@@ -196,11 +194,7 @@ def _fem_active_set(v, f, out, idx, tgt, hand, hand_v, hand_f, solve, info: dict
             new = free[depth[free] * 1000.0 > cfg.penetration_tol_mm]
             if not len(new):
                 break
-            t_hit = scene.first_hit(out[new], -normals[new])
-            ray_ok = np.isfinite(t_hit) & (t_hit <= RAY_SLACK * depth[new] + RAY_TOL_M)
-            q = out[new] - (np.where(ray_ok, t_hit, 0.0) + ACTIVE_MARGIN_M)[:, None] * normals[new]
-            if (~ray_ok).any():
-                q[~ray_ok] = hand.closest_points(out[new[~ray_ok]])
+            q = ray_exit_targets(out[new], normals[new], scene.first_hit(out[new], -normals[new]), depth[new], hand, ACTIVE_MARGIN_M)
             idx, tgt = np.concatenate([idx, new]), np.concatenate([tgt, q])
         out = solve(idx, tgt)
         depth = -hand.signed_distance(out)

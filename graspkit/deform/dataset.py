@@ -33,7 +33,7 @@ log = logging.getLogger(__name__)
 SCHEMA = "graspkit.deform_dataset"
 SCHEMA_VERSION = 1
 #: Per-pair figures stored in each shard.
-PAIR_FIGURES = ("depth_m", "poisson", "young", "anchor_fraction", "n_constraints", "n_soft", "newton_steps", "min_j", "residual_n",
+PAIR_FIGURES = ("depth_m", "poisson", "young", "anchor_fraction", "n_constraints", "newton_steps", "min_j", "residual_n",
                 "last_step_mm", "max_displacement_mm", "penetration_max_mm", "seconds")
 #: Pose types used for presses: the canonical grasps plus the flat hand (a palm press).
 PRESS_TYPES = ("flat", "medium_wrap", "power_sphere", "large_diameter", "precision", "tripod", "pinch", "lateral_pinch", "disk")
@@ -186,7 +186,7 @@ def build_pair(ctx: _ObjectContext, model, seed: int, cfg: DeformDatasetConfig, 
             rejected["penetration"] = rejected.get("penetration", 0) + 1
             continue
         return {"deformed": res.vertices, "params": gs.params[0], "grasp_type": gtype, "depth_m": depth, "poisson": nu,
-                "young": cfg.young, "anchor_fraction": anchor, "n_constraints": res.n_constraints, "n_soft": res.solver.get("n_soft", 0),
+                "young": cfg.young, "anchor_fraction": anchor, "n_constraints": res.n_constraints,
                 "newton_steps": res.solver["newton_steps"], "min_j": res.solver["min_j"], "residual_n": res.solver["residual_n"],
                 "last_step_mm": res.solver["last_step_mm"], "max_displacement_mm": res.max_displacement_mm,
                 "penetration_max_mm": pen, "seconds": time.perf_counter() - t0}
@@ -257,10 +257,10 @@ def build_shard(s: int, cfg: DeformDatasetConfig, out_dir: Path, cache_dir: str 
     return save_npz_atomic(shard_path(out_dir, s), _arrays(s, obj, recipes[obj], cfg, ctx, pairs, failed, rejected))
 
 
-def read_shards(out_dir: Path, arrays: bool = False) -> list[dict]:
-    """Every shard's scalars and per-pair figures (and the vertex arrays when ``arrays``)."""
+def read_shards(out_dir: Path, arrays: bool = False, limit: int | None = None) -> list[dict]:
+    """Every shard's scalars and per-pair figures (and the vertex arrays when ``arrays``); the first ``limit`` only."""
     out = []
-    for p in sorted(Path(out_dir).glob("shard_*.npz")):
+    for p in sorted(Path(out_dir).glob("shard_*.npz"))[:limit]:
         with np.load(p, allow_pickle=False) as z:
             keys = z.files if arrays else [k for k in z.files if k not in ("rest", "faces", "displacement_um")]
             out.append({k: z[k] for k in keys})

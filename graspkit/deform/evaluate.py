@@ -90,9 +90,8 @@ def evaluate_dataset(dataset_dir: Path, n_pairs: int = 20, methods: tuple = DEFA
     for sh, k in chosen:
         rest, faces = sh["rest"].astype(np.float64), sh["faces"].astype(np.int64)
         gt = deformed_vertices(sh)[k]
-        p = torch.as_tensor(sh["params"][k : k + 1], dtype=torch.float64)
         with torch.no_grad():
-            out = model(betas=p[:, :10], global_orient=p[:, 10:13], hand_pose=p[:, 13:58], transl=p[:, 58:61])
+            out = model.pose_grasps(sh["params"][k : k + 1])
         hv, hf = out.vertices[0].numpy(), out.faces.numpy()
         results = {"fem": gt, "none": rest}
         for m in methods:

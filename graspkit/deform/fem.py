@@ -66,8 +66,6 @@ class FemConfig:
     pull: float = 1e-3
     #: Newton steps of a re-check solve (warm-started from the first solve, so it needs fewer).
     recheck_newton: int = 3
-    #: Soft contacts (the re-check's): spring stiffness per node as a multiple of E times the median edge.
-    spring: float = 20.0
 
 
 @dataclass
@@ -152,7 +150,6 @@ class NeoHookeanSolver:
         self._nnz = len(keys)
         self.lumped = np.bincount(mesh.tets.ravel(), weights=np.repeat(self.vol / 4.0, 4), minlength=n)  # (N,) m^3
         self.length = float(np.linalg.norm(x.max(0) - x.min(0)))
-        self.edge = float(np.cbrt(np.median(self.vol) * 6 * np.sqrt(2)))  # edge of a regular tet of median volume, m
 
     def set_material(self, young: float, poisson: float) -> None:
         """Change E (Pa) and nu; the mesh operators are kept."""
@@ -202,12 +199,10 @@ class NeoHookeanSolver:
 
     # -- solve --------------------------------------------------------------------------------------------------------
     def solve(self, fixed_dofs: np.ndarray, values: np.ndarray, x0: np.ndarray | None = None, pull: bool = False,
-              spring_nodes: np.ndarray | None = None, spring_targets: np.ndarray | None = None, max_newton: int | None = None) -> FemResult:
+              max_newton: int | None = None) -> FemResult:
         """Equilibrium with dofs ``fixed_dofs`` (D,) (node * 3 + axis) at ``values`` (D,) metres; the rest free.
 
-        ``x0`` (N, 3) warm start (default: rest); ``pull`` adds the weak pull to rest (FemConfig.pull); ``spring_nodes``
-        (S,) are pulled to ``spring_targets`` (S, 3) by stiff zero-length springs (FemConfig.spring) — soft contacts
-        that may conflict with the hard ones without making the problem infeasible."""
+        ``x0`` (N, 3) warm start (default: rest); ``pull`` adds the weak pull to rest (FemConfig.pull)."""
         import pyamg
         from scipy.sparse.linalg import LinearOperator, cg, splu
 
@@ -220,13 +215,7 @@ class NeoHookeanSolver:
         pull_k = cfg.pull * cfg.young / self.length**2 if pull else 0.0
         pull_w = np.repeat(self.lumped, 3) * pull_k
         rest = self.mesh.nodes.ravel()
-        if spring_nodes is not None and len(spring_nodes):
-            k_spring = cfg.spring * cfg.young * self.edge  # N/m per node: about a stiff element's
-            sd = (3 * np.asarray(spring_nodes, dtype=np.int64)[:, None] + np.arange(3)).ravel()
-            pull_w[sd] += k_spring
-            rest = rest.copy()
-            rest[sd] = np.asarray(spring_targets, dtype=np.float64).ravel()
-        quadratic = bool(pull_w.any())  # a pull to rest or springs: one quadratic term, pull_w (3N,) N/m, towards rest
+        quadratic = bool(pull_w.any())  # the pull to rest: one quadratic term, pull_w (3N,) N/m, towards rest
         ml = None
         steps, last_step, residual = 0, np.inf, np.inf
 
@@ -285,10 +274,9 @@ class NeoHookeanSolver:
         left = float(np.abs(values - x[fixed]).max(initial=0.0)) * 1000.0
         return FemResult(nodes, steps, residual, last_step * 1000.0, min_j, left, time.perf_counter() - t0)
 
-    def press(self, constraint_idx: np.ndarray, targets: np.ndarray, x0: np.ndarray | None = None,
-              soft_idx: np.ndarray | None = None, soft_targets: np.ndarray | None = None, max_newton: int | None = None) -> FemResult:
-        """Move surface vertices ``constraint_idx`` (C,) to ``targets`` (C, 3) metres (and pull ``soft_idx`` towards
-        ``soft_targets`` with springs), rigid modes pinned by the config's anchor; returns the equilibrium."""
+    def press(self, constraint_idx: np.ndarray, targets: np.ndarray, x0: np.ndarray | None = None, max_newton: int | None = None) -> FemResult:
+        """Move surface vertices ``constraint_idx`` (C,) to ``targets`` (C, 3) metres, rigid modes pinned by the config's
+        anchor; returns the equilibrium."""
         cfg = self.cfg
         idx = np.asarray(constraint_idx, dtype=np.int64)
         tgt = np.asarray(targets, dtype=np.float64).reshape(-1, 3)
@@ -307,11 +295,7 @@ class NeoHookeanSolver:
         else:
             raise InputError(f"unknown FEM anchor {cfg.anchor!r}; use 'far' or 'pull'")
         dofs = (3 * idx_all[:, None] + np.arange(3)).ravel()
-        if soft_idx is not None and len(soft_idx):
-            keep = ~np.isin(soft_idx, idx_all)
-            soft_idx, soft_targets = np.asarray(soft_idx)[keep], np.asarray(soft_targets)[keep]
-        return self.solve(dofs, tgt.ravel(), x0=x0, pull=pull, spring_nodes=soft_idx, spring_targets=soft_targets,
-                          max_newton=max_newton)
+        return self.solve(dofs, tgt.ravel(), x0=x0, pull=pull, max_newton=max_newton)
 
 
 def deform_fem(mesh: TetMesh, constraint_idx: np.ndarray, targets: np.ndarray, config: FemConfig | None = None,

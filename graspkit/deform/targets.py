@@ -48,11 +48,20 @@ def contact_targets(obj_v: np.ndarray, obj_f: np.ndarray, hand_v: np.ndarray, ha
     tgt = obj_v[idx] - res.depth[idx, None] * n[idx]
     if len(idx):
         hand = hand_solid if hand_solid is not None else Solid(hand_v, hand_f)
-        dist = np.abs(hand.signed_distance(obj_v[idx]))
-        long = res.depth[idx] > RAY_SLACK * dist + RAY_TOL_M
-        if long.any():
-            tgt[long] = hand.closest_points(obj_v[idx[long]])
+        tgt = ray_exit_targets(obj_v[idx], n[idx], res.depth[idx], np.abs(hand.signed_distance(obj_v[idx])), hand)
     return ContactTargets(idx, tgt)
+
+
+def ray_exit_targets(points: np.ndarray, normals: np.ndarray, t_hit: np.ndarray, dist: np.ndarray, hand, margin: float = 0.0) -> np.ndarray:
+    """(P, 3) metres: where each point (P, 3) inside the hand leaves it along its inverted normal (P, 3), ``t_hit``
+    (P,) metres away (the ray's first hit), ``margin`` beyond; the closest point of the hand (a Solid) instead where
+    the ray missed or is longer than RAY_SLACK times the point's distance ``dist`` (P,) to the hand surface plus
+    RAY_TOL_M (it runs along the hand's surface). The rule of the contact targets and of the FEM's active set."""
+    ok = np.isfinite(t_hit) & (t_hit <= RAY_SLACK * dist + RAY_TOL_M)
+    q = points - (np.where(ok, t_hit, 0.0) + margin)[:, None] * normals
+    if (~ok).any():
+        q[~ok] = hand.closest_points(points[~ok])
+    return q
 
 
 #: untangle_targets releases the vertices of faces whose normal turns by more than this (cosine below) ...

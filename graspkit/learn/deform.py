@@ -62,7 +62,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from graspkit.learn.nn import Hierarchy, MeshUFormer, mlp, scatter_mean
+from graspkit.learn.nn import Hierarchy, MeshUFormer, mlp, scatter_max, scatter_mean
 
 #: Per-vertex input channels (module docstring) and per-level channels; C_LOCAL: the invariant channels of frame "local".
 C_IN = 13
@@ -121,8 +121,7 @@ class PointNetRegressor(nn.Module):
 
     def forward(self, feat: torch.Tensor, batch: torch.Tensor, B: int) -> torch.Tensor:
         h = self.local(feat)
-        g = torch.full((B, h.shape[1]), -torch.inf, dtype=h.dtype).scatter_reduce(0, batch[:, None].expand_as(h), h, "amax")
-        return self.head(torch.cat([h, g[batch]], dim=1))
+        return self.head(torch.cat([h, scatter_max(h, batch, B)[batch]], dim=1))
 
 
 class DeformNet(nn.Module):

@@ -46,16 +46,6 @@ class DeformData:
         return np.flatnonzero(self.split == split)
 
 
-def _posed_hands(params: np.ndarray, model) -> tuple[np.ndarray, np.ndarray]:
-    """(P, H, 3) float64 hand vertices and (G, 3) faces of the 61-D ``params`` (P, 61)."""
-    import torch
-
-    p = torch.as_tensor(np.asarray(params), dtype=torch.float64)
-    with torch.no_grad():
-        out = model(betas=p[:, :10], global_orient=p[:, 10:13], hand_pose=p[:, 13:58], transl=p[:, 58:61])
-    return out.vertices.numpy(), out.faces.numpy().astype(np.int64)
-
-
 def load_deform_data(data_dir: str | Path, cfg: DeformModelConfig | None = None, max_shards: int | None = None, cache: bool = True,
                      progress=None) -> DeformData:
     """The training set of a ``synth-deform`` folder (module docstring); ``max_shards`` keeps the first shards only
@@ -80,7 +70,7 @@ def load_deform_data(data_dir: str | Path, cfg: DeformModelConfig | None = None,
     if cache and path.is_file():
         with np.load(path, allow_pickle=False) as z:
             return _unpack(z, data_hash)
-    shards = read_shards(data_dir, arrays=True)[: len(paths)]
+    shards = read_shards(data_dir, arrays=True, limit=max_shards)
     model = load_hand_model("bundled", dtype=torch.float64)
     inputs, gts, obj, split, ids = [], [], [], [], []
     geos: dict = {}
@@ -91,7 +81,9 @@ def load_deform_data(data_dir: str | Path, cfg: DeformModelConfig | None = None,
         rest, faces = sh["rest"].astype(np.float64), sh["faces"].astype(np.int64)
         if o not in geos:
             geos[o] = object_geometry(rest, faces, cfg)
-        hvs, hf = _posed_hands(sh["params"], model)
+        with torch.no_grad():
+            out = model.pose_grasps(sh["params"])
+        hvs, hf = out.vertices.numpy(), out.faces.numpy().astype(np.int64)
         for k in range(len(sh["pair"])):
             inputs.append(vertex_features(rest, faces, hvs[k], hf, cfg, geos[o]))
             gts.append((sh["displacement_um"][k].astype(np.float64) * 1e-6).astype(np.float32))

@@ -172,6 +172,11 @@ def scatter_mean(x: torch.Tensor, index: torch.Tensor, size: int) -> torch.Tenso
     return out / count[:, None]
 
 
+def scatter_max(x: torch.Tensor, index: torch.Tensor, size: int) -> torch.Tensor:
+    """(size, C) elementwise max of the rows of x (P, C) per target row ``index`` (P,) int64 (-inf where nothing maps)."""
+    return torch.full((size, x.shape[1]), -torch.inf, dtype=x.dtype, device=x.device).scatter_reduce(0, index[:, None].expand_as(x), x, "amax")
+
+
 def gather(x: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
     """(P, C): each fine row takes the coarse row it maps to (x (M, C), index (P,) int64): the decoder's unpooling."""
     return x[index]
@@ -301,9 +306,7 @@ class MeshUFormer(nn.Module):
                 if self.level_in is not None:
                     x = x + self.level_in[lv](level_feat[lv])
         b = hier.batch[len(self.enc) - 1]
-        gmax = torch.full((hier.B, x.shape[1]), -torch.inf, dtype=x.dtype).scatter_reduce(0, b[:, None].expand_as(x), x, "amax")
-        gmean = scatter_mean(x, b, hier.B)
-        g = torch.cat([gmax, gmean], dim=1)
+        g = torch.cat([scatter_max(x, b, hier.B), scatter_mean(x, b, hier.B)], dim=1)
         if not self.decode:
             return None, g
         if self.context is not None:
