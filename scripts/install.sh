@@ -22,4 +22,10 @@ fi
 # pyrender pins PyOpenGL==3.1.0, which cannot create an OSMesa context with current Mesa; PyOpenGL>=3.1.7 comes from
 # graspkit's own dependencies, pyrender itself without its pins.
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps "pyrender==0.1.45" 2>&1 | grep -v "^WARNING: Location" || true
+# The Khronos glTF validator (npm, Apache-2.0; js/package-lock.json pins it), which the tests run on rigged GLB files.
+if command -v npm >/dev/null; then
+  [ -d js/node_modules/gltf-validator ] || npm ci --prefix js --silent --no-audit --no-fund
+else
+  echo "install.sh: npm not found; install Node.js for the glTF validator the tests run" >&2
+fi
 "$VENV/bin/python" -c "import graspkit, pyrender, OpenGL; print('graspkit', graspkit.__version__, 'ready in', '$VENV')"

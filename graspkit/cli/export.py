@@ -1,4 +1,5 @@
-"""graspkit export: object + hands (+ deformed object) to USD (.usda/.usdc/.usdz) and glTF binary (.glb)."""
+"""graspkit export: object + hands (+ deformed object) to USD (.usda/.usdc/.usdz) and glTF binary (.glb); the hands as
+meshes (--hand) or posed from a grasp file (--grasps), optionally as rigs (--rig: skinned to their joints)."""
 
 from __future__ import annotations
 
@@ -24,19 +25,51 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     obj = load_mesh(item.path, units=opts["units"]).require_mesh()
     hands = [load_mesh(h, units=opts["units"]).require_mesh() for h in opts["hands"]]
     deformed = load_mesh(opts["deformed"], units=opts["units"], repair=False).require_mesh() if opts["deformed"] else None
-    scene = ExportScene(object=obj, hands=hands, deformed=deformed, up=opts["up"], hand_names=[Path(h).stem for h in opts["hands"]] if len({Path(h).stem for h in opts["hands"]}) == len(opts["hands"]) else [])
+    names = [Path(h).stem for h in opts["hands"]] if len({Path(h).stem for h in opts["hands"]}) == len(opts["hands"]) else []
+    rigs = []
+    if opts["grasps"]:
+        hands, rigs, names = _grasp_hands(opts["grasps"], opts["rig"])
+    scene = ExportScene(object=obj, hands=hands, deformed=deformed, up=opts["up"], hand_names=names, rigs=rigs)
     for out in outputs:
         export_scene(scene, out)
     wall = time.perf_counter() - t0
-    inputs = [item.path, *opts["hands"], *([opts["deformed"]] if opts["deformed"] else [])]
+    inputs = [item.path, *opts["hands"], *([opts["grasps"]] if opts["grasps"] else []), *([opts["deformed"]] if opts["deformed"] else [])]
     for out in outputs:
-        write_sidecar(out, inputs, config={"up": opts["up"], "formats": opts["formats"]}, wall_time_s=wall, command=opts["command"])
-    return {"hands": len(hands), "formats": ",".join(opts["formats"])}
+        write_sidecar(out, inputs, config={"up": opts["up"], "formats": opts["formats"], "rig": opts["rig"]}, wall_time_s=wall, command=opts["command"])
+    return {"hands": scene.n_hands, "rigged": bool(rigs), "formats": ",".join(opts["formats"])}
+
+
+def _grasp_hands(path: str, rig: bool) -> tuple[list, list, list[str]]:
+    """(hand meshes, rigs, names) of a grasp file's grasps on its own hand model (its recorded side)."""
+    import torch
+
+    from graspkit.errors import InputError
+    from graspkit.hand import load_hand_model
+    from graspkit.hand.asset import load_bundled_asset
+    from graspkit.hand.params import GraspSet
+
+    gs = GraspSet.load(path)
+    bundled = load_bundled_asset().name
+    if gs.hand_model.get("name", bundled) != bundled:
+        raise InputError(f"{path}: grasps of the hand {gs.hand_model.get('name')!r}; export poses graspkit's bundled hand ({bundled!r}); "
+                         "write that hand's meshes with graspkit hand --hand and pass them as --hand")
+    model = load_hand_model("bundled", side=gs.hand_model.get("side", "right"), dtype=torch.float64)
+    names = [f"grasp_{i:03d}" for i in range(len(gs))]
+    if rig:
+        from graspkit.rig import rig_grasps
+
+        return [], rig_grasps(model, gs.params, names), names
+    with torch.no_grad():
+        out = model.pose_grasps(torch.as_tensor(gs.params))
+    return [model.to_trimesh(out, i) for i in range(len(gs))], [], names
 
 
 def command(
     inputs: c.Inputs,
     hands: Annotated[Optional[list[str]], typer.Option("--hand", help="Hand mesh to include; repeat for several grasps (a USD variant set).")] = None,
+    grasps: Annotated[Optional[str], typer.Option("--grasps", help="A grasp file (.grasps.json/.npz): its hands, posed by the hand model.")] = None,
+    rig: Annotated[bool, typer.Option("--rig", help="With --grasps: rigged hands (skinned to their 16 joints + 5 tips, the grasp as joint "
+                                      "rotations; glTF skin, UsdSkel).")] = False,
     deformed: Annotated[Optional[str], typer.Option("--deformed", help="Deformed object mesh to include as /World/ObjectDeformed.")] = None,
     formats: Annotated[Optional[list[str]], typer.Option("--format", "-f", help="usda, usdc, usdz or glb; repeat. Default usda and glb.")] = None,
     up: Annotated[str, typer.Option("--up", help="Up axis of the data: z (default) or y. USD records it; GLB is rotated to glTF's Y-up.")] = "z",
@@ -57,12 +90,16 @@ def command(
         raise usage_error(f"unknown --format {', '.join(bad)}; use {', '.join(FORMATS)}")
     if up not in ("z", "y"):
         raise usage_error(f"--up must be z or y, got {up!r}")
-    for p in [*(hands or []), *([deformed] if deformed else [])]:
+    if rig and not grasps:
+        raise usage_error("--rig needs --grasps FILE: a rig is posed by grasp parameters, which a hand mesh does not carry")
+    if grasps and hands:
+        raise usage_error("give hands as --hand meshes or as --grasps FILE, not both")
+    for p in [*(hands or []), *([deformed] if deformed else []), *([grasps] if grasps else [])]:
         if not Path(p).is_file():
             raise usage_error(f"{p}: no such file")
     code = run_batch(
         "export", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, "." + f) for f in fmts], _worker,
-        {"units": units.value, "hands": list(hands or []), "deformed": deformed, "formats": fmts, "up": up},
+        {"units": units.value, "hands": list(hands or []), "grasps": grasps, "rig": rig, "deformed": deformed, "formats": fmts, "up": up},
         **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json),
     )
     raise typer.Exit(code)

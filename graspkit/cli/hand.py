@@ -1,4 +1,5 @@
-"""graspkit hand: write posed hands (from grasp files or canonical grasp names) as PLY/OBJ/GLB."""
+"""graspkit hand: write posed hands (from grasp files or canonical grasp names) as PLY/OBJ/GLB/USDA, or rigged (--rig:
+GLB/USDA, skinned to the joints, the grasp as joint rotations)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,9 @@ from graspkit.batch import BatchInput
 from graspkit.cli import _common as c
 from graspkit.cli._batch import err_console, run_batch, usage_error
 
-FORMATS = ("ply", "obj", "glb")
+FORMATS = ("ply", "obj", "glb", "usda")
+#: The formats a rig can be written in.
+RIG_FORMATS = ("glb", "usda")
 #: Part colours (RGBA): palm, thumb, index, middle, ring, little.
 PART_COLORS = [(235, 190, 160, 255), (220, 80, 80, 255), (240, 170, 60, 255), (90, 170, 90, 255), (70, 130, 220, 255), (160, 90, 200, 255)]
 
@@ -34,6 +37,22 @@ def _mesh(model, out, i: int, parts: bool, prior: bool = False):
         colors[model.asset.contact_prior] = (200, 30, 30, 255)
         mesh.visual.vertex_colors = colors
     return mesh
+
+
+def _save(model, out, params, i: int, path: Path, opts: dict, name: str) -> None:
+    """Hand ``i`` of a posed batch to ``path``: a mesh (PLY/OBJ/GLB, part or prior colours), or through
+    ``graspkit.export`` a USD stage / a rig (``opts["rig"]``)."""
+    from graspkit.export import ExportScene, export_scene
+    from graspkit.meshio import save_mesh
+
+    if opts["rig"]:
+        from graspkit.rig import rig_grasps
+
+        export_scene(ExportScene(object=None, rigs=rig_grasps(model, params[i:i + 1], [name]), up="z"), path)
+    elif path.suffix == ".usda":
+        export_scene(ExportScene(object=None, hands=[_mesh(model, out, i, False)], hand_names=[name], up="z"), path)
+    else:
+        save_mesh(_mesh(model, out, i, opts["parts"], opts["prior"]), path)
 
 
 def _count(path: Path) -> int:
@@ -59,7 +78,6 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
 
     from graspkit.errors import InputError
     from graspkit.hand.params import GraspSet
-    from graspkit.meshio import save_mesh
     from graspkit.provenance import write_sidecar
 
     t0 = time.perf_counter()
@@ -70,9 +88,9 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     p = torch.as_tensor(gs.params, dtype=torch.float32)
     out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
     for i, o in enumerate(outputs):
-        save_mesh(_mesh(model, out, i, opts["parts"], opts["prior"]), o)
-        write_sidecar(o, [item.path], config={"hand": opts["hand"], "side": opts["side"], "grasp": i}, wall_time_s=time.perf_counter() - t0,
-                      command=opts["command"])
+        _save(model, out, gs.params, i, o, opts, f"grasp_{i:03d}")
+        write_sidecar(o, [item.path], config={"hand": opts["hand"], "side": opts["side"], "grasp": i, "rig": opts["rig"]},
+                      wall_time_s=time.perf_counter() - t0, command=opts["command"])
     return {"grasps": len(gs)}
 
 
@@ -82,7 +100,9 @@ def command(
     betas: Annotated[Optional[str], typer.Option("--betas", help="Comma-separated shape coefficients for --grasp hands (up to 10).")] = None,
     parts: Annotated[bool, typer.Option("--parts", help="Colour the palm and each finger.")] = False,
     prior: Annotated[bool, typer.Option("--prior", help="Colour the contact-prior vertices red.")] = False,
-    fmt: Annotated[str, typer.Option("--format", "-f", help="ply, obj or glb.")] = "ply",
+    fmt: Annotated[str, typer.Option("--format", "-f", help="ply, obj, glb or usda.")] = "ply",
+    rig: Annotated[bool, typer.Option("--rig", help="A rigged hand (glb or usda): the mesh skinned to its 16 joints + 5 tips, the grasp as "
+                                      "joint rotations.")] = False,
     hand: Annotated[str, typer.Option("--hand", help="'bundled' or 'mano:PATH' to your own MANO_RIGHT.pkl.")] = "bundled",
     side: Annotated[str, typer.Option("--side", help="right or left (mirrored).")] = "right",
     list_grasps: Annotated[bool, typer.Option("--list", help="List the canonical grasp names and exit.")] = False,
@@ -101,7 +121,9 @@ def command(
         raise usage_error(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     if side not in ("right", "left"):
         raise usage_error(f"--side must be right or left, got {side!r}")
-    opts = {"hand": hand, "side": side, "parts": parts, "prior": prior}
+    if rig and fmt not in RIG_FORMATS:
+        raise usage_error(f"--rig writes {' or '.join(RIG_FORMATS)}, not {fmt!r}")
+    opts = {"hand": hand, "side": side, "parts": parts, "prior": prior, "rig": rig}
     if list_grasps or grasps:
         try:
             model = _hand(opts)
@@ -126,7 +148,6 @@ def _write_canonical(model, names: list[str], betas: str | None, opts: dict, out
     import torch
 
     from graspkit.errors import GraspkitError
-    from graspkit.meshio import save_mesh
     from graspkit.provenance import write_sidecar
 
     b = torch.zeros(1, 10)
@@ -144,8 +165,10 @@ def _write_canonical(model, names: list[str], betas: str | None, opts: dict, out
         try:
             if path.exists() and not force:
                 raise GraspkitError(f"{path}: exists; pass --force to overwrite")
-            out = model(hand_pose=model.canonical_pose(name)[None], betas=b)
-            save_mesh(_mesh(model, out, 0, opts["parts"], opts["prior"]), path)
+            pose = model.canonical_pose(name)[None]
+            out = model(hand_pose=pose, betas=b)
+            params = torch.cat([b, torch.zeros(1, 3), pose, torch.zeros(1, 3)], dim=1).double().numpy()  # the 61-D layout
+            _save(model, out, params, 0, path, opts, name)
             write_sidecar(path, [], config={**opts, "grasp": name, "betas": b[0].tolist()}, command=sys.argv)
         except GraspkitError as exc:
             err_console.print(f"[bold red]error:[/] {exc}")
