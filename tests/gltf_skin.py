@@ -75,7 +75,7 @@ def skinned_meshes(path: str | Path, scene: int = 0) -> list[dict]:
     doc, blob = read_glb(path)
     world = world_matrices(doc, scene)
     out = []
-    for i, m in world.items():
+    for i in world:
         node = doc["nodes"][i]
         if "skin" not in node:
             continue

@@ -12,7 +12,7 @@ import typer
 from graspkit.batch import BatchInput
 from graspkit.cli import _common as c
 from graspkit.cli._batch import run_batch, usage_error
-from graspkit.cli.synth import SUFFIX, GraspTypes, Iterations, Meshes, NoHold, Up, closed_mesh, run, write_hand_meshes
+from graspkit.cli.synth import SUFFIX, GraspTypes, Iterations, Meshes, NoHold, Side, Up, closed_mesh, run, write_hand_meshes
 
 log = logging.getLogger("graspkit")
 #: Learned samplers (shipped weights of these names); the others are synthesis methods.
@@ -28,7 +28,8 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
 
     t0 = time.perf_counter()
     mesh, repairs = closed_mesh(item, opts["units"])
-    cfg = SampleConfig(n=opts["n"], model=opts["model"], refine=opts["refine"], up=opts["up"], temperature=opts["temperature"], seed=opts["seed"])
+    cfg = SampleConfig(n=opts["n"], model=opts["model"], refine=opts["refine"], up=opts["up"], temperature=opts["temperature"], seed=opts["seed"],
+                       side=opts["side"])
     counts = {}
     if opts["validate"]:
         res, counts = sample_validated(mesh, cfg, opts["max_rounds"])
@@ -54,6 +55,7 @@ def command(
     refine: Annotated[bool, typer.Option("--refine/--no-refine", help="Learned methods: approach and close each hand on the object's SDF (no physics).")] = True,
     validate: Annotated[bool, typer.Option("--validate", help="Learned methods: keep only grasps that hold in the six-direction strict test, in rounds until -n hold.")] = False,
     up: Up = "none",
+    side: Side = "right",
     temperature: Annotated[float, typer.Option("--temperature", help="Learned methods: sampling temperature.", min=0.0)] = 1.0,
     batch: Annotated[int, typer.Option("--batch", help="Synthesis: candidates per round.", min=1)] = 24,
     max_rounds: Annotated[int, typer.Option("--max-rounds", help="The most rounds per object (--validate, or synthesis).", min=1)] = 50,
@@ -77,12 +79,14 @@ def command(
     grasps instead (minutes per object)."""
     if up not in ("z", "y", "none"):
         raise usage_error(f"--up {up!r}: use z, y or none")
+    if side not in ("right", "left"):
+        raise usage_error(f"--side {side!r}: use right or left")
     if method in SYNTHESIS:
         if model or validate:
             raise usage_error("--model and --validate are options of the learned methods (synthesis always validates)")
         raise typer.Exit(run("sample", inputs, n=batch, want=n, max_rounds=max_rounds, seed=seed, method=method, iterations=iterations,
                              grasp_types=grasp_types, no_hold=no_hold, keep_failed=False, meshes=meshes, units=units, out_dir=out_dir, force=force,
-                             skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, up=up))
+                             skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, up=up, side=side))
     if method not in LEARNED:
         raise usage_error(f"--method {method!r}: use {', '.join(LEARNED + SYNTHESIS)}")
     model = model or method
@@ -90,5 +94,5 @@ def command(
 
     raise typer.Exit(run_batch("sample", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _learned_worker,
                                {"units": units.value, "n": n, "model": model, "refine": refine, "validate": validate, "up": up,
-                                "temperature": temperature, "max_rounds": max_rounds, "seed": seed, "meshes": meshes},
+                                "temperature": temperature, "max_rounds": max_rounds, "seed": seed, "meshes": meshes, "side": side},
                                **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json)))

@@ -44,7 +44,7 @@ def write_hand_meshes(grasps, output: Path) -> None:
     from graspkit.hand import HandModel
     from graspkit.meshio import save_mesh
 
-    model = HandModel(dtype=torch.float64)
+    model = HandModel(side=grasps.hand_model.get("side", "right"), dtype=torch.float64)
     with torch.no_grad():
         posed = model.pose_grasps(grasps.params)
     for i in range(len(grasps)):
@@ -69,7 +69,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         from graspkit.hand import HandModel, hand_model_info
         from graspkit.hand.params import GraspSet
 
-        out = GraspSet(np.zeros((0, 61)), hand_model_info(HandModel()), [], {})
+        out = GraspSet(np.zeros((0, 61)), hand_model_info(HandModel(side=cfg.side)), [], {})
     out.save(outputs[0])
     if opts["meshes"] and len(out):
         write_hand_meshes(out, outputs[0])
@@ -88,12 +88,13 @@ Iterations = Annotated[int, typer.Option("--iterations", help="Optimiser iterati
 GraspTypes = Annotated[Optional[list[str]], typer.Option("--type", help="Grasp types to draw (default: chosen from the object's size); repeat.")]
 NoHold = Annotated[bool, typer.Option("--no-hold", help="Accept without the six-direction strict hold test.")]
 Meshes = Annotated[bool, typer.Option("--meshes", help="Also write a PLY hand mesh per written grasp.")]
+Side = Annotated[str, typer.Option("--side", help="right or left: left-hand grasps (a right hand's grasps of the mirrored object, mirrored).")]
 Up = Annotated[str, typer.Option("--up", help="The asset's up axis (z or y): drop grasps that cup it from below (hand centroid in the lowest 15 %% of the height); none: any.")]
 
 
 def run(name: str, inputs, *, n: int, want: int | None, max_rounds: int, seed: int, method: str, iterations: int, grasp_types, no_hold: bool,
         keep_failed: bool, meshes: bool, units, out_dir: Path, force: bool, skip_existing: bool, jobs: int, quiet: bool, as_json: bool,
-        up: str = "none") -> int:
+        up: str = "none", side: str = "right") -> int:
     """Check the options and run ``_worker`` over the inputs as the batch ``name``; returns the exit code."""
     from graspkit.meshio import MESH_SUFFIXES
     from graspkit.synth import METHODS
@@ -106,8 +107,10 @@ def run(name: str, inputs, *, n: int, want: int | None, max_rounds: int, seed: i
         raise usage_error(f"--method {method!r}: use {' or '.join(METHODS)}")
     if up not in ("z", "y", "none"):
         raise usage_error(f"--up {up!r}: use z, y or none")
+    if side not in ("right", "left"):
+        raise usage_error(f"--side {side!r}: use right or left")
     config = {"method": method, "iterations": iterations, "require_hold": not no_hold, "grasp_types": tuple(grasp_types) if grasp_types else None,
-              "up": up}
+              "up": up, "side": side}
     return run_batch(name, inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _worker,
                      {"units": units.value, "n": n, "want": want, "max_rounds": max_rounds, "seed": seed, "config": config, "keep_failed": keep_failed,
                       "meshes": meshes, "cache_dir": str(cache_dir("vhacd"))},
@@ -127,6 +130,7 @@ def command(
     keep_failed: Annotated[bool, typer.Option("--keep-failed", help="Write every candidate, with an 'accepted' metric.")] = False,
     meshes: Meshes = False,
     up: Up = "none",
+    side: Side = "right",
     units: c.Units = c.UnitsChoice.auto,
     out_dir: c.OutDir = c.DEFAULT_OUT,
     force: c.Force = False,
@@ -140,4 +144,4 @@ def command(
     With --want K: rounds of -n candidates until K grasps are validated (or --max-rounds is spent)."""
     raise typer.Exit(run("synth", inputs, n=n, want=want, max_rounds=max_rounds, seed=seed, method=method, iterations=iterations, grasp_types=grasp_types,
                          no_hold=no_hold, keep_failed=keep_failed, meshes=meshes, units=units, out_dir=out_dir, force=force,
-                         skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, up=up))
+                         skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, up=up, side=side))

@@ -50,9 +50,13 @@ class SampleConfig:
     squeeze_mm: float = 1.0
     #: The closing's fast steps for fingers clear of the object (``CloseConfig.fast_factor``; 1: every step small).
     close_fast: int = 4
-    #: Refined draws per wanted grasp: the grasps kept are those whose thumb and most links touch the object and whose
-    #: contacts surround it most evenly (``Closer.surround``), the synthesizer's checks before physics; 1: no ranking.
+    #: Refined draws per wanted grasp: the grasps kept are those whose thumb and most links touch the object, then
+    #: those of the lowest ``surround + rank_effort_weight * ln(effort)`` (``rank_refined``); 1: no ranking.
     rank_oversample: int = 4
+    #: Weight of the static balance in the ranking (``static_effort`` over the strict test's six directions; 0: the
+    #: contacts' evenness alone, no linear programmes). Chosen on held-out training-library objects
+    #: (``benchmarks/hold_predictors.py``, README), never on YCB.
+    rank_effort_weight: float = 0.2
     #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
     up: str = "none"
     #: With ``up``: the lowest share of the height a hand centroid must be above.
@@ -67,8 +71,13 @@ class SampleConfig:
     points: int = 1024
     #: Seed of the point sampling and of the draws.
     seed: int = 0
+    #: "right" or "left": left-hand grasps are right-hand grasps of the mirrored object, mirrored
+    #: (``graspkit.hand.mirror``).
+    side: str = "right"
 
     def __post_init__(self):
+        if self.side not in ("right", "left"):
+            raise InputError(f"side must be right or left, not {self.side!r}")
         if self.up not in ("z", "y", "none"):
             raise InputError(f"up axis must be z, y or none, not {self.up!r}")
         if self.n < 1 or self.oversample < 1:
@@ -112,7 +121,11 @@ def refine_grasps(mesh, params: np.ndarray, model, cfg: SampleConfig, sdf=None) 
 
 def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig, sdf=None) -> np.ndarray:
     """(K,) order of refined hands, best first: those whose thumb and at least three links touch the object (the
-    synthesizer's opposition check), then by how evenly their contacts surround it (``Closer.surround``, 0 best)."""
+    synthesizer's opposition check), then by ``surround + rank_effort_weight * ln(effort)``: how evenly their
+    contacts surround it (``Closer.surround``, 0 best) and the least force with which they could hold it against
+    gravity from every one of the strict test's six directions (``static_effort``, in weights; ``EFFORT_CAP`` where
+    they cannot). On 12 held-out training-library objects x 24 refined draws, the best quarter by this held 42 % in
+    the strict test (evenness alone 40 %, no ranking 17 %) with a gtta displacement of 1.49 cm (1.59; 3.65)."""
     from graspkit.hand.asset import FINGER_JOINTS
     from graspkit.synth.close import Closer
     from graspkit.synth.geometry import SDFGrid
@@ -121,8 +134,114 @@ def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig,
         sdf = SDFGrid.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), cfg.sdf_resolution, 0.05, dtype=hand.v_template.dtype)
     touching = facts["touching"]
     opposed = touching[:, list(FINGER_JOINTS["thumb"])].any(1) & (touching.sum(1) >= 3)
-    surround = Closer(hand).surround(sdf, params)
-    return np.lexsort((surround, ~opposed))
+    closer = Closer(hand)
+    score = closer.surround(sdf, params)
+    if cfg.rank_effort_weight > 0:
+        score = score + cfg.rank_effort_weight * np.log(six_direction_effort(mesh, params, sdf, closer))
+    return np.lexsort((score, ~opposed))
+
+
+#: Friction-cone edges of the static balance (``static_effort``): a hexagonal pyramid, inscribed in the cone.
+CONE_EDGES = 6
+#: The effort given to hands that cannot balance the weight (a finite stand-in for inf, so scores stay sortable
+#: and their logarithm finite), in weights.
+EFFORT_CAP = 1e3
+
+
+def contact_frames(sdf, closer, params: np.ndarray, contact_m: float = 0.001) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per hand (K, 61): its contacts as (C, 3) points (metres) and (C, 3) outward object normals: for every link with a
+    point within ``contact_m`` of the surface or inside, its deepest point and the contact point farthest from it
+    (a link pressing along a length resists a torque)."""
+    out = []
+    with torch.no_grad():
+        p = torch.as_tensor(np.asarray(params), dtype=closer.model.v_template.dtype)
+        x = closer.model(hand_pose=p[:, 13:58], global_orient=p[:, 10:13], transl=p[:, 58:61], betas=p[:, :10], vertex_ids=closer.ids).vertices
+        sd = sdf(x)  # (K, P) metres
+        link = closer.link.numpy()
+        for k in range(len(p)):
+            pts = []
+            near = (sd[k] < contact_m).numpy()
+            for j in np.unique(link[near]):
+                idx = np.flatnonzero(near & (link == j))
+                deep = idx[np.argmin(sd[k, idx].numpy())]
+                far = idx[np.argmax(((x[k, idx] - x[k, deep]) ** 2).sum(-1).numpy())]
+                pts.extend([deep] if far == deep else [deep, far])
+            pts = np.asarray(pts, dtype=np.int64)
+            xs = x[k, pts]
+            out.append((xs.numpy().astype(np.float64), sdf.normals(xs).numpy().astype(np.float64)))
+    return out
+
+
+def static_effort(points: np.ndarray, normals: np.ndarray, centre: np.ndarray, gravity_dirs: np.ndarray, mu: float) -> float:
+    """The least total normal force, in units of the object's weight, with which contacts at (C, 3) points (metres)
+    pressing along minus the (C, 3) outward normals, each within a friction cone of coefficient ``mu``, balance the
+    weight applied at ``centre`` (3,) along every one of the (D, 3) unit ``gravity_dirs`` (force and torque; the
+    worst direction's total): one linear programme (scipy's HiGHS) with a set of contact forces per direction and
+    their largest total as the objective. inf where some direction cannot be balanced (the contacts cannot hold the
+    object that way up). A static, physics-free reading of the hold test: no simulation, no penetration dynamics.
+    One programme for all directions, not one per direction: the solver's call overhead was most of the time
+    (4 ms a call; 80 hands x 6 directions took 2.1 s)."""
+    from scipy.optimize import linprog
+
+    dirs = np.asarray(gravity_dirs, dtype=np.float64).reshape(-1, 3)
+    if len(points) < 2:  # one contact balances no weight
+        return float("inf")
+    n = -np.asarray(normals, dtype=np.float64)  # (C, 3) push directions into the object
+    a = np.where(np.abs(n[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+    t1 = np.cross(n, a)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(n, t1)
+    ang = 2 * np.pi * np.arange(CONE_EDGES) / CONE_EDGES
+    edges = n[:, None] + mu * (np.cos(ang)[None, :, None] * t1[:, None] + np.sin(ang)[None, :, None] * t2[:, None])  # (C, E, 3)
+    lever = (np.asarray(points) - centre)[:, None, :]
+    scale = max(float(np.linalg.norm(lever, axis=-1).max()), 1e-3)  # torques in units of the grasp's size
+    w = np.concatenate([edges, np.cross(lever, edges) / scale], axis=-1).reshape(-1, 6).T  # (6, C*E): wrench per unit force
+    d, m = len(dirs), w.shape[1]
+    # variables: a force per cone edge for each direction (d * m), then the largest total t
+    a_eq = np.hstack([np.kron(np.eye(d), w), np.zeros((6 * d, 1))])  # dense: a few hundred columns
+    b_eq = -np.concatenate([np.concatenate([g, np.zeros(3)]) for g in dirs])
+    a_ub = np.hstack([np.kron(np.eye(d), np.ones((1, m))), -np.ones((d, 1))])
+    c = np.zeros(d * m + 1)
+    c[-1] = 1.0
+    res = linprog(c, A_ub=a_ub, b_ub=np.zeros(d), A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs")
+    return float(res.fun) if res.status == 0 else float("inf")
+
+
+def six_direction_effort(mesh, params: np.ndarray, sdf, closer) -> np.ndarray:
+    """(K,) ``static_effort`` of hands (K, 61) over the strict test's six gravity directions at its friction, the
+    weight at the mesh's vertex mean (where the test puts the object's mass); at most ``EFFORT_CAP``."""
+    from graspkit.metrics.simulate import STRICT_DIRECTIONS, STRICT_FRICTION
+
+    centre = np.asarray(mesh.vertices, dtype=np.float64).mean(0)
+    dirs = np.array(list(STRICT_DIRECTIONS.values()), dtype=np.float64)
+    eff = [static_effort(x, nrm, centre, dirs, STRICT_FRICTION) for x, nrm in contact_frames(sdf, closer, params)]
+    return np.minimum(np.asarray(eff, dtype=np.float64).reshape(-1), EFFORT_CAP)
+
+
+def grasp_scores(mesh, params: np.ndarray, cfg: SampleConfig, sdf=None) -> dict[str, np.ndarray]:
+    """Physics-free scores of hands (K, 61) on a closed mesh (metres), each (K,), lower = more likely to hold:
+    ``touching`` (minus the links touching), ``surround`` (``Closer.surround``), ``effort_six``
+    (``six_direction_effort``), ``effort_down`` (the same along -z alone) and ``rank`` (the ranking's score, without
+    its opposition key). For ``benchmarks/hold_predictors.py``, which measures how well each predicts the hold test."""
+    from graspkit.hand import HandModel
+    from graspkit.metrics.simulate import STRICT_FRICTION
+    from graspkit.synth.close import Closer
+    from graspkit.synth.geometry import SDFGrid
+
+    hand = HandModel(dtype=torch.float32)
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    if sdf is None:
+        sdf = SDFGrid.from_mesh(v, np.asarray(mesh.faces), cfg.sdf_resolution, 0.05, dtype=hand.v_template.dtype)
+    closer = Closer(hand)
+    p = torch.as_tensor(np.asarray(params), dtype=torch.float32)
+    with torch.no_grad():
+        depth, _ = closer.link_depth(sdf, p[:, 13:58], p[:, 10:13], p[:, 58:61], p[:, :10])
+    six = six_direction_effort(mesh, params, sdf, closer)
+    down = [static_effort(x, nrm, v.mean(0), np.array([[0.0, 0.0, -1.0]]), STRICT_FRICTION) for x, nrm in contact_frames(sdf, closer, params)]
+    surround = closer.surround(sdf, params)
+    return {"touching": -(depth.numpy() > -0.5).sum(1).astype(np.float64), "surround": surround, "effort_six": six,
+            "effort_down": np.minimum(np.asarray(down, dtype=np.float64).reshape(-1), EFFORT_CAP),
+            "rank": surround + cfg.rank_effort_weight * np.log(six)}
 
 
 def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> SampleResult:
@@ -132,6 +251,16 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> Sampl
     from graspkit.learn.data import DataConfig, object_cloud
     from graspkit.learn.grasp import ObjectBatch
     cfg = cfg or SampleConfig()
+    if cfg.side == "left":
+        from dataclasses import replace
+
+        from graspkit.hand.mirror import left_from_right, mirror_mesh
+
+        res = sample_grasps(mirror_mesh(mesh), replace(cfg, side="right"), progress)
+        g = res.grasps
+        res.grasps = GraspSet(left_from_right(g.params, HandModel(dtype=torch.float64)), hand_model_info(HandModel(side="left")), g.grasp_type,
+                              g.metrics)
+        return res
     t0 = time.perf_counter()
     net, tcfg, card, path = get_model(cfg.model)
     kind = tcfg["model"]["kind"]
@@ -197,7 +326,7 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
 
     t0 = time.perf_counter()
     dec = ObjectDecomposition(np.asarray(mesh.vertices), np.asarray(mesh.faces), cache_dir or str(default_cache("vhacd")))
-    hand = HandModel(dtype=torch.float64)
+    hand = HandModel(side=cfg.side, dtype=torch.float64)
     faces = hand.faces.numpy()
     kept_p, kept_m, drawn, r, first = [], [], 0, 0, None
     while r < max_rounds and sum(len(p) for p in kept_p) < cfg.n:

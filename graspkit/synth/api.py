@@ -75,11 +75,16 @@ class SynthConfig:
     #: "z" or "y": the asset stands upright on this axis, and grasps whose hand centroid lies in the lowest
     #: ``low_fraction`` of its height are turned down ("from_below", before physics); "none": any grasp.
     up: str = "none"
+    #: "right" or "left": a left hand's grasps are the right hand's grasps of the mirrored object, mirrored
+    #: (``graspkit.hand.mirror``).
+    side: str = "right"
     low_fraction: float = 0.15
 
     def __post_init__(self):
         if self.up not in ("z", "y", "none"):
             raise InputError(f"up axis must be z, y or none, not {self.up!r}")
+        if self.side not in ("right", "left"):
+            raise InputError(f"side must be right or left, not {self.side!r}")
         if isinstance(self.close, dict):
             self.close = CloseConfig(**self.close)
         if isinstance(self.place, dict):
@@ -127,6 +132,14 @@ def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, m
 
     ``progress(stage, done, total)`` is called as work advances (for the CLI's progress bar).
     """
+    if config is not None and config.side == "left":
+        from dataclasses import replace
+
+        from graspkit.hand.mirror import left_grasp_set, mirror_mesh
+
+        res = synthesize(mirror_mesh(mesh), n, seed, replace(config, side="right"), model, cache_dir, progress)
+        res.grasps, res.all_grasps = left_grasp_set(res.grasps), left_grasp_set(res.all_grasps)
+        return res
     from graspkit.hand import HandModel
     from graspkit.hand.params import GraspSet
     from graspkit.metrics.penetration import contact_flags, penetration
