@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Give every object of an asset folder validated hands: synthesize N candidates per object (placement, closing,
 # physics), write the validated hand meshes, export each object with its hands as a USD variant set and a GLB, and
-# render a preview with the first hand. Resumable: rerun the same line and finished objects are skipped; an object
+# render a preview with the first hand, and write OUT_DIR/report.html (every object's status, metrics, preview and a
+# 3D view; open it from the folder). Resumable: rerun the same line and finished objects are skipped; an object
 # that fails (open mesh, no grasp found) is reported and the batch goes on.
 #
 #   commands/grasp-library.sh OBJECT_DIR OUT_DIR [N=24] [graspkit synth options, e.g. --type pinch, or --want 10: rounds
@@ -25,4 +26,6 @@ for obj in "$objects"/*; do
   $gk export "$obj" "${hands[@]}" --format usda --format glb -o "$out/export" --skip-existing -q || status=1
   $gk render "$obj" "${hands[@]:0:2}" -o "$out/previews" --skip-existing -q || status=1
 done
+$gk report "$out" >/dev/null || status=1
+echo "grasp-library: $out/report.html" >&2
 exit $status

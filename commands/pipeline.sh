@@ -23,5 +23,6 @@ run $gk smooth "$@" --mask-dir "$out/contact" -o "$out/smooth" --skip-existing -
 run $gk render "$out/contact" -o "$out/previews" --skip-existing -q
 run $gk render "$@" --hand "$hand" -o "$out/previews/with_hand" --skip-existing -q
 run $gk export "$@" --hand "$hand" -f usda -f glb -o "$out/export" --skip-existing -q
-echo "pipeline: outputs in $out (voxels, contact, smooth, previews, export); status $status"
+run $gk report "$out" >/dev/null
+echo "pipeline: outputs in $out (voxels, contact, smooth, previews, export; report.html); status $status"
 exit $status

@@ -22,6 +22,14 @@ fi
 # pyrender pins PyOpenGL==3.1.0, which cannot create an OSMesa context with current Mesa; PyOpenGL>=3.1.7 comes from
 # graspkit's own dependencies, pyrender itself without its pins.
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps "pyrender==0.1.45" 2>&1 | grep -v "^WARNING: Location" || true
+# Chromium for the report page's browser test (graspkit report; Debian's package, as root).
+if ! command -v chromium >/dev/null && ! command -v chromium-browser >/dev/null; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    apt-get install -y -qq --no-install-recommends chromium >/dev/null 2>&1 || { apt-get update -qq && apt-get install -y -qq --no-install-recommends chromium >/dev/null; }
+  else
+    echo "install.sh: chromium not found; install it (Debian: apt-get install chromium) for the report page's browser test" >&2
+  fi
+fi
 # The Khronos glTF validator (npm, Apache-2.0; js/package-lock.json pins it), which the tests run on rigged GLB files.
 if command -v npm >/dev/null; then
   [ -d js/node_modules/gltf-validator ] || npm ci --prefix js --silent --no-audit --no-fund

@@ -37,6 +37,11 @@ def test_pipeline_recipe_with_a_broken_asset(tmp_path):
     res2 = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=300)
     assert res2.returncode == 1
     assert json.loads((out / "export" / "summary.json").read_text())["counts"]["skipped"] == 2
+    from graspkit.report import collect
+
+    rows = {r.name: r for r in collect(out)}  # the recipe ends with graspkit report
+    assert (out / "report.html").is_file() and set(rows) == {"broken", "mug", "toy"}
+    assert rows["broken"].status == "failed" and rows["toy"].status == "ok" and rows["toy"].glbs
 
 
 def test_previews_recipe(tmp_path):
@@ -119,3 +124,8 @@ def test_grasp_library_recipe(tmp_path):
     assert res2.returncode == 1  # the broken asset still fails
     assert json.loads((out / "grasps" / "summary.json").read_text())["counts"]["skipped"] == 1
     assert json.loads((out / "export" / "summary.json").read_text())["counts"]["skipped"] == 1
+    from graspkit.report import collect
+
+    rows = {r.name: r for r in collect(out)}  # the recipe ends with graspkit report
+    assert (out / "report.html").is_file() and set(rows) == {"box", "broken"}
+    assert rows["broken"].status == "failed" and rows["box"].glbs and rows["box"].previews and rows["box"].metrics["grasps"] >= 1

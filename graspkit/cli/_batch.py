@@ -259,6 +259,7 @@ def run_batch(
         "counts": {s: sum(r.status == s for r in results) for s in ("ok", "failed", "skipped")},
         "interrupted": interrupted,
         "items": [asdict(r) for r in sorted(results, key=lambda r: r.input)],
+        "earlier_items": _earlier_items(prev, name, {r.input for r in results if r.status != "skipped"}),
     }
     out_dir.mkdir(parents=True, exist_ok=True)
     from graspkit.meshio import write_bytes_atomic
@@ -272,6 +273,27 @@ def run_batch(
         err_console.print("[yellow]interrupted[/]: finished outputs are kept; rerun with --skip-existing to resume")
         return 143 if terminated["sig"] == signal.SIGTERM else 130
     return 1 if summary["counts"]["failed"] else 0
+
+
+def _earlier_items(prev: Path, name: str, inputs: set[str]) -> list[dict]:
+    """Items of earlier runs of the same command into this folder that this run did not touch (a script that runs
+    ``graspkit export OBJ ...`` once per object), or skipped because their outputs exist: kept, so the folder's
+    summary describes every output in it (``graspkit report`` reads them). Successful ones only while their outputs
+    still exist."""
+    try:
+        old = json.loads(prev.read_text()) if prev.is_file() else {}
+    except (OSError, ValueError):
+        return []
+    if old.get("command") != name:
+        return []
+    keep = {}
+    for it in [*old.get("earlier_items", []), *old.get("items", [])]:  # the newer record of an input wins
+        if it.get("input") in inputs or it.get("status") == "skipped":
+            continue
+        if it.get("status") == "ok" and not all(Path(o).exists() for o in it.get("outputs", [])):
+            continue
+        keep[it["input"]] = it
+    return [keep[k] for k in sorted(keep)]
 
 
 def _print_summary(name: str, results: list[ItemResult], summary: dict) -> None:

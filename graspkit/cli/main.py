@@ -17,6 +17,7 @@ from graspkit.cli import (
     hand,
     info,
     render,
+    report,
     sample,
     smooth,
     synth,
@@ -66,6 +67,7 @@ app.command("sample")(sample.command)
 app.command("synth-dataset")(synth_dataset.command)
 app.command("synth-deform")(synth_deform.command)
 app.add_typer(train.app, name="train")
+app.command("report")(report.command)
 app.command("info")(info.command)
 app.command("doctor")(doctor.command)
 

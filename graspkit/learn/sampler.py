@@ -54,9 +54,11 @@ class SampleConfig:
     #: those of the lowest ``surround + rank_effort_weight * ln(effort)`` (``rank_refined``); 1: no ranking.
     rank_oversample: int = 4
     #: Weight of the static balance in the ranking (``static_effort`` over the strict test's six directions; 0: the
-    #: contacts' evenness alone, no linear programmes). Chosen on held-out training-library objects
-    #: (``benchmarks/hold_predictors.py``, README), never on YCB.
-    rank_effort_weight: float = 0.2
+    #: contacts' evenness alone, no linear programmes). Off by default: on 12 held-out training-library objects
+    #: (``benchmarks/hold_predictors.py``) 0.2 raised the best quarter's hold rate from 40 to 42 % only, for 0.65 s per
+    #: 80 refined hands; with ``rank_oversample=8`` it reached 53 % there, and 26 % on YCB (against 20 %, at twice
+    #: the refinement's time). README, "Ranking by static balance".
+    rank_effort_weight: float = 0.0
     #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
     up: str = "none"
     #: With ``up``: the lowest share of the height a hand centroid must be above.
@@ -124,8 +126,9 @@ def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig,
     synthesizer's opposition check), then by ``surround + rank_effort_weight * ln(effort)``: how evenly their
     contacts surround it (``Closer.surround``, 0 best) and the least force with which they could hold it against
     gravity from every one of the strict test's six directions (``static_effort``, in weights; ``EFFORT_CAP`` where
-    they cannot). On 12 held-out training-library objects x 24 refined draws, the best quarter by this held 42 % in
-    the strict test (evenness alone 40 %, no ranking 17 %) with a gtta displacement of 1.49 cm (1.59; 3.65)."""
+    they cannot; only with ``rank_effort_weight`` > 0). On 12 held-out training-library objects x 24 refined draws,
+    the best quarter held 40 % in the strict test by evenness alone (42 % with the balance at weight 0.2; no
+    ranking 17 %), with a gtta displacement of 1.59 cm (1.49; 3.65)."""
     from graspkit.hand.asset import FINGER_JOINTS
     from graspkit.synth.close import Closer
     from graspkit.synth.geometry import SDFGrid
