@@ -225,6 +225,8 @@ def write_report(out_dir: str | os.PathLike, title: str | None = None) -> Path:
     rows = collect(out_dir)
     files = out_dir / "report_files"
     (files / "glb").mkdir(parents=True, exist_ok=True)
+    for old in (files / "glb").glob("*.js"):  # the page's own scripts of an earlier report: rewritten below
+        old.unlink()
     src = Path(__file__).resolve().parent / "assets" / "viewer" / VIEWER_JS
     if not src.is_file():
         raise InputError(f"{src}: the bundled 3D viewer is missing; reinstall graspkit")
@@ -233,17 +235,11 @@ def write_report(out_dir: str | os.PathLike, title: str | None = None) -> Path:
         shutil.copyfile(src, dst)
     metric_keys = sorted({k for r in rows for k in r.metrics})
     stages = sorted({s for r in rows for s in r.stages})
-    head = ["asset", "status", *stages, "s", *metric_keys, "preview", "3D"]
+    head = ["asset", "status", "preview", "3D", *stages, "s", *metric_keys]
     glb_map, body = {}, []
     for i, r in enumerate(rows):
         rank = STATUS_ORDER.index(r.status) if r.status in STATUS_ORDER else 0
         cells = [f"<td>{html.escape(r.name)}</td>", f'<td class="status-{r.status}" data-sort="{rank}">{r.status}</td>']
-        for s in stages:
-            st = r.stages.get(s)
-            tip = html.escape(st["message"] if st else "", quote=True)
-            cells.append(f'<td class="status-{st["status"] if st else ""}" title="{tip}">{st["status"] if st else ""}</td>')
-        cells.append(f'<td class="num">{r.seconds:.1f}</td>')
-        cells += [f'<td class="num" data-sort="{r.metrics[k]}">{_fmt(r.metrics[k])}</td>' if k in r.metrics else '<td data-sort=""></td>' for k in metric_keys]
         thumbs = "".join(f'<a href="{html.escape(_rel(p, out_dir))}"><img class="thumb" src="{html.escape(_rel(p, out_dir))}" alt="{html.escape(r.name)}"></a>'
                          for p in r.previews[:1])
         cells.append(f"<td>{thumbs}</td>")
@@ -256,6 +252,12 @@ def write_report(out_dir: str | os.PathLike, title: str | None = None) -> Path:
             cells.append(f'<td><button class="view" onclick=\'openViewer({html.escape(json.dumps(r.name), quote=True)})\'>3D</button></td>')
         else:
             cells.append("<td></td>")
+        for s in stages:
+            st = r.stages.get(s)
+            tip = html.escape(st["message"] if st else "", quote=True)
+            cells.append(f'<td class="status-{st["status"] if st else ""}" title="{tip}">{st["status"] if st else ""}</td>')
+        cells.append(f'<td class="num">{r.seconds:.1f}</td>')
+        cells += [f'<td class="num" data-sort="{r.metrics[k]}">{_fmt(r.metrics[k])}</td>' if k in r.metrics else '<td data-sort=""></td>' for k in metric_keys]
         body.append(f'<tr data-asset="{html.escape(r.name, quote=True)}">' + "".join(cells) + "</tr>")
     failed = [r for r in rows if r.status == "failed"]
     failures = ""

@@ -91,4 +91,15 @@ def test_cli_sample_side_left_is_recorded_and_evaluated_left(tmp_path):
         want = evaluate_hand(hv[i], faces, obj, ec)
         assert r["penetration_volume_cm3[exact]"] == pytest.approx(want["penetration_volume_cm3[exact]"], rel=1e-6, abs=1e-9)
         assert r["contact[gtta]"]
+    assert _hand_cli_writes_left_hands(tmp_path, hv)
     assert run_cli(["sample", SAMPLES / "mug.obj", "--side", "middle", "-o", tmp_path / "x"]).exit_code == 2
+
+
+def _hand_cli_writes_left_hands(tmp_path, hv) -> bool:
+    """graspkit hand writes the left hands the file records (not right hands of the same parameters)."""
+    r = run_cli(["hand", tmp_path / "mug.grasps.json", "-o", tmp_path / "hands", "-q"])
+    assert r.exit_code == 0, r.output
+    for i in range(len(hv)):
+        got = np.asarray(trimesh.load(tmp_path / "hands" / f"mug.grasps.hand_{i:03d}.ply", process=False).vertices)
+        assert np.abs(got - hv[i]).max() < 1e-6
+    return True

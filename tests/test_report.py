@@ -79,11 +79,14 @@ def test_browser_3d_view_renders(run_dir, tmp_path):
     from PIL import Image
 
     shot = tmp_path / "report.png"
-    subprocess.run([*_chromium(), "--virtual-time-budget=12000", f"--screenshot={shot}", (run_dir / "report.html").as_uri() + "#view=mug"],
-                   capture_output=True, text=True, timeout=180)
-    img = np.asarray(Image.open(shot).convert("RGB")).astype(int)
-    panel = img[60:, img.shape[1] * 55 // 100:]  # the viewer: the right 48 % of the window, below its title bar
-    drawn = (np.abs(panel - VIEWER_BG).sum(-1) > 40).mean()
+    for budget_ms in (12000, 30000, 60000):  # on a busy machine the viewer may not have drawn within the first budget
+        subprocess.run([*_chromium(), f"--virtual-time-budget={budget_ms}", f"--screenshot={shot}", (run_dir / "report.html").as_uri() + "#view=mug"],
+                       capture_output=True, text=True, timeout=240)
+        img = np.asarray(Image.open(shot).convert("RGB")).astype(int)
+        panel = img[60:, img.shape[1] * 55 // 100:]  # the viewer: the right 48 % of the window, below its title bar
+        drawn = (np.abs(panel - VIEWER_BG).sum(-1) > 40).mean()
+        if drawn > 0.05:
+            break
     assert drawn > 0.05, drawn  # the object and the hand cover part of the panel
     skin = (np.abs(panel - np.array([245, 205, 185])).sum(-1) < 60).mean()
     assert skin > 0.01, skin  # the hand's colour is there

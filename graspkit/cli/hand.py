@@ -84,12 +84,12 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     gs = GraspSet.load(item.path)
     if len(gs) != len(outputs):
         raise InputError(f"{item.path}: changed while running ({len(gs)} grasps)")
-    model = _hand(opts)
+    model = _hand({**opts, "side": gs.hand_model.get("side", opts["side"])})  # a grasp file's hands are of the side it records
     p = torch.as_tensor(gs.params, dtype=torch.float32)
     out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
     for i, o in enumerate(outputs):
         _save(model, out, gs.params, i, o, opts, f"grasp_{i:03d}")
-        write_sidecar(o, [item.path], config={"hand": opts["hand"], "side": opts["side"], "grasp": i, "rig": opts["rig"]},
+        write_sidecar(o, [item.path], config={"hand": opts["hand"], "side": model.side, "grasp": i, "rig": opts["rig"]},
                       wall_time_s=time.perf_counter() - t0, command=opts["command"])
     return {"grasps": len(gs)}
 
@@ -104,7 +104,7 @@ def command(
     rig: Annotated[bool, typer.Option("--rig", help="A rigged hand (glb or usda): the mesh skinned to its 16 joints + 5 tips, the grasp as "
                                       "joint rotations.")] = False,
     hand: Annotated[str, typer.Option("--hand", help="'bundled' or 'mano:PATH' to your own MANO_RIGHT.pkl.")] = "bundled",
-    side: Annotated[str, typer.Option("--side", help="right or left (mirrored).")] = "right",
+    side: Annotated[str, typer.Option("--side", help="right or left (mirrored), for --grasp hands; a grasp file's hands are of the side it records.")] = "right",
     list_grasps: Annotated[bool, typer.Option("--list", help="List the canonical grasp names and exit.")] = False,
     out_dir: c.OutDir = c.DEFAULT_OUT,
     force: c.Force = False,
