@@ -15,7 +15,8 @@ the paper), the quality index Q [dvq] = 0.301 vol[dvq] + 0.699 disp[gtta], and t
 Diversity: entropy and cluster size of the 61-D parameters by K-means with 20 clusters, per object in the object's
 frame and pooled over all objects in the rotated frames (as the paper pools its saved parameters).
 
-A method name is a shipped model (``dvqvae2``, ``dvqvae``, ``cvae``; ``-raw``: without the refinement) or ``close``
+A method name is a shipped model (``dvqvae2``, ``dvqvae``, ``cvae``; ``-raw``: without the refinement; ``@k=v+...``:
+``SampleConfig`` fields, e.g. ``dvqvae2@rank_oversample=8``) or ``close``
 (synthesis, ``graspkit sample --method close``: validated grasps, ``--close-per-object`` per object, no rotation:
 it is slow, minutes per object). Time: seconds for 20 grasps on the unrotated object in this process (object
 sampling, encoding, the SDF grid and the refinement included), the median of three runs after one warm-up, on the
@@ -101,8 +102,10 @@ def sample_method(method: str, mesh, n: int, seed: int, up: str = "none"):
 
         res = synthesize_rounds(mesh, n, 24, 40, seed=seed)
         return (res.grasps.params if res.grasps is not None else np.zeros((0, 61))), time.perf_counter() - t0
+    method, _, options = method.partition("@")  # "dvqvae2@rank_oversample=8+rank_effort_weight=0.2": SampleConfig fields
     name, raw = method.removesuffix("-raw"), method.endswith("-raw")
-    res = sample_grasps(mesh, SampleConfig(n=n, model=name, refine=not raw, up=up, seed=seed))
+    extra = {k: type(getattr(SampleConfig, k))(v) for k, v in (kv.split("=") for kv in options.split("+") if kv)}
+    res = sample_grasps(mesh, SampleConfig(n=n, model=name, refine=not raw, up=up, seed=seed, **extra))
     return res.grasps.params, time.perf_counter() - t0
 
 

@@ -126,9 +126,10 @@ def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig,
     synthesizer's opposition check), then by ``surround + rank_effort_weight * ln(effort)``: how evenly their
     contacts surround it (``Closer.surround``, 0 best) and the least force with which they could hold it against
     gravity from every one of the strict test's six directions (``static_effort``, in weights; ``EFFORT_CAP`` where
-    they cannot; only with ``rank_effort_weight`` > 0). On 12 held-out training-library objects x 24 refined draws,
-    the best quarter held 40 % in the strict test by evenness alone (42 % with the balance at weight 0.2; no
-    ranking 17 %), with a gtta displacement of 1.59 cm (1.49; 3.65)."""
+    they cannot; only with ``rank_effort_weight`` > 0). On 12 held-out training-library objects x 24 refined draws
+    (``docs/sample/hold_predictors.json``), the best quarter of each object's draws held 40 % in the strict test by
+    evenness alone (42 % with the balance at weight 0.2; all draws 20 %), with a gtta displacement of 1.67 cm
+    (1.49; all 3.39)."""
     from graspkit.hand.asset import FINGER_JOINTS
     from graspkit.synth.close import Closer
     from graspkit.synth.geometry import SDFGrid
