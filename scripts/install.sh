@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Set up graspkit on a fresh machine: system libraries for headless rendering, a virtual environment (.venv) with
-# graspkit (editable), its test and datagen extras (datagen: TetGen, AGPL-3.0, for the FEM) and pyrender. Idempotent: running it again only checks.
+# graspkit (editable), its test, datagen and cluster extras (datagen: TetGen, AGPL-3.0, for the FEM; cluster: Ray) and pyrender. Idempotent: running it again only checks.
 #   bash scripts/install.sh            # uses python3, creates .venv
 #   GRASPKIT_VENV=/path/to/venv bash scripts/install.sh
 set -euo pipefail
@@ -18,7 +18,7 @@ if ! ldconfig -p 2>/dev/null | grep -q libOSMesa; then
 fi
 
 [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check -e ".[test,datagen]" 2>&1 | grep -v "^WARNING: Location" || true
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check -e ".[test,datagen,cluster]" 2>&1 | grep -v "^WARNING: Location" || true
 # pyrender pins PyOpenGL==3.1.0, which cannot create an OSMesa context with current Mesa; PyOpenGL>=3.1.7 comes from
 # graspkit's own dependencies, pyrender itself without its pins.
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps "pyrender==0.1.45" 2>&1 | grep -v "^WARNING: Location" || true

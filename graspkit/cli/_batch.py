@@ -31,6 +31,23 @@ err_console = Console(stderr=True, soft_wrap=not sys.stderr.isatty())
 Worker = Callable[[BatchInput, list[Path], dict], dict]
 
 
+def ray_shards(build: Callable, args: list[tuple], address: str | None, jobs: int, on_done: Callable[[], None]) -> None:
+    """``build(*a)`` for each shard's argument tuple as a Ray task (``graspkit.cluster``), ``on_done()`` after each
+    (the dataset commands' ``--executor ray``: one task per shard; shards are written atomically, so a retried task
+    leaves no partial one)."""
+    from graspkit.cluster import RayExecutor
+
+    try:
+        ex = RayExecutor(address, jobs)
+    except GraspkitError as exc:
+        raise usage_error(str(exc)) from None
+    try:
+        for _ in ex.map_unordered(build, args):
+            on_done()
+    finally:
+        ex.shutdown()
+
+
 def usage_error(message: str) -> typer.Exit:
     """Print a one-line usage error and return the Exit(2) to raise."""
     err_console.print(f"[bold red]error:[/] {message}")
@@ -157,14 +174,21 @@ def run_batch(
     jobs: int = 1,
     quiet: bool = False,
     as_json: bool = False,
+    executor: str = "local",
+    address: str | None = None,
 ) -> int:
-    """Run ``worker`` over every input found in ``specs``; print progress and a summary; return the exit code."""
+    """Run ``worker`` over every input found in ``specs``; print progress and a summary; return the exit code.
+    ``executor``: "local" (this process, or ``jobs`` worker processes) or "ray" (``graspkit.cluster``)."""
     try:
         items = collect_inputs(specs, suffixes)
     except GraspkitError as exc:
         raise usage_error(str(exc)) from None
     if jobs < 1:
         raise usage_error(f"--jobs must be at least 1, got {jobs}")
+    if executor not in ("local", "ray"):
+        raise usage_error(f"--executor {executor!r}: use local or ray")
+    if address and executor != "ray":
+        raise usage_error("--address is the Ray cluster's head: give it with --executor ray")
     options = {**options, "command": [Path(sys.argv[0]).name, *sys.argv[1:]], "_force": force, "_skip_existing": skip_existing}
     t_wall = time.time()
     results: list[ItemResult] = []
@@ -201,7 +225,34 @@ def run_batch(
     with progress:
         task = progress.add_task("", total=len(todo))
         try:
-            if jobs == 1 or len(todo) <= 1:
+            if executor == "ray" and todo:
+                from graspkit.cluster import RayExecutor
+
+                try:
+                    ex = RayExecutor(address, jobs)
+                except GraspkitError as exc:
+                    raise usage_error(str(exc)) from None
+                # absolute paths for the cluster's workers (another cwd, another node); the results name the inputs
+                # and outputs as this run was given them, as the local executor's do
+                from dataclasses import replace
+
+                given = {str(item.path.absolute()): (str(item.path), [str(o) for o in outs]) for item, outs in todo}
+                tasks = [(worker, replace(item, path=item.path.absolute()), [o.absolute() for o in outs], options) for item, outs in todo]
+                try:
+                    for res in ex.map_unordered(_run_one, tasks):
+                        name, outs = given.get(res.input, (res.input, None))
+                        res.input = name
+                        if outs is not None and res.outputs:
+                            res.outputs = outs
+                        results.append(res)
+                        if res.status == "failed":
+                            progress.console.print(f"[red]failed[/] {res.message}")
+                        progress.advance(task)
+                        if terminated["sig"] is not None:
+                            raise KeyboardInterrupt
+                finally:
+                    ex.shutdown()
+            elif jobs == 1 or len(todo) <= 1:
                 for item, outs in todo:
                     if terminated["sig"] is not None:
                         raise KeyboardInterrupt

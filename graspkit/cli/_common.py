@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from enum import Enum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Optional
 
 import typer
 
@@ -26,6 +26,10 @@ OutDir = Annotated[Path, typer.Option("--out-dir", "-o", help="Folder for output
 Force = Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.", rich_help_panel=BATCH)]
 SkipExisting = Annotated[bool, typer.Option("--skip-existing", help="Skip inputs whose outputs all exist (resume).", rich_help_panel=BATCH)]
 Jobs = Annotated[int, typer.Option("--jobs", "-j", help="Worker processes.", min=1, rich_help_panel=BATCH)]
+Executor = Annotated[str, typer.Option("--executor", help="local (processes on this machine, --jobs of them) or ray (one Ray task per "
+                                      "file; needs graspkit[cluster]; a local Ray cluster of --jobs CPUs unless --address).", rich_help_panel=BATCH)]
+Address = Annotated[Optional[str], typer.Option("--address", help="With --executor ray: the cluster's head (e.g. ray://HEAD:10001 or auto).",
+                                                rich_help_panel=BATCH)]
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar or table.", rich_help_panel=BATCH)]
 AsJson = Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout.", rich_help_panel=BATCH)]
 Units = Annotated[UnitsChoice, typer.Option("--units", help="Units of the input files; auto converts cm/mm-sized assets.", case_sensitive=False)]
@@ -34,6 +38,7 @@ Verbose = Annotated[bool, typer.Option("--verbose", "-v", help="Debug logging, t
 DEFAULT_OUT = Path("graspkit-out")
 
 
-def batch_kwargs(out_dir: Path, force: bool, skip_existing: bool, jobs: int, quiet: bool, as_json: bool) -> dict:
+def batch_kwargs(out_dir: Path, force: bool, skip_existing: bool, jobs: int, quiet: bool, as_json: bool, executor: str = "local",
+                 address: str | None = None) -> dict:
     """The batch keyword arguments of ``run_batch`` from the shared options."""
-    return dict(out_dir=out_dir, force=force, skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json)
+    return dict(out_dir=out_dir, force=force, skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, executor=executor, address=address)

@@ -83,6 +83,8 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    executor: c.Executor = "local",
+    address: c.Address = None,
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
@@ -93,6 +95,6 @@ def command(
     code = run_batch(
         "contact", objects, (*MESH_SUFFIXES, ".npz"), lambda it: _outputs(it, out_dir), _worker,
         {"units": units.value, "hand": hand, "method": method.value, "threshold": threshold},
-        **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json),
+        **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address),
     )
     raise typer.Exit(code)

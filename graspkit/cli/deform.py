@@ -77,6 +77,8 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    executor: c.Executor = "local",
+    address: c.Address = None,
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
@@ -94,5 +96,5 @@ def command(
     code = run_batch("deform", objects, MESH_SUFFIXES, lambda it: _outputs(it, out_dir), _worker,
                      {"units": units.value, "hand": hand, "method": method.value, "model": model, "smooth": smooth, "young": young, "poisson": poisson, "grasp": grasp, "hand_model": hand_model,
                       "anchor": AnchorChoice(anchor).value},
-                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json))
+                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address))
     raise typer.Exit(code)

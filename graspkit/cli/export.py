@@ -78,6 +78,8 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    executor: c.Executor = "local",
+    address: c.Address = None,
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
@@ -100,6 +102,6 @@ def command(
     code = run_batch(
         "export", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, "." + f) for f in fmts], _worker,
         {"units": units.value, "hands": list(hands or []), "grasps": grasps, "rig": rig, "deformed": deformed, "formats": fmts, "up": up},
-        **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json),
+        **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address),
     )
     raise typer.Exit(code)

@@ -110,6 +110,8 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    executor: c.Executor = "local",
+    address: c.Address = None,
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
@@ -138,7 +140,7 @@ def command(
     if not params:
         raise usage_error("give grasp files, or --grasp NAME (see --list)")
     code = run_batch("hand", params, c.GRASP_SUFFIXES, lambda it: _outputs(it, out_dir, fmt), _worker, opts,
-                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json))
+                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address))
     raise typer.Exit(code)
 
 

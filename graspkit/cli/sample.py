@@ -69,6 +69,8 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    executor: c.Executor = "local",
+    address: c.Address = None,
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
@@ -86,7 +88,8 @@ def command(
             raise usage_error("--model and --validate are options of the learned methods (synthesis always validates)")
         raise typer.Exit(run("sample", inputs, n=batch, want=n, max_rounds=max_rounds, seed=seed, method=method, iterations=iterations,
                              grasp_types=grasp_types, no_hold=no_hold, keep_failed=False, meshes=meshes, units=units, out_dir=out_dir, force=force,
-                             skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, up=up, side=side))
+                             skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, up=up, side=side,
+                         executor=executor, address=address))
     if method not in LEARNED:
         raise usage_error(f"--method {method!r}: use {', '.join(LEARNED + SYNTHESIS)}")
     model = model or method
@@ -95,4 +98,4 @@ def command(
     raise typer.Exit(run_batch("sample", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _learned_worker,
                                {"units": units.value, "n": n, "model": model, "refine": refine, "validate": validate, "up": up,
                                 "temperature": temperature, "max_rounds": max_rounds, "seed": seed, "meshes": meshes, "side": side},
-                               **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json)))
+                               **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address)))

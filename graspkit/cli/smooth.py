@@ -85,6 +85,8 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    executor: c.Executor = "local",
+    address: c.Address = None,
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
@@ -102,6 +104,6 @@ def command(
         "smooth", inputs, MESH_SUFFIXES, lambda it: _outputs(it, out_dir), _worker,
         {"units": units.value, "lamb": lamb, "mu": mu, "iterations": iterations, "reference": reference, "mask": mask, "mask_dir": mask_dir,
          "min_displacement": min_displacement, "rings": rings},
-        **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json),
+        **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address),
     )
     raise typer.Exit(code)

@@ -10,7 +10,8 @@ from typing import Annotated, Optional
 import typer
 
 from graspkit.cache import cache_dir
-from graspkit.cli._batch import err_console, open_dataset_folder, usage_error, worker_spec
+from graspkit.cli import _common as c
+from graspkit.cli._batch import err_console, open_dataset_folder, ray_shards, usage_error, worker_spec
 
 
 def command(
@@ -26,6 +27,9 @@ def command(
     worker: Annotated[str, typer.Option("--worker", help="I/N: this process builds the shards s with s % N == I (run N of them side by side).")] = "0/1",
     revalidate: Annotated[bool, typer.Option("--revalidate", help="Instead of building: rerun the current strict test on the grasps of shards "
                                              "validated with an older strict hand, drop those that no longer hold (resumable, --worker applies).")] = False,
+    executor: c.Executor = "local",
+    address: c.Address = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="With --executor ray and no --address: the local Ray cluster's workers.", min=1)] = 2,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the dataset card on stdout.")] = False,
 ) -> None:
@@ -48,7 +52,12 @@ def command(
     todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, worker_spec(worker), max_shards=max_shards, growable=True)
     with Progress(console=err_console, disable=quiet or as_json) as progress:
         task = progress.add_task("synth-dataset", total=len(todo) * cfg.shard_size)
-        for s in todo:
+        if executor == "ray":  # one Ray task per shard
+            ray_shards(build_shard, [(s, cfg, out_dir.absolute(), str(cache_dir("vhacd"))) for s in todo], address, jobs,
+                       lambda: (progress.update(task, advance=cfg.shard_size), write_card(out_dir, cfg)))
+        elif executor != "local":
+            raise usage_error(f"--executor {executor!r}: use local or ray")
+        for s in todo if executor == "local" else []:
             build_shard(s, cfg, out_dir, cache_dir=str(cache_dir("vhacd")), progress=lambda i, n: progress.update(task, advance=1))
             write_card(out_dir, cfg)
     card = write_card(out_dir, cfg)

@@ -9,7 +9,8 @@ from typing import Annotated, Optional
 
 import typer
 
-from graspkit.cli._batch import err_console, open_dataset_folder, usage_error, worker_spec
+from graspkit.cli import _common as c
+from graspkit.cli._batch import err_console, open_dataset_folder, ray_shards, usage_error, worker_spec
 
 
 def command(
@@ -21,6 +22,9 @@ def command(
     edge_length: Annotated[float, typer.Option("--edge-length", help="Surface edge length of the soft objects, metres (0.006: 2-7k vertices).", min=0.001)] = 0.006,
     worker: Annotated[str, typer.Option("--worker", help="I/N: this process builds the shards s with s % N == I (run N of them side by side).")] = "0/1",
     max_shards: Annotated[Optional[int], typer.Option("--max-shards", help="Stop after this many new shards.")] = None,
+    executor: c.Executor = "local",
+    address: c.Address = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="With --executor ray and no --address: the local Ray cluster's workers.", min=1)] = 2,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the dataset card on stdout.")] = False,
 ) -> None:
@@ -41,7 +45,12 @@ def command(
     ctx: dict = {}
     with Progress(console=err_console, disable=quiet or as_json) as progress:
         task = progress.add_task("synth-deform", total=len(todo) * cfg.shard_size)
-        for s in todo:
+        if executor == "ray":  # one Ray task per shard
+            ray_shards(build_shard, [(s, cfg, out_dir.absolute()) for s in todo], address, jobs,
+                       lambda: (progress.update(task, advance=cfg.shard_size), write_card(out_dir, cfg)))
+        elif executor != "local":
+            raise usage_error(f"--executor {executor!r}: use local or ray")
+        for s in todo if executor == "local" else []:
             build_shard(s, cfg, out_dir, cache_dir=None, progress=lambda: progress.update(task, advance=1), _ctx=ctx)
             write_card(out_dir, cfg)
     card = write_card(out_dir, cfg)

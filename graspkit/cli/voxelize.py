@@ -37,6 +37,8 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    executor: c.Executor = "local",
+    address: c.Address = None,
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
@@ -45,6 +47,6 @@ def command(
 
     code = run_batch(
         "voxelize", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _worker,
-        {"units": units.value, "fractions": list(fractions)}, **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json),
+        {"units": units.value, "fractions": list(fractions)}, **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address),
     )
     raise typer.Exit(code)
