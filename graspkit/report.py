@@ -132,6 +132,9 @@ def collect(out_dir: str | os.PathLike) -> list[AssetRow]:
             row.sources[key] = path
             row.stages[key] = {"status": item.get("status", "ok"), "message": item.get("message", ""), "seconds": item.get("seconds"),
                                "metrics": item.get("metrics", {})}
+            for k, v in (item.get("metrics") or {}).items():  # the summary's per-file metrics, named by their stage
+                if isinstance(v, (int, float)) and not isinstance(v, bool):
+                    row.metrics[f"{key} {k}"] = v
             outs = [Path(o) if Path(o).is_absolute() else path.parent / o for o in item.get("outputs", [])]
             # outputs recorded by absolute path stay findable when the folder moves: look beside the summary too
             _read_outputs(row, [o if o.exists() else path.parent / o.name for o in outs])

@@ -31,6 +31,23 @@ def test_help_imports_no_heavy_module(args):
     assert out.stderr.split("HEAVY=")[-1].strip() == "", out.stderr
 
 
+def test_top_help_imports_no_subcommand_module_and_lists_each_with_its_own_help():
+    """``graspkit --help`` loads no subcommand module (``LazyGroup``), and its listing is each command's own help."""
+    import inspect
+
+    from graspkit.cli.main import COMMANDS, load_command
+
+    code = ("import sys\nfrom graspkit.cli.main import app\ntry:\n    app(['--help'])\nexcept SystemExit:\n    pass\n"
+            "sys.stderr.write('MODS=' + ','.join(m for m in sys.modules if m.startswith('graspkit.cli.') and m not in "
+            "('graspkit.cli.main',)))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.stderr.split("MODS=")[-1].strip() == "", out.stderr
+    for name, (_, line) in COMMANDS.items():
+        cmd = load_command(name)
+        assert cmd.name == name
+        assert inspect.cleandoc(cmd.help or "").split("\n")[0] == line, name
+
+
 def test_version():
     res = run_cli(["--version"])
     assert res.exit_code == 0 and "graspkit" in res.stdout

@@ -43,6 +43,7 @@ def test_collect_groups_by_asset_failures_first(run_dir):
     assert broken.status == "failed" and broken.reasons and "broken.obj" in broken.reasons[0]
     assert mug.status == "ok" and set(mug.stages) == {"sample", "export", "render"}
     assert mug.metrics["grasps"] == 2 and "grasp touching_links" in mug.metrics
+    assert mug.metrics["sample grasps"] == 2 and mug.metrics["export hands"] == 2  # summary.json's per-file metrics
     assert len(mug.glbs) == 1 and len(mug.previews) == 1
 
 

@@ -1,34 +1,82 @@
-"""The ``graspkit`` command: registers one thin module per subcommand. Importing it loads no torch, open3d or pxr."""
+"""The ``graspkit`` command: one thin module per subcommand, imported when that command runs (``LazyGroup``). Importing
+this module loads no torch, open3d or pxr, and none of the subcommands' modules."""
 
 from __future__ import annotations
 
 from typing import Annotated
 
+import click
 import typer
+from typer.core import TyperGroup
 
 from graspkit import __version__
-from graspkit.cli import (
-    contact,
-    deform,
-    doctor,
-    eval,
-    eval_deform,
-    export,
-    hand,
-    info,
-    render,
-    report,
-    sample,
-    smooth,
-    synth,
-    synth_dataset,
-    synth_deform,
-    train,
-    voxelize,
-)
-from graspkit.cli._batch import setup_logging
+
+#: The subcommands: name -> (module under ``graspkit.cli``, the first line of its help). A command's module is
+#: imported when the command runs or shows its own help, so ``graspkit --help`` imports none of them (a test keeps
+#: these lines equal to the modules' own help).
+COMMANDS = {
+    "voxelize": ("voxelize", "Build the voxel hierarchy of each mesh (Mesh UFormer input): MESH -> OUT/MESH.voxels.npz."),
+    "contact": ("contact", "Quantify how HAND penetrates each OBJECT: OUT/OBJ.contact.npz (per-vertex depths and masks, every level) and "
+                           "OUT/OBJ.contact.ply (coloured by depth)."),
+    "smooth": ("smooth", "Taubin-smooth each mesh (vertex order kept): MESH -> OUT/MESH.smooth.EXT; reports the Laplacian objective and volume "
+                         "before/after."),
+    "deform": ("deform", "Deform each OBJECT where HAND presses into it: OUT/NAME.deformed.EXT (same vertex order and faces as the input)."),
+    "render": ("render", "Render each mesh (with --hand meshes) to OUT/MESH.png, views tiled left to right; works without a display (OSMesa)."),
+    "export": ("export", "Export each OBJECT with the --hand meshes: OUT/OBJECT.usda, OUT/OBJECT.glb, ... (metres)."),
+    "hand": ("hand", "Write posed hands: each grasp file -> OUT/NAME.hand.FMT (one file per grasp), each --grasp NAME -> OUT/NAME.FMT."),
+    "eval": ("eval", "Evaluate grasps on --object: OUT/NAME.eval.json per input, OUT/eval_grasps.csv and OUT/eval_summary.json for the run."),
+    "eval-deform": ("eval_deform", "Contact distance, non-contact Chamfer, Laplacian objective, contact ratio and residual penetration of each "
+                                   "deformed mesh."),
+    "synth": ("synth", "Synthesize grasps on each object: make -n candidates (closing or optimisation), validate (penetration, contact, physics), "
+                       "write OUT/NAME.grasps.json."),
+    "sample": ("sample", "Sample -n grasps on each object, write OUT/NAME.grasps.json."),
+    "synth-dataset": ("synth_dataset", "Synthesize grasps shard by shard; rerun the same command to resume (finished shards are kept, none is redone)."),
+    "synth-deform": ("synth_deform", "Press the bundled hand into soft objects and solve each press with the Neo-Hookean FEM; rerun to resume (no shard "
+                                     "is redone)."),
+    "train": ("train", "Train the learned models on graspkit's datasets (seeded, resumable: rerun the same command to resume)."),
+    "report": ("report", "Write OUT_DIR/report.html: every asset with its status, metrics, preview and a 3D view; failures first."),
+    "info": ("info", "Describe any graspkit file: schema and arrays of an .npz, geometry of a mesh, the record of a .prov.json."),
+    "doctor": ("doctor", "Report versions, whether open3d, pybullet, USD and the headless renderer work, and where assets are looked for."),
+}
+
+
+def load_command(name: str) -> click.Command:
+    """The click command of subcommand ``name`` (its module imported now)."""
+    import importlib
+
+    mod = importlib.import_module(f"graspkit.cli.{COMMANDS[name][0]}")
+    if hasattr(mod, "app"):  # a Typer of its own (train grasp|deform)
+        cmd = typer.main.get_command(mod.app)
+    else:
+        sub = typer.Typer(pretty_exceptions_enable=False, add_completion=False)
+        sub.command(name)(mod.command)
+        cmd = typer.main.get_command(sub)
+    cmd.name = name
+    return cmd
+
+
+class LazyGroup(TyperGroup):
+    """The top-level group: lists the subcommands from ``COMMANDS`` and imports one only to run it (or show its
+    help). Why not Typer's registration: registering a command imports its module, and importing all of them made
+    ``graspkit --help`` take 0.5 s of CPU (their rich and concurrency imports), not the 0.2 s of Typer itself."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(COMMANDS)
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name not in COMMANDS:
+            return None
+        help_line = COMMANDS[name][1]
+        return click.Command(name, help=help_line, short_help=help_line)  # a listing entry; resolve_command runs the real one
+
+    def resolve_command(self, ctx: click.Context, args: list[str]):
+        if args and args[0] in COMMANDS:
+            return args[0], load_command(args[0]), args[1:]
+        return super().resolve_command(ctx, args)
+
 
 app = typer.Typer(
+    cls=LazyGroup,
     name="graspkit",
     help="Human hands for 3D assets: grasps for rigid objects, hand-induced deformation of soft ones. Offline, CPU.",
     no_args_is_help=True,
@@ -50,26 +98,9 @@ def main(
     quiet: Annotated[bool, typer.Option("--quiet-log", help="Only errors in the log.")] = False,
 ) -> None:
     """graspkit: run `graspkit COMMAND --help` for each pipeline."""
+    from graspkit.cli._batch import setup_logging
+
     setup_logging(quiet=quiet, verbose=verbose)
-
-
-app.command("voxelize")(voxelize.command)
-app.command("contact")(contact.command)
-app.command("smooth")(smooth.command)
-app.command("deform")(deform.command)
-app.command("render")(render.command)
-app.command("export")(export.command)
-app.command("hand")(hand.command)
-app.command("eval")(eval.command)
-app.command("eval-deform")(eval_deform.command)
-app.command("synth")(synth.command)
-app.command("sample")(sample.command)
-app.command("synth-dataset")(synth_dataset.command)
-app.command("synth-deform")(synth_deform.command)
-app.add_typer(train.app, name="train")
-app.command("report")(report.command)
-app.command("info")(info.command)
-app.command("doctor")(doctor.command)
 
 
 def run() -> None:
