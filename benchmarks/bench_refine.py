@@ -71,15 +71,9 @@ def main() -> None:
     import concurrent.futures
     import multiprocessing
 
-    from graspkit.learn.data import split_of
-    from graspkit.synth.dataset import read_shards
+    from graspkit.learn.data import validation_recipes
 
-    recipes = []
-    for sh in read_shards(args.data):
-        for o in json.loads(str(sh["objects"])):
-            if o.get("accepted", 0) > 0 and split_of(o["recipe_id"], 0.1) == "val":
-                recipes.append(o["recipe"])
-    recipes = recipes[: args.objects]
+    recipes = validation_recipes(args.data, args.objects)
     settings = ["raw"] + args.open.split(",")
     jobs = [(args.model, r, s, args.per_object, k) for s in settings for k, r in enumerate(recipes)]
     with concurrent.futures.ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:

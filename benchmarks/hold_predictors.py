@@ -76,15 +76,9 @@ def main() -> None:
     import concurrent.futures
     import multiprocessing
 
-    from graspkit.learn.data import split_of
-    from graspkit.synth.dataset import read_shards
+    from graspkit.learn.data import validation_recipes
 
-    recipes = []
-    for sh in read_shards(args.data):
-        for o in json.loads(str(sh["objects"])):
-            if o.get("accepted", 0) > 0 and split_of(o["recipe_id"], 0.1) == "val":
-                recipes.append(o["recipe"])
-    recipes = recipes[: args.objects]
+    recipes = validation_recipes(args.data, args.objects)
     squeezes = [float(s) for s in args.squeeze.split(",")]
     jobs = [(args.model, r, s, args.per_object, k) for s in squeezes for k, r in enumerate(recipes)]
     t0 = time.perf_counter()

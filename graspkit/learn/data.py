@@ -100,6 +100,21 @@ def split_of(recipe_id: str, val_fraction: float) -> str:
     return "val" if h < val_fraction else "train"
 
 
+def validation_recipes(data_dir: Path, limit: int | None = None, val_fraction: float = 0.1) -> list[dict]:
+    """The recipes of the held-out (validation) objects of a grasp dataset that have validated grasps, in shard
+    order, at most ``limit``: the objects the learned samplers' settings are chosen on (never YCB)."""
+    import json
+
+    from graspkit.synth.dataset import read_shards
+
+    recipes = []
+    for sh in read_shards(data_dir):
+        for o in json.loads(str(sh["objects"])):
+            if o.get("accepted", 0) > 0 and split_of(o["recipe_id"], val_fraction) == "val":
+                recipes.append(o["recipe"])
+    return recipes[:limit]
+
+
 def shards_hash(data_dir: Path) -> str:
     """sha256 over the shard files' names and bytes, in order."""
     h = hashlib.sha256()
