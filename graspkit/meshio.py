@@ -130,6 +130,9 @@ def _read_any(path: Path) -> object:
         kwargs["resolver"] = trimesh.resolvers.FilePathResolver(path.parent)
     try:
         return trimesh.load(io.BytesIO(data), **kwargs)
+    except (FileNotFoundError, OSError) as exc:  # a .gltf's external buffer or image that is not beside it
+        missing = getattr(exc, "filename", None) or str(exc)
+        raise MeshError(f"{path}: references a file that is not there ({missing}); put it beside the {suffix} or export the asset as .glb") from exc
     except (ValueError, IndexError, KeyError, TypeError, AttributeError, UnicodeDecodeError, EOFError) as exc:
         # trimesh's parsers raise a variety of exception types on malformed files.
         raise MeshError(f"{path}: not a readable {file_type.upper()} mesh ({type(exc).__name__}: {exc})") from exc
@@ -336,6 +339,11 @@ def load_mesh(path: str | os.PathLike, units: Units = "auto", repair: bool = Tru
             raise MeshError(f"{path}: has no faces (a point cloud); this command needs a triangle mesh")
         return LoadedMesh(mesh=None, points=verts * scale, path=path, scale=scale, repairs=repairs)
     mesh = trimesh.Trimesh(vertices=verts * scale, faces=np.asarray(geom.faces), process=False)
+    if len(mesh.faces):  # also when unrepaired (vertex order kept): a face flatter than 1e-6 of its longest edge squared is a line
+        tri = mesh.triangles
+        longest = np.max([((tri[:, i] - tri[:, (i + 1) % 3]) ** 2).sum(-1) for i in range(3)], axis=0)
+        if not (mesh.area_faces > 1e-6 * longest).any():
+            raise MeshError(f"{path}: every face is degenerate (no area); nothing is left to use, re-export the asset")
     if repair:
         mesh = repair_mesh(mesh, repairs)
         if len(mesh.faces) == 0:

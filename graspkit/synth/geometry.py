@@ -17,6 +17,30 @@ import torch
 
 from graspkit.hand.asset import FINGER_JOINTS, FINGERS
 
+#: Faces above which ``SDFGrid.from_mesh`` takes distances from ``_dense_distance`` (see there).
+DENSE_FACES = 200_000
+#: ``_dense_distance``: points closer than this to the coarse surface sample get the fine distance, metres.
+DENSE_BAND_M = 0.01
+
+
+def _dense_distance(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, coarse: int = 4096) -> np.ndarray:
+    """(P,) unsigned distance (metres) from (P, 3) points to a dense mesh, from KD-trees (scipy) over its vertices and
+    face centroids: a seeded sample of ``coarse`` of them for every point, all of them for the points within
+    ``DENSE_BAND_M`` of that sample. Near the surface the error is at most half an edge of the dense mesh; farther
+    out at most the coarse sample's spacing, a few millimetres at a centimetre or more from the object. Two levels
+    because one tree over a million surface points cannot prune for a point far from a round surface (it is nearly
+    as far from all of them): 8 s for a 64^3 grid around an 80 k-face sphere."""
+    from scipy.spatial import cKDTree
+
+    surface = np.concatenate([vertices, vertices[faces].mean(1)])
+    rng = np.random.default_rng(0)
+    sub = surface[rng.choice(len(surface), min(coarse, len(surface)), replace=False)]
+    dist = cKDTree(sub).query(points)[0]
+    near = dist < DENSE_BAND_M
+    if near.any():  # the fine distance is at most the coarse one (inf past the bound: the coarse one stands)
+        dist[near] = np.minimum(dist[near], cKDTree(surface).query(points[near], distance_upper_bound=DENSE_BAND_M * 2)[0])
+    return dist
+
 
 @dataclass
 class SDFGrid:
@@ -32,14 +56,23 @@ class SDFGrid:
 
     @classmethod
     def from_mesh(cls, vertices: np.ndarray, faces: np.ndarray, resolution: int = 64, margin: float = 0.04, dtype=torch.float32) -> "SDFGrid":
-        """Grid over the bounding box plus ``margin`` (open3d RaycastingScene signed distance; the mesh must be closed)."""
+        """Grid over the bounding box plus ``margin`` (open3d RaycastingScene signed distance; the mesh must be closed).
+
+        A mesh of more than ``DENSE_FACES`` faces (a raw scan) gets its distances from ``_dense_distance`` and its
+        signs from open3d's ray-parity occupancy: open3d's closest-point query slows down on dense meshes away from
+        their surface (5 s per 20,000 grid points on a 1.3 M-face sphere, the whole grid about a minute)."""
         from graspkit.metrics.penetration import Solid
 
         lo = np.asarray(vertices).min(0) - margin
         hi = np.asarray(vertices).max(0) + margin
         axes = [np.linspace(lo[k], hi[k], resolution) for k in range(3)]
         pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        sd = Solid(vertices, faces).signed_distance(pts).reshape(resolution, resolution, resolution)
+        solid = Solid(vertices, faces)
+        if len(faces) > DENSE_FACES:
+            sd = np.where(solid.inside(pts), -1.0, 1.0) * _dense_distance(np.asarray(vertices, dtype=np.float64), np.asarray(faces), pts)
+            sd = sd.reshape(resolution, resolution, resolution)
+        else:
+            sd = solid.signed_distance(pts).reshape(resolution, resolution, resolution)
         return cls(torch.as_tensor(sd, dtype=dtype), torch.as_tensor(lo, dtype=dtype), torch.as_tensor(hi, dtype=dtype))
 
     def normals(self, points: torch.Tensor, eps: float = 1e-3) -> torch.Tensor:
