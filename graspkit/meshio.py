@@ -263,8 +263,8 @@ MAX_COORD_M = 1.0e6
 MIN_EXTENT_M = 1.0e-6
 
 
-def _ply_vertex_count(path: Path) -> int | None:
-    """The vertex count a PLY header declares (None when the header cannot be read)."""
+def _ply_vertex_count(path: Path, element: str = "vertex") -> int | None:
+    """The vertex (or ``element``) count a PLY header declares (None when the header cannot be read)."""
     try:
         with open(path, "rb") as f:
             head = f.read(65536)
@@ -275,9 +275,44 @@ def _ply_vertex_count(path: Path) -> int | None:
         return None
     for line in head[:end].splitlines():
         parts = line.split()
-        if len(parts) == 3 and parts[0] == b"element" and parts[1] == b"vertex" and parts[2].isdigit():
+        if len(parts) == 3 and parts[0] == b"element" and parts[1] == element.encode() and parts[2].isdigit():
             return int(parts[2])
     return None
+
+
+#: The most faces a mesh may have, unless ``GRASPKIT_MAX_FACES`` says otherwise: a 2.6 M-face mesh took 2.9 GB and
+#: 23 s in ``graspkit info`` here, so 10 M faces need about 11 GB and a 20 M-face scan would not fit this 24 GB machine.
+DEFAULT_MAX_FACES = 10_000_000
+
+
+def max_faces() -> int:
+    """The face limit: ``GRASPKIT_MAX_FACES`` or ``DEFAULT_MAX_FACES``."""
+    value = os.environ.get("GRASPKIT_MAX_FACES", "")
+    return int(value) if value.strip().isdigit() else DEFAULT_MAX_FACES
+
+
+def _declared_faces(path: Path) -> int | None:
+    """The face count a PLY header or a binary STL declares, read before parsing (None when it does not say)."""
+    suffix = path.suffix.lower()
+    if suffix == ".ply":
+        return _ply_vertex_count(path, "face")
+    if suffix == ".stl":
+        try:
+            size = path.stat().st_size
+            with open(path, "rb") as f:
+                head = f.read(84)
+        except OSError:
+            return None
+        if len(head) == 84 and not head.lstrip().startswith(b"solid"):
+            n = int(np.frombuffer(head[80:84], dtype="<u4")[0])
+            return n if size == 84 + 50 * n else None
+    return None
+
+
+def _too_many_faces(path: Path, n: int, limit: int) -> MeshError:
+    return MeshError(f"{path}: has {n:,} faces, more than graspkit's limit of {limit:,} (a 2.6 M-face mesh takes about 3 GB to load and "
+                     "check); decimate it first (open3d's simplify_quadric_decimation, Blender's Decimate) or raise the limit with "
+                     "GRASPKIT_MAX_FACES")
 
 
 def load_mesh(path: str | os.PathLike, units: Units = "auto", repair: bool = True, allow_points: bool = False) -> LoadedMesh:
@@ -292,7 +327,8 @@ def load_mesh(path: str | os.PathLike, units: Units = "auto", repair: bool = Tru
 
     Raises
     ------
-    MeshError : the file is missing, empty, unreadable, of an unknown format, has NaN/Inf coordinates or no faces.
+    MeshError : the file is missing, empty, unreadable, of an unknown format, has NaN/Inf coordinates or no faces, or
+        more faces than ``max_faces()``.
     """
     import trimesh
 
@@ -303,6 +339,10 @@ def load_mesh(path: str | os.PathLike, units: Units = "auto", repair: bool = Tru
     if not path.is_file():
         raise MeshError(f"{path}: no such file")
     repairs: list[str] = []
+    limit = max_faces()
+    declared = _declared_faces(path)
+    if declared is not None and declared > limit:  # refused before the parser allocates for it
+        raise _too_many_faces(path, declared, limit)
     raw = _read_any(path)
     try:
         geom = _as_trimesh(raw, path, repairs)
@@ -338,6 +378,8 @@ def load_mesh(path: str | os.PathLike, units: Units = "auto", repair: bool = Tru
         if not allow_points:
             raise MeshError(f"{path}: has no faces (a point cloud); this command needs a triangle mesh")
         return LoadedMesh(mesh=None, points=verts * scale, path=path, scale=scale, repairs=repairs)
+    if len(geom.faces) > limit:
+        raise _too_many_faces(path, len(geom.faces), limit)
     mesh = trimesh.Trimesh(vertices=verts * scale, faces=np.asarray(geom.faces), process=False)
     if len(mesh.faces):  # also when unrepaired (vertex order kept): a face flatter than 1e-6 of its longest edge squared is a line
         tri = mesh.triangles

@@ -173,3 +173,34 @@ def test_close_holes_caps_a_cylinder_without_its_lid_and_refuses_a_sheet():
     sheet = trimesh.Trimesh([[0, 0, 0], [0.1, 0, 0], [0.1, 0.1, 0], [0, 0.1, 0]], [[0, 1, 2], [0, 2, 3]], process=False)
     same, holes = close_holes(sheet)  # closing a flat sheet encloses nothing
     assert holes == 0 and same is sheet
+
+
+def test_meshes_over_the_face_limit_are_refused_by_name(tmp_path, monkeypatch):
+    """A PLY header or binary STL declaring more faces than the limit is refused before parsing (a 20 M-face scan
+    would not fit in memory); a parsed mesh over it too; GRASPKIT_MAX_FACES moves the limit."""
+    import struct
+
+    import trimesh
+
+    from graspkit.errors import MeshError
+    from graspkit.meshio import load_mesh
+
+    head = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n" \
+           "element face 20000000\nproperty list uchar int vertex_indices\nend_header\n"
+    (tmp_path / "scan.ply").write_bytes(head.encode() + b"\0" * 64)  # the header of a 20 M-face scan, the body cut off
+    with pytest.raises(MeshError, match="20,000,000 faces, more than graspkit's limit of 10,000,000"):
+        load_mesh(tmp_path / "scan.ply")
+    stl = b"\0" * 80 + struct.pack("<I", 20_000_000)
+    (tmp_path / "scan.stl").write_bytes(stl)
+    with pytest.raises(MeshError):  # a count that does not match the size is not trusted: refused as unreadable instead
+        load_mesh(tmp_path / "scan.stl")
+    box = trimesh.creation.box((0.05, 0.05, 0.05))
+    box.export(tmp_path / "box.stl")
+    box.export(tmp_path / "box.obj")
+    monkeypatch.setenv("GRASPKIT_MAX_FACES", "10")
+    with pytest.raises(MeshError, match="12 faces, more than graspkit's limit of 10.*GRASPKIT_MAX_FACES"):
+        load_mesh(tmp_path / "box.stl")  # refused from the STL's count
+    with pytest.raises(MeshError, match="12 faces"):
+        load_mesh(tmp_path / "box.obj")  # refused once parsed
+    monkeypatch.setenv("GRASPKIT_MAX_FACES", "12")
+    assert len(load_mesh(tmp_path / "box.obj").mesh.faces) == 12
