@@ -138,7 +138,7 @@ def _usd_rig(stage, path: str, rig: "HandRig", color: tuple[float, float, float]
     bind = np.linalg.inv(rig.inverse_bind_matrices())  # (N, 4, 4) world rest transforms
     skel.CreateBindTransformsAttr(Vt.Matrix4dArray([_gf_matrix(m) for m in bind]))
     rest = np.tile(np.eye(4), (len(joints), 1, 1))
-    rest[:, :3, 3] = rig.rest_local_translations()
+    rest[:, :3, 3] = rig.local_translations(rest=True)
     skel.CreateRestTransformsAttr(Vt.Matrix4dArray([_gf_matrix(m) for m in rest]))
     anim = UsdSkel.Animation.Define(stage, f"{path}/Pose")
     anim.CreateJointsAttr(joints)

@@ -43,7 +43,7 @@ class AssetRow:
     """One asset of the run: its stages' outcomes and what they wrote."""
 
     name: str
-    #: stage (subcommand) -> {"status", "message", "seconds", "metrics"} of its summary item
+    #: stage (subcommand) -> {"status", "message", "seconds"} of its summary item
     stages: dict = field(default_factory=dict)
     previews: list[Path] = field(default_factory=list)
     glbs: list[Path] = field(default_factory=list)
@@ -130,13 +130,13 @@ def collect(out_dir: str | os.PathLike) -> list[AssetRow]:
             if key in row.stages and item.get("status") == "skipped":
                 continue  # skipped because an earlier run wrote it: that run's record stands
             row.sources[key] = path
-            row.stages[key] = {"status": item.get("status", "ok"), "message": item.get("message", ""), "seconds": item.get("seconds"),
-                               "metrics": item.get("metrics", {})}
+            row.stages[key] = {"status": item.get("status", "ok"), "message": item.get("message", ""), "seconds": item.get("seconds")}
             for k, v in (item.get("metrics") or {}).items():  # the summary's per-file metrics, named by their stage
                 if isinstance(v, (int, float)) and not isinstance(v, bool):
                     row.metrics[f"{key} {k}"] = v
-            outs = [Path(o) if Path(o).is_absolute() else path.parent / o for o in item.get("outputs", [])]
-            # outputs recorded by absolute path stay findable when the folder moves: look beside the summary too
+            # an output as recorded (absolute, or relative to where the command ran), else beside the summary (the
+            # folder was moved, or the report runs from elsewhere)
+            outs = [Path(o) for o in item.get("outputs", [])]
             _read_outputs(row, [o if o.exists() else path.parent / o.name for o in outs])
     return sorted(rows.values(), key=lambda r: (STATUS_ORDER.index(r.status) if r.status in STATUS_ORDER else 0, r.name))
 

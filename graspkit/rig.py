@@ -61,16 +61,12 @@ class HandRig:
     root_translation: np.ndarray
     side: str = "right"
 
-    def local_translations(self) -> np.ndarray:
-        """(N, 3) metres: each joint's translation from its parent (the root: ``root_translation``)."""
+    def local_translations(self, rest: bool = False) -> np.ndarray:
+        """(N, 3) metres: each joint's translation from its parent; the root's is ``root_translation`` (its rest
+        position with ``rest``)."""
         t = self.rest_joints - self.rest_joints[np.maximum(self.parents, 0)]
-        t[self.parents < 0] = self.root_translation
-        return t
-
-    def rest_local_translations(self) -> np.ndarray:
-        """(N, 3) metres: the same in the rest pose (the root at its rest position)."""
-        t = self.rest_joints - self.rest_joints[np.maximum(self.parents, 0)]
-        t[self.parents < 0] = self.rest_joints[self.parents < 0]
+        root = self.parents < 0
+        t[root] = self.rest_joints[root] if rest else self.root_translation
         return t
 
     def world_transforms(self) -> np.ndarray:

@@ -31,10 +31,9 @@ err_console = Console(stderr=True, soft_wrap=not sys.stderr.isatty())
 Worker = Callable[[BatchInput, list[Path], dict], dict]
 
 
-def ray_shards(build: Callable, args: list[tuple], address: str | None, jobs: int, on_done: Callable[[], None]) -> None:
-    """``build(*a)`` for each shard's argument tuple as a Ray task (``graspkit.cluster``), ``on_done()`` after each
-    (the dataset commands' ``--executor ray``: one task per shard; shards are written atomically, so a retried task
-    leaves no partial one)."""
+def ray_map(fn: Callable, args: list[tuple], address: str | None, jobs: int):
+    """``fn(*a)`` for each argument tuple as a Ray task (``graspkit.cluster``), the results as they complete; the
+    executor is started (a usage error when Ray is missing or unreachable) and stopped around the iteration."""
     from graspkit.cluster import RayExecutor
 
     try:
@@ -42,10 +41,16 @@ def ray_shards(build: Callable, args: list[tuple], address: str | None, jobs: in
     except GraspkitError as exc:
         raise usage_error(str(exc)) from None
     try:
-        for _ in ex.map_unordered(build, args):
-            on_done()
+        yield from ex.map_unordered(fn, args)
     finally:
         ex.shutdown()
+
+
+def ray_shards(build: Callable, args: list[tuple], address: str | None, jobs: int, on_done: Callable[[], None]) -> None:
+    """``build(*a)`` for each shard's argument tuple as a Ray task, ``on_done()`` after each (the dataset commands'
+    ``--executor ray``: one task per shard; shards are written atomically, so a retried task leaves no partial one)."""
+    for _ in ray_map(build, args, address, jobs):
+        on_done()
 
 
 def usage_error(message: str) -> typer.Exit:
@@ -224,34 +229,29 @@ def run_batch(
     )
     with progress:
         task = progress.add_task("", total=len(todo))
+
+        def record(res: ItemResult) -> None:
+            results.append(res)
+            if res.status == "failed":
+                progress.console.print(f"[red]failed[/] {res.message}")
+            progress.advance(task)
+
         try:
             if executor == "ray" and todo:
-                from graspkit.cluster import RayExecutor
-
-                try:
-                    ex = RayExecutor(address, jobs)
-                except GraspkitError as exc:
-                    raise usage_error(str(exc)) from None
                 # absolute paths for the cluster's workers (another cwd, another node); the results name the inputs
                 # and outputs as this run was given them, as the local executor's do
                 from dataclasses import replace
 
                 given = {str(item.path.absolute()): (str(item.path), [str(o) for o in outs]) for item, outs in todo}
                 tasks = [(worker, replace(item, path=item.path.absolute()), [o.absolute() for o in outs], options) for item, outs in todo]
-                try:
-                    for res in ex.map_unordered(_run_one, tasks):
-                        name, outs = given.get(res.input, (res.input, None))
-                        res.input = name
-                        if outs is not None and res.outputs:
-                            res.outputs = outs
-                        results.append(res)
-                        if res.status == "failed":
-                            progress.console.print(f"[red]failed[/] {res.message}")
-                        progress.advance(task)
-                        if terminated["sig"] is not None:
-                            raise KeyboardInterrupt
-                finally:
-                    ex.shutdown()
+                for res in ray_map(_run_one, tasks, address, jobs):
+                    name, outs = given.get(res.input, (res.input, None))
+                    res.input = name
+                    if outs is not None and res.outputs:
+                        res.outputs = outs
+                    record(res)
+                    if terminated["sig"] is not None:
+                        raise KeyboardInterrupt
             elif jobs == 1 or len(todo) <= 1:
                 for item, outs in todo:
                     if terminated["sig"] is not None:
@@ -260,20 +260,13 @@ def run_batch(
                     res = _run_one(worker, item, outs, options)
                     if terminated["sig"] is not None:  # interrupted inside the item: its answer is not trusted
                         raise KeyboardInterrupt
-                    results.append(res)
-                    if res.status == "failed":
-                        progress.console.print(f"[red]failed[/] {res.message}")
-                    progress.advance(task)
+                    record(res)
             else:
                 with ProcessPoolExecutor(max_workers=jobs) as pool:
                     futures = [pool.submit(_run_one, worker, item, outs, options) for item, outs in todo]
                     try:
                         for fut in as_completed(futures):
-                            res = fut.result()
-                            results.append(res)
-                            if res.status == "failed":
-                                progress.console.print(f"[red]failed[/] {res.message}")
-                            progress.advance(task)
+                            record(fut.result())
                     except KeyboardInterrupt:
                         pool.shutdown(wait=True, cancel_futures=True)  # items not started are dropped, running ones end
                         raise

@@ -150,6 +150,7 @@ def _write_canonical(model, names: list[str], betas: str | None, opts: dict, out
     import torch
 
     from graspkit.errors import GraspkitError
+    from graspkit.hand.params import GraspSet
     from graspkit.provenance import write_sidecar
 
     b = torch.zeros(1, 10)
@@ -169,7 +170,7 @@ def _write_canonical(model, names: list[str], betas: str | None, opts: dict, out
                 raise GraspkitError(f"{path}: exists; pass --force to overwrite")
             pose = model.canonical_pose(name)[None]
             out = model(hand_pose=pose, betas=b)
-            params = torch.cat([b, torch.zeros(1, 3), pose, torch.zeros(1, 3)], dim=1).double().numpy()  # the 61-D layout
+            params = GraspSet.from_parts({}, pose.double().numpy(), betas=b.double().numpy()).params  # the 61-D layout
             _save(model, out, params, 0, path, opts, name)
             write_sidecar(path, [], config={**opts, "grasp": name, "betas": b[0].tolist()}, command=sys.argv)
         except GraspkitError as exc:

@@ -49,17 +49,18 @@ def command(
     if revalidate:
         _revalidate(out_dir, worker_spec(worker), quiet or as_json)
         raise typer.Exit(0)
+    if executor not in ("local", "ray"):
+        raise usage_error(f"--executor {executor!r}: use local or ray")
     todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, worker_spec(worker), max_shards=max_shards, growable=True)
     with Progress(console=err_console, disable=quiet or as_json) as progress:
         task = progress.add_task("synth-dataset", total=len(todo) * cfg.shard_size)
         if executor == "ray":  # one Ray task per shard
             ray_shards(build_shard, [(s, cfg, out_dir.absolute(), str(cache_dir("vhacd"))) for s in todo], address, jobs,
                        lambda: (progress.update(task, advance=cfg.shard_size), write_card(out_dir, cfg)))
-        elif executor != "local":
-            raise usage_error(f"--executor {executor!r}: use local or ray")
-        for s in todo if executor == "local" else []:
-            build_shard(s, cfg, out_dir, cache_dir=str(cache_dir("vhacd")), progress=lambda i, n: progress.update(task, advance=1))
-            write_card(out_dir, cfg)
+        else:
+            for s in todo:
+                build_shard(s, cfg, out_dir, cache_dir=str(cache_dir("vhacd")), progress=lambda i, n: progress.update(task, advance=1))
+                write_card(out_dir, cfg)
     card = write_card(out_dir, cfg)
     if as_json:
         sys.stdout.write(json.dumps(card, indent=2) + "\n")

@@ -41,6 +41,8 @@ def command(
         validate(cfg)
     except GraspkitError as exc:
         raise usage_error(str(exc)) from None
+    if executor not in ("local", "ray"):
+        raise usage_error(f"--executor {executor!r}: use local or ray")
     todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, (wi, wn), max_shards)
     ctx: dict = {}
     with Progress(console=err_console, disable=quiet or as_json) as progress:
@@ -48,11 +50,10 @@ def command(
         if executor == "ray":  # one Ray task per shard
             ray_shards(build_shard, [(s, cfg, out_dir.absolute()) for s in todo], address, jobs,
                        lambda: (progress.update(task, advance=cfg.shard_size), write_card(out_dir, cfg)))
-        elif executor != "local":
-            raise usage_error(f"--executor {executor!r}: use local or ray")
-        for s in todo if executor == "local" else []:
-            build_shard(s, cfg, out_dir, cache_dir=None, progress=lambda: progress.update(task, advance=1), _ctx=ctx)
-            write_card(out_dir, cfg)
+        else:
+            for s in todo:
+                build_shard(s, cfg, out_dir, cache_dir=None, progress=lambda: progress.update(task, advance=1), _ctx=ctx)
+                write_card(out_dir, cfg)
     card = write_card(out_dir, cfg)
     if as_json:
         sys.stdout.write(json.dumps(card, indent=2) + "\n")

@@ -33,18 +33,14 @@ def left_from_right(params: np.ndarray, model) -> np.ndarray:
     hands are the x-mirror images of the right model's. ``model``: the right ``HandModel`` (its rest wrist J_0(beta))."""
     import torch
 
-    from graspkit.hand import lbs
     from graspkit.hand.model import AA_MIRROR, MIRROR
+    from graspkit.hand.params import rotate_params
 
-    p = np.asarray(params, dtype=np.float64).reshape(-1, 61).copy()
+    p = np.asarray(params, dtype=np.float64).reshape(-1, 61)
     if not len(p):
-        return p
-    turn = MIRROR @ OBJECT_MIRROR  # S M: half a turn about z
-    betas = torch.as_tensor(p[:, :10])
-    j0 = (model.j_template[0].double() + torch.einsum("dk,bk->bd", model.jointdirs[0].double(), betas)).numpy()  # (K, 3) rest wrist
-    go = lbs.axis_angle_to_matrix(torch.as_tensor(p[:, 10:13]))
-    p[:, 10:13] = lbs.matrix_to_axis_angle(torch.as_tensor(turn) @ go).numpy()
-    p[:, 58:61] = (j0 + p[:, 58:61]) @ turn.T - j0  # the hand turned about the origin: v -> turn v
+        return p.copy()
+    turn = torch.as_tensor(MIRROR @ OBJECT_MIRROR, dtype=model.v_template.dtype)  # S M: half a turn about z
+    p = rotate_params(torch.as_tensor(p, dtype=model.v_template.dtype), turn, model).double().numpy()
     # then in the left model's parameters: axis-angles mirrored, translation mirrored (S S = I)
     p[:, 10:13] *= AA_MIRROR
     p[:, 13:58] = (p[:, 13:58].reshape(-1, 15, 3) * AA_MIRROR).reshape(-1, 45)

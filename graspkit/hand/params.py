@@ -112,3 +112,21 @@ class GraspSet:
         except (OSError, ValueError, KeyError) as exc:
             raise SchemaError(f"{path}: unreadable grasp file ({type(exc).__name__}: {exc})") from exc
         raise InputError(f"{path}: grasp files are .json or .npz")
+
+
+def wrist_rest(hand, betas):
+    """(B, 3) tensor: the shaped rest wrist joint J_0(beta) of a ``HandModel`` for (B, 10) betas, about which
+    global_orient rotates."""
+    return hand.j_template[0] + betas @ hand.jointdirs[0].T
+
+
+def rotate_params(params, R, hand):
+    """(B, 61) tensor of grasps moved with their object by rotations R (B, 3, 3) (or one (3, 3)) about the object's
+    origin: the hand's v -> R v. global_orient' = R R_go, transl' = R (J_0 + transl) - J_0."""
+    from graspkit.hand.lbs import axis_angle_to_matrix, matrix_to_axis_angle
+
+    out = params.clone()
+    j0 = wrist_rest(hand, params[:, :10])
+    out[:, 10:13] = matrix_to_axis_angle(R @ axis_angle_to_matrix(params[:, 10:13]))
+    out[:, 58:61] = (R @ (j0 + params[:, 58:61])[..., None])[..., 0] - j0
+    return out

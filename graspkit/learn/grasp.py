@@ -64,6 +64,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from graspkit.errors import InputError
+from graspkit.hand.params import rotate_params, wrist_rest  # noqa: F401 (the training's augmentation; kept importable here)
 from graspkit.learn.nn import GatedPixelCNN, Hierarchy, MeshUFormer, PointNet, VectorQuantizer, mlp
 
 KINDS = ("dvqvae2", "dvqvae", "cvae")
@@ -131,23 +132,6 @@ def random_rotations(n: int, generator: torch.Generator | None = None, dtype=tor
                      2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
                      2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], 1).reshape(n, 3, 3)
     return R.to(dtype)
-
-
-def wrist_rest(hand, betas: torch.Tensor) -> torch.Tensor:
-    """(B, 3) the shaped rest wrist joint J_0(beta), about which global_orient rotates."""
-    return hand.j_template[0] + betas @ hand.jointdirs[0].T
-
-
-def rotate_params(params: torch.Tensor, R: torch.Tensor, hand) -> torch.Tensor:
-    """(B, 61) grasps moved with their object by rotations R (B, 3, 3) about the object's origin: the hand's
-    v -> R v. global_orient' = R R_go, transl' = R (J_0 + transl) - J_0."""
-    from graspkit.hand.lbs import axis_angle_to_matrix, matrix_to_axis_angle
-
-    out = params.clone()
-    j0 = wrist_rest(hand, params[:, :10])
-    out[:, 10:13] = matrix_to_axis_angle(R @ axis_angle_to_matrix(params[:, 10:13]))
-    out[:, 58:61] = (R @ (j0 + params[:, 58:61])[..., None])[..., 0] - j0
-    return out
 
 
 def joint_angles(keypoints: torch.Tensor) -> torch.Tensor:

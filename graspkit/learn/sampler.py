@@ -211,14 +211,16 @@ def static_effort(points: np.ndarray, normals: np.ndarray, centre: np.ndarray, g
     return float(res.fun) if res.status == 0 else float("inf")
 
 
-def six_direction_effort(mesh, params: np.ndarray, sdf, closer) -> np.ndarray:
-    """(K,) ``static_effort`` of hands (K, 61) over the strict test's six gravity directions at its friction, the
-    weight at the mesh's vertex mean (where the test puts the object's mass); at most ``EFFORT_CAP``."""
+def six_direction_effort(mesh, params: np.ndarray, sdf, closer, frames: list | None = None, directions: int = 6) -> np.ndarray:
+    """(K,) ``static_effort`` of hands (K, 61) over the strict test's six gravity directions at its friction (the
+    first ``directions`` of them: 1 is -z alone), the weight at the mesh's vertex mean (where the test puts the
+    object's mass); at most ``EFFORT_CAP``. ``frames``: the hands' ``contact_frames``, when already computed."""
     from graspkit.metrics.simulate import STRICT_DIRECTIONS, STRICT_FRICTION
 
     centre = np.asarray(mesh.vertices, dtype=np.float64).mean(0)
-    dirs = np.array(list(STRICT_DIRECTIONS.values()), dtype=np.float64)
-    eff = [static_effort(x, nrm, centre, dirs, STRICT_FRICTION) for x, nrm in contact_frames(sdf, closer, params)]
+    dirs = np.array(list(STRICT_DIRECTIONS.values()), dtype=np.float64)[:directions]
+    frames = contact_frames(sdf, closer, params) if frames is None else frames
+    eff = [static_effort(x, nrm, centre, dirs, STRICT_FRICTION) for x, nrm in frames]
     return np.minimum(np.asarray(eff, dtype=np.float64).reshape(-1), EFFORT_CAP)
 
 
@@ -228,7 +230,6 @@ def grasp_scores(mesh, params: np.ndarray, cfg: SampleConfig, sdf=None) -> dict[
     (``six_direction_effort``), ``effort_down`` (the same along -z alone) and ``rank`` (the ranking's score, without
     its opposition key). For ``benchmarks/hold_predictors.py``, which measures how well each predicts the hold test."""
     from graspkit.hand import HandModel
-    from graspkit.metrics.simulate import STRICT_FRICTION
     from graspkit.synth.close import Closer
     from graspkit.synth.geometry import SDFGrid
 
@@ -240,11 +241,11 @@ def grasp_scores(mesh, params: np.ndarray, cfg: SampleConfig, sdf=None) -> dict[
     p = torch.as_tensor(np.asarray(params), dtype=torch.float32)
     with torch.no_grad():
         depth, _ = closer.link_depth(sdf, p[:, 13:58], p[:, 10:13], p[:, 58:61], p[:, :10])
-    six = six_direction_effort(mesh, params, sdf, closer)
-    down = [static_effort(x, nrm, v.mean(0), np.array([[0.0, 0.0, -1.0]]), STRICT_FRICTION) for x, nrm in contact_frames(sdf, closer, params)]
+    frames = contact_frames(sdf, closer, params)
+    six = six_direction_effort(mesh, params, sdf, closer, frames)
     surround = closer.surround(sdf, params)
     return {"touching": -(depth.numpy() > -0.5).sum(1).astype(np.float64), "surround": surround, "effort_six": six,
-            "effort_down": np.minimum(np.asarray(down, dtype=np.float64).reshape(-1), EFFORT_CAP),
+            "effort_down": six_direction_effort(mesh, params, sdf, closer, frames, directions=1),
             "rank": surround + cfg.rank_effort_weight * np.log(six)}
 
 
@@ -258,12 +259,10 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> Sampl
     if cfg.side == "left":
         from dataclasses import replace
 
-        from graspkit.hand.mirror import left_from_right, mirror_mesh
+        from graspkit.hand.mirror import left_grasp_set, mirror_mesh
 
         res = sample_grasps(mirror_mesh(mesh), replace(cfg, side="right"), progress)
-        g = res.grasps
-        res.grasps = GraspSet(left_from_right(g.params, HandModel(dtype=torch.float64)), hand_model_info(HandModel(side="left")), g.grasp_type,
-                              g.metrics)
+        res.grasps = left_grasp_set(res.grasps)
         return res
     t0 = time.perf_counter()
     net, tcfg, card, path = get_model(cfg.model)
