@@ -155,33 +155,42 @@ def output_state(outputs: Sequence[Path], force: bool, skip_existing: bool) -> s
     return "run"
 
 
-def acquire_output_lock(outputs: Sequence[Path]) -> int | None:
-    """Claim an item's outputs for this process with a lock file beside the first (``.NAME.lock``, holding the pid;
-    created with O_EXCL, so two runs into one folder never write the same item at once). Returns None when claimed,
-    else the pid of the live process that holds it; a lock left by a dead process is taken over."""
-    from graspkit.meshio import _pid_alive
+def acquire_output_lock(outputs: Sequence[Path], run: str = "") -> str | None:
+    """Claim an item's outputs for this process with a lock file beside the first (``.NAME.lock``, holding
+    ``PID HOSTTAG RUN``; created with O_EXCL, so two runs into one folder never write the same item at once).
+    Returns None when claimed, else who holds it ("pid P", "pid P on another machine (host tag T)").
+
+    Taken over: a lock of a dead process of this machine, and a lock of the same ``run`` (a Ray run's id: each of
+    its items is one task, so its lock can only be left by an earlier attempt of that task, whose worker died, on
+    whichever node). A lock of another machine's run is honoured: its pid cannot be checked from here."""
+    from graspkit.meshio import _pid_alive, host_tag
 
     lock = lock_path(outputs)
     lock.parent.mkdir(parents=True, exist_ok=True)
+    here = host_tag()
     for _ in range(2):
         try:
             fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
         except FileExistsError:
             try:
-                pid = int(lock.read_text().strip() or 0)
+                pid, tag, held_by = (lock.read_text().split() + ["0", here, ""])[:3]
+                pid = int(pid)
             except (OSError, ValueError):
-                pid = 0
-            if pid and pid != os.getpid() and _pid_alive(pid):
-                return pid
+                pid, tag, held_by = 0, here, ""
+            same_run = bool(run) and held_by == run
+            if not same_run and pid and tag != here:
+                return f"pid {pid} on another machine (host tag {tag}; if that run is gone, delete {lock})"
+            if not same_run and pid and pid != os.getpid() and _pid_alive(pid):
+                return f"pid {pid}"
             try:
                 lock.unlink()
             except FileNotFoundError:
                 pass
             continue
         with os.fdopen(fd, "w") as f:
-            f.write(str(os.getpid()))
+            f.write(f"{os.getpid()} {here} {run}".strip())
         return None
-    return -1
+    return "a run that keeps taking it"
 
 
 def lock_path(outputs: Sequence[Path]) -> Path:

@@ -10,10 +10,11 @@ machine. Optional: ``pip install graspkit[cluster]``.
 * Each task runs the batch runner's own item function (``graspkit.cli._batch._run_one``: the output lock, the
   resume check, the worker, atomic writes), so results are those of the local executor. A task whose worker
   process dies (a node lost, an OOM kill) is retried by Ray (``max_retries``); since every output is written
-  atomically, a retried item leaves no half-written or duplicate file, and its lock, left by a dead process, is
-  taken over. On several machines a lock is only checked against the processes of the machine that checks it: a
-  lock left on a shared folder by a lost node is seen as live elsewhere and its item reported as skipped (rerun
-  with ``--skip-existing`` to pick it up).
+  atomically, a retried item leaves no half-written or duplicate file, and its lock, left by the dead attempt, is
+  taken over (the lock carries the run's id; ``graspkit.batch.acquire_output_lock``). Locks and temporaries also
+  carry their machine: another machine's are never judged by this one's pids, so a concurrent run elsewhere keeps
+  its items and its files being written; a lock of another run's lost node is reported with its path (delete it, or
+  rerun once that run is over).
 
 Why Ray and not a queue of our own: retries on worker loss, scheduling over nodes and the cluster launchers
 (``ray up``, KubeRay) are what a library beyond one machine needs, and Ray is the maintained tool for them.

@@ -9,6 +9,7 @@ Letters: V vertices, F faces, P points.
 
 from __future__ import annotations
 
+import functools
 import io
 import logging
 import math
@@ -400,11 +401,30 @@ def load_mesh(path: str | os.PathLike, units: Units = "auto", repair: bool = Tru
 # atomic writing
 
 
+@functools.lru_cache(maxsize=1)
+def host_tag() -> str:
+    """8 hex digits naming this machine (a hash of its host name): temporaries and output locks carry it with the
+    pid, so a process on another machine writing into a shared folder is never judged by this machine's pids."""
+    import hashlib
+    import socket
+
+    return hashlib.sha1(socket.gethostname().encode()).hexdigest()[:8]
+
+
+def _writer_of(token: str) -> tuple[int, str | None] | None:
+    """(pid, host tag or None) of a temporary's writer token ``PID-HOSTTAG`` (``PID`` alone: older graspkit, this
+    machine); None when ``token`` is not one."""
+    pid, _, tag = token.partition("-")
+    if not pid.isdigit() or (tag and (len(tag) != 8 or any(c not in "0123456789abcdef" for c in tag))):
+        return None
+    return int(pid), tag or None
+
+
 def is_temporary(path: str | os.PathLike) -> bool:
-    """Whether ``path`` is named like ``atomic_path``'s temporaries (``.STEM.PID.tmp.SUFFIX``)."""
+    """Whether ``path`` is named like ``atomic_path``'s temporaries (``.STEM.PID-HOSTTAG.tmp.SUFFIX``)."""
     name = Path(path).name
     parts = name.split(".")
-    return name.startswith(".") and len(parts) >= 4 and "tmp" in parts[2:] and parts[parts.index("tmp", 2) - 1].isdigit()
+    return name.startswith(".") and len(parts) >= 4 and "tmp" in parts[2:] and _writer_of(parts[parts.index("tmp", 2) - 1]) is not None
 
 
 def _pid_alive(pid: int) -> bool:
@@ -418,17 +438,20 @@ def _pid_alive(pid: int) -> bool:
 
 
 def remove_stale_temporaries(final: str | os.PathLike) -> int:
-    """Remove the temporaries of ``final`` left by writers that died (SIGKILL, power loss: ``atomic_path`` could not
-    clean up); those of live processes are kept. Returns how many were removed."""
+    """Remove the temporaries of ``final`` left by writers of this machine that died (SIGKILL, power loss:
+    ``atomic_path`` could not clean up); those of live processes, and those of other machines (a shared folder:
+    their pids mean nothing here), are kept. Returns how many were removed."""
     import glob as _glob
 
     final = Path(final)
     head = f".{final.stem}."
     tail = f".tmp{final.suffix}"
-    n = 0
+    here, n = host_tag(), 0
     for q in final.parent.glob(_glob.escape(head) + "*" + _glob.escape(tail)):
-        pid = q.name[len(head):len(q.name) - len(tail)]
-        if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+        writer = _writer_of(q.name[len(head):len(q.name) - len(tail)])
+        if writer is None or writer[1] not in (None, here):
+            continue
+        if writer[0] != os.getpid() and not _pid_alive(writer[0]):
             try:
                 q.unlink()
                 n += 1
@@ -446,7 +469,7 @@ class atomic_path:
 
     def __init__(self, final: str | os.PathLike):
         self.final = Path(final)
-        self.tmp = self.final.with_name(f".{self.final.stem}.{os.getpid()}.tmp{self.final.suffix}")
+        self.tmp = self.final.with_name(f".{self.final.stem}.{os.getpid()}-{host_tag()}.tmp{self.final.suffix}")
 
     def __enter__(self) -> Path:
         self.final.parent.mkdir(parents=True, exist_ok=True)

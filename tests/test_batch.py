@@ -111,6 +111,40 @@ def test_temporaries_of_killed_writers_are_never_inputs_and_are_cleaned_on_the_n
     assert not stale.exists() and (d / "ball1.voxels.obj").read_bytes() == b"v 1 1 1\n"
 
 
+def test_a_shared_folder_keeps_other_machines_temporaries_and_honours_their_locks(tmp_path):
+    """Pids of another machine mean nothing here: its temporaries are kept and its locks honoured (a shared folder
+    written by a Ray cluster); a lock left by a dead attempt of the same Ray run is taken over, on any machine."""
+    import subprocess
+    import sys
+
+    from graspkit.batch import acquire_output_lock, lock_path, release_output_lock
+    from graspkit.meshio import host_tag, is_temporary, remove_stale_temporaries
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True).stdout.strip()
+    other = "0123abcd" if host_tag() != "0123abcd" else "fedc3210"
+    remote = tmp_path / f".toy.voxels.{dead}-{other}.tmp.npz"  # written right now by a node whose pid is dead here
+    local = tmp_path / f".toy.voxels.{dead}-{host_tag()}.tmp.npz"
+    remote.write_bytes(b"x")
+    local.write_bytes(b"x")
+    assert is_temporary(remote) and is_temporary(local) and not is_temporary(tmp_path / ".toy.voxels.12-xyz.tmp.npz")
+    assert remove_stale_temporaries(tmp_path / "toy.voxels.npz") == 1
+    assert remote.exists() and not local.exists()
+
+    outs = [tmp_path / "toy.voxels.npz"]
+    lock = lock_path(outs)
+    lock.write_text(f"{dead} {other} run-a")
+    owner = acquire_output_lock(outs, run="run-b")
+    assert owner is not None and "another machine" in owner and str(lock) in owner and lock.read_text().startswith(dead)
+    assert acquire_output_lock(outs, run="run-a") is None  # the same run: an earlier attempt of this task died
+    assert lock.read_text().split() == [str(os.getpid()), host_tag(), "run-a"]
+    release_output_lock(outs)
+    lock.write_text(f"{dead} {host_tag()}")  # this machine, dead: taken over without a run id
+    assert acquire_output_lock(outs) is None
+    release_output_lock(outs)
+    lock.write_text(f"{os.getppid()} {host_tag()}")  # this machine, alive
+    assert acquire_output_lock(outs) == f"pid {os.getppid()}"
+
+
 def _toy_copies(tmp_path, n: int):
     """A folder of ``n`` copies of the sample toy (input of the subprocess batch tests)."""
     import shutil

@@ -13,7 +13,9 @@ import torch
 import trimesh
 from conftest import SAMPLES, run_cli
 
-HEAVY = ("torch", "open3d", "pxr", "pybullet", "pyrender")
+#: Modules ``--help`` must not import: the heavy libraries, and pydantic (Typer 0.29 imports it, 0.13 s of CPU, to
+#: coerce an unset flag; ``LazyGroup.get_params``).
+HEAVY = ("torch", "open3d", "pxr", "pybullet", "pyrender", "pydantic")
 
 
 @pytest.mark.parametrize("args", [["--help"], ["voxelize", "--help"], ["contact", "--help"], ["smooth", "--help"],

@@ -134,9 +134,9 @@ def _run_one(worker: Worker, item: BatchInput, outputs: list[Path], options: dic
         return ItemResult(str(item.path), "failed", message=item.error)
     if not outputs:
         return _run_unlocked(worker, item, outputs, options)
-    owner = acquire_output_lock(outputs)
+    owner = acquire_output_lock(outputs, options.get("_run", ""))
     if owner is not None:
-        return ItemResult(str(item.path), "skipped", message=f"{outputs[0]}: being written by another graspkit run (pid {owner})")
+        return ItemResult(str(item.path), "skipped", message=f"{outputs[0]}: being written by another graspkit run ({owner})")
     try:
         state = output_state(outputs, options.get("_force", False), options.get("_skip_existing", False))
         if state == "skip":
@@ -195,6 +195,10 @@ def run_batch(
     if address and executor != "ray":
         raise usage_error("--address is the Ray cluster's head: give it with --executor ray")
     options = {**options, "command": [Path(sys.argv[0]).name, *sys.argv[1:]], "_force": force, "_skip_existing": skip_existing}
+    if executor == "ray":  # the run's id in its output locks: a retried task takes over its dead attempt's lock
+        import uuid
+
+        options["_run"] = uuid.uuid4().hex
     t_wall = time.time()
     results: list[ItemResult] = []
     todo: list[tuple[BatchInput, list[Path]]] = []

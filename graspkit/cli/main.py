@@ -55,7 +55,21 @@ def load_command(name: str) -> click.Command:
     return cmd
 
 
-class LazyGroup(TyperGroup):
+class FlagGroup(TyperGroup):
+    """A Typer group whose unset flags are False. Why: Typer 0.29 coerces every parameter value that is not already
+    a bool with a pydantic TypeAdapter, and the flags it adds itself (--help, --install-completion,
+    --show-completion) are None when not given, so their first processing imports pydantic (0.13 s of CPU, a third
+    of `graspkit CMD --help`). An unset flag is False, as in click, and needs no coercing."""
+
+    def get_params(self, ctx: click.Context) -> list[click.Parameter]:
+        params = super().get_params(ctx)
+        for p in params:
+            if getattr(p, "is_flag", False) and p.default is None and getattr(p.type_descriptor, "annotation", None) is bool:
+                p.default = False
+        return params
+
+
+class LazyGroup(FlagGroup):
     """The top-level group: lists the subcommands from ``COMMANDS`` and imports one only to run it (or show its
     help). Why not Typer's registration: registering a command imports its module, and importing all of them made
     ``graspkit --help`` take 0.5 s of CPU (their rich and concurrency imports), not the 0.2 s of Typer itself."""

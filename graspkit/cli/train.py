@@ -11,8 +11,9 @@ from typing import Annotated, Optional
 import typer
 
 from graspkit.cli._batch import err_console, usage_error
+from graspkit.cli.main import FlagGroup
 
-app = typer.Typer(help="Train the learned models on graspkit's datasets (seeded, resumable: rerun the same command to resume).",
+app = typer.Typer(cls=FlagGroup, add_completion=False, help="Train the learned models on graspkit's datasets (seeded, resumable: rerun the same command to resume).",
                   no_args_is_help=True, context_settings={"help_option_names": ["-h", "--help"]})
 
 KINDS = ("dvqvae2", "dvqvae", "cvae")
