@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -120,7 +121,7 @@ def run_job(job: tuple) -> dict:
     import torch
     import trimesh
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(int(os.environ.get("GRASPKIT_BENCH_THREADS", "1")))
     from graspkit.evaluate import EvalConfig, evaluate_hand, prepare_object
     from graspkit.meshio import load_mesh
     from graspkit.metrics.diversity import kmeans_diversity
@@ -176,7 +177,7 @@ def run_job(job: tuple) -> dict:
 def run_up_job(job: tuple) -> dict:
     import torch
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(int(os.environ.get("GRASPKIT_BENCH_THREADS", "1")))
     from graspkit.meshio import load_mesh
     from graspkit.synth.types import from_below
 
@@ -229,6 +230,8 @@ def main() -> None:
     jobs = [(m, p, args.per_object, args.rotations, args.seed, cache, args.close_per_object, not args.no_time and p in timed) for m in methods for p in objects]
     rows = []
     wall0 = time.perf_counter()
+    # each worker's torch threads: the cores shared out (one worker: both cores, as a user's process has them)
+    os.environ["GRASPKIT_BENCH_THREADS"] = str(max(1, (os.cpu_count() or 1) // args.workers))
     with concurrent.futures.ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         for r in pool.map(run_job, jobs):
             print(f"{r['method']} {r['object']}: {r['n']} grasps, Q {r['quality_index[dvq]']}, hold {r['hold_rate_pct[strict]']:.0f} %",
@@ -266,7 +269,8 @@ def main() -> None:
         r.pop("rotated_params")
     result = {"benchmark": "sample", "command": " ".join(["python", "benchmarks/bench_sample.py", *sys.argv[1:]]),
               "inputs": args.objects or ["../shared/objects/ycb"], "per_object": args.per_object, "rotations": args.rotations, "seed": args.seed,
-              "threads": 1, "workers": args.workers, "wall_seconds": time.perf_counter() - wall0, "summary": summary, "targets": TARGETS,
+              "threads": int(os.environ["GRASPKIT_BENCH_THREADS"]), "workers": args.workers, "wall_seconds": time.perf_counter() - wall0,
+              "summary": summary, "targets": TARGETS,
               "paper": PAPER_ROWS, "objects": rows, "upright": up_rows}
     text = json.dumps(result, indent=2, default=float)
     print(text)

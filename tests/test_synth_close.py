@@ -55,13 +55,16 @@ def test_opposed_chords_are_opposed_and_end_on_the_surface():
     assert length.min() >= 0.04 - 1e-6 and length.max() <= 0.10 / np.cos(np.radians(15)) + 1e-6
 
 
-def test_closing_stops_each_finger_at_the_surface(model):
+@pytest.mark.parametrize("graded", [False, True], ids=["fixed", "graded"])
+def test_closing_stops_each_finger_at_the_surface(model, graded):
     """After approach and closing, touching links press in by about the squeeze, no deeper than the squeeze plus
-    one closing step's travel, the thumb touches, and the pose stays inside the joint limits."""
+    one closing step's travel, the thumb touches, and the pose stays inside the joint limits; also with the learned
+    sampler's graded steps, traced approach and banded SDF grid."""
     rng = np.random.default_rng(0)
     cyl = trimesh.creation.cylinder(radius=0.025, height=0.12, sections=48)
-    sdf = SDFGrid.from_mesh(cyl.vertices, cyl.faces, 64, 0.05, dtype=torch.float64)
-    closer = Closer(model, CloseConfig(squeeze_mm=1.0))
+    sdf = SDFGrid.from_mesh(cyl.vertices, cyl.faces, 64, 0.05, dtype=torch.float64, band_m=0.02 if graded else None)
+    cfg = CloseConfig(squeeze_mm=1.0, graded=True, fast_factor=16, fast_clearance_mm=24.0) if graded else CloseConfig(squeeze_mm=1.0)
+    closer = Closer(model, cfg)
     pre, _ = antipodal_placements(cyl, sdf, closer, 8, rng, ("precision", "medium_wrap", "power_sphere"))
     assert len(pre) >= 4
     params, facts = closer.close(sdf, pre.params, pre.grasp_type)
@@ -146,8 +149,10 @@ def test_closing_again_gives_the_remembered_hands(model):
     a, fa = closer.close(sdf, pre.params[:3], pre.grasp_type[:3])
     b, fb = closer.close(sdf, pre.params[::-1], pre.grasp_type[::-1])  # three remembered, the rest new, reversed
     fresh, ff = Closer(model).close(sdf, pre.params[::-1], pre.grasp_type[::-1])
-    assert np.array_equal(b, fresh) and all(np.array_equal(fb[k], ff[k]) for k in ff)
-    assert np.array_equal(b[::-1][:3], a) and np.array_equal(fb["touching"][::-1][:3], fa["touching"])
+    # equal to rounding: the skinning's GEMM may sum in an order that depends on how many hands a batch has
+    assert np.allclose(b, fresh, rtol=0, atol=1e-9) and np.array_equal(fb["touching"], ff["touching"])
+    assert np.allclose(fb["depth_mm"], ff["depth_mm"], rtol=0, atol=1e-6)
+    assert np.array_equal(b[::-1][:3], a) and np.array_equal(fb["touching"][::-1][:3], fa["touching"])  # recalled: the same bits
     assert not np.array_equal(a[:, 13:58], pre.params[:3, 13:58])  # the fingers did close
     other = SDFGrid.from_mesh(cyl.vertices * 1.1, cyl.faces, 64, 0.05, dtype=torch.float64)
     c, _ = closer.close(other, pre.params[:3], pre.grasp_type[:3])

@@ -19,3 +19,20 @@ def test_dense_mesh_sdf_matches_the_exact_one(monkeypatch):
     assert np.abs(dense - exact)[near].max() <= edge / 2  # near the surface: at most half an edge
     assert np.abs(dense - exact).max() < 0.005  # farther: the coarse sample's spacing
     assert (np.sign(dense) == np.sign(exact))[np.abs(exact) > 1e-4].all()  # the same inside and outside
+
+
+def test_banded_sdf_is_exact_near_the_surface_and_a_lower_bound_beyond():
+    """``band_m``: the grid nodes within the band of a mug-like solid (a box with a handle) are open3d's exact signed
+    distance; the others keep their sign and never read farther from the surface than they are."""
+    m = trimesh.util.concatenate([trimesh.creation.box([0.08, 0.06, 0.1]),
+                                  trimesh.creation.box([0.02, 0.02, 0.06], trimesh.transformations.translation_matrix([0.05, 0, 0]))])
+    m = trimesh.boolean.union([trimesh.creation.box([0.08, 0.06, 0.1]),
+                               trimesh.creation.box([0.03, 0.02, 0.06], trimesh.transformations.translation_matrix([0.05, 0, 0]))], engine="manifold")
+    exact = geometry.SDFGrid.from_mesh(m.vertices, m.faces, resolution=40, margin=0.05).values.numpy()
+    banded = geometry.SDFGrid.from_mesh(m.vertices, m.faces, resolution=40, margin=0.05, band_m=0.01).values.numpy()
+    near = np.abs(exact) < 0.01
+    assert 0.05 < near.mean() < 0.5
+    assert np.abs(banded - exact)[near].max() < 1e-6
+    assert (np.sign(banded) == np.sign(exact))[np.abs(exact) > 1e-4].all()
+    assert (np.abs(banded) <= np.abs(exact) + 1e-6).all() and (np.abs(banded) >= 0.01 - 1e-6)[~near].all()
+    assert (np.abs(banded) < np.abs(exact) - 1e-3).any()  # beyond the band it is a bound, not the distance

@@ -122,6 +122,17 @@ class HandModel(torch.nn.Module):
             self._blend_left_cache = cached
         return cached
 
+    def _blend_left_rows(self, ids: torch.Tensor) -> torch.Tensor:
+        """Rows ``ids`` of ``_blend_left`` (the last subset asked for is kept: optimisers and the closing ask for the
+        same vertices at every step)."""
+        key = (ids.numel(), hash(ids.numpy().tobytes()) if ids.device.type == "cpu" else ids.data_ptr())
+        cached = getattr(self, "_blend_rows_cache", None)
+        left = self._blend_left()
+        if cached is None or cached[0] != key or cached[1].dtype != left.dtype or cached[1].device != left.device:
+            cached = (key, left[ids].contiguous())
+            self._blend_rows_cache = cached
+        return cached[1]
+
     # ------------------------------------------------------------------------------------------------------------
     @classmethod
     def from_mano(cls, path, side: Side | None = None, use_pca: bool = False, num_pca_comps: int = 6, flat_hand_mean: bool = True,
@@ -187,6 +198,8 @@ class HandModel(torch.nn.Module):
             ids = torch.cat([torch.as_tensor(vertex_ids, dtype=torch.long), self.tips])
             if shared_shape and self.posedirs is None:
                 sub = lbs.skin_shared_rest(v_shaped[0, ids], self.weights[ids], R, t) + transl[:, None]
+            elif self.posedirs is None:  # a shape per hand: the one-GEMM path on the rows of the subset
+                sub = lbs.skin_blended_shapes(self._blend_left_rows(ids), betas, R, t) + transl[:, None]
             else:
                 sub = lbs.skin_vertices(v_shaped.expand(B, V, 3)[:, ids], self.weights[ids], R, t) + transl[:, None]
             joints = joints + transl[:, None]

@@ -48,8 +48,13 @@ class SampleConfig:
     refine_open: float = 0.15
     #: The refinement's squeeze, mm.
     squeeze_mm: float = 1.0
-    #: The closing's fast steps for fingers clear of the object (``CloseConfig.fast_factor``; 1: every step small).
-    close_fast: int = 4
+    #: The closing's fast steps for fingers clear of the object, at most (``CloseConfig.fast_factor``; 1: every step
+    #: small).
+    close_fast: int = 16
+    #: Graded fast steps and a traced approach (``CloseConfig.graded``): a finger clear by c mm takes c / 1.5 steps
+    #: at once (at most ``close_fast``), the approach moves by the hand's clearance. False: 4 steps at once past
+    #: 6 mm (with ``close_fast=4``), the approach in 2 mm steps, as the synthesizer closes.
+    close_graded: bool = True
     #: Refined draws per wanted grasp: the grasps kept are those whose thumb and most links touch the object, then
     #: those of the lowest ``surround + rank_effort_weight * ln(effort)`` (``rank_refined``); 1: no ranking.
     rank_oversample: int = 4
@@ -69,6 +74,11 @@ class SampleConfig:
     temperature: float = 1.0
     #: SDF grid resolution of the refinement.
     sdf_resolution: int = 64
+    #: The SDF grid is exact within this distance of the surface, metres, a lower bound beyond
+    #: (``SDFGrid.from_mesh``'s ``band_m``; None: exact everywhere). Every query of the refinement and the ranking
+    #: that decides anything lies within 2 cm (its fast-step threshold, contact, the contacts' normals), so at the
+    #: fixed closing the grasps are those of an exact grid; the grid takes a quarter of the time.
+    sdf_band_m: float | None = 0.02
     #: Surface points of the object (the models were trained on 1024).
     points: int = 1024
     #: Seed of the point sampling and of the draws.
@@ -108,15 +118,22 @@ def get_model(spec: str):
     return _MODELS[path]
 
 
+def object_sdf(mesh, cfg: SampleConfig, dtype=torch.float32):
+    """The object's signed-distance grid (``SDFGrid``, metres) for the refinement and the ranking: ``sdf_resolution``
+    nodes a side over the bounding box plus 5 cm, exact within ``sdf_band_m`` of the surface."""
+    from graspkit.synth.geometry import SDFGrid
+
+    return SDFGrid.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), cfg.sdf_resolution, 0.05, dtype=dtype, band_m=cfg.sdf_band_m)
+
+
 def refine_grasps(mesh, params: np.ndarray, model, cfg: SampleConfig, sdf=None) -> tuple[np.ndarray, dict]:
     """Approach and closing from the learned hands (see the module docstring); params (K, 61) -> (K, 61), facts."""
     from graspkit.synth.close import CloseConfig, Closer
-    from graspkit.synth.geometry import SDFGrid
 
     if sdf is None:
-        sdf = SDFGrid.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), cfg.sdf_resolution, 0.05, dtype=model.v_template.dtype)
+        sdf = object_sdf(mesh, cfg, model.v_template.dtype)
     closer = Closer(model, CloseConfig(open_fraction=cfg.refine_open, open_fraction_power=cfg.refine_open, squeeze_mm=cfg.squeeze_mm,
-                                       fast_factor=cfg.close_fast))
+                                       fast_factor=cfg.close_fast, fast_clearance_mm=1.5 * cfg.close_fast, graded=cfg.close_graded))
     # thumb opening 0: the thumb's CMC bend is scaled like every other joint's, no extra swing
     return closer.close(sdf, params, ["precision"] * len(params), np.zeros(len(params)))
 
@@ -132,10 +149,9 @@ def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig,
     (1.49; all 3.39)."""
     from graspkit.hand.asset import FINGER_JOINTS
     from graspkit.synth.close import Closer
-    from graspkit.synth.geometry import SDFGrid
 
     if sdf is None:
-        sdf = SDFGrid.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), cfg.sdf_resolution, 0.05, dtype=hand.v_template.dtype)
+        sdf = object_sdf(mesh, cfg, hand.v_template.dtype)
     touching = facts["touching"]
     opposed = touching[:, list(FINGER_JOINTS["thumb"])].any(1) & (touching.sum(1) >= 3)
     closer = Closer(hand)
@@ -231,12 +247,10 @@ def grasp_scores(mesh, params: np.ndarray, cfg: SampleConfig, sdf=None) -> dict[
     its opposition key). For ``benchmarks/hold_predictors.py``, which measures how well each predicts the hold test."""
     from graspkit.hand import HandModel
     from graspkit.synth.close import Closer
-    from graspkit.synth.geometry import SDFGrid
 
     hand = HandModel(dtype=torch.float32)
-    v = np.asarray(mesh.vertices, dtype=np.float64)
     if sdf is None:
-        sdf = SDFGrid.from_mesh(v, np.asarray(mesh.faces), cfg.sdf_resolution, 0.05, dtype=hand.v_template.dtype)
+        sdf = object_sdf(mesh, cfg, hand.v_template.dtype)
     closer = Closer(hand)
     p = torch.as_tensor(np.asarray(params), dtype=torch.float32)
     with torch.no_grad():
@@ -288,9 +302,8 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> Sampl
     t2 = time.perf_counter()
     sdf = None
     if cfg.refine:
-        from graspkit.synth.geometry import SDFGrid
 
-        sdf = SDFGrid.from_mesh(v, np.asarray(mesh.faces), cfg.sdf_resolution, 0.05, dtype=hand.v_template.dtype)
+        sdf = object_sdf(mesh, cfg, hand.v_template.dtype)
         params, facts = refine_grasps(mesh, params, hand, cfg, sdf)
     t_refine = time.perf_counter() - t2
     keep = np.arange(len(params))

@@ -92,6 +92,13 @@ class CloseConfig:
     #: the steps.
     fast_factor: int = 4
     fast_clearance_mm: float = 6.0
+    #: Graded steps (the learned sampler's refinement): a joint clear by ``c`` mm takes
+    #: ``clamp(floor(c * fast_factor / fast_clearance_mm), 1, fast_factor)`` steps at once (the same bound: a
+    #: fingertip moves less than its clearance), and the approach moves by the hand's clearance when it is more
+    #: than a step (the SDF is 1-Lipschitz: no point can enter the object), backs off by the deepest point's depth
+    #: (no point leaves it faster). False: the fixed rule above, with which ``data/grasps`` was synthesized (its
+    #: recipe reproduces it).
+    graded: bool = False
     #: A link stops closing once its deepest point is this far inside the object, mm (the squeeze).
     squeeze_mm: float = 1.0
     #: Hand vertices used (every k-th vertex of each link).
@@ -191,7 +198,8 @@ class Closer:
 
         Hands already closed on the same ``sdf`` object are not closed again (the roll choice closes every roll, and
         synthesis then closes the chosen ones: measured, the second pass was a fifth of a training object's time).
-        Each hand's closing depends on that hand alone, so a remembered result is the one a new pass would give."""
+        Each hand's closing depends on that hand alone, so a remembered result is the one a new pass would give (to
+        rounding: the skinning's matrix product may sum in an order that depends on the batch's size)."""
         params = np.asarray(params, dtype=np.float64).reshape(-1, 61)
         types = list(types)
         th = self.thumb_openings(thumb_open, len(params))
@@ -234,21 +242,33 @@ class Closer:
         todo = torch.arange(B)
         for _ in range(int(cfg.approach_max_m / cfg.approach_step_m)):
             depth, _ = self.link_depth(sdf, pose0[todo], go[todo], tr[todo] - back[todo, None] * approach[todo], betas[todo])
-            inside = depth.max(1).values > 0.0
+            deepest = depth.max(1).values  # (b,) mm
+            inside = deepest > 0.0
             if not inside.any():
                 break
-            todo = todo[inside]
-            back[todo] += 2 * cfg.approach_step_m
+            todo, deepest = todo[inside], deepest[inside]
+            step = torch.full_like(deepest, 2 * cfg.approach_step_m)
+            if cfg.graded:  # a point at depth D is inside until the hand has moved at least D
+                step = torch.maximum(step, deepest / 1000.0)
+            back[todo] += step
         tr = tr - back[:, None] * approach
         travelled = -back
         todo = torch.arange(B)
+        clear = torch.zeros(B, dtype=dt)  # metres the hand can move in without any point entering (graded)
+        moved = torch.zeros(B, dtype=dt)  # metres moved in, at most approach_max_m
         for _ in range(int(cfg.approach_max_m / cfg.approach_step_m)):
-            trial = tr[todo] + cfg.approach_step_m * approach[todo]
+            step = torch.full((len(todo),), cfg.approach_step_m, dtype=dt)
+            if cfg.graded:
+                step = torch.maximum(step, clear[todo] - cfg.approach_step_m)
+            trial = tr[todo] + step[:, None] * approach[todo]
             depth, _ = self.link_depth(sdf, pose0[todo], go[todo], trial, betas[todo])
             ok = depth.max(1).values <= 0.0
-            todo = todo[ok]
+            clear[todo] = -depth.max(1).values / 1000.0
+            todo, step = todo[ok], step[ok]
             tr[todo] = trial[ok]
-            travelled[todo] += cfg.approach_step_m
+            travelled[todo] += step
+            moved[todo] += step
+            todo = todo[moved[todo] < cfg.approach_max_m - 1e-9]
             if not len(todo):
                 break
         # closing: each joint's bend moves from the pre-shape to its limit
@@ -263,7 +283,10 @@ class Closer:
             depth, _ = self.link_depth(sdf, self._angles_to_pose(a), go[todo], tr[todo], betas[todo])
             if cfg.fast_factor > 1:
                 nearest = torch.where(self.stop_links[None], depth[:, None, :], torch.tensor(-float("inf"), dtype=dt)).max(-1).values  # (b, 15)
-                scale[todo] = torch.where(nearest < -cfg.fast_clearance_mm, float(cfg.fast_factor), 1.0).to(dt)
+                if cfg.graded:
+                    scale[todo] = torch.floor(-nearest * cfg.fast_factor / cfg.fast_clearance_mm).clamp(1, cfg.fast_factor).to(dt)
+                else:
+                    scale[todo] = torch.where(nearest < -cfg.fast_clearance_mm, float(cfg.fast_factor), 1.0).to(dt)
             ang[todo] = a
             pressing = depth > cfg.squeeze_mm  # (b, 16) links pressed in by the squeeze
             stop = (pressing[:, None, :] & self.stop_links[None]).any(-1)  # (b, 15)

@@ -42,6 +42,27 @@ def _dense_distance(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray,
     return dist
 
 
+def _banded_distance(solid, axes: list[np.ndarray], band_m: float, stride: int = 3) -> np.ndarray:
+    """(R, R, R) unsigned distance (metres) over the grid of ``axes`` (three (R,) coordinate arrays): exact (open3d's
+    closest point) wherever the distance is below ``band_m``, a lower bound elsewhere. The exact distance is taken on
+    every ``stride``-th node (and the last) first; a node's distance is at least its nearest such node's minus their
+    separation (a distance function is 1-Lipschitz), and only nodes whose bound is below ``band_m`` get their own
+    query. Why: far from the surface open3d's query is slowest and the grid has most of its nodes; measured on a
+    64^3 grid, 1.27 -> 0.17 s on the YCB banana, 0.42 -> 0.10 s on the sample mug, with every node within
+    ``band_m`` exact."""
+    res = len(axes[0])
+    coarse = np.unique(np.r_[np.arange(0, res, stride), res - 1])
+    nodes = np.stack(np.meshgrid(*[a[coarse] for a in axes], indexing="ij"), axis=-1)  # (C, C, C, 3)
+    d_coarse = solid.distance(nodes.reshape(-1, 3)).reshape(nodes.shape[:3])
+    nearest = np.abs(np.arange(res)[:, None] - coarse[None, :]).argmin(1)  # (R,) the closest coarse index per axis
+    ix = np.ix_(nearest, nearest, nearest)
+    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)  # (R, R, R, 3)
+    dist = d_coarse[ix] - np.linalg.norm(pts - nodes[ix], axis=-1)
+    near = dist < band_m
+    dist[near] = solid.distance(pts[near])
+    return dist
+
+
 @dataclass
 class SDFGrid:
     """Signed distance (metres, negative inside) sampled on a regular grid.
@@ -55,8 +76,14 @@ class SDFGrid:
     hi: torch.Tensor
 
     @classmethod
-    def from_mesh(cls, vertices: np.ndarray, faces: np.ndarray, resolution: int = 64, margin: float = 0.04, dtype=torch.float32) -> "SDFGrid":
+    def from_mesh(cls, vertices: np.ndarray, faces: np.ndarray, resolution: int = 64, margin: float = 0.04, dtype=torch.float32,
+                  band_m: float | None = None) -> "SDFGrid":
         """Grid over the bounding box plus ``margin`` (open3d RaycastingScene signed distance; the mesh must be closed).
+
+        ``band_m``: exact only within that distance of the surface, a lower bound of the magnitude beyond
+        (``_banded_distance``; the learned sampler's refinement, which moves by clearances and stops on contact, so
+        a smaller far value only makes it step more carefully). None: exact everywhere (the synthesizer's, whose
+        dataset recipe reproduces with it).
 
         A mesh of more than ``DENSE_FACES`` faces (a raw scan) gets its distances from ``_dense_distance`` and its
         signs from open3d's ray-parity occupancy: open3d's closest-point query slows down on dense meshes away from
@@ -71,6 +98,9 @@ class SDFGrid:
         if len(faces) > DENSE_FACES:
             sd = np.where(solid.inside(pts), -1.0, 1.0) * _dense_distance(np.asarray(vertices, dtype=np.float64), np.asarray(faces), pts)
             sd = sd.reshape(resolution, resolution, resolution)
+        elif band_m is not None:
+            sign = np.where(solid.inside(pts), -1.0, 1.0).reshape(resolution, resolution, resolution)
+            sd = sign * _banded_distance(solid, axes, band_m)
         else:
             sd = solid.signed_distance(pts).reshape(resolution, resolution, resolution)
         return cls(torch.as_tensor(sd, dtype=dtype), torch.as_tensor(lo, dtype=dtype), torch.as_tensor(hi, dtype=dtype))
