@@ -485,7 +485,7 @@ def predict_deformation(model: DeformNet, vertices: np.ndarray, faces: np.ndarra
     inp = vertex_features(vertices, faces, hand_v, hand_f, model.cfg, geometry)
     t1 = time.perf_counter()
     model.eval()
-    with torch.no_grad():
+    with torch.inference_mode():
         disp = model(DeformBatch.collate([inp])).double().numpy()
     t2 = time.perf_counter()
     x = inp.vertices + disp

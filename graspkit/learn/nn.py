@@ -212,12 +212,17 @@ class PointTransformerLayer(nn.Module):
         theta = torch.acos(cos.clamp(-1.0 + 1e-6, 1.0 - 1e-6))
         return torch.stack([r, theta], dim=-1)
 
-    def forward(self, feat: torch.Tensor, pos: torch.Tensor, normal: torch.Tensor, knn: torch.Tensor) -> torch.Tensor:
+    def pe_inputs(self, pos: torch.Tensor, normal: torch.Tensor, knn: torch.Tensor) -> torch.Tensor:
+        """(P, K, 2 or 3) the position encoding MLP's input (distances in cm): the same for every layer of a level,
+        so ``MeshUFormer`` computes it once per level and kind."""
         if self.pe_kind == "normal":
             enc = self.encoding_inputs(pos, normal, knn)
-            e = self.pe(torch.stack([enc[..., 0] * self.pe_scale, enc[..., 1]], dim=-1))  # (P, K, C)
-        else:
-            e = self.pe((pos[knn] - pos[:, None]) * self.pe_scale)
+            return torch.stack([enc[..., 0] * self.pe_scale, enc[..., 1]], dim=-1)
+        return (pos[knn] - pos[:, None]) * self.pe_scale
+
+    def forward(self, feat: torch.Tensor, pos: torch.Tensor, normal: torch.Tensor, knn: torch.Tensor, pe_in: torch.Tensor | None = None) -> torch.Tensor:
+        """``pe_in``: ``pe_inputs(pos, normal, knn)`` when the caller has it."""
+        e = self.pe(self.pe_inputs(pos, normal, knn) if pe_in is None else pe_in)  # (P, K, C)
         q, k, v = self.q(feat), self.k(feat)[knn], self.v(feat)[knn]  # (P, C), (P, K, C), (P, K, C)
         # q . (k + e) and sum_j a_j (v + e)_j as batched matrix products (half the time of the elementwise form on a CPU)
         a = torch.softmax(torch.bmm(k + e, q[:, :, None]).squeeze(-1) / math.sqrt(q.shape[-1]), dim=1)  # (P, K)
@@ -297,9 +302,17 @@ class MeshUFormer(nn.Module):
         """``level_feat``: with c_level, [(P_l, c_level) for l = 1 .. L-1], the per-level inputs."""
         x = self.inp(feat)
         skips = []
+        pe_in: dict = {}  # (level, kind, scale) -> the position encoding's input, shared by the level's layers
+
+        def run(layer, x, lv):
+            key = (lv, layer.pe_kind, layer.pe_scale)
+            if key not in pe_in:
+                pe_in[key] = layer.pe_inputs(hier.pos[lv], hier.normal[lv], hier.knn[lv])
+            return layer(x, hier.pos[lv], hier.normal[lv], hier.knn[lv], pe_in[key])
+
         for lv, layers in enumerate(self.enc):
             for layer in layers:
-                x = layer(x, hier.pos[lv], hier.normal[lv], hier.knn[lv])
+                x = run(layer, x, lv)
             skips.append(x)
             if lv < len(self.down):
                 x = self.down[lv](scatter_mean(x, hier.assign[lv], hier.sizes[lv + 1]))
@@ -314,7 +327,7 @@ class MeshUFormer(nn.Module):
         for lv in range(len(self.enc) - 2, -1, -1):
             x = gather(self.up[lv](x), hier.assign[lv]) + skips[lv]
             for layer in self.dec[lv]:
-                x = layer(x, hier.pos[lv], hier.normal[lv], hier.knn[lv])
+                x = run(layer, x, lv)
         return x, g
 
 
