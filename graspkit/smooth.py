@@ -61,13 +61,14 @@ def uniform_laplacian(mesh: "trimesh.Trimesh"):
     return trimesh.smoothing.laplacian_calculation(mesh, equal_weight=True)
 
 
-def laplacian_objective(mesh: "trimesh.Trimesh", vertices: np.ndarray | None = None) -> float:
-    """Mean over vertices of || x_i - mean_{j in N(i)} x_j || (metres).
+def laplacian_objective(mesh: "trimesh.Trimesh", vertices: np.ndarray | None = None, lap=None) -> float:
+    """Mean over vertices of || x_i - mean_{j in N(i)} x_j || (metres); ``lap``: ``uniform_laplacian(mesh)`` when the
+    caller has it.
 
     The uniform-weight Laplacian smoothing loss of PyTorch3D (``mesh_laplacian_smoothing(method="uniform")``).
     """
     x = np.asarray(mesh.vertices if vertices is None else vertices, dtype=np.float64)
-    lap = uniform_laplacian(mesh)
+    lap = uniform_laplacian(mesh) if lap is None else lap
     return float(np.linalg.norm(lap @ x - x, axis=1).mean())
 
 
@@ -93,8 +94,9 @@ def displaced_mask(rest: np.ndarray, deformed: np.ndarray, threshold: float = 1e
     return grow_mask(mask, mesh, rings) if mesh is not None and rings > 0 else mask
 
 
-def taubin_smooth(mesh: "trimesh.Trimesh", config: TaubinConfig | None = None, mask: np.ndarray | None = None) -> SmoothResult:
-    """Taubin-smooth a mesh, moving only the vertices in ``mask`` (all when None). The input is not modified."""
+def taubin_smooth(mesh: "trimesh.Trimesh", config: TaubinConfig | None = None, mask: np.ndarray | None = None, volumes: bool = True) -> SmoothResult:
+    """Taubin-smooth a mesh, moving only the vertices in ``mask`` (all when None). The input is not modified.
+    ``volumes``: measure the volume before and after (watertight meshes; None otherwise or when False)."""
     cfg = config or TaubinConfig()
     if not (0 < cfg.lamb < 1) or cfg.mu <= cfg.lamb or cfg.iterations < 0:
         raise InputError(f"Taubin needs 0 < lambda < 1 and mu > lambda (mu is the size of the negative step); got lambda={cfg.lamb}, mu={cfg.mu}")
@@ -105,14 +107,14 @@ def taubin_smooth(mesh: "trimesh.Trimesh", config: TaubinConfig | None = None, m
         raise InputError(f"mask has shape {m.shape}, expected ({n},)")
     lap = uniform_laplacian(mesh)
     w = m[:, None].astype(np.float64)
-    before = laplacian_objective(mesh, x)
+    before = laplacian_objective(mesh, x, lap)
     for _ in range(cfg.iterations):
         x = x + cfg.lamb * w * (lap @ x - x)
         x = x - cfg.mu * w * (lap @ x - x)
-    vol_b = float(mesh.volume) if mesh.is_watertight else None
+    vol_b = float(mesh.volume) if volumes and mesh.is_watertight else None
     vol_a = None
     if vol_b is not None:
         import trimesh
 
         vol_a = float(trimesh.Trimesh(x, mesh.faces, process=False).volume)
-    return SmoothResult(x, before, laplacian_objective(mesh, x), vol_b, vol_a, int(m.sum()))
+    return SmoothResult(x, before, laplacian_objective(mesh, x, lap), vol_b, vol_a, int(m.sum()))

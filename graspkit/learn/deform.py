@@ -452,7 +452,8 @@ def push_out(vertices: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray, round
     x = np.array(vertices, dtype=np.float64)
     moved = 0
     for _ in range(rounds):
-        inside = np.flatnonzero(hand.signed_distance(x) < -PUSH_TOL_M)
+        inside = np.flatnonzero(hand.inside(x))  # ray parity first (a tenth of the cost), distances for those only
+        inside = inside[hand.signed_distance(x[inside]) < -PUSH_TOL_M] if len(inside) else inside
         if not len(inside):
             break
         x[inside] = hand.closest_points(x[inside])
@@ -500,7 +501,7 @@ def predict_deformation(model: DeformNet, vertices: np.ndarray, faces: np.ndarra
         # nearly every vertex)
         mesh = trimesh.Trimesh(x, inp.faces, process=False)
         rim = grow_mask(inp.constrained, mesh, SMOOTH_RINGS) & ~inp.constrained
-        x = np.asarray(taubin_smooth(mesh, mask=rim).vertices, dtype=np.float64)
+        x = np.asarray(taubin_smooth(mesh, mask=rim, volumes=False).vertices, dtype=np.float64)
     x, moved = push_out(x, hand_v, hand_f)
     c = inp.constrained
     res = float(np.linalg.norm(x[c] - inp.vertices[c] - inp.target_disp[c], axis=1).max() * 1000.0) if c.any() else 0.0
