@@ -328,11 +328,14 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> Sampl
     return SampleResult(grasps, {"load": t_load, "sample": t_sample, "refine": t_refine, "total": time.perf_counter() - t0}, info)
 
 
-def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: str | None = None, progress=None) -> tuple[SampleResult, dict]:
+def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: str | None = None, progress=None,
+                     rank_oversample: int = 8) -> tuple[SampleResult, dict]:
     """``sample_grasps`` in rounds (seeds seed, seed + 1, ...) keeping only grasps that hold in the ``strict``
     six-direction test (``graspkit.metrics.simulate.strict_test``), until ``cfg.n`` hold or ``max_rounds`` are
-    spent. Returns the result (at most n grasps, ``holds[strict]`` in its metrics) and counts {"rounds", "drawn",
-    "held"}."""
+    spent; a round's grasps are tested in the ranking's order and the testing stops once n have held. Each round
+    ranks ``rank_oversample`` refined draws per grasp (at least ``cfg.rank_oversample``): physics is the cost here,
+    and the best eighth holds more often than the best quarter (26 against 20 % on YCB, README). Returns the result
+    (at most n grasps, ``holds[strict]`` in its metrics) and counts {"rounds", "drawn", "held"}."""
     from dataclasses import replace
 
     from graspkit.cache import cache_dir as default_cache
@@ -346,16 +349,21 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
     faces = hand.faces.numpy()
     kept_p, kept_m, drawn, r, first = [], [], 0, 0, None
     while r < max_rounds and sum(len(p) for p in kept_p) < cfg.n:
-        res = sample_grasps(mesh, replace(cfg, seed=cfg.seed + r))
+        res = sample_grasps(mesh, replace(cfg, seed=cfg.seed + r, rank_oversample=max(cfg.rank_oversample, rank_oversample)))
         first = first or res
         g = res.grasps
         p = torch.as_tensor(g.params)
         with torch.no_grad():
             hv = hand.pose_grasps(p).vertices.numpy()
-        ok = np.array([strict_test(hv[i], faces, dec, stop_early=True).holds for i in range(len(g))], dtype=bool)
+        need = cfg.n - sum(len(q) for q in kept_p)
+        ok = np.zeros(len(g), dtype=bool)
+        for i in range(len(g)):  # best ranked first
+            ok[i] = strict_test(hv[i], faces, dec, stop_early=True).holds
+            drawn += 1
+            if ok.sum() >= need:
+                break
         kept_p.append(g.params[ok])
         kept_m.append({k: np.asarray(v)[ok] for k, v in g.metrics.items()})
-        drawn += len(g)
         r += 1
         if progress:
             progress(min(sum(len(q) for q in kept_p), cfg.n), cfg.n)
