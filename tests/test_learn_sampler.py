@@ -78,3 +78,18 @@ def test_cli_sample_defaults_to_the_learned_sampler(tmp_path):
     prov = json.loads((tmp_path / "mug.grasps.json.prov.json").read_text())
     assert len(gs) == 3 and prov["model"]["kind"] == "dvqvae2" and prov["model"]["card"]["command"].startswith("graspkit train grasp")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mug.grasps.json", "mug.grasps.json.prov.json", "summary.json"]
+
+
+def test_validate_keeps_only_grasps_that_hold_and_stops_testing_once_enough_held(mug, tmp_path):
+    """``sample_validated``: every grasp returned holds in the strict test (rerun here from the grasps alone), there
+    are exactly n of them, and no grasp is tested after the n-th held (``drawn`` counts the tests)."""
+    from graspkit.learn.sampler import sample_validated
+    from graspkit.metrics.simulate import ObjectDecomposition, strict_test
+
+    res, counts = sample_validated(mug, SampleConfig(n=2, seed=3), max_rounds=10, cache_dir=str(tmp_path))
+    # held is exactly n: the testing stopped at the n-th grasp that held (before, a round's every grasp was tested)
+    assert counts["held"] == 2 and len(res.grasps) == 2 and (res.grasps.metrics["holds[strict]"] == 1).all()
+    assert counts["drawn"] >= 2 and counts["rounds"] >= 1
+    dec = ObjectDecomposition(np.asarray(mug.vertices), np.asarray(mug.faces), str(tmp_path))
+    hv, faces = _hands(res.grasps.params)
+    assert all(strict_test(v, faces, dec, stop_early=True).holds for v in hv)
