@@ -172,16 +172,18 @@ def acquire_output_lock(outputs: Sequence[Path], run: str = "") -> str | None:
         try:
             fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
         except FileExistsError:
-            try:
-                pid, tag, held_by = (lock.read_text().split() + ["0", here, ""])[:3]
-                pid = int(pid)
+            try:  # "PID HOSTTAG RUN"; an older graspkit wrote "PID" alone, on this machine
+                fields = lock.read_text().split()
+                pid = int(fields[0]) if fields else 0
             except (OSError, ValueError):
-                pid, tag, held_by = 0, here, ""
-            same_run = bool(run) and held_by == run
-            if not same_run and pid and tag != here:
-                return f"pid {pid} on another machine (host tag {tag}; if that run is gone, delete {lock})"
-            if not same_run and pid and pid != os.getpid() and _pid_alive(pid):
-                return f"pid {pid}"
+                fields, pid = [], 0
+            tag = fields[1] if len(fields) > 1 else here
+            same_run = bool(run) and len(fields) > 2 and fields[2] == run
+            if pid and not same_run:
+                if tag != here:
+                    return f"pid {pid} on another machine (host tag {tag}; if that run is gone, delete {lock})"
+                if pid != os.getpid() and _pid_alive(pid):
+                    return f"pid {pid}"
             try:
                 lock.unlink()
             except FileNotFoundError:

@@ -141,6 +141,12 @@ def test_a_shared_folder_keeps_other_machines_temporaries_and_honours_their_lock
     lock.write_text(f"{dead} {host_tag()}")  # this machine, dead: taken over without a run id
     assert acquire_output_lock(outs) is None
     release_output_lock(outs)
+    lock.write_text(dead)  # an older graspkit's lock (the pid alone, this machine), dead: taken over
+    assert acquire_output_lock(outs) is None
+    release_output_lock(outs)
+    lock.write_text(str(os.getppid()))  # an older graspkit's lock, alive: honoured as this machine's
+    assert acquire_output_lock(outs) == f"pid {os.getppid()}"
+    release_output_lock(outs)
     lock.write_text(f"{os.getppid()} {host_tag()}")  # this machine, alive
     assert acquire_output_lock(outs) == f"pid {os.getppid()}"
 

@@ -302,7 +302,6 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> Sampl
     t2 = time.perf_counter()
     sdf = None
     if cfg.refine:
-
         sdf = object_sdf(mesh, cfg, hand.v_template.dtype)
         params, facts = refine_grasps(mesh, params, hand, cfg, sdf)
     t_refine = time.perf_counter() - t2

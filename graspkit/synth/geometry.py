@@ -42,8 +42,9 @@ def _dense_distance(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray,
     return dist
 
 
-def _banded_distance(solid, axes: list[np.ndarray], band_m: float, stride: int = 3) -> np.ndarray:
-    """(R, R, R) unsigned distance (metres) over the grid of ``axes`` (three (R,) coordinate arrays): exact (open3d's
+def _banded_distance(solid, axes: list[np.ndarray], pts: np.ndarray, band_m: float, stride: int = 3) -> np.ndarray:
+    """(R, R, R) unsigned distance (metres) over the grid ``pts`` (R, R, R, 3) of ``axes`` (three (R,) coordinate
+    arrays): exact (open3d's
     closest point) wherever the distance is below ``band_m``, a lower bound elsewhere. The exact distance is taken on
     every ``stride``-th node (and the last) first; a node's distance is at least its nearest such node's minus their
     separation (a distance function is 1-Lipschitz), and only nodes whose bound is below ``band_m`` get their own
@@ -56,7 +57,6 @@ def _banded_distance(solid, axes: list[np.ndarray], band_m: float, stride: int =
     d_coarse = solid.distance(nodes.reshape(-1, 3)).reshape(nodes.shape[:3])
     nearest = np.abs(np.arange(res)[:, None] - coarse[None, :]).argmin(1)  # (R,) the closest coarse index per axis
     ix = np.ix_(nearest, nearest, nearest)
-    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)  # (R, R, R, 3)
     dist = d_coarse[ix] - np.linalg.norm(pts - nodes[ix], axis=-1)
     near = dist < band_m
     dist[near] = solid.distance(pts[near])
@@ -100,7 +100,7 @@ class SDFGrid:
             sd = sd.reshape(resolution, resolution, resolution)
         elif band_m is not None:
             sign = np.where(solid.inside(pts), -1.0, 1.0).reshape(resolution, resolution, resolution)
-            sd = sign * _banded_distance(solid, axes, band_m)
+            sd = sign * _banded_distance(solid, axes, pts.reshape(resolution, resolution, resolution, 3), band_m)
         else:
             sd = solid.signed_distance(pts).reshape(resolution, resolution, resolution)
         return cls(torch.as_tensor(sd, dtype=dtype), torch.as_tensor(lo, dtype=dtype), torch.as_tensor(hi, dtype=dtype))
