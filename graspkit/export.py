@@ -157,6 +157,10 @@ def _usd_rig(stage, path: str, rig: "HandRig", color: tuple[float, float, float]
     root.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*posed.min(0).tolist()), Gf.Vec3f(*posed.max(0).tolist())]))
 
 
+#: The modification time stamped into a .usdz (2000-01-01 UTC: valid DOS time in every time zone).
+_USDZ_EPOCH = 946684800
+
+
 def export_usd(scene: ExportScene, path: str | os.PathLike) -> Path:
     """Write a USD stage (.usda text, .usdc binary or .usdz package) atomically."""
     from graspkit._deps import import_pxr
@@ -197,6 +201,10 @@ def export_usd(scene: ExportScene, path: str | os.PathLike) -> Path:
             vset.SetVariantSelection(scene.names()[0])
         stage.GetRootLayer().Save()
         if suffix == ".usdz":
+            # the package's zip header carries the layer file's modification time (USD's zip writer reads it): a fixed
+            # one (SOURCE_DATE_EPOCH when set, the reproducible-builds convention) keeps two exports byte-identical
+            stamp = int(os.environ.get("SOURCE_DATE_EPOCH", _USDZ_EPOCH))
+            os.utime(layer_path, (stamp, stamp))
             if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(tmp)):
                 raise ExportError(f"{path}: USD could not package the .usdz")
             layer_path.unlink()

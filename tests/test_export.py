@@ -52,6 +52,12 @@ def test_usdz_names_its_layer_after_the_output_and_is_reproducible(tmp_path):
     assert a == b
     with zipfile.ZipFile(tmp_path / "a" / "scene.usdz") as z:
         assert z.namelist() == ["scene.usdc"]
+        # the zip header's time is fixed, not the export's (two exports a second apart once differed in CI)
+        import time
+
+        from graspkit.export import _USDZ_EPOCH
+
+        assert z.infolist()[0].date_time == time.localtime(_USDZ_EPOCH)[:6]
 
 
 def test_glb_read_back_with_trimesh_y_up(tmp_path):
