@@ -1,7 +1,7 @@
 """softshapes
 ==========
 
-Plush-like closed surfaces: a smooth union of ellipsoids and capsules, meshed from its signed distance by manifold3d's
+Plush-like closed surfaces: a smooth union of ellipsoids, capsules and rounded boxes, meshed from its signed distance by manifold3d's
 ``Manifold.level_set`` (marching tetrahedra on a body-centred grid: always closed and manifold, near-uniform
 triangles). A smooth union, not a boolean one, because (1) plush seams are rounded, and (2) a boolean union's creases
 carry slivers that any later smoothing folds into self-intersections, which a tetrahedralizer rejects.
@@ -21,7 +21,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Part:
-    """kind "ellipsoid" (centre a, radii r3) or "capsule" (segment a-b, radius r), metres."""
+    """kind "ellipsoid" (centre a, radii r3), "capsule" (segment a-b, radius r) or "box" (centre a, half-extents r3,
+    edges rounded by r), metres."""
 
     kind: str
     a: tuple
@@ -45,6 +46,11 @@ def capsule(a, b, r: float) -> Part:
     return Part("capsule", tuple(map(float, a)), tuple(map(float, b)), float(r))
 
 
+def box(centre, half_extents, rounding: float) -> Part:
+    """An axis-aligned box with edges and corners rounded by ``rounding`` (at most its smallest half-extent)."""
+    return Part("box", tuple(map(float, centre)), r=float(min(rounding, min(half_extents))), r3=tuple(map(float, half_extents)))
+
+
 def _sdf_fn(parts: list[Part], blend: float):
     """A python callable (x, y, z) -> signed distance, negative inside (manifold3d wants positive inside: negate)."""
     prims = []
@@ -54,6 +60,8 @@ def _sdf_fn(parts: list[Part], blend: float):
         elif p.kind == "capsule":
             ba = tuple(p.b[i] - p.a[i] for i in range(3))
             prims.append((1, p.a, ba, (p.r, max(sum(c * c for c in ba), 1e-18))))
+        elif p.kind == "box":
+            prims.append((2, p.a, tuple(h - p.r for h in p.r3), p.r))
         else:
             raise ValueError(f"unknown part kind {p.kind!r}")
     k = max(blend, 1e-9)
@@ -67,10 +75,13 @@ def _sdf_fn(parts: list[Part], blend: float):
                 k0 = math.sqrt(px * px + py * py + pz * pz)
                 k1 = math.sqrt(px * px / s[0] ** 2 + py * py / s[1] ** 2 + pz * pz / s[2] ** 2)
                 di = k0 * (k0 - 1.0) / k1 if k1 > 0 else -min(s)
-            else:
+            elif kind == 1:
                 qx, qy, qz = x - a[0], y - a[1], z - a[2]
                 h = min(1.0, max(0.0, (qx * s[0] + qy * s[1] + qz * s[2]) / extra[1]))
                 di = math.sqrt((qx - s[0] * h) ** 2 + (qy - s[1] * h) ** 2 + (qz - s[2] * h) ** 2) - extra[0]
+            else:  # rounded box: exact distance (Quilez), the inner box's distance minus the rounding
+                qx, qy, qz = abs(x - a[0]) - s[0], abs(y - a[1]) - s[1], abs(z - a[2]) - s[2]
+                di = (math.sqrt(max(qx, 0.0) ** 2 + max(qy, 0.0) ** 2 + max(qz, 0.0) ** 2) + min(max(qx, qy, qz), 0.0)) - extra
             if d is None:
                 d = di
             else:
@@ -84,7 +95,7 @@ def _sdf_fn(parts: list[Part], blend: float):
 def bounds(parts: list[Part], margin: float) -> list[float]:
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     for p in parts:
-        if p.kind == "ellipsoid":
+        if p.kind in ("ellipsoid", "box"):
             lo, hi = np.minimum(lo, np.subtract(p.a, p.r3)), np.maximum(hi, np.add(p.a, p.r3))
         else:
             for e in (p.a, p.b):

@@ -3,11 +3,36 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from conftest import run_cli
+from conftest import ROOT, run_cli
 
-from graspkit.deform.dataset import deformed_vertices, read_shards
-from graspkit.deform.objects import FAMILIES, build_soft_object, recipe_id, soft_recipes
+from graspkit.deform.dataset import DeformDatasetConfig, deformed_vertices, held_out, read_shards
+from graspkit.deform.objects import FAMILIES, FAMILIES_2, build_soft_object, recipe_id, soft_recipes
 from graspkit.metrics.penetration import Solid
+
+
+def test_library_1_is_the_committed_datasets_recipes():
+    # data/deform stores its recipes; library 1 must keep drawing exactly them (it predates the library field)
+    shards = read_shards(ROOT / "data" / "deform")
+    recipes = soft_recipes(42, seed=0, library=1)
+    assert len(shards) == 210
+    for sh in shards[::7]:
+        assert json.loads(str(sh["recipe"])) == recipes[int(sh["object_index"])]
+
+
+def test_library_2_adds_families_that_mesh_and_holds_back_one_whole():
+    a = soft_recipes(150, seed=0, library=2)
+    assert {r["family"] for r in a if "family" in r} == set(FAMILIES_2) and len({recipe_id(r) for r in a}) == 150
+    new = [next(r for r in a if r.get("family") == fam) for fam in FAMILIES_2[len(FAMILIES):]]
+    for r in new:
+        m = build_soft_object(r, edge_length=0.012)
+        assert m.is_watertight and m.is_winding_consistent and m.volume > 0 and m.body_count == 1, r
+        assert abs(m.bounds[0, 2]) < 1e-9 and 0.05 < m.extents.max() < 0.2, r
+    cfg = DeformDatasetConfig(n_objects=150)
+    held = set(held_out(cfg))
+    seals = {i for i, r in enumerate(a) if r.get("family") == "seal"}
+    assert seals <= held and len(held - seals) >= 13  # a whole family and every 11th object
+    others = {a[i].get("family", "pybullet") for i in held - seals}
+    assert len(others) >= 8  # from many families, not the same one every time
 
 
 def test_soft_recipes_are_reproducible_closed_and_varied():

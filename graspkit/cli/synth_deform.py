@@ -16,6 +16,7 @@ from graspkit.cli._batch import err_console, open_dataset_folder, ray_shards, us
 def command(
     out_dir: Annotated[Path, typer.Argument(help="Dataset folder (shards, dataset_card.json).", show_default=False)],
     n_objects: Annotated[int, typer.Option("--objects", help="Soft objects (procedural plush shapes; from 12 on, the last is pybullet's soccer ball).", min=1)] = 40,
+    library: Annotated[int, typer.Option("--library", help="Soft-object library: 2 (fifteen families, the seal family held back whole) or 1 (data/deform's ten).", min=1, max=2)] = 2,
     per_object: Annotated[int, typer.Option("--per-object", help="Presses per object.", min=1)] = 50,
     shard_size: Annotated[int, typer.Option("--shard-size", help="Pairs per shard (divides --per-object).", min=1)] = 10,
     seed: Annotated[int, typer.Option("--seed")] = 0,
@@ -35,8 +36,10 @@ def command(
     from graspkit.errors import GraspkitError
 
     wi, wn = worker_spec(worker)
+    # library 1 is data/deform's: its split was every 10th object and no family held back whole
+    split = {} if library == 2 else {"holdout_every": 10, "holdout_families": ()}
     cfg = DeformDatasetConfig(n_objects=n_objects, pairs_per_object=per_object, shard_size=shard_size, seed=seed,
-                              edge_length=edge_length)
+                              edge_length=edge_length, library=library, **split)
     try:
         validate(cfg)
     except GraspkitError as exc:

@@ -12,7 +12,8 @@ is written atomically when complete, so a killed run resumes at the missing shar
 ``--worker i/n`` runs the shards ``s % n == i``, so two processes share a run. Each shard stores the object's recipe,
 rest vertices and faces, and per pair the deformed vertices, the 61-D hand parameters, the grasp type, the material,
 the press depth and the solver's residual, minimum J and Newton steps. Objects whose index is ``n_objects - 1 - k *
-holdout_every`` are the held-back split (never trained on; ``eval-deform --dataset`` reads them).
+holdout_every``, and every object of a ``holdout_families`` family, are the held-back split (never trained on;
+``eval-deform --dataset`` reads them).
 """
 
 from __future__ import annotations
@@ -43,8 +44,11 @@ PRESS_TYPES = ("flat", "medium_wrap", "power_sphere", "large_diameter", "precisi
 class DeformDatasetConfig:
     """What the deformation dataset holds."""
 
-    #: Soft objects (recipes ``soft_recipes(n_objects, seed)``).
+    #: Soft objects (recipes ``soft_recipes(n_objects, seed, library)``).
     n_objects: int = 40
+    #: The soft-object library (graspkit.deform.objects.LIBRARIES): 2 has fifteen families; 1 is the ten of
+    #: ``data/deform`` (2026-12), whose stored config predates this field.
+    library: int = 2
     #: Presses per object.
     pairs_per_object: int = 50
     #: Pairs per shard (divides pairs_per_object).
@@ -67,8 +71,12 @@ class DeformDatasetConfig:
     pose_jitter: float = 0.08
     #: Newton steps of the FEM per solve.
     max_newton: int = 4
-    #: Every k-th object counted from the last is held back for evaluation.
-    holdout_every: int = 10
+    #: Every k-th object counted from the last is held back for evaluation (11 against library 2's 15 families, so
+    #: the held-back objects come from many families; data/deform used 10).
+    holdout_every: int = 11
+    #: Families held back whole (never trained on), to measure how the learned model does on a kind of object it
+    #: has never seen.
+    holdout_families: tuple = ("seal",)
     #: Placement attempts per pair before it is recorded as failed.
     attempts: int = 6
     #: A pair is turned down when an object vertex stays deeper than this inside the hand, or a contact target is
@@ -87,7 +95,15 @@ def shard_path(out_dir: Path, s: int) -> Path:
 
 
 def held_out(cfg: DeformDatasetConfig) -> list[int]:
-    return list(range(cfg.n_objects - 1, -1, -cfg.holdout_every))
+    """The held-back objects' indices, descending: every ``holdout_every``-th from the last, and every object of a
+    ``holdout_families`` family."""
+    from graspkit.deform.objects import soft_recipes
+
+    every = set(range(cfg.n_objects - 1, -1, -cfg.holdout_every))
+    fams = set(cfg.holdout_families)
+    if fams:
+        every |= {i for i, r in enumerate(soft_recipes(cfg.n_objects, cfg.seed, cfg.library)) if r.get("family") in fams}
+    return sorted(every, reverse=True)
 
 
 def validate(cfg: DeformDatasetConfig) -> None:
@@ -207,7 +223,7 @@ def _arrays(s: int, obj: int, recipe: dict, cfg: DeformDatasetConfig, ctx, pairs
     arrays = {
         "schema": np.array(SCHEMA), "schema_version": np.array(SCHEMA_VERSION), "shard": np.array(s),
         "object_index": np.array(obj), "recipe": np.array(json.dumps(recipe)), "recipe_id": np.array(recipe_id(recipe)),
-        "split": np.array("heldout" if obj in held_out(cfg) else "train"),
+        "split": np.array("heldout" if obj in set(held_out(cfg)) else "train"),
         "rest": v.astype(np.float64), "faces": (ctx.f if ctx is not None else np.zeros((0, 3))).astype(np.int32),
         "n_tets": np.array(len(ctx.tets.tets) if ctx is not None else 0),
         "failed": np.array(json.dumps(failed)), "rejected": np.array(json.dumps(rejected)), "config": np.array(json.dumps(asdict(cfg))),
@@ -230,7 +246,7 @@ def build_shard(s: int, cfg: DeformDatasetConfig, out_dir: Path, cache_dir: str 
     from graspkit.deform.objects import soft_recipes
     from graspkit.hand import load_hand_model
 
-    recipes = soft_recipes(cfg.n_objects, cfg.seed)
+    recipes = soft_recipes(cfg.n_objects, cfg.seed, cfg.library)
     p0 = s * cfg.shard_size
     obj = p0 // cfg.pairs_per_object
     cache = _ctx if _ctx is not None else {}
@@ -296,7 +312,8 @@ def write_card(out_dir: Path, cfg: DeformDatasetConfig) -> dict:
     secs = float(sum(sh["seconds"].sum() for sh in shards))
     card = {
         "schema": SCHEMA, "schema_version": SCHEMA_VERSION, "config": asdict(cfg),
-        "recipe": "graspkit.deform.objects.soft_recipes(n_objects, seed); pairs as in graspkit.deform.dataset",
+        "recipe": "graspkit.deform.objects.soft_recipes(n_objects, seed, library); pairs as in graspkit.deform.dataset",
+        "heldout_families": list(cfg.holdout_families),
         "solver": "Neo-Hookean FEM, projected Newton + AMG-PCG (graspkit.deform.fem), TetGen tets (graspkit[datagen])",
         "shards_done": len(shards), "shards_total": n_shards(cfg), "pairs": pairs, "failed_pairs": failed,
         "rejected_placements": rejected, "objects": len(objects),

@@ -1,10 +1,11 @@
 """objects
 =======
 
-The soft-object library of ``graspkit synth-deform``: plush-like closed shapes made as smooth unions of ellipsoids and
-capsules (graspkit.softshapes) in ten families (teddy, bunny, duck, blob, caterpillar, cushion, star, pear, bone,
-fish), and the soft soccer ball pybullet ships, re-meshed watertight (and smooth) from a signed
-distance whose sign is the generalized winding number (libigl), since the originals are not closed manifolds. Every
+The soft-object library of ``graspkit synth-deform``: plush-like closed shapes made as smooth unions of ellipsoids,
+capsules and rounded boxes (graspkit.softshapes) in ten families (teddy, bunny, duck, blob, caterpillar, cushion,
+star, pear, bone, fish; library 2 adds ball, fruit, seal and roundbox), and meshes pybullet ships (the soccer ball;
+library 2 also its random objects, softened), re-meshed watertight (and smooth) from a signed distance whose sign is
+the generalized winding number (libigl), since the originals are not closed manifolds. Every
 object is built from its recipe (a JSON-able dict), deterministically; a dataset stores recipes, not meshes. The YCB
 evaluation objects are never used.
 """
@@ -17,9 +18,18 @@ import math
 
 import numpy as np
 
-from graspkit.softshapes import Part, capsule, ellipsoid, soft_mesh
+from graspkit.softshapes import Part, box, capsule, ellipsoid, soft_mesh
 
+#: Library 1 (``data/deform`` of 2026-12): ten procedural families and pybullet's soccer ball.
 FAMILIES = ("teddy", "bunny", "duck", "blob", "caterpillar", "cushion", "star", "pear", "bone", "fish")
+#: Library 2 adds balls, fruit (apple, lemon, banana, plum), a new plush animal (seal), rounded boxes (pillows, dice,
+#: bricks, L-shaped blocks) and pybullet's random objects (``random_urdfs``: unions of boxes and cylinders) softened,
+#: i.e. re-meshed as their offset surface (every edge rounded by 3-6 % of the size).
+FAMILIES_2 = FAMILIES + ("ball", "fruit", "seal", "roundbox", "random")
+#: The recipe libraries ``soft_recipes`` draws from.
+LIBRARIES = {1: FAMILIES, 2: FAMILIES_2}
+#: pybullet_data's random objects (random_urdfs/NNN/NNN.obj, about 6-8 units across).
+N_PYBULLET_RANDOM = 1000
 #: pybullet_data meshes used as soft objects (file, longest side in metres before the random scale).
 #: (The duck, open and textured, and the teddy, a soup of convex hulls, do not remesh into a closed manifold surface
 #: this way, nor does the bunny reliably (its thin ears pinch at 6 mm edges); the procedural duck, teddy and bunny
@@ -102,18 +112,70 @@ def _family_parts(family: str, rng: np.random.Generator) -> list[Part]:
         return [ellipsoid((0, 0, 0), (L * 0.5, h * 0.45, h)),
                 capsule((-L * 0.45, 0, 0), (-L * 0.75, 0, h * 0.6), h * 0.22), capsule((-L * 0.45, 0, 0), (-L * 0.75, 0, -h * 0.6), h * 0.22),
                 ellipsoid((0, 0, h * 0.9), (L * 0.2, h * 0.12, h * 0.3))]  # dorsal fin
+    if family == "ball":
+        r = 0.5
+        k = int(rng.integers(3))
+        if k == 0:  # round
+            return [ellipsoid((0, 0, r), (r, r * _u(rng, 0.92, 1.0), r * _u(rng, 0.9, 1.0)))]
+        if k == 1:  # rugby / egg
+            return [ellipsoid((0, 0, 0.3), (r, r * _u(rng, 0.55, 0.7), r * _u(rng, 0.55, 0.7)))]
+        return [ellipsoid((0, 0, r), (r, r, r * _u(rng, 0.55, 0.75)))]  # squashed (a stress ball, a pouf)
+    if family == "fruit":
+        k = int(rng.integers(4))
+        if k == 0:  # apple: two overlapping spheroids, wider at the top
+            r = _u(rng, 0.42, 0.5)
+            return [ellipsoid((0, 0, r), (r, r, r * 0.85)), ellipsoid((0, 0, r * 1.35), (r * 0.9, r * 0.9, r * 0.55)),
+                    capsule((0, 0, r * 1.8), (0.02, 0, r * 2.05), 0.03)]  # stalk stub
+        if k == 1:  # lemon: a spheroid with two tips
+            r = _u(rng, 0.3, 0.38)
+            return [ellipsoid((0, 0, 0), (0.42, r, r)), capsule((0.38, 0, 0), (0.5, 0, 0), r * 0.25), capsule((-0.38, 0, 0), (-0.5, 0, 0), r * 0.25)]
+        if k == 2:  # banana: capsules along an arc
+            r, n, bend = _u(rng, 0.09, 0.12), 6, _u(rng, 0.5, 0.9)
+            pts = [(math.sin(bend * (i / (n - 1) - 0.5)) * 0.9, 0.0, (1 - math.cos(bend * (i / (n - 1) - 0.5))) * 0.9) for i in range(n)]
+            return [capsule(pts[i], pts[i + 1], r * (0.75 + 0.5 * math.sin(math.pi * (i + 0.5) / (n - 1)))) for i in range(n - 1)]
+        r = _u(rng, 0.35, 0.45)  # plum / peach: a spheroid with a shallow cleft of two lobes
+        return [ellipsoid((-r * 0.12, 0, r), (r * 0.9, r, r)), ellipsoid((r * 0.12, 0, r), (r * 0.9, r, r))]
+    if family == "seal":
+        L, r = _u(rng, 0.8, 1.1), _u(rng, 0.17, 0.24)
+        n = 5
+        parts = [ellipsoid((-L / 2 + L * i / (n - 1), 0, r), (r * 1.1, r * (1.05 - 0.12 * i), r * (1.0 - 0.13 * i))) for i in range(n)]
+        parts.append(ellipsoid((-L / 2 - r * 0.6, 0, r * 1.5), (r * 0.8, r * 0.75, r * 0.75)))  # head, raised
+        for sy in (-1, 1):  # front flippers
+            parts.append(ellipsoid((-L / 4, sy * r * 1.15, r * 0.4), (r * 0.55, r * 0.55, r * 0.32)))
+        parts.append(ellipsoid((L / 2 + r * 0.5, 0, r * 0.45), (r * 0.55, r * 0.75, r * 0.3)))  # tail flipper
+        return parts
+    if family == "roundbox":
+        k = int(rng.integers(3))
+        hx, hy, hz = _u(rng, 0.3, 0.5), _u(rng, 0.2, 0.5), _u(rng, 0.12, 0.5)
+        rounding = min(hx, hy, hz) * _u(rng, 0.25, 0.6)
+        if k < 2:  # a pillow, die or brick
+            return [box((0, 0, hz), (hx, hy, hz), rounding)]
+        # an L-shaped block: two boxes side by side, one taller
+        return [box((0, 0, hz), (hx, hy, hz), rounding), box((hx * 1.2, 0, hz * 1.8), (hx * 0.5, hy, hz * 1.8), rounding)]
     raise ValueError(f"unknown soft family {family!r}")
 
 
-def soft_recipes(n: int, seed: int = 0) -> list[dict]:
-    """``n`` soft-object recipes: procedural families in turn, each with its own seed and a random size (longest side
-    8-22 cm), and, when ``n >= 12``, the pybullet mesh in the last slot."""
+def soft_recipes(n: int, seed: int = 0, library: int = 1) -> list[dict]:
+    """``n`` soft-object recipes of ``library`` (``LIBRARIES``): the families in turn, each object with its own seed and
+    a random size (longest side 8-22 cm), and, when ``n >= 12``, the pybullet soccer ball in the last slot. Library 1's
+    list is the one ``data/deform`` was built from (kept bit for bit); library 2's "random" family draws one of
+    pybullet's random objects (``index``) and an edge rounding (``round``, a share of the size)."""
+    if library not in LIBRARIES:
+        raise ValueError(f"unknown soft-object library {library!r} (have {sorted(LIBRARIES)})")
+    families = LIBRARIES[library]
     rng = np.random.default_rng(seed)
     n_pb = len(PYBULLET_SOFT) if n >= 12 else 0
     out = []
     for i in range(n - n_pb):
-        fam = FAMILIES[i % len(FAMILIES)]
-        out.append({"kind": "soft", "family": fam, "seed": int(rng.integers(2**31)), "size": round(_u(rng, 0.08, 0.22), 4),
+        fam = families[i % len(families)]
+        if fam == "random":
+            out.append({"kind": "pybullet_random", "family": fam, "index": int(rng.integers(N_PYBULLET_RANDOM)),
+                        "size": round(_u(rng, 0.08, 0.17), 4), "round": round(_u(rng, 0.03, 0.06), 3)})
+            continue
+        # library 2's compact families (balls, fruit, boxes) stay under 17 cm: at 22 cm a ball has 10k surface vertices
+        # at 6 mm edges, twice the FEM cost of a plush of that size
+        hi = 0.17 if fam in ("ball", "fruit", "roundbox") else 0.22
+        out.append({"kind": "soft", "family": fam, "seed": int(rng.integers(2**31)), "size": round(_u(rng, 0.08, hi), 4),
                     "blend": round(_u(rng, 0.05, 0.12), 3)})
     for f, size in PYBULLET_SOFT[:n_pb]:
         out.append({"kind": "pybullet", "file": f, "size": round(size * _u(rng, 0.8, 1.2), 4)})
@@ -124,16 +186,17 @@ def recipe_id(recipe: dict) -> str:
     return hashlib.sha1(json.dumps(recipe, sort_keys=True).encode()).hexdigest()[:12]
 
 
-def _winding_remesh(v: np.ndarray, f: np.ndarray, edge: float, grid: float):
+def _winding_remesh(v: np.ndarray, f: np.ndarray, edge: float, grid: float, offset: float = 0.0):
     """A watertight remesh of a (possibly open or self-overlapping) surface: a signed distance whose sign is the
     generalized winding number's (libigl; inside where it exceeds 1/2) and whose magnitude is the distance to the
     surface (open3d), sampled on a grid of step ``grid`` and meshed by manifold3d's level set. (The winding number
-    alone is nearly a step function: interpolated, it meshes into stairs.)"""
+    alone is nearly a step function: interpolated, it meshes into stairs.) ``offset`` > 0 meshes the offset surface
+    that far outside instead (edges rounded by it)."""
     import igl
     import trimesh
     from manifold3d import Manifold
 
-    lo, hi = v.min(0) - 3 * grid, v.max(0) + 3 * grid
+    lo, hi = v.min(0) - 3 * grid - offset, v.max(0) + 3 * grid + offset
     axes = [np.arange(lo[k], hi[k] + grid, grid) for k in range(3)]
     pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
     from graspkit.metrics.penetration import Solid
@@ -157,7 +220,7 @@ def _winding_remesh(v: np.ndarray, f: np.ndarray, edge: float, grid: float):
         return (c00 * (1 - fy) + c01 * fy) * (1 - fx) + (c10 * (1 - fy) + c11 * fy) * fx
 
     # outset by half a grid step: inside walls of a soup (the teddy's overlapping hulls) have distance 0 and would pinch
-    man = Manifold.level_set(value, [*lo, *hi], edge, -0.5 * grid)
+    man = Manifold.level_set(value, [*lo, *hi], edge, -0.5 * grid - offset)
     mesh = man.to_mesh()
     return trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3].astype(np.float64), np.asarray(mesh.tri_verts, dtype=np.int64), process=False)
 
@@ -174,6 +237,20 @@ def build_soft_object(recipe: dict, edge_length: float = 0.006):
         v = np.asarray(src.vertices, np.float64)
         v = (v - (v.max(0) + v.min(0)) / 2) * (recipe["size"] / (v.max(0) - v.min(0)).max())
         mesh = _winding_remesh(v, np.asarray(src.faces), edge_length, min(0.003, recipe["size"] / 60))
+    elif recipe["kind"] == "pybullet_random":
+        import pybullet_data
+
+        k = int(recipe["index"])
+        src = trimesh.load(f"{pybullet_data.getDataPath()}/random_urdfs/{k:03d}/{k:03d}.obj", force="mesh", process=True)
+        v = np.asarray(src.vertices, np.float64)
+        rounding = recipe["round"] * recipe["size"]
+        # scaled so that the offset surface (every point ``rounding`` from the union of its pieces) spans ``size``
+        v = (v - (v.max(0) + v.min(0)) / 2) * ((recipe["size"] - 2 * rounding) / (v.max(0) - v.min(0)).max())
+        grid = min(0.003, recipe["size"] / 60)
+        mesh = _winding_remesh(v, np.asarray(src.faces), edge_length, grid, offset=rounding)
+        parts = mesh.split(only_watertight=False)
+        if len(parts) > 1:  # pieces that do not touch even when rounded: keep the largest (a soft toy is one body)
+            mesh = max(parts, key=lambda m: len(m.faces))
     else:
         rng = np.random.default_rng(recipe["seed"])
         parts = _family_parts(recipe["family"], rng)
