@@ -95,3 +95,32 @@ def test_deform_material_option_is_validated_and_recorded(tmp_path, monkeypatch)
     assert run_cli([*args, "--material", "20e3,0.45", "-q"]).exit_code == 0
     prov = json.loads((tmp_path / "out" / "toy.deformed.obj.prov.json").read_text())
     assert prov["config"]["method_options"]["poisson"] == 0.45 and prov["config"]["method_options"]["young"] == 20e3
+
+
+def test_fem_contact_loop_stops_when_a_resolve_gets_no_closer():
+    # the active-set loop re-solves unreached targets; once a re-solve leaves them as far as before (an element held
+    # at the line search's volume floor), it stops instead of repeating identical solves
+    from graspkit.deform.api import DeformConfig, _fem_active_set
+    from graspkit.metrics.penetration import Solid
+
+    obj = trimesh.creation.icosphere(subdivisions=2, radius=0.05)
+    hand = trimesh.creation.box((0.04, 0.04, 0.04))  # far from the object: nothing is inside it
+    hand.apply_translation((0.0, 0.0, 0.2))
+    v, f = np.asarray(obj.vertices), np.asarray(obj.faces)
+    calls, left = [], [1.0, 1.0, 1.0, 1.0, 1.0]  # boundary_left_mm after each solve (1.5 before): progress once, then none
+    info = {"boundary_left_mm": 1.5}
+
+    def solve(idx, tgt):
+        info["boundary_left_mm"] = left[len(calls)]
+        calls.append(len(idx))
+        return v.copy()
+
+    idx, tgt = np.array([0, 1]), v[[0, 1]]
+    _fem_active_set(v, f, v.copy(), idx, tgt, Solid(hand.vertices, hand.faces), hand.vertices, hand.faces, solve, info,
+                    DeformConfig(method="fem"))
+    assert len(calls) == 2 and info["contact_stalled"] and info["contact_rounds"] == 3
+    calls.clear()
+    left[:] = [0.0]  # reached at once and nothing inside: one solve, not stalled
+    _fem_active_set(v, f, v.copy(), idx, tgt, Solid(hand.vertices, hand.faces), hand.vertices, hand.faces, solve, info,
+                    DeformConfig(method="fem"))
+    assert len(calls) == 1 and not info["contact_stalled"]

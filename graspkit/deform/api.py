@@ -10,7 +10,8 @@ FEM contact is an active set on the hand's signed distance: the penetrated verti
 found more than ``DeformConfig.penetration_tol_mm`` inside the hand join the constraints, at the exit point of a ray
 from where they are along their rest normal into the object (the direction their neighbours' contact rays took; the
 closest point of the hand where that ray runs along the hand's surface), and the solve goes on, until no vertex is
-inside or ``contact_rounds`` solves are spent.
+inside, a re-solve of unreached targets gets no closer (stalled: an element held at the line search's volume floor),
+or ``contact_rounds`` solves are spent.
 """
 
 from __future__ import annotations
@@ -176,6 +177,9 @@ def _deform_learned(v, f, hand_v, hand_f, cfg: DeformConfig, t0: float) -> Defor
 ACTIVE_MARGIN_M = 2e-4
 #: FEM active set: a solve has reached its targets when none is further than this, mm.
 REACHED_MM = 0.01
+#: FEM active set: a re-solve of unreached targets that leaves more than this share of the distance is stalled, and
+#: the loop ends.
+STALL_FRACTION = 0.99
 
 
 def _fem_active_set(v, f, out, idx, tgt, hand, hand_v, hand_f, solve, info: dict, cfg: DeformConfig):
@@ -186,10 +190,11 @@ def _fem_active_set(v, f, out, idx, tgt, hand, hand_v, hand_f, solve, info: dict
 
     normals = vertex_normals(v, f)
     scene = HandScene(hand_v, hand_f)
-    rounds = 1
+    rounds, stalled = 1, False
     depth = -hand.signed_distance(out)
     while rounds < cfg.contact_rounds:
-        if info.get("boundary_left_mm", 0.0) <= REACHED_MM:
+        left = info.get("boundary_left_mm", 0.0)
+        if left <= REACHED_MM:
             free = np.setdiff1d(np.arange(len(v)), idx)
             new = free[depth[free] * 1000.0 > cfg.penetration_tol_mm]
             if not len(new):
@@ -199,5 +204,12 @@ def _fem_active_set(v, f, out, idx, tgt, hand, hand_v, hand_f, solve, info: dict
         out = solve(idx, tgt)
         depth = -hand.signed_distance(out)
         rounds += 1
-    info.update(contact_rounds=rounds, n_active=int(len(idx)), penetration_max_mm=float(max(0.0, depth.max()) * 1000.0))
+        if left > REACHED_MM and info.get("boundary_left_mm", 0.0) > STALL_FRACTION * left:
+            # the same targets solved again got no closer: the line search is holding an element at min_j, and
+            # further solves repeat the same nodes (measured on synth-deform presses: 7-8 identical rounds, 70 % of
+            # a rejected pair's time)
+            stalled = True
+            break
+    info.update(contact_rounds=rounds, contact_stalled=stalled, n_active=int(len(idx)),
+                penetration_max_mm=float(max(0.0, depth.max()) * 1000.0))
     return out, idx, tgt
