@@ -263,8 +263,9 @@ def grasp_scores(mesh, params: np.ndarray, cfg: SampleConfig, sdf=None) -> dict[
             "rank": surround + cfg.rank_effort_weight * np.log(six)}
 
 
-def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> SampleResult:
-    """K grasps of a closed mesh (metres) from a learned sampler; see the module docstring."""
+def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None) -> SampleResult:
+    """K grasps of a closed mesh (metres) from a learned sampler; see the module docstring. ``sdf``: the object's
+    ``object_sdf`` when the caller has it (it does not depend on the seed)."""
     from graspkit.hand import HandModel, hand_model_info
     from graspkit.hand.params import GraspSet
     from graspkit.learn.data import DataConfig, object_cloud
@@ -275,7 +276,7 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> Sampl
 
         from graspkit.hand.mirror import left_grasp_set, mirror_mesh
 
-        res = sample_grasps(mirror_mesh(mesh), replace(cfg, side="right"), progress)
+        res = sample_grasps(mirror_mesh(mesh), replace(cfg, side="right"), progress)  # the mirrored mesh's own SDF
         res.grasps = left_grasp_set(res.grasps)
         return res
     t0 = time.perf_counter()
@@ -300,9 +301,9 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> Sampl
     hand = HandModel(dtype=torch.float32)
     facts = None
     t2 = time.perf_counter()
-    sdf = None
-    if cfg.refine:
+    if cfg.refine and sdf is None:
         sdf = object_sdf(mesh, cfg, hand.v_template.dtype)
+    if cfg.refine:
         params, facts = refine_grasps(mesh, params, hand, cfg, sdf)
     t_refine = time.perf_counter() - t2
     keep = np.arange(len(params))
@@ -328,13 +329,17 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None) -> Sampl
 
 
 def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: str | None = None, progress=None,
-                     rank_oversample: int = 8) -> tuple[SampleResult, dict]:
+                     rank_oversample: int = 8, round_depth: int = 2) -> tuple[SampleResult, dict]:
     """``sample_grasps`` in rounds (seeds seed, seed + 1, ...) keeping only grasps that hold in the ``strict``
     six-direction test (``graspkit.metrics.simulate.strict_test``), until ``cfg.n`` hold or ``max_rounds`` are
     spent; a round's grasps are tested in the ranking's order and the testing stops once n have held. Each round
     ranks ``rank_oversample`` refined draws per grasp (at least ``cfg.rank_oversample``): physics is the cost here,
-    and the best eighth holds more often than the best quarter (26 against 20 % on YCB, README). Returns the result
-    (at most n grasps, ``holds[strict]`` in its metrics) and counts {"rounds", "drawn", "held"}."""
+    and the best eighth holds more often than the best quarter (26 against 20 % on YCB, README). A round returns
+    ``round_depth`` times n of its ranked grasps (the best ``round_depth`` of every ``rank_oversample`` draws), so
+    the next-best of a round, already refined, are tested before a new round is drawn and refined: on the sample
+    mug (20 grasps, seeds 0 and 1) 35-39 s with depth 1, 29-31 s with 2, 28-31 s with 4. The object's SDF is built
+    once for all rounds. Returns the result (at most n grasps, ``holds[strict]`` in its metrics) and counts
+    {"rounds", "drawn", "held"}."""
     from dataclasses import replace
 
     from graspkit.cache import cache_dir as default_cache
@@ -346,9 +351,12 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
     dec = ObjectDecomposition(np.asarray(mesh.vertices), np.asarray(mesh.faces), cache_dir or str(default_cache("vhacd")))
     hand = HandModel(side=cfg.side, dtype=torch.float64)
     faces = hand.faces.numpy()
+    sdf = object_sdf(mesh, cfg, torch.float32) if cfg.refine and cfg.side == "right" else None  # once, not per round
+    per_round = max(1, min(round_depth, rank_oversample))
     kept_p, kept_m, drawn, r, first = [], [], 0, 0, None
     while r < max_rounds and sum(len(p) for p in kept_p) < cfg.n:
-        res = sample_grasps(mesh, replace(cfg, seed=cfg.seed + r, rank_oversample=max(cfg.rank_oversample, rank_oversample)))
+        res = sample_grasps(mesh, replace(cfg, n=cfg.n * per_round, seed=cfg.seed + r,
+                                          rank_oversample=max(cfg.rank_oversample, rank_oversample) // per_round), sdf=sdf)
         first = first or res
         g = res.grasps
         p = torch.as_tensor(g.params)
