@@ -39,8 +39,18 @@ def main() -> None:
     res = evaluate_dataset(args.dataset, args.pairs, methods)
     names = list(res.per_method)
     within = {n: float(np.mean([r[n]["gt_error_max_mm"] <= 4.0 for r in res.per_pair])) for n in names if n != "fem"}
+    # the dataset's wholly held-back families (never trained on in any member) against held-back objects of families
+    # the model has seen
+    card_file = args.dataset / "dataset_card.json"
+    unseen = set(json.loads(card_file.read_text()).get("heldout_families", [])) if card_file.is_file() else set()
+    groups = {"unseen_family": [r for r in res.per_pair if r["family"] in unseen], "seen_families": [r for r in res.per_pair if r["family"] not in unseen]}
+    by_group = {g: {"pairs": len(rows), **{n: {k: float(np.mean([r[n][k] for r in rows])) for k in ("gt_error_mean_mm", "gt_error_max_mm")}
+                                           for n in ("fem", *names[1:])}} for g, rows in groups.items() if rows}
+    per_family = {fam: {n: float(np.mean([r[n]["gt_error_mean_mm"] for r in res.per_pair if r["family"] == fam])) for n in names if n != "fem"}
+                  for fam in sorted({r["family"] for r in res.per_pair})}
     out = {"benchmark": "deform_heldout", "dataset": str(args.dataset), "pairs": len(res.pairs), "objects": sorted({r["object"] for r in res.per_pair}),
-           "per_method": res.per_method, "pairs_max_error_within_4mm": within, "seconds_per_press": res.seconds, "per_pair": res.per_pair}
+           "per_method": res.per_method, "pairs_max_error_within_4mm": within, "seconds_per_press": res.seconds,
+           "heldout_families": sorted(unseen), "by_group": by_group, "gt_error_mean_mm_per_family": per_family, "per_pair": res.per_pair}
     text = json.dumps(out, indent=2)
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
@@ -51,6 +61,8 @@ def main() -> None:
         print(f"{k:<26}" + "".join(f"{res.per_method[n].get(k):>16.3f}" if res.per_method[n].get(k) is not None else f"{'-':>16}" for n in names))
     print(f"{'max error <= 4 mm, pairs':<26}" + "".join(f"{within[n]:>16.2f}" if n in within else f"{'-':>16}" for n in names))
     print(f"{'seconds per press':<26}" + "".join(f"{res.seconds[n]:>16.2f}" if n in res.seconds else f"{'-':>16}" for n in names))
+    for g, agg in by_group.items():
+        print(f"{g + ' error mean':<26}" + "".join(f"{agg[n]['gt_error_mean_mm']:>16.3f}" for n in names) + f"   ({agg['pairs']} pairs)")
     if args.card:
         from graspkit.learn.weights import card_path, models_dir
 

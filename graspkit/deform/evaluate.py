@@ -98,7 +98,9 @@ def evaluate_dataset(dataset_dir: Path, n_pairs: int = 20, methods: tuple = DEFA
             t0 = time.perf_counter()
             results[m] = deform_object(rest, faces, hv, hf, configs[m]).vertices
             seconds[m].append(time.perf_counter() - t0)
-        row = {"shard": int(sh["shard"]), "pair": int(sh["pair"][k]), "object": int(sh["object_index"])}
+        recipe = json.loads(str(sh["recipe"]))
+        row = {"shard": int(sh["shard"]), "pair": int(sh["pair"][k]), "object": int(sh["object_index"]),
+               "family": recipe.get("family", recipe.get("file", recipe.get("kind")))}
         for name in ("fem", *methods, "none"):
             row[name] = deformation_metrics(rest, faces, results[name], hv, hf, gt)
         per_pair.append(row)
