@@ -36,8 +36,8 @@ def command(
     from graspkit.errors import GraspkitError
 
     wi, wn = worker_spec(worker)
-    # library 1 is data/deform's: its split was every 10th object and no family held back whole
-    split = {} if library == 2 else {"holdout_every": 10, "holdout_families": ()}
+    # library 1 is data/deform's: its split was every 10th object and no family held back whole, 6 attempts a pair
+    split = {} if library == 2 else {"holdout_every": 10, "holdout_families": (), "attempts": 6}
     cfg = DeformDatasetConfig(n_objects=n_objects, pairs_per_object=per_object, shard_size=shard_size, seed=seed,
                               edge_length=edge_length, library=library, **split)
     try:

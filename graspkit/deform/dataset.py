@@ -77,8 +77,9 @@ class DeformDatasetConfig:
     #: Families held back whole (never trained on), to measure how the learned model does on a kind of object it
     #: has never seen.
     holdout_families: tuple = ("seal",)
-    #: Placement attempts per pair before it is recorded as failed.
-    attempts: int = 6
+    #: Placement attempts per pair before it is recorded as failed (data/deform used 6; with the 0.5 mm bar a small
+    #: bunny accepted 4-6 of 10 pairs that way: most presses into its 3 cm ears and head stall at the FEM's volume floor).
+    attempts: int = 10
     #: A pair is turned down when an object vertex stays deeper than this inside the hand, or a contact target is
     #: missed by more, mm (the contact active set could not be met; data/deform of 2026-12 was built with 2.0 before
     #: the active set existed).
