@@ -3,6 +3,7 @@ trained on), beside the classical methods: the paper's Table 2 on graspkit's dat
 
     python benchmarks/bench_deform_heldout.py [--dataset data/deform] [--pairs 100]
         [--methods uformer,deform_pointnet=graspkit/assets/models/deform_pointnet.safetensors,graph,arap] [-o OUT.json] [--card]
+        [--split heldout|all]
 
 Pairs are taken round-robin over the held-back objects (``graspkit.deform.evaluate.heldout_pairs``), so every object
 weighs the same; each method presses the pair's hand into the rest object and is measured against the FEM's result
@@ -32,11 +33,15 @@ def main() -> None:
     ap.add_argument("--methods", default="uformer,graph,arap")
     ap.add_argument("-o", "--output", type=Path)
     ap.add_argument("--card", action="store_true")
+    ap.add_argument("--split", default="heldout", choices=("heldout", "all"),
+                    help="all: every object's pairs, for models trained on another dataset (e.g. data/deform's on data/deform2)")
     args = ap.parse_args()
     from graspkit.deform.evaluate import evaluate_dataset
 
+    if args.card and args.split != "heldout":
+        ap.error("--card writes the held-back benchmark into the model cards: use it with --split heldout")
     methods = tuple(m for m in args.methods.split(",") if m)
-    res = evaluate_dataset(args.dataset, args.pairs, methods)
+    res = evaluate_dataset(args.dataset, args.pairs, methods, split=args.split)
     names = list(res.per_method)
     within = {n: float(np.mean([r[n]["gt_error_max_mm"] <= 4.0 for r in res.per_pair])) for n in names if n != "fem"}
     # the dataset's wholly held-back families (never trained on in any member) against held-back objects of families
@@ -44,11 +49,18 @@ def main() -> None:
     card_file = args.dataset / "dataset_card.json"
     unseen = set(json.loads(card_file.read_text()).get("heldout_families", [])) if card_file.is_file() else set()
     groups = {"unseen_family": [r for r in res.per_pair if r["family"] in unseen], "seen_families": [r for r in res.per_pair if r["family"] not in unseen]}
+    if args.split == "all":  # a model trained on data/deform (library 1) met library 1's families there, never the rest
+        from graspkit.deform.objects import FAMILIES, PYBULLET_SOFT
+
+        old = set(FAMILIES) | {f for f, _ in PYBULLET_SOFT}
+        groups = {"library1_families": [r for r in res.per_pair if r["family"] in old],
+                  "new_families": [r for r in res.per_pair if r["family"] not in old]}
     by_group = {g: {"pairs": len(rows), **{n: {k: float(np.mean([r[n][k] for r in rows])) for k in ("gt_error_mean_mm", "gt_error_max_mm")}
                                            for n in ("fem", *names[1:])}} for g, rows in groups.items() if rows}
     per_family = {fam: {n: float(np.mean([r[n]["gt_error_mean_mm"] for r in res.per_pair if r["family"] == fam])) for n in names if n != "fem"}
                   for fam in sorted({r["family"] for r in res.per_pair})}
-    out = {"benchmark": "deform_heldout", "dataset": str(args.dataset), "pairs": len(res.pairs), "objects": sorted({r["object"] for r in res.per_pair}),
+    out = {"benchmark": "deform_heldout", "dataset": str(args.dataset), "split": args.split, "pairs": len(res.pairs),
+           "objects": sorted({r["object"] for r in res.per_pair}),
            "per_method": res.per_method, "pairs_max_error_within_4mm": within, "seconds_per_press": res.seconds,
            "heldout_families": sorted(unseen), "by_group": by_group, "gt_error_mean_mm_per_family": per_family, "per_pair": res.per_pair}
     text = json.dumps(out, indent=2)
