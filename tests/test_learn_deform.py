@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 import trimesh
-from conftest import SAMPLES, run_cli
+from conftest import ROOT, SAMPLES, run_cli
 from scipy.spatial.transform import Rotation
 
 from graspkit.learn.deform import (
@@ -207,3 +207,22 @@ def test_cli_train_deform_writes_weights_a_card_and_they_load(tmp_path, monkeypa
     model, config, back = load_deform_model(str(out / "model.safetensors"))
     assert back == card and config["model"]["kind"] == "uformer"
     assert run_cli(["train", "deform", "--device", "cuda", "-o", out]).exit_code == 2  # said plainly, not half-run
+
+
+def test_cli_train_deform_on_two_datasets_keeps_each_split(tmp_path, monkeypatch):
+    import json
+    import shutil
+
+    monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
+    second = tmp_path / "second"
+    second.mkdir()
+    shutil.copy(ROOT / "data" / "deform" / "shard_00005.npz", second)  # object 1, held back in its dataset
+    out = tmp_path / "run"
+    args = ["train", "deform", "--data", ROOT / "data" / "deform", "--data", second, "--max-shards", "1", "--epochs", "1", "--threads", "1"]
+    assert run_cli([*args, "-o", out, "-q"]).exit_code == 0
+    card = json.loads((out / "model.card.json").read_text())
+    d = card["data"]
+    assert d["folder"] == [str(ROOT / "data" / "deform"), str(second)] and card["command"].count("--data") == 2
+    # the first folder's first shard trains (object 0), the second's is the validation set, its object kept apart
+    assert d["train_pairs"] >= 8 and d["val_pairs"] >= 8 and d["val_objects"] == [1_000_001]
+    assert any(r["split"] == "val" for r in card["validation"].values() if isinstance(r, dict))

@@ -114,7 +114,7 @@ def grasp(
 
 @app.command("deform")
 def deform(
-    data: Annotated[Path, typer.Option("--data", help="A graspkit synth-deform folder.")] = Path("data/deform"),
+    data: Annotated[Optional[list[Path]], typer.Option("--data", help="A graspkit synth-deform folder; repeat to train on several (each keeps its own held-back split). Default data/deform.")] = None,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Run folder (checkpoint.pt, log.csv, model.safetensors, model.card.json); default graspkit-out/train/uformer.")] = None,
     model: Annotated[str, typer.Option("--model", help="uformer (the Mesh UFormer) or pointnet (the per-point regressor baseline).")] = "uformer",
     epochs: Annotated[int, typer.Option("--epochs", help="Epochs (each training pair once per epoch).", min=1)] = 8,
@@ -137,27 +137,29 @@ def deform(
         raise usage_error(f"--pe {pe!r}: use normal or xyz")
     if device != "cpu":
         raise usage_error(f"--device {device!r}: training runs on the CPU only in this version (use --device cpu)")
-    if not data.is_dir():
-        raise usage_error(f"--data {data}: no such folder; make one with graspkit synth-deform {data}")
+    folders = data or [Path("data/deform")]
+    for d in folders:
+        if not d.is_dir():
+            raise usage_error(f"--data {d}: no such folder; make one with graspkit synth-deform {d}")
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from graspkit.errors import GraspkitError
     from graspkit.learn.deform import DeformModelConfig, DeformNet, n_parameters
-    from graspkit.learn.deform_data import data_summary, load_deform_data
+    from graspkit.learn.deform_data import data_summary, load_deform_data, merge_deform_data
     from graspkit.learn.train_deform import DeformTrainConfig, train_deform
     from graspkit.learn.weights import DEFORM_FORMAT, models_dir, save_weights
 
     out = out or Path("graspkit-out") / "train" / model
-    command = shlex.join(["graspkit", "train", "deform", "--model", model, "--data", str(data), "--epochs", str(epochs), "--batch", str(batch),
+    command = shlex.join(["graspkit", "train", "deform", "--model", model, *[a for d in folders for a in ("--data", str(d))], "--epochs", str(epochs), "--batch", str(batch),
                           "--lr", str(lr), "--depth", str(depth), "--pe", pe, "--seed", str(seed)]
                          + (["--max-shards", str(max_shards)] if max_shards else []) + (["--threads", str(threads)] if threads else []))
     cfg = DeformTrainConfig(model=DeformModelConfig(kind=model, depth=depth, pe=pe), epochs=epochs, batch=batch, lr=lr, seed=seed, threads=threads)
     try:
         with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeRemainingColumn(),
                       TextColumn("{task.fields[terms]}"), console=err_console, disable=quiet) as progress:
-            n_sh = len(sorted(data.glob("shard_*.npz"))[:max_shards])
+            n_sh = sum(len(sorted(d.glob("shard_*.npz"))[:max_shards]) for d in folders)
             t_load = progress.add_task("inputs", total=n_sh, terms="")
-            ds = load_deform_data(data, cfg.model, max_shards=max_shards, progress=lambda: progress.advance(t_load))
+            ds = merge_deform_data([load_deform_data(d, cfg.model, max_shards=max_shards, progress=lambda: progress.advance(t_load)) for d in folders])
             progress.update(t_load, completed=n_sh)
             task = progress.add_task("train", total=None, terms="")
 
@@ -177,7 +179,7 @@ def deform(
     val = [r for r in state["history"] if r["split"] == "val"]
     card = {
         "model": model, "graspkit_version": __version__, "parameters": n_parameters(net),
-        "data": {"folder": str(data), "sha256": ds.data_hash, **data_summary(ds),
+        "data": {"folder": str(folders[0]) if len(folders) == 1 else [str(d) for d in folders], "sha256": ds.data_hash, **data_summary(ds),
                  "split": "the dataset's held-back objects (dataset_card.json heldout_objects) are the validation set",
                  "recipe": "graspkit synth-deform (graspkit.deform.objects.soft_recipes, Neo-Hookean FEM); YCB objects never used"},
         "command": command, "seed": seed, "epochs": epochs, "training_seconds": round(state["seconds"], 1),

@@ -100,6 +100,22 @@ def load_deform_data(data_dir: str | Path, cfg: DeformModelConfig | None = None,
     return data
 
 
+def merge_deform_data(parts: list[DeformData]) -> DeformData:
+    """One training set of several datasets' (``load_deform_data`` each): dataset k's object indices are offset by
+    k * ``MERGE_OBJECT_STRIDE`` so objects of different datasets stay apart; each keeps its own split; the hash is
+    that of the datasets' hashes in order."""
+    if len(parts) == 1:
+        return parts[0]
+    obj = np.concatenate([d.obj + k * MERGE_OBJECT_STRIDE for k, d in enumerate(parts)])
+    ids = np.concatenate([d.pair_ids for d in parts])
+    h = hashlib.sha256("".join(d.data_hash for d in parts).encode()).hexdigest()
+    return DeformData([x for d in parts for x in d.inputs], [g for d in parts for g in d.gt], obj, np.concatenate([d.split for d in parts]), ids, h)
+
+
+#: Object-index offset between the datasets of ``merge_deform_data``.
+MERGE_OBJECT_STRIDE = 1_000_000
+
+
 def _pack(d: DeformData) -> dict:
     out = {"obj": d.obj, "split": d.split, "pair_ids": d.pair_ids}
     done = set()
