@@ -222,3 +222,27 @@ def test_revalidation_keeps_exactly_the_grasps_that_hold_now(tmp_path):
     assert card["objects_with_several_types"] == int(len(set(sh["grasp_type"].tolist())) >= 2)
     mtime = path.stat().st_mtime_ns
     assert run_cli(["synth-dataset", out, "--revalidate", "-q"]).exit_code == 0 and path.stat().st_mtime_ns == mtime
+
+
+def test_the_first_1100_recipes_are_data_grasps_and_the_rest_are_wide():
+    import json
+    from pathlib import Path
+
+    from graspkit.synth.objects import WIDE_FROM, WIDE_KINDS, WIDE_MINOR_RANGE_M
+
+    root = Path(__file__).resolve().parents[1]
+    recipes = training_recipes(WIDE_FROM + 16)
+    stored = [o for p in sorted((root / "data" / "grasps").glob("shard_*.npz"))[::9] for o in json.loads(str(np.load(p)["objects"]))]
+    assert len(stored) > 50 and all(recipes[o["index"]] == o["recipe"] for o in stored)  # the committed dataset's, unchanged
+    assert recipes[:WIDE_FROM] == training_recipes(WIDE_FROM)
+    wide = recipes[WIDE_FROM:]
+    assert {r["kind"] for r in wide} == set(WIDE_KINDS) and all(WIDE_MINOR_RANGE_M[0] <= r["minor_m"] <= WIDE_MINOR_RANGE_M[1] for r in wide)
+    thinnest = []
+    for r in wide:
+        m = build_object(r)
+        assert m.is_watertight and m.extents.max() <= r["size_m"] * (1 + 1e-6) and m.extents.min() <= r["minor_m"] * (1 + 1e-6)
+        # as wide as the recipe asks unless the largest extent caps it
+        assert m.extents.min() == pytest.approx(r["minor_m"], rel=1e-6) or m.extents.max() == pytest.approx(r["size_m"], rel=1e-6)
+        thinnest.append(m.extents.min())
+    # wider than any object of the first 1,100, nearly all of them (97.5 % of the first 80 wide recipes)
+    assert np.mean(np.array(thinnest) > MAX_MINOR_EXTENT_M) >= 0.8 and min(thinnest) > 0.07

@@ -28,6 +28,16 @@ SIZE_RANGE_M = (0.05, 0.22)
 MAX_MINOR_EXTENT_M = 0.08
 PROCEDURAL_KINDS = ("box", "cylinder", "sphere", "capsule", "superquadric", "torus", "mug", "bottle", "handled_box")
 N_RANDOM_URDFS = 1000
+#: Recipes from this index on are *wide* objects: ``data/grasps`` holds the first 1,100 recipes, none thicker than
+#: ``MAX_MINOR_EXTENT_M``, and the learned sampler's grasps stop holding past it (``benchmarks/bench_width.py``:
+#: cylinders 37 % at 5 cm, 0 % from 9.5 cm), so the library grows with what it lacked: growing the dataset
+#: (``synth-dataset --objects N`` with N > 1100) adds wide objects only.
+WIDE_FROM = 1100
+#: Kinds of the wide objects (no torus: a 10 cm thick ring is a different object).
+WIDE_KINDS = ("cylinder", "box", "sphere", "superquadric", "bottle", "mug", "handled_box", "capsule")
+#: A wide object's thinnest side (uniform), metres, and its largest extent at most (uniform), metres.
+WIDE_MINOR_RANGE_M = (0.08, 0.12)
+WIDE_SIZE_RANGE_M = (0.22, 0.30)
 
 
 def recipe_id(recipe: dict) -> str:
@@ -36,10 +46,16 @@ def recipe_id(recipe: dict) -> str:
 
 
 def training_recipes(n: int, seed: int = 0) -> list[dict]:
-    """``n`` recipes: pybullet's random URDF objects first (each with its own size), then procedural kinds in turn."""
+    """``n`` recipes: pybullet's random URDF objects first (each with its own size), then procedural kinds in turn,
+    and from ``WIDE_FROM`` on wide procedural objects (``minor_m``: the thinnest side they are scaled to, when their
+    largest extent stays within ``size_m``). The first k recipes do not depend on n."""
     rng = np.random.default_rng(seed)
     out = []
     for i in range(n):
+        if i >= WIDE_FROM:
+            out.append({"kind": WIDE_KINDS[i % len(WIDE_KINDS)], "size_m": round(float(rng.uniform(*WIDE_SIZE_RANGE_M)), 4),
+                        "minor_m": round(float(rng.uniform(*WIDE_MINOR_RANGE_M)), 4), "seed": int(rng.integers(2**31))})
+            continue
         size = float(rng.uniform(*SIZE_RANGE_M))
         if i < N_RANDOM_URDFS and i % 2 == 0:
             out.append({"kind": "random_urdf", "index": (i // 2) % N_RANDOM_URDFS, "size_m": round(size, 4), "seed": int(seed)})
@@ -122,7 +138,7 @@ def _procedural(kind: str, rng: np.random.Generator):
 
 def build_object(recipe: dict, random_urdf_dir: str | Path | None = None):
     """The mesh of a recipe, metres, centred on its bounding box, largest extent ``size_m`` (smaller where the thinnest
-    extent would pass ``MAX_MINOR_EXTENT_M``), watertight."""
+    extent would pass ``MAX_MINOR_EXTENT_M``, or a wide recipe's ``minor_m``), watertight."""
     import trimesh
 
     kind = recipe.get("kind")
@@ -139,7 +155,8 @@ def build_object(recipe: dict, random_urdf_dir: str | Path | None = None):
         mesh = _procedural(kind, np.random.default_rng(int(recipe["seed"])))
     mesh = trimesh.Trimesh(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces), process=True)
     mesh.apply_translation(-mesh.bounds.mean(axis=0))
-    mesh.apply_scale(min(float(recipe["size_m"]) / float(mesh.extents.max()), MAX_MINOR_EXTENT_M / float(mesh.extents.min())))
+    minor = float(recipe.get("minor_m", MAX_MINOR_EXTENT_M))
+    mesh.apply_scale(min(float(recipe["size_m"]) / float(mesh.extents.max()), minor / float(mesh.extents.min())))
     if not mesh.is_watertight:
         raise InputError(f"recipe {recipe_id(recipe)} ({kind}) did not give a closed mesh")
     if mesh.volume < 0:
