@@ -48,13 +48,15 @@ def main() -> None:
     # the model has seen
     card_file = args.dataset / "dataset_card.json"
     unseen = set(json.loads(card_file.read_text()).get("heldout_families", [])) if card_file.is_file() else set()
-    groups = {"unseen_family": [r for r in res.per_pair if r["family"] in unseen], "seen_families": [r for r in res.per_pair if r["family"] not in unseen]}
     if args.split == "all":  # a model trained on data/deform (library 1) met library 1's families there, never the rest
         from graspkit.deform.objects import FAMILIES, PYBULLET_SOFT
 
         old = set(FAMILIES) | {f for f, _ in PYBULLET_SOFT}
         groups = {"library1_families": [r for r in res.per_pair if r["family"] in old],
                   "new_families": [r for r in res.per_pair if r["family"] not in old]}
+    else:
+        groups = {"unseen_family": [r for r in res.per_pair if r["family"] in unseen],
+                  "seen_families": [r for r in res.per_pair if r["family"] not in unseen]}
     by_group = {g: {"pairs": len(rows), **{n: {k: float(np.mean([r[n][k] for r in rows])) for k in ("gt_error_mean_mm", "gt_error_max_mm")}
                                            for n in ("fem", *names[1:])}} for g, rows in groups.items() if rows}
     per_family = {fam: {n: float(np.mean([r[n]["gt_error_mean_mm"] for r in res.per_pair if r["family"] == fam])) for n in names if n != "fem"}

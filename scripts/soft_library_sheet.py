@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from graspkit.deform.objects import build_soft_object, soft_recipes
+from graspkit.deform.objects import build_soft_object, recipe_family, soft_recipes
 from graspkit.meshio import write_bytes_atomic
 from graspkit.render import RenderConfig, encode_png, render_views
 
@@ -27,7 +27,7 @@ def main() -> None:
     recipes = soft_recipes(args.objects, 0, args.library)
     fams: dict = {}
     for r in recipes:
-        fams.setdefault(r.get("family", r.get("file")), []).append(r)
+        fams.setdefault(recipe_family(r), []).append(r)
     rows = []
     for fam, rs in fams.items():
         tiles = []

@@ -32,14 +32,12 @@ def command(
     """Press the bundled hand into soft objects and solve each press with the Neo-Hookean FEM; rerun to resume (no shard is redone)."""
     from rich.progress import Progress
 
-    from graspkit.deform.dataset import DeformDatasetConfig, build_shard, n_shards, shard_path, validate, write_card
+    from graspkit.deform.dataset import build_shard, library_config, n_shards, shard_path, validate, write_card
     from graspkit.errors import GraspkitError
 
     wi, wn = worker_spec(worker)
-    # library 1 is data/deform's: its split was every 10th object and no family held back whole, 6 attempts a pair
-    split = {} if library == 2 else {"holdout_every": 10, "holdout_families": (), "attempts": 6}
-    cfg = DeformDatasetConfig(n_objects=n_objects, pairs_per_object=per_object, shard_size=shard_size, seed=seed,
-                              edge_length=edge_length, library=library, **split)
+    cfg = library_config(library, n_objects=n_objects, pairs_per_object=per_object, shard_size=shard_size, seed=seed,
+                         edge_length=edge_length)
     try:
         validate(cfg)
     except GraspkitError as exc:

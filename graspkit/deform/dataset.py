@@ -91,6 +91,18 @@ def n_shards(cfg: DeformDatasetConfig) -> int:
     return cfg.n_objects * cfg.pairs_per_object // cfg.shard_size
 
 
+#: What each soft-object library's dataset differs in from the config's defaults (library 1 is data/deform's: every
+#: 10th object held back, no family held back whole, 6 placement attempts a pair).
+LIBRARY_DEFAULTS = {1: {"holdout_every": 10, "holdout_families": (), "attempts": 6}, 2: {}}
+
+
+def library_config(library: int, **fields) -> DeformDatasetConfig:
+    """The dataset config of a soft-object library (``LIBRARY_DEFAULTS``), with ``fields`` set."""
+    if library not in LIBRARY_DEFAULTS:
+        raise InputError(f"soft-object library {library!r}: use one of {sorted(LIBRARY_DEFAULTS)}")
+    return DeformDatasetConfig(library=library, **{**LIBRARY_DEFAULTS[library], **fields})
+
+
 def shard_path(out_dir: Path, s: int) -> Path:
     return out_dir / f"shard_{s:05d}.npz"
 
@@ -224,7 +236,7 @@ def _arrays(s: int, obj: int, recipe: dict, cfg: DeformDatasetConfig, ctx, pairs
     arrays = {
         "schema": np.array(SCHEMA), "schema_version": np.array(SCHEMA_VERSION), "shard": np.array(s),
         "object_index": np.array(obj), "recipe": np.array(json.dumps(recipe)), "recipe_id": np.array(recipe_id(recipe)),
-        "split": np.array("heldout" if obj in set(held_out(cfg)) else "train"),
+        "split": np.array("heldout" if obj in held_out(cfg) else "train"),
         "rest": v.astype(np.float64), "faces": (ctx.f if ctx is not None else np.zeros((0, 3))).astype(np.int32),
         "n_tets": np.array(len(ctx.tets.tets) if ctx is not None else 0),
         "failed": np.array(json.dumps(failed)), "rejected": np.array(json.dumps(rejected)), "config": np.array(json.dumps(asdict(cfg))),
@@ -291,6 +303,8 @@ def deformed_vertices(shard: dict) -> np.ndarray:
 
 def write_card(out_dir: Path, cfg: DeformDatasetConfig) -> dict:
     """Summarise the shards into dataset_card.json: counts, objects, splits, failures, material and solver figures."""
+    from graspkit.deform.objects import recipe_family
+
     shards = read_shards(out_dir)
     pairs = int(sum(len(sh["pair"]) for sh in shards))
     failed = sum(len(json.loads(str(sh["failed"]))) for sh in shards)
@@ -320,7 +334,7 @@ def write_card(out_dir: Path, cfg: DeformDatasetConfig) -> dict:
         "rejected_placements": rejected, "objects": len(objects),
         "heldout_objects": [o for o in held_out(cfg) if o in objects],
         "heldout_pairs": int(sum(len(sh["pair"]) for sh in shards if str(sh["split"]) == "heldout")),
-        "families": sorted({json.loads(str(sh["recipe"])).get("family", json.loads(str(sh["recipe"])).get("file")) for sh in shards}),
+        "families": sorted({recipe_family(json.loads(str(sh["recipe"]))) for sh in shards}),
         "grasp_types": types, "distributions": dist, "solve_seconds_total": secs,
         "pairs_per_hour_per_worker": 3600.0 * pairs / secs if secs else None,
     }

@@ -78,6 +78,7 @@ def evaluate_dataset(dataset_dir: Path, n_pairs: int = 20, methods: tuple = DEFA
 
     from graspkit.deform.api import deform_object
     from graspkit.deform.dataset import deformed_vertices
+    from graspkit.deform.objects import recipe_family
     from graspkit.hand import load_hand_model
     from graspkit.metrics.deformation import deformation_metrics
 
@@ -102,9 +103,8 @@ def evaluate_dataset(dataset_dir: Path, n_pairs: int = 20, methods: tuple = DEFA
             t0 = time.perf_counter()
             results[m] = deform_object(rest, faces, hv, hf, configs[m]).vertices
             seconds[m].append(time.perf_counter() - t0)
-        recipe = json.loads(str(sh["recipe"]))
         row = {"shard": int(sh["shard"]), "pair": int(sh["pair"][k]), "object": int(sh["object_index"]),
-               "family": recipe.get("family", recipe.get("file", recipe.get("kind")))}
+               "family": recipe_family(json.loads(str(sh["recipe"])))}
         for name in ("fem", *methods, "none"):
             row[name] = deformation_metrics(rest, faces, results[name], hv, hf, gt)
         per_pair.append(row)

@@ -182,6 +182,11 @@ def soft_recipes(n: int, seed: int = 0, library: int = 1) -> list[dict]:
     return out
 
 
+def recipe_family(recipe: dict) -> str:
+    """The family a recipe belongs to: its procedural family, or the pybullet file it re-meshes (``soccerball.obj``)."""
+    return recipe.get("family", recipe.get("file", recipe["kind"]))
+
+
 def recipe_id(recipe: dict) -> str:
     return hashlib.sha1(json.dumps(recipe, sort_keys=True).encode()).hexdigest()[:12]
 
