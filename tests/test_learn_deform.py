@@ -10,6 +10,7 @@ import trimesh
 from conftest import ROOT, SAMPLES, run_cli
 from scipy.spatial.transform import Rotation
 
+from graspkit.errors import InputError
 from graspkit.learn.deform import (
     C_IN,
     DeformBatch,
@@ -58,6 +59,23 @@ def test_features_see_the_press_and_rotate_with_it():
     assert np.allclose(a.feat[:, [0, 1, 8, 9]], b.feat[:, [0, 1, 8, 9]], atol=2e-3)  # scalar channels invariant
     assert np.allclose(a.feat[:, 2:5] @ R.T, b.feat[:, 2:5], atol=2e-3)  # vectors rotate
     assert np.allclose(a.feat[:, 5:8] @ R.T, b.feat[:, 5:8], atol=1e-5)
+
+
+def test_object_to_hand_contact_also_holds_near_vertices_outside_the_hand():
+    """Table 2's ablation: the object-to-hand quantification cannot tell near from inside, so vertices within the
+    threshold of a hand vertex but outside the hand are held too; the paper's holds only those inside."""
+    s = trimesh.creation.icosphere(3, 0.04)
+    ball = trimesh.creation.icosphere(3, 0.015)
+    ball.apply_translation([0, 0, 0.04 + 0.015 - 0.003])  # 3 mm into the sphere
+    paper = vertex_features(s.vertices, s.faces, ball.vertices, ball.faces, DeformModelConfig())
+    o2h = vertex_features(s.vertices, s.faces, ball.vertices, ball.faces, DeformModelConfig(contact="object-to-hand"))
+    from graspkit.metrics.penetration import Solid
+
+    inside = Solid(ball.vertices, ball.faces).signed_distance(s.vertices) < 0
+    assert inside.sum() > 3 and (paper.feat[:, 0] == inside).mean() > 0.99
+    assert (o2h.feat[:, 0] > 0).sum() > 1.5 * inside.sum() and (o2h.feat[~inside, 0] > 0).any()
+    with pytest.raises(InputError):
+        vertex_features(s.vertices, s.faces, ball.vertices, ball.faces, DeformModelConfig(contact="nearest"))
 
 
 def test_position_encoding_of_the_object_hierarchy_is_invariant_to_a_rigid_motion():

@@ -122,6 +122,7 @@ def deform(
     lr: Annotated[float, typer.Option("--lr", help="Adam learning rate (cosine decay to 2 %).")] = 1e-3,
     depth: Annotated[int, typer.Option("--depth", help="Point-transformer layers per level, encoder and decoder each.", min=1)] = 2,
     pe: Annotated[str, typer.Option("--pe", help="Position encoding: normal (distance and angle to the normal) or xyz.")] = "normal",
+    contact: Annotated[str, typer.Option("--contact", help="Contact quantification: paper (hand-to-object) or object-to-hand (Table 2's ablation).")] = "paper",
     seed: Annotated[int, typer.Option("--seed")] = 0,
     threads: Annotated[int, typer.Option("--threads", help="Torch threads (0: torch's default).", min=0)] = 0,
     device: Annotated[str, typer.Option("--device", help="cpu (the only device this command trains on yet).")] = "cpu",
@@ -135,6 +136,8 @@ def deform(
         raise usage_error(f"--model {model!r}: use uformer or pointnet")
     if pe not in ("normal", "xyz"):
         raise usage_error(f"--pe {pe!r}: use normal or xyz")
+    if contact not in ("paper", "object-to-hand"):
+        raise usage_error(f"--contact {contact!r}: use paper or object-to-hand")
     if device != "cpu":
         raise usage_error(f"--device {device!r}: training runs on the CPU only in this version (use --device cpu)")
     folders = data or [Path("data/deform")]
@@ -152,8 +155,9 @@ def deform(
     out = out or Path("graspkit-out") / "train" / model
     command = shlex.join(["graspkit", "train", "deform", "--model", model, *[a for d in folders for a in ("--data", str(d))], "--epochs", str(epochs), "--batch", str(batch),
                           "--lr", str(lr), "--depth", str(depth), "--pe", pe, "--seed", str(seed)]
+                         + (["--contact", contact] if contact != "paper" else [])
                          + (["--max-shards", str(max_shards)] if max_shards else []) + (["--threads", str(threads)] if threads else []))
-    cfg = DeformTrainConfig(model=DeformModelConfig(kind=model, depth=depth, pe=pe), epochs=epochs, batch=batch, lr=lr, seed=seed, threads=threads)
+    cfg = DeformTrainConfig(model=DeformModelConfig(kind=model, depth=depth, pe=pe, contact=contact), epochs=epochs, batch=batch, lr=lr, seed=seed, threads=threads)
     try:
         with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeRemainingColumn(),
                       TextColumn("{task.fields[terms]}"), console=err_console, disable=quiet) as progress:

@@ -62,6 +62,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from graspkit.errors import InputError
 from graspkit.learn.nn import Hierarchy, MeshUFormer, mlp, scatter_max, scatter_mean
 
 #: Per-vertex input channels (module docstring) and per-level channels; C_LOCAL: the invariant channels of frame "local".
@@ -96,6 +97,11 @@ class DeformModelConfig:
     #: tangent direction), so the prediction turns with the object by construction; "world": world-frame vectors in
     #: and out (learnt from rotation augmentation).
     frame: str = "local"
+    #: Contact quantification of the input and of the held vertices: "paper" (hand-to-object, DVQ-VAE-2's: object
+    #: vertices inside the hand, with their depth along the inverted normal) or "object-to-hand" (the ablation of
+    #: Table 2: object vertices within ``ContactConfig.contact_threshold`` of a hand vertex, with that distance; near
+    #: and inside are not told apart, so near vertices are held on the hand's surface too).
+    contact: str = "paper"
 
 
 @dataclass
@@ -278,7 +284,7 @@ def harmonic_prior(vertices: np.ndarray, edges: np.ndarray, constrained: np.ndar
 def vertex_features(vertices: np.ndarray, faces: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray, cfg: DeformModelConfig,
                     geometry: dict | None = None) -> DeformInputs:
     """The network's input for the hand (H, 3)/(G, 3) pressed into the object (V, 3)/(F, 3), metres."""
-    from graspkit.contact import quantify_contact
+    from graspkit.contact import ContactConfig, quantify_contact
     from graspkit.deform.targets import contact_targets, untangle_targets
     from graspkit.metrics.penetration import Solid
     from graspkit.voxel import object_size, vertex_normals
@@ -288,7 +294,9 @@ def vertex_features(vertices: np.ndarray, faces: np.ndarray, hand_v: np.ndarray,
     hv, hf = np.asarray(hand_v, dtype=np.float64), np.asarray(hand_f, dtype=np.int64)
     geo = geometry or object_geometry(v, f, cfg)
     n = geo["normals"]
-    res = quantify_contact(v, n, hv, hf, vertex_normals(hv, hf))
+    if cfg.contact not in ("paper", "object-to-hand"):
+        raise InputError(f"unknown deformation contact {cfg.contact!r}; use 'paper' or 'object-to-hand'")
+    res = quantify_contact(v, n, hv, hf, vertex_normals(hv, hf), ContactConfig(method=cfg.contact))
     hand = Solid(hv, hf)
     ct = contact_targets(v, f, hv, hf, contact=res, normals=n, hand_solid=hand)  # the same contact, computed once
     ct = untangle_targets(v, f, ct) if len(ct.indices) else ct

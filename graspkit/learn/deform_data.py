@@ -65,6 +65,8 @@ def load_deform_data(data_dir: str | Path, cfg: DeformModelConfig | None = None,
         raise InputError(f"{data_dir}: no shard_*.npz files; make a dataset with graspkit synth-deform {data_dir}")
     data_hash = shards_hash(data_dir)
     geo_key = {"knn": cfg.knn, "fractions": list(cfg.fractions), "anchor_fraction": cfg.anchor_fraction}
+    if cfg.contact != "paper":  # the default's key is left as it was, so existing caches stay valid
+        geo_key["contact"] = cfg.contact
     key = hashlib.sha256(json.dumps([CACHE_VERSION, data_hash, geo_key, max_shards]).encode()).hexdigest()[:16]
     path = cache_dir("learn") / f"deform_{key}.npz"
     if cache and path.is_file():
