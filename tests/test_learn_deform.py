@@ -78,6 +78,28 @@ def test_object_to_hand_contact_also_holds_near_vertices_outside_the_hand():
         vertex_features(s.vertices, s.faces, ball.vertices, ball.faces, DeformModelConfig(contact="nearest"))
 
 
+def test_a_conditioned_model_is_told_the_material_and_its_prior_holds_that_share():
+    s = trimesh.creation.icosphere(3, 0.04)
+    ball = trimesh.creation.icosphere(3, 0.015)
+    ball.apply_translation([0, 0, 0.04 + 0.015 - 0.004])
+    args = (s.vertices, s.faces, ball.vertices, ball.faces)
+    plain = vertex_features(*args, DeformModelConfig())
+    assert plain.feat.shape[1] == C_IN  # the paper's inputs: the material is not read
+    assert np.array_equal(plain.feat, vertex_features(*args, DeformModelConfig(), poisson=0.45, anchor_fraction=0.2).feat)
+    cfg = DeformModelConfig(condition=True, dims=(16, 24, 32), depth=1)
+    lo = vertex_features(*args, cfg, poisson=0.25, anchor_fraction=0.05)
+    hi = vertex_features(*args, cfg, poisson=0.45, anchor_fraction=0.2)
+    assert lo.feat.shape[1] == C_IN + 2 and np.allclose(lo.feat[:, C_IN:], [-1.0, -1.0]) and np.allclose(hi.feat[:, C_IN:], [1.0, 1.0])
+    held = [int((np.linalg.norm(x.prior, axis=1) == 0).sum()) for x in (lo, hi)]  # the far side the prior holds still
+    assert abs(held[0] - 0.05 * len(s.vertices)) <= 1 and abs(held[1] - 0.2 * len(s.vertices)) <= 1
+    default = vertex_features(*args, cfg)  # no material given: the FEM's defaults (nu 0.3, 10 % held)
+    assert np.allclose(default.feat[:, C_IN:], [(0.3 - 0.35) / 0.1, (0.1 - 0.125) / 0.075], atol=1e-6)
+    torch.manual_seed(0)
+    net = DeformNet(cfg)
+    out = net(DeformBatch.collate([lo, hi]))
+    assert out.shape == (2 * len(s.vertices), 3) and torch.isfinite(out).all()
+
+
 def test_position_encoding_of_the_object_hierarchy_is_invariant_to_a_rigid_motion():
     s = trimesh.creation.icosphere(3, 0.04)
     inp = vertex_features(s.vertices, s.faces, s.vertices[:10], np.array([[0, 1, 2]]), DeformModelConfig())

@@ -50,7 +50,8 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         hand = trimesh.Trimesh(hv, hf, process=False)
     else:
         hand = load_mesh(opts["hand"], units=opts["units"]).require_mesh()
-    options = {"young": opts["young"], "poisson": opts["poisson"], "anchor": opts["anchor"]} if opts["method"] == "fem" else {}
+    options = ({"young": opts["young"], "poisson": opts["poisson"], "anchor": opts["anchor"]} if opts["method"] == "fem"
+               else {"poisson": opts["poisson"]} if opts["method"] == "uformer" else {})  # a conditioned model reads it
     cfg = DeformConfig(method=opts["method"], model=opts["model"], smooth=opts["smooth"], method_options=options)
     res = deform_object(np.asarray(obj.vertices), np.asarray(obj.faces), np.asarray(hand.vertices), np.asarray(hand.faces), cfg)
     save_mesh(trimesh.Trimesh(res.vertices, obj.faces, process=False), outputs[0])
@@ -66,7 +67,7 @@ def command(
     method: Annotated[MethodChoice, typer.Option("--method", help="uformer: the learned Mesh UFormer (one forward pass, trained on FEM); fem: Neo-Hookean FEM (needs graspkit[datagen] for TetGen, AGPL); graph: Deformation Graph (Sumner 2007); arap: libigl surface ARAP.")] = MethodChoice.uformer,
     model: Annotated[str, typer.Option("--model", help="uformer: a shipped model's name or a .safetensors file of graspkit train deform.")] = "uformer",
     young: Annotated[float, typer.Option("--young", help="fem: Young's modulus, Pa (only scales forces under displacement loading).", min=1e-6)] = 5.0e4,
-    poisson: Annotated[float, typer.Option("--poisson", help="fem: Poisson's ratio (0.3 foam-like, 0.45 nearly incompressible).", min=0.0, max=0.499)] = 0.3,
+    poisson: Annotated[float, typer.Option("--poisson", help="fem, and a uformer model trained with --condition: Poisson's ratio (0.3 foam-like, 0.45 nearly incompressible).", min=0.0, max=0.499)] = 0.3,
     material: Annotated[Optional[str], typer.Option("--material", help="fem: 'E,NU' (Pa, Poisson ratio), e.g. 50e3,0.3; overrides --young/--poisson.")] = None,
     anchor: Annotated[AnchorChoice, typer.Option("--anchor", help="fem: pin rigid modes by holding the far side ('far') or a weak pull to rest ('pull').")] = "far",
     grasp: Annotated[int, typer.Option("--grasp", help="HAND is a grasp file: which grasp.", min=0)] = 0,

@@ -123,6 +123,7 @@ def deform(
     depth: Annotated[int, typer.Option("--depth", help="Point-transformer layers per level, encoder and decoder each.", min=1)] = 2,
     pe: Annotated[str, typer.Option("--pe", help="Position encoding: normal (distance and angle to the normal) or xyz.")] = "normal",
     contact: Annotated[str, typer.Option("--contact", help="Contact quantification: paper (hand-to-object) or object-to-hand (Table 2's ablation).")] = "paper",
+    condition: Annotated[bool, typer.Option("--condition", help="Tell the model each press's material (Poisson ratio, the FEM's held share); graspkit deform --poisson then sets it.")] = False,
     seed: Annotated[int, typer.Option("--seed")] = 0,
     threads: Annotated[int, typer.Option("--threads", help="Torch threads (0: torch's default).", min=0)] = 0,
     device: Annotated[str, typer.Option("--device", help="cpu (the only device this command trains on yet).")] = "cpu",
@@ -155,9 +156,9 @@ def deform(
     out = out or Path("graspkit-out") / "train" / model
     command = shlex.join(["graspkit", "train", "deform", "--model", model, *[a for d in folders for a in ("--data", str(d))], "--epochs", str(epochs), "--batch", str(batch),
                           "--lr", str(lr), "--depth", str(depth), "--pe", pe, "--seed", str(seed)]
-                         + (["--contact", contact] if contact != "paper" else [])
+                         + (["--contact", contact] if contact != "paper" else []) + (["--condition"] if condition else [])
                          + (["--max-shards", str(max_shards)] if max_shards else []) + (["--threads", str(threads)] if threads else []))
-    cfg = DeformTrainConfig(model=DeformModelConfig(kind=model, depth=depth, pe=pe, contact=contact), epochs=epochs, batch=batch, lr=lr, seed=seed, threads=threads)
+    cfg = DeformTrainConfig(model=DeformModelConfig(kind=model, depth=depth, pe=pe, contact=contact, condition=condition), epochs=epochs, batch=batch, lr=lr, seed=seed, threads=threads)
     try:
         with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeRemainingColumn(),
                       TextColumn("{task.fields[terms]}"), console=err_console, disable=quiet) as progress:

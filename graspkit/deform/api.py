@@ -166,7 +166,8 @@ def _deform_learned(v, f, hand_v, hand_f, cfg: DeformConfig, t0: float) -> Defor
     from graspkit.learn.deform import get_deform_model, predict_deformation
 
     model, _, path = get_deform_model(cfg.model)
-    p = predict_deformation(model, v, f, hand_v, hand_f)
+    opts = cfg.method_options  # a conditioned model is told the material (DeformModelConfig.condition); others ignore it
+    p = predict_deformation(model, v, f, hand_v, hand_f, poisson=opts.get("poisson"), anchor_fraction=opts.get("anchor_fraction"))
     out = _smooth_displaced(v, f, p.vertices) if cfg.smooth else p.vertices
     info = {"model": path.name, "pushed_out": p.pushed_out, "features_s": p.seconds_features, "network_s": p.seconds_network, "post_s": p.seconds_post}
     return DeformResult(out, p.n_constraints, p.contact_residual_mm, float(np.linalg.norm(out - v, axis=1).max() * 1000), time.perf_counter() - t0, info)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -100,8 +100,11 @@ def evaluate_dataset(dataset_dir: Path, n_pairs: int = 20, methods: tuple = DEFA
         hv, hf = out.vertices[0].numpy(), out.faces.numpy()
         results = {"fem": gt, "none": rest}
         for m in methods:
+            c = configs[m]
+            if c.method == "uformer":  # the pair's material, read by a conditioned model only (DeformModelConfig.condition)
+                c = replace(c, method_options={"poisson": float(sh["poisson"][k]), "anchor_fraction": float(sh["anchor_fraction"][k])})
             t0 = time.perf_counter()
-            results[m] = deform_object(rest, faces, hv, hf, configs[m]).vertices
+            results[m] = deform_object(rest, faces, hv, hf, c).vertices
             seconds[m].append(time.perf_counter() - t0)
         row = {"shard": int(sh["shard"]), "pair": int(sh["pair"][k]), "object": int(sh["object_index"]),
                "family": recipe_family(json.loads(str(sh["recipe"])))}

@@ -102,6 +102,18 @@ class DeformModelConfig:
     #: Table 2: object vertices within ``ContactConfig.contact_threshold`` of a hand vertex, with that distance; near
     #: and inside are not told apart, so near vertices are held on the hand's surface too).
     contact: str = "paper"
+    #: Told the press's material: the Poisson ratio and the FEM's held share of the far side (``anchor_fraction``)
+    #: are two more inputs, and the harmonic prior holds that share instead of ``anchor_fraction``'s fixed one. The
+    #: FEM's answer depends on both (``synth-deform`` draws them per pair: nu 0.25-0.45, held 5-20 %); a model not
+    #: told them can only learn their average (module docstring). False: the paper's inputs.
+    condition: bool = False
+
+
+#: Centre and scale of the conditioning inputs (``DeformModelConfig.condition``): the Poisson ratio and the held share,
+#: so that synth-deform's ranges (nu 0.25-0.45, held 0.05-0.2) map to about [-1, 1].
+CONDITION_CENTRE = (0.35, 0.125)
+CONDITION_SCALE = (0.1, 0.075)
+C_CONDITION = 2
 
 
 @dataclass
@@ -138,7 +150,7 @@ class DeformNet(nn.Module):
         self.cfg = cfg = cfg or DeformModelConfig()
         if cfg.frame not in ("local", "world"):
             raise ValueError(f"unknown frame {cfg.frame!r}; use 'local' or 'world'")
-        c_in = C_LOCAL if cfg.frame == "local" else C_IN
+        c_in = (C_LOCAL if cfg.frame == "local" else C_IN) + (C_CONDITION if cfg.condition else 0)
         if cfg.kind == "uformer":
             self.net = MeshUFormer(c_in, tuple(cfg.dims), depth=cfg.depth, decode=True, c_level=C_LEVEL, global_context=cfg.global_context, pe=cfg.pe)
             self.head = nn.Linear(cfg.dims[0], 4)
@@ -203,6 +215,8 @@ def local_frame_inputs(b: "DeformBatch") -> tuple[torch.Tensor, torch.Tensor]:
     td = b.target_disp * 100.0
     f = b.feat
     feat = torch.stack([f[:, 0], f[:, 1], f[:, 8], f[:, 9], (q * n).sum(1), (q * t).sum(1), q.norm(dim=1), (td * n).sum(1), (td * t).sum(1)], dim=1)
+    if f.shape[1] > C_IN:  # the conditioning scalars (DeformModelConfig.condition): invariant, passed through
+        feat = torch.cat([feat, f[:, C_IN:]], dim=1)
     return feat, frame
 
 
@@ -282,8 +296,10 @@ def harmonic_prior(vertices: np.ndarray, edges: np.ndarray, constrained: np.ndar
 
 
 def vertex_features(vertices: np.ndarray, faces: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray, cfg: DeformModelConfig,
-                    geometry: dict | None = None) -> DeformInputs:
-    """The network's input for the hand (H, 3)/(G, 3) pressed into the object (V, 3)/(F, 3), metres."""
+                    geometry: dict | None = None, poisson: float | None = None, anchor_fraction: float | None = None) -> DeformInputs:
+    """The network's input for the hand (H, 3)/(G, 3) pressed into the object (V, 3)/(F, 3), metres. ``poisson`` and
+    ``anchor_fraction`` (the press's material and the FEM's held share; None: ``FemConfig``'s defaults, what
+    ``graspkit deform --method fem`` uses) are read only by a model with ``cfg.condition``."""
     from graspkit.contact import ContactConfig, quantify_contact
     from graspkit.deform.targets import contact_targets, untangle_targets
     from graspkit.metrics.penetration import Solid
@@ -306,15 +322,24 @@ def vertex_features(vertices: np.ndarray, faces: np.ndarray, hand_v: np.ndarray,
     tdisp[ct.indices] = ct.targets - v[ct.indices]
     sd = hand.signed_distance(v) * 100.0
     centre = v[res.penetrated].mean(0) if res.penetrated.any() else v[np.argmin(sd)]
-    feat = np.zeros((len(v), C_IN), dtype=np.float32)
+    held = cfg.anchor_fraction
+    if cfg.condition:
+        from graspkit.deform.fem import FemConfig
+
+        poisson = FemConfig.poisson if poisson is None else float(poisson)
+        held = FemConfig.anchor_fraction if anchor_fraction is None else float(anchor_fraction)
+    feat = np.zeros((len(v), C_IN + (C_CONDITION if cfg.condition else 0)), dtype=np.float32)
     feat[:, 0] = res.penetrated
     feat[:, 1] = np.where(res.penetrated, res.depth, 0.0) * 100.0
     feat[:, 2:5] = tdisp * 100.0
     feat[:, 5:8] = n
     feat[:, 8] = np.clip(sd, -SD_CLIP_CM, SD_CLIP_CM)
     feat[:, 9] = np.linalg.norm(v - centre, axis=1) / max(object_size(v), 1e-9)
-    prior = harmonic_prior(v, geo["edges"], constrained, tdisp, cfg.anchor_fraction)
+    prior = harmonic_prior(v, geo["edges"], constrained, tdisp, held)
     feat[:, 10:13] = prior * 100.0
+    if cfg.condition:
+        feat[:, C_IN] = (poisson - CONDITION_CENTRE[0]) / CONDITION_SCALE[0]
+        feat[:, C_IN + 1] = (held - CONDITION_CENTRE[1]) / CONDITION_SCALE[1]
     return DeformInputs(v, f, n, feat, constrained, tdisp, geo["hier"], geo["edges"], prior)
 
 
@@ -485,13 +510,15 @@ class DeformPrediction:
 
 
 def predict_deformation(model: DeformNet, vertices: np.ndarray, faces: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray,
-                        smooth: bool = True, geometry: dict | None = None) -> DeformPrediction:
+                        smooth: bool = True, geometry: dict | None = None, poisson: float | None = None,
+                        anchor_fraction: float | None = None) -> DeformPrediction:
     """One press of the hand (H, 3)/(G, 3) into the object (V, 3)/(F, 3), metres: features, one forward pass, Taubin
-    smoothing of the imprint's rim (``smooth``), vertices left inside the hand pushed out."""
+    smoothing of the imprint's rim (``smooth``), vertices left inside the hand pushed out. ``poisson`` and
+    ``anchor_fraction``: the material a conditioned model is told (``vertex_features``)."""
     import time
 
     t0 = time.perf_counter()
-    inp = vertex_features(vertices, faces, hand_v, hand_f, model.cfg, geometry)
+    inp = vertex_features(vertices, faces, hand_v, hand_f, model.cfg, geometry, poisson, anchor_fraction)
     t1 = time.perf_counter()
     model.eval()
     with torch.inference_mode():

@@ -67,6 +67,8 @@ def load_deform_data(data_dir: str | Path, cfg: DeformModelConfig | None = None,
     geo_key = {"knn": cfg.knn, "fractions": list(cfg.fractions), "anchor_fraction": cfg.anchor_fraction}
     if cfg.contact != "paper":  # the default's key is left as it was, so existing caches stay valid
         geo_key["contact"] = cfg.contact
+    if cfg.condition:
+        geo_key["condition"] = True
     key = hashlib.sha256(json.dumps([CACHE_VERSION, data_hash, geo_key, max_shards]).encode()).hexdigest()[:16]
     path = cache_dir("learn") / f"deform_{key}.npz"
     if cache and path.is_file():
@@ -87,7 +89,7 @@ def load_deform_data(data_dir: str | Path, cfg: DeformModelConfig | None = None,
             out = model.pose_grasps(sh["params"])
         hvs, hf = out.vertices.numpy(), out.faces.numpy().astype(np.int64)
         for k in range(len(sh["pair"])):
-            inputs.append(vertex_features(rest, faces, hvs[k], hf, cfg, geos[o]))
+            inputs.append(vertex_features(rest, faces, hvs[k], hf, cfg, geos[o], float(sh["poisson"][k]), float(sh["anchor_fraction"][k])))
             gts.append((sh["displacement_um"][k].astype(np.float64) * 1e-6).astype(np.float32))
             obj.append(o)
             split.append("val" if str(sh["split"]) == "heldout" else "train")
