@@ -4,11 +4,13 @@ per pair, the hand on the rest object, then the FEM ground truth and each method
 held-back objects, in stored order (no selection by any metric).
 
     python scripts/deform_compare_sheet.py data/deform docs/deform/heldout_compare.png [--pairs 6] [--methods uformer,graph]
+        [--methods cond=runs/x/model.safetensors,uformer] [--split all]
 """
 
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,9 +18,9 @@ import torch
 import trimesh
 from PIL import Image, ImageDraw
 
-from graspkit.deform.api import DeformConfig, deform_object
+from graspkit.deform.api import deform_object
 from graspkit.deform.dataset import deformed_vertices
-from graspkit.deform.evaluate import heldout_pairs
+from graspkit.deform.evaluate import heldout_pairs, method_config, pair_config
 from graspkit.hand import load_hand_model
 from graspkit.meshio import write_bytes_atomic
 from graspkit.render import RenderConfig, encode_png, render_views
@@ -35,22 +37,27 @@ def main() -> None:
     ap.add_argument("dataset", type=Path)
     ap.add_argument("out", type=Path)
     ap.add_argument("--pairs", type=int, default=6)
-    ap.add_argument("--methods", default="uformer,graph")
-    ap.add_argument("--model", default="uformer")
+    ap.add_argument("--methods", default="uformer,graph", help="method names, or LABEL=WEIGHTS.safetensors for a model of one's own")
+    ap.add_argument("--model", default="uformer", help="the weights of method uformer")
+    ap.add_argument("--split", default="heldout", choices=("heldout", "all"))
     ap.add_argument("--size", type=int, default=220)
     args = ap.parse_args()
     methods = [m for m in args.methods.split(",") if m]
+    configs = {}
+    for spec in methods:
+        label, c = method_config(spec)
+        configs[label] = replace(c, model=args.model) if spec == "uformer" else c
     model = load_hand_model("bundled", dtype=torch.float64)
     rows = []
-    for sh, k in heldout_pairs(args.dataset, args.pairs):
+    for sh, k in heldout_pairs(args.dataset, args.pairs, args.split):
         with torch.no_grad():
             out = model.pose_grasps(sh["params"][k : k + 1])
         hv, hf = out.vertices[0].numpy(), out.faces.numpy()
         rest_v, faces = sh["rest"].astype(np.float64), sh["faces"].astype(np.int64)
         hand, rest = trimesh.Trimesh(hv, hf, process=False), trimesh.Trimesh(rest_v, faces, process=False)
         results = {"FEM (ground truth)": deformed_vertices(sh)[k]}
-        for m in methods:
-            results[m] = deform_object(rest_v, faces, hv, hf, DeformConfig(method=m, model=args.model)).vertices
+        for label, c in configs.items():
+            results[label] = deform_object(rest_v, faces, hv, hf, pair_config(c, sh, k)).vertices
         d = hand.vertices.mean(0) - rest.vertices.mean(0)
         az = float(np.degrees(np.arctan2(d[1], d[0])))
         el = float(np.clip(np.degrees(np.arctan2(d[2], np.linalg.norm(d[:2]))), -60, 60))

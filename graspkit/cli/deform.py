@@ -50,8 +50,8 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         hand = trimesh.Trimesh(hv, hf, process=False)
     else:
         hand = load_mesh(opts["hand"], units=opts["units"]).require_mesh()
-    options = ({"young": opts["young"], "poisson": opts["poisson"], "anchor": opts["anchor"]} if opts["method"] == "fem"
-               else {"poisson": opts["poisson"]} if opts["method"] == "uformer" else {})  # a conditioned model reads it
+    options = ({"young": opts["young"], "poisson": opts["poisson"], "anchor": opts["anchor"], "anchor_fraction": opts["held"]} if opts["method"] == "fem"
+               else {"poisson": opts["poisson"], "anchor_fraction": opts["held"]} if opts["method"] == "uformer" else {})  # a conditioned model reads them
     cfg = DeformConfig(method=opts["method"], model=opts["model"], smooth=opts["smooth"], method_options=options)
     res = deform_object(np.asarray(obj.vertices), np.asarray(obj.faces), np.asarray(hand.vertices), np.asarray(hand.faces), cfg)
     save_mesh(trimesh.Trimesh(res.vertices, obj.faces, process=False), outputs[0])
@@ -70,6 +70,7 @@ def command(
     poisson: Annotated[float, typer.Option("--poisson", help="fem, and a uformer model trained with --condition: Poisson's ratio (0.3 foam-like, 0.45 nearly incompressible).", min=0.0, max=0.499)] = 0.3,
     material: Annotated[Optional[str], typer.Option("--material", help="fem: 'E,NU' (Pa, Poisson ratio), e.g. 50e3,0.3; overrides --young/--poisson.")] = None,
     anchor: Annotated[AnchorChoice, typer.Option("--anchor", help="fem: pin rigid modes by holding the far side ('far') or a weak pull to rest ('pull').")] = "far",
+    held: Annotated[float, typer.Option("--held", help="fem with --anchor far, and a uformer model trained with --condition: the share of the vertices, farthest from the contact, held still.", min=0.0, max=0.5)] = 0.1,
     grasp: Annotated[int, typer.Option("--grasp", help="HAND is a grasp file: which grasp.", min=0)] = 0,
     hand_model: Annotated[str, typer.Option("--hand-model", help="HAND is a grasp file: 'bundled' or 'mano:PATH'.")] = "bundled",
     smooth: Annotated[bool, typer.Option("--smooth", help="Taubin-smooth the displaced region afterwards.")] = False,
@@ -96,6 +97,6 @@ def command(
             raise usage_error(f"--material {material!r}: need E > 0 and 0 <= NU < 0.5")
     code = run_batch("deform", objects, MESH_SUFFIXES, lambda it: _outputs(it, out_dir), _worker,
                      {"units": units.value, "hand": hand, "method": method.value, "model": model, "smooth": smooth, "young": young, "poisson": poisson, "grasp": grasp, "hand_model": hand_model,
-                      "anchor": AnchorChoice(anchor).value},
+                      "anchor": AnchorChoice(anchor).value, "held": held},
                      **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address))
     raise typer.Exit(code)

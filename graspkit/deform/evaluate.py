@@ -36,6 +36,14 @@ def method_config(spec: str):
     return spec, DeformConfig(method=spec)
 
 
+def pair_config(cfg, shard: dict, k: int):
+    """``cfg`` (a DeformConfig) for row ``k`` of a shard: a learned model is told the pair's material (Poisson ratio,
+    the FEM's held share), which only a conditioned model reads (``DeformModelConfig.condition``)."""
+    if cfg.method != "uformer":
+        return cfg
+    return replace(cfg, method_options={"poisson": float(shard["poisson"][k]), "anchor_fraction": float(shard["anchor_fraction"][k])})
+
+
 @dataclass
 class DeformEvalResult:
     """per_method: metric name -> mean over the pairs (None where undefined); per_pair: one dict per pair and method;
@@ -100,9 +108,7 @@ def evaluate_dataset(dataset_dir: Path, n_pairs: int = 20, methods: tuple = DEFA
         hv, hf = out.vertices[0].numpy(), out.faces.numpy()
         results = {"fem": gt, "none": rest}
         for m in methods:
-            c = configs[m]
-            if c.method == "uformer":  # the pair's material, read by a conditioned model only (DeformModelConfig.condition)
-                c = replace(c, method_options={"poisson": float(sh["poisson"][k]), "anchor_fraction": float(sh["anchor_fraction"][k])})
+            c = pair_config(configs[m], sh, k)
             t0 = time.perf_counter()
             results[m] = deform_object(rest, faces, hv, hf, c).vertices
             seconds[m].append(time.perf_counter() - t0)
