@@ -50,8 +50,9 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         hand = trimesh.Trimesh(hv, hf, process=False)
     else:
         hand = load_mesh(opts["hand"], units=opts["units"]).require_mesh()
-    options = ({"young": opts["young"], "poisson": opts["poisson"], "anchor": opts["anchor"], "anchor_fraction": opts["held"]} if opts["method"] == "fem"
-               else {"poisson": opts["poisson"], "anchor_fraction": opts["held"]} if opts["method"] == "uformer" else {})  # a conditioned model reads them
+    material = {"poisson": opts["poisson"], "anchor_fraction": opts["held"]}  # the FEM's, and what a conditioned learned model is told
+    options = ({"young": opts["young"], "anchor": opts["anchor"], **material} if opts["method"] == "fem"
+               else material if opts["method"] == "uformer" else {})
     cfg = DeformConfig(method=opts["method"], model=opts["model"], smooth=opts["smooth"], method_options=options)
     res = deform_object(np.asarray(obj.vertices), np.asarray(obj.faces), np.asarray(hand.vertices), np.asarray(hand.faces), cfg)
     save_mesh(trimesh.Trimesh(res.vertices, obj.faces, process=False), outputs[0])

@@ -108,6 +108,10 @@ class DeformModelConfig:
     #: told them can only learn their average (module docstring). False: the paper's inputs.
     condition: bool = False
 
+    def __post_init__(self):
+        if self.contact not in ("paper", "object-to-hand"):
+            raise InputError(f"unknown deformation contact {self.contact!r}; use 'paper' or 'object-to-hand'")
+
 
 #: Centre and scale of the conditioning inputs (``DeformModelConfig.condition``): the Poisson ratio and the held share,
 #: so that synth-deform's ranges (nu 0.25-0.45, held 0.05-0.2) map to about [-1, 1].
@@ -310,8 +314,6 @@ def vertex_features(vertices: np.ndarray, faces: np.ndarray, hand_v: np.ndarray,
     hv, hf = np.asarray(hand_v, dtype=np.float64), np.asarray(hand_f, dtype=np.int64)
     geo = geometry or object_geometry(v, f, cfg)
     n = geo["normals"]
-    if cfg.contact not in ("paper", "object-to-hand"):
-        raise InputError(f"unknown deformation contact {cfg.contact!r}; use 'paper' or 'object-to-hand'")
     res = quantify_contact(v, n, hv, hf, vertex_normals(hv, hf), ContactConfig(method=cfg.contact))
     hand = Solid(hv, hf)
     ct = contact_targets(v, f, hv, hf, contact=res, normals=n, hand_solid=hand)  # the same contact, computed once
