@@ -32,5 +32,15 @@ class ModelAssetError(GraspkitError):
     """A hand model or weights file is missing, unreadable or inconsistent."""
 
 
+class ResultError(GraspkitError):
+    """A command ran but what it made is unusable (a render that shows nothing, no grasp that passed); nothing is
+    written and the item fails with the reason."""
+
+
+#: What an internal error (any exception graspkit did not raise on purpose) says after its one line: it is a bug.
+BUG_REPORT = ("this is a bug in graspkit, not in your input: please report it to the graspkit maintainers with the command, "
+              "the output of `graspkit doctor` and the traceback of a rerun with --verbose")
+
+
 class DependencyError(GraspkitError):
     """An optional dependency is missing or fails to import."""

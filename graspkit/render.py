@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from graspkit.errors import InputError
+from graspkit.errors import InputError, ResultError
 
 if TYPE_CHECKING:
     import trimesh
@@ -69,7 +69,8 @@ def _look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
 def render_views(
     meshes: Sequence["trimesh.Trimesh"], config: RenderConfig | None = None, vertex_colors: Sequence[np.ndarray | None] | None = None
 ) -> np.ndarray:
-    """Render meshes from several views; returns (size, size * n_views, 3) uint8 RGB.
+    """Render meshes from several views; returns (size, size * n_views, 3) uint8 RGB. Raises ResultError when no view
+    shows any of the geometry (a blank picture is never an answer).
 
     ``vertex_colors`` (optional, per mesh) are (V, 4) uint8 colours that replace the flat colour of that mesh.
     """
@@ -106,6 +107,7 @@ def render_views(
     fwd = np.cross(up, side)
     renderer = pyrender.OffscreenRenderer(cfg.size, cfg.size)
     tiles = []
+    covered = 0  # pixels any view drew geometry on
     try:
         for az in cfg.azimuths:
             a, e = np.radians(az), np.radians(cfg.elevation)
@@ -115,12 +117,16 @@ def render_views(
             key = scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=2.2), pose=pose)
             fill_pose = _look_at(center + dist * (up + 0.3 * side), center, fwd)
             fill = scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=1.2), pose=fill_pose)
-            color, _ = renderer.render(scene)
+            color, depth = renderer.render(scene)
+            covered += int(np.count_nonzero(depth))
             tiles.append(color[..., :3])
             for node in (cam_node, key, fill):
                 scene.remove_node(node)
     finally:
         renderer.delete()
+    if covered == 0:
+        raise ResultError(f"the render shows nothing in any of its {len(tiles)} views (no face with area faces the camera); "
+                          "check the mesh with graspkit info")
     return np.concatenate(tiles, axis=1)
 
 

@@ -220,7 +220,7 @@ def test_synth_command_writes_grasps_with_metrics(tmp_path):
     assert not [p.name for p in (tmp_path / "out").iterdir() if p.name.startswith(".")]
     # an open mesh with a simple hole is closed first (and says so); one whose boundary is not a simple loop (a
     # non-manifold fin on the rim) is refused with a one-line error, and the batch reports it
-    s = trimesh.creation.icosphere(2, 0.04)
+    s = trimesh.creation.icosphere(2, 0.025)
     trimesh.Trimesh(s.vertices, s.faces[:-4]).export(tmp_path / "open.obj")
     assert run_cli(["synth", tmp_path / "open.obj", "-n", "1", "--no-hold", "-o", tmp_path / "o2", "-q"]).exit_code == 0
     assert any("closed 1 hole" in r for r in json.loads((tmp_path / "o2" / "open.grasps.json.prov.json").read_text())["mesh_repairs"])
@@ -229,6 +229,35 @@ def test_synth_command_writes_grasps_with_metrics(tmp_path):
     trimesh.Trimesh(np.concatenate([s.vertices, [[0, 0, 0.1], [0, 0.1, 0]]]), fins, process=False).export(tmp_path / "fin.obj")
     res = run_cli(["synth", tmp_path / "fin.obj", "-n", "1", "-o", tmp_path / "o3", "--json"])
     assert res.exit_code == 1 and "not watertight" in res.stdout
+
+
+def test_synth_with_no_grasp_passing_fails_and_writes_no_grasp_file(tmp_path):
+    # a 50 cm cube: no opposed placement fits the hand, so no candidate passes; an empty grasp file used to be written
+    # and the item reported ok
+    trimesh.creation.box((0.5, 0.5, 0.5)).export(tmp_path / "big.obj")
+    res = run_cli(["synth", tmp_path / "big.obj", "-n", "2", "-o", tmp_path / "out", "--json"])
+    assert res.exit_code == 1
+    item = json.loads((tmp_path / "out" / "summary.json").read_text())["items"][0]
+    assert item["status"] == "failed" and "no grasp passed in 1 round of -n 2" in item["message"] and "no_placement 2" in item["message"]
+    assert not (tmp_path / "out" / "big.grasps.json").exists()
+
+
+def test_an_error_outside_a_batch_is_one_line_and_an_internal_one_says_it_is_a_bug(monkeypatch, capsys):
+    import graspkit.cli.main as cli_main
+    from graspkit.errors import InputError
+
+    def broken():
+        raise ZeroDivisionError("division by zero")
+
+    def refused():
+        raise InputError("x.npz: not a grasp file; pass one written by graspkit sample")
+
+    for app, want in ((broken, "internal error ZeroDivisionError: division by zero (this is a bug in graspkit"), (refused, "x.npz: not a grasp")):
+        monkeypatch.setattr(cli_main, "app", app)
+        with pytest.raises(SystemExit) as exc:
+            cli_main.run()
+        err = capsys.readouterr().err
+        assert exc.value.code == 1 and want in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
 
 def test_synth_want_makes_rounds_until_enough_are_validated(tmp_path):

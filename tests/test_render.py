@@ -33,3 +33,17 @@ def test_vertex_colours_are_used():
     img = render_views([ball], RenderConfig(size=64, azimuths=(0.0,)), vertex_colors=[red])
     fg = img[(img < 245).any(axis=2)].astype(int)
     assert (fg[:, 0] > fg[:, 1] + 30).mean() > 0.8
+
+
+def test_a_render_that_shows_nothing_is_an_error_not_a_blank_picture():
+    import pytest
+
+    from graspkit.errors import ResultError
+
+    # every face has zero area (the vertices lie on a line): nothing to rasterize from any side
+    line = trimesh.Trimesh(np.array([[0, 0, 0], [0.05, 0, 0], [0.1, 0, 0], [0.15, 0, 0]], float), np.array([[0, 1, 2], [1, 2, 3]]),
+                           process=False)
+    with pytest.raises(ResultError, match="shows nothing"):
+        render_views([line], RenderConfig(size=48, azimuths=(0.0, 120.0)))
+    # a thin but real sliver is drawn, and is no error
+    render_views([trimesh.creation.box((0.1, 0.004, 0.004))], RenderConfig(size=48, azimuths=(0.0,)))

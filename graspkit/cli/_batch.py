@@ -21,7 +21,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from graspkit.batch import BatchInput, ItemResult, collect_inputs, output_state
-from graspkit.errors import GraspkitError
+from graspkit.errors import BUG_REPORT, GraspkitError
 
 log = logging.getLogger("graspkit")
 # one-line messages stay one line in a log file or a pipe (rich wraps at 80 columns when stderr is not a terminal)
@@ -160,7 +160,7 @@ def _run_unlocked(worker: Worker, item: BatchInput, outputs: list[Path], options
     except Exception as exc:  # noqa: BLE001 - one bad asset must never stop a batch; the failure is reported, not hidden
         log.debug("internal error on %s", item.path, exc_info=True)
         return ItemResult(
-            str(item.path), "failed", message=f"{item.path}: internal error {type(exc).__name__}: {exc} (rerun with --verbose)",
+            str(item.path), "failed", message=f"{item.path}: internal error {type(exc).__name__}: {exc} ({BUG_REPORT})",
             seconds=time.perf_counter() - t0,
         )
     return ItemResult(str(item.path), "ok", outputs=[str(o) for o in outputs], seconds=time.perf_counter() - t0, metrics=metrics)

@@ -118,5 +118,23 @@ def main(
 
 
 def run() -> None:
-    """Run the CLI (``graspkit.cli.entry`` is the console script: it also handles an interrupt during start-up)."""
-    app()
+    """Run the CLI (``graspkit.cli.entry`` is the console script: it also handles an interrupt during start-up).
+
+    Batch commands report each item's failure themselves; what escapes a command ends it here with one line and exit 1:
+    a graspkit error as its message, anything else as an internal error, which is a bug (its traceback with --verbose).
+    """
+    import logging
+    import sys
+
+    from graspkit.errors import BUG_REPORT, GraspkitError
+
+    try:
+        app()
+    except GraspkitError as exc:
+        sys.stderr.write(f"error: {exc}\n")
+        raise SystemExit(1) from None
+    except Exception as exc:  # noqa: BLE001 - the last line of defence: one line that says it is a bug, never a bare traceback
+        log = logging.getLogger("graspkit")
+        log.debug("internal error", exc_info=True)
+        sys.stderr.write(f"error: internal error {type(exc).__name__}: {exc} ({BUG_REPORT})\n")
+        raise SystemExit(1) from None

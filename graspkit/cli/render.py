@@ -24,6 +24,7 @@ def _vertex_colors(path: Path, n_vertices: int):
 
 
 def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
+    from graspkit.errors import ResultError
     from graspkit.meshio import load_mesh, write_bytes_atomic
     from graspkit.provenance import write_sidecar
     from graspkit.render import RenderConfig, encode_png, render_views
@@ -33,7 +34,10 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     meshes = [mesh] + [load_mesh(h, units=opts["units"]).require_mesh() for h in opts["hands"]]
     colors = [_vertex_colors(item.path, len(mesh.vertices))]
     cfg = RenderConfig(size=opts["size"], up=opts["up"], azimuths=tuple(opts["azimuths"]), elevation=opts["elevation"])
-    image = render_views(meshes, cfg, vertex_colors=colors)
+    try:
+        image = render_views(meshes, cfg, vertex_colors=colors)
+    except ResultError as exc:
+        raise ResultError(f"{item.path}: {exc}") from None
     write_bytes_atomic(outputs[0], encode_png(image))
     write_sidecar(outputs[0], [item.path, *opts["hands"]], config=cfg, wall_time_s=time.perf_counter() - t0, command=opts["command"])
     return {"width": int(image.shape[1]), "height": int(image.shape[0])}

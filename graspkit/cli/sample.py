@@ -23,6 +23,7 @@ SYNTHESIS = ("close", "optimize")
 def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     import numpy as np
 
+    from graspkit.errors import ResultError
     from graspkit.learn.sampler import SampleConfig, sample_grasps, sample_validated
     from graspkit.provenance import write_sidecar
 
@@ -36,6 +37,10 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     else:
         res = sample_grasps(mesh, cfg)
     g = res.grasps
+    if not len(g):  # --validate and nothing held: an empty grasp file is not an answer
+        raise ResultError(f"{item.path}: none of {counts.get('drawn', 0)} refined grasps in {counts.get('rounds', 0)} round(s) held in the "
+                          "strict six-direction test; try a larger --max-rounds, sampling without --validate, or check the object's "
+                          "size and units with graspkit info")
     g.save(outputs[0])
     if opts["meshes"] and len(g):
         write_hand_meshes(g, outputs[0])

@@ -52,8 +52,7 @@ def write_hand_meshes(grasps, output: Path) -> None:
 
 
 def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
-    import numpy as np
-
+    from graspkit.errors import ResultError
     from graspkit.provenance import write_sidecar
     from graspkit.synth.api import SynthConfig, synthesize, synthesize_rounds
 
@@ -65,11 +64,10 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     else:
         res = synthesize(mesh, opts["n"], seed=opts["seed"], config=cfg, cache_dir=opts["cache_dir"])
     out = res.all_grasps if opts["keep_failed"] else res.grasps
-    if out is None:
-        from graspkit.hand import HandModel, hand_model_info
-        from graspkit.hand.params import GraspSet
-
-        out = GraspSet(np.zeros((0, 61)), hand_model_info(HandModel(side=cfg.side)), [], {})
+    if out is None or not len(out):  # an empty grasp file is not an answer: the item fails with why
+        reasons = ", ".join(f"{k} {v}" for k, v in sorted(res.reject_reasons.items(), key=lambda kv: -kv[1]) if v) or "none"
+        raise ResultError(f"{item.path}: no grasp passed in {res.rounds} round{'s' if res.rounds > 1 else ''} of -n {opts['n']} (turned down: {reasons}); "
+                          "try a larger -n or --max-rounds, --no-hold, or check the object's size and units with graspkit info")
     out.save(outputs[0])
     if opts["meshes"] and len(out):
         write_hand_meshes(out, outputs[0])
