@@ -87,11 +87,19 @@ def main() -> None:
                 continue
             cp = card_path(weights)
             card = json.loads(cp.read_text())
-            card["benchmark"] = {"what": f"python benchmarks/bench_deform_heldout.py --pairs {args.pairs}: round-robin held-back pairs, "
-                                 "means over the pairs, against the FEM", "pairs": len(res.pairs), "objects": out["objects"],
-                                 label: res.per_method[label], "graph": res.per_method.get("graph"), "arap": res.per_method.get("arap"),
-                                 "none": res.per_method.get("none"), "pairs_max_error_within_4mm": within.get(label),
-                                 "seconds_per_press": res.seconds.get(label)}
+            # one entry per dataset benchmarked (data/deform's and data/deform2's held-back objects are different tests)
+            data = args.dataset.resolve()
+            key = str(data.relative_to(ROOT)) if data.is_relative_to(ROOT) else str(data)
+            benches = card.get("benchmarks", {})
+            benches[key] = {
+                "what": f"python benchmarks/bench_deform_heldout.py --dataset {key} --pairs {args.pairs}: round-robin held-back pairs, "
+                        "means over the pairs, against the FEM",
+                "pairs": len(res.pairs), "objects": out["objects"], label: res.per_method[label], "graph": res.per_method.get("graph"),
+                "arap": res.per_method.get("arap"), "none": res.per_method.get("none"), "pairs_max_error_within_4mm": within.get(label),
+                "seconds_per_press": res.seconds.get(label), "by_group": {g: {"pairs": agg["pairs"], label: agg[label]} for g, agg in by_group.items()},
+            }
+            card["benchmarks"] = benches
+            card.pop("benchmark", None)  # the single entry of cards written before there were two datasets
             cp.write_text(json.dumps(card, indent=2) + "\n")
             print(f"{cp}: benchmark written")
 
