@@ -265,4 +265,6 @@ def test_cli_train_deform_on_two_datasets_keeps_each_split(tmp_path, monkeypatch
     assert d["folder"] == [str(ROOT / "data" / "deform"), str(second)] and card["command"].count("--data") == 2
     # the first folder's first shard trains (object 0), the second's is the validation set, its object kept apart
     assert d["train_pairs"] >= 8 and d["val_pairs"] >= 8 and d["val_objects"] == [1_000_001]
+    # which shards of each (growing) folder the weights saw
+    assert d["shards_with_pairs"] == {str(ROOT / "data" / "deform"): 1, str(second): 1} and d["last_shard"][str(second)] == 5
     assert any(r["split"] == "val" for r in card["validation"].values() if isinstance(r, dict))

@@ -164,7 +164,8 @@ def deform(
                       TextColumn("{task.fields[terms]}"), console=err_console, disable=quiet) as progress:
             n_sh = sum(len(sorted(d.glob("shard_*.npz"))[:max_shards]) for d in folders)
             t_load = progress.add_task("inputs", total=n_sh, terms="")
-            ds = merge_deform_data([load_deform_data(d, cfg.model, max_shards=max_shards, progress=lambda: progress.advance(t_load)) for d in folders])
+            parts = [load_deform_data(d, cfg.model, max_shards=max_shards, progress=lambda: progress.advance(t_load)) for d in folders]
+            ds = merge_deform_data(parts)
             progress.update(t_load, completed=n_sh)
             task = progress.add_task("train", total=None, terms="")
 
@@ -176,6 +177,7 @@ def deform(
     except GraspkitError as exc:
         err_console.print(f"[bold red]error:[/] {exc}")
         raise typer.Exit(1) from exc
+    import numpy as np
     import torch
 
     from graspkit import __version__
@@ -185,6 +187,9 @@ def deform(
     card = {
         "model": model, "graspkit_version": __version__, "parameters": n_parameters(net),
         "data": {"folder": str(folders[0]) if len(folders) == 1 else [str(d) for d in folders], "sha256": ds.data_hash, **data_summary(ds),
+                 # a dataset folder may grow after training (synth-deform resumes): which of its shards these weights saw
+                 "shards_with_pairs": {str(d): int(len(np.unique(part.pair_ids[:, 0]))) for d, part in zip(folders, parts)},
+                 "last_shard": {str(d): int(part.pair_ids[:, 0].max()) for d, part in zip(folders, parts)},
                  "split": "the dataset's held-back objects (dataset_card.json heldout_objects) are the validation set",
                  "recipe": "graspkit synth-deform (graspkit.deform.objects.soft_recipes, Neo-Hookean FEM); YCB objects never used"},
         "command": command, "seed": seed, "epochs": epochs, "training_seconds": round(state["seconds"], 1),
