@@ -231,9 +231,10 @@ def test_the_first_1100_recipes_are_data_grasps_and_the_rest_are_wide():
     from graspkit.synth.objects import WIDE_FROM, WIDE_KINDS, WIDE_MINOR_RANGE_M
 
     root = Path(__file__).resolve().parents[1]
-    recipes = training_recipes(WIDE_FROM + 16)
     stored = [o for p in sorted((root / "data" / "grasps").glob("shard_*.npz"))[::9] for o in json.loads(str(np.load(p)["objects"]))]
-    assert len(stored) > 50 and all(recipes[o["index"]] == o["recipe"] for o in stored)  # the committed dataset's, unchanged
+    built = training_recipes(max(WIDE_FROM, 1 + max(o["index"] for o in stored)))  # the dataset also holds wide shards
+    assert len(stored) > 50 and all(built[o["index"]] == o["recipe"] for o in stored)  # the committed dataset's, unchanged
+    recipes = training_recipes(WIDE_FROM + 16)
     assert recipes[:WIDE_FROM] == training_recipes(WIDE_FROM)
     wide = recipes[WIDE_FROM:]
     assert {r["kind"] for r in wide} == set(WIDE_KINDS) and all(WIDE_MINOR_RANGE_M[0] <= r["minor_m"] <= WIDE_MINOR_RANGE_M[1] for r in wide)
