@@ -99,7 +99,6 @@ def main() -> None:
                 "seconds_per_press": res.seconds.get(label), "by_group": {g: {"pairs": agg["pairs"], label: agg[label]} for g, agg in by_group.items()},
             }
             card["benchmarks"] = benches
-            card.pop("benchmark", None)  # the single entry of cards written before there were two datasets
             cp.write_text(json.dumps(card, indent=2) + "\n")
             print(f"{cp}: benchmark written")
 

@@ -42,7 +42,7 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
                           "strict six-direction test; try a larger --max-rounds, sampling without --validate, or check the object's "
                           "size and units with graspkit info")
     g.save(outputs[0])
-    if opts["meshes"] and len(g):
+    if opts["meshes"]:
         write_hand_meshes(g, outputs[0])
     write_sidecar(outputs[0], [item.path], config=cfg, seed=opts["seed"], wall_time_s=time.perf_counter() - t0, command=opts["command"],
                   extra={"mesh_repairs": repairs, "model": res.model, "seconds": res.seconds, **counts})

@@ -69,7 +69,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         raise ResultError(f"{item.path}: no grasp passed in {res.rounds} round{'s' if res.rounds > 1 else ''} of -n {opts['n']} (turned down: {reasons}); "
                           "try a larger -n or --max-rounds, --no-hold, or check the object's size and units with graspkit info")
     out.save(outputs[0])
-    if opts["meshes"] and len(out):
+    if opts["meshes"]:
         write_hand_meshes(out, outputs[0])
     extra = {"mesh_repairs": repairs, "n_candidates": res.n_candidates, "n_accepted": res.n_accepted, "rounds": res.rounds, "reject_reasons": res.reject_reasons,
              "seconds_optimise": res.seconds_optimise, "seconds_validate": res.seconds_validate}
