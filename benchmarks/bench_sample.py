@@ -15,7 +15,8 @@ the paper), the quality index Q [dvq] = 0.301 vol[dvq] + 0.699 disp[gtta], and t
 Diversity: entropy and cluster size of the 61-D parameters by K-means with 20 clusters, per object in the object's
 frame and pooled over all objects in the rotated frames (as the paper pools its saved parameters).
 
-A method name is a shipped model (``dvqvae2``, ``dvqvae``, ``cvae``; ``-raw``: without the refinement; ``@k=v+...``:
+A method name is a shipped model (``dvqvae2``, ``dvqvae``, ``cvae``; ``LABEL=WEIGHTS.safetensors``: a run's weights;
+``-raw``: without the refinement; ``@k=v+...``:
 ``SampleConfig`` fields, e.g. ``dvqvae2@rank_oversample=8``) or ``close``
 (synthesis, ``graspkit sample --method close``: validated grasps, ``--close-per-object`` per object, no rotation:
 it is slow, minutes per object). Time: seconds for 20 grasps on the unrotated object in this process (object
@@ -105,6 +106,7 @@ def sample_method(method: str, mesh, n: int, seed: int, up: str = "none"):
         return (res.grasps.params if res.grasps is not None else np.zeros((0, 61))), time.perf_counter() - t0
     method, _, options = method.partition("@")  # "dvqvae2@rank_oversample=8+rank_effort_weight=0.2": SampleConfig fields
     name, raw = method.removesuffix("-raw"), method.endswith("-raw")
+    name = name.partition("=")[2] or name  # "new=runs/x/model.safetensors": weights not (yet) shipped, under a label
     extra = {k: type(getattr(SampleConfig, k))(v) for k, v in (kv.split("=") for kv in options.split("+") if kv)}
     res = sample_grasps(mesh, SampleConfig(n=n, model=name, refine=not raw, up=up, seed=seed, **extra))
     return res.grasps.params, time.perf_counter() - t0

@@ -161,6 +161,28 @@ def test_forward_puts_penetrated_vertices_on_their_targets_and_losses_vanish_at_
     assert torch.allclose(uniform_laplacian(x @ R.T + 1.0, e), uniform_laplacian(x, e) @ R.T, atol=1e-12)
 
 
+def test_tail_term_is_the_mean_of_each_pairs_worst_vertices_and_max_is_the_worst():
+    cfg = DeformModelConfig(dims=(16, 24, 32), depth=1)
+    items = [_sphere_inputs(3, 0, cfg), _sphere_inputs(2, 1, cfg)]
+    b = DeformBatch.collate(items)
+    gt = b.target_disp.clone()
+    pred = gt.clone()
+    n0 = len(items[0].vertices)
+    pred[3, 0] += 0.008  # one vertex 8 mm off in the first pair
+    pred[n0 + 5, 1] += 0.002  # one 2 mm off in the second
+    w = DeformLossWeights(tail=1.0, tail_fraction=0.01)
+    terms = deform_losses(pred, gt, b, w)
+    k0, k1 = int(np.ceil(0.01 * n0)), int(np.ceil(0.01 * (len(pred) - n0)))
+    assert float(terms["tail"]) == pytest.approx(0.5 * (8.0 / k0 + 2.0 / k1), rel=1e-4)
+    assert float(terms["max_mm"]) == pytest.approx(5.0, rel=1e-4)
+    plain = deform_losses(pred, gt, b, DeformLossWeights())
+    assert "tail" not in plain and float(terms["loss"]) == pytest.approx(float(plain["loss"]) + float(terms["tail"]), abs=0.01)
+    # its gradient reaches the worst vertex
+    p = pred.clone().requires_grad_(True)
+    deform_losses(p, gt, b, DeformLossWeights(displacement=0, laplacian=0, normal=0, chamfer=0, tail=1.0))["loss"].backward()
+    assert float(p.grad[3].abs().sum()) > 0
+
+
 def test_tiny_training_lowers_the_loss(tmp_path, monkeypatch):
     from graspkit.learn.deform_data import load_deform_data
     from graspkit.learn.train_deform import DeformTrainConfig, train_deform

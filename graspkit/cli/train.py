@@ -124,6 +124,7 @@ def deform(
     pe: Annotated[str, typer.Option("--pe", help="Position encoding: normal (distance and angle to the normal) or xyz.")] = "normal",
     contact: Annotated[str, typer.Option("--contact", help="Contact quantification: paper (hand-to-object) or object-to-hand (Table 2's ablation).")] = "paper",
     condition: Annotated[bool, typer.Option("--condition", help="Tell the model each press's material (Poisson ratio, the FEM's held share); graspkit deform --poisson then sets it.")] = False,
+    tail_weight: Annotated[float, typer.Option("--tail-weight", help="Weight of a loss on each pair's worst 1 % of vertices (mm), for the per-pair maximum error; 0: the paper's losses only.", min=0.0)] = 0.0,
     seed: Annotated[int, typer.Option("--seed")] = 0,
     threads: Annotated[int, typer.Option("--threads", help="Torch threads (0: torch's default).", min=0)] = 0,
     device: Annotated[str, typer.Option("--device", help="cpu (the only device this command trains on yet).")] = "cpu",
@@ -148,7 +149,7 @@ def deform(
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from graspkit.errors import GraspkitError
-    from graspkit.learn.deform import DeformModelConfig, DeformNet, n_parameters
+    from graspkit.learn.deform import DeformLossWeights, DeformModelConfig, DeformNet, n_parameters
     from graspkit.learn.deform_data import data_summary, load_deform_data, merge_deform_data
     from graspkit.learn.train_deform import DeformTrainConfig, train_deform
     from graspkit.learn.weights import DEFORM_FORMAT, models_dir, save_weights
@@ -157,8 +158,10 @@ def deform(
     command = shlex.join(["graspkit", "train", "deform", "--model", model, *[a for d in folders for a in ("--data", str(d))], "--epochs", str(epochs), "--batch", str(batch),
                           "--lr", str(lr), "--depth", str(depth), "--pe", pe, "--seed", str(seed)]
                          + (["--contact", contact] if contact != "paper" else []) + (["--condition"] if condition else [])
+                         + (["--tail-weight", str(tail_weight)] if tail_weight else [])
                          + (["--max-shards", str(max_shards)] if max_shards else []) + (["--threads", str(threads)] if threads else []))
-    cfg = DeformTrainConfig(model=DeformModelConfig(kind=model, depth=depth, pe=pe, contact=contact, condition=condition), epochs=epochs, batch=batch, lr=lr, seed=seed, threads=threads)
+    cfg = DeformTrainConfig(model=DeformModelConfig(kind=model, depth=depth, pe=pe, contact=contact, condition=condition), weights=DeformLossWeights(tail=tail_weight),
+                            epochs=epochs, batch=batch, lr=lr, seed=seed, threads=threads)
     try:
         with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeRemainingColumn(),
                       TextColumn("{task.fields[terms]}"), console=err_console, disable=quiet) as progress:

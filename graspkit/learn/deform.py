@@ -130,6 +130,11 @@ class DeformLossWeights:
     chamfer: float = 1.0  # symmetric mean nearest-neighbour distance, mm
     #: Points of each mesh in the Chamfer term (a random subset per step).
     chamfer_points: int = 1024
+    #: Tail term: the mean error (mm) of each pair's worst ``tail_fraction`` of vertices, for the per-pair maximum
+    #: (the mean terms leave the imprint's rim, a few vertices the FEM drags with the finger, 5-10 mm short). Not in
+    #: the paper; 0 (the default) leaves it out.
+    tail: float = 0.0
+    tail_fraction: float = 0.01
 
 
 class PointNetRegressor(nn.Module):
@@ -445,10 +450,23 @@ def deform_losses(pred: torch.Tensor, gt: torch.Tensor, b: DeformBatch, w: Defor
             rows = rows[torch.randperm(len(rows), generator=generator)[: w.chamfer_points]]
         ch.append(chamfer_mm(x[rows], xg[rows]))
     chamfer = torch.stack(ch).mean()
+    err = (err2 + 1e-12).sqrt()  # (P,) mm
+    terms = {}
+    if w.tail > 0:
+        tails = []
+        for i in range(B):
+            e = err[batch == i]
+            k = max(1, int(math.ceil(w.tail_fraction * len(e))))
+            tails.append(torch.topk(e, k).values.mean())
+        terms["tail"] = torch.stack(tails).mean()
     with torch.no_grad():
-        err_mm = scatter_mean(err2.sqrt()[:, None], batch, B)[:, 0].mean()
+        err_mm = scatter_mean(err[:, None], batch, B)[:, 0].mean()
+        max_mm = scatter_max(err[:, None], batch, B)[:, 0].mean()
     loss = w.displacement * disp + w.laplacian * lap + w.normal * normal + w.chamfer * chamfer
-    return {"loss": loss, "displacement": disp, "laplacian": lap, "normal": normal, "chamfer": chamfer, "error_mm": err_mm}
+    if "tail" in terms:
+        loss = loss + w.tail * terms["tail"]
+    return {"loss": loss, "displacement": disp, "laplacian": lap, "normal": normal, "chamfer": chamfer, **terms,
+            "error_mm": err_mm, "max_mm": max_mm}
 
 
 def random_rotations(n: int, generator: torch.Generator) -> torch.Tensor:
