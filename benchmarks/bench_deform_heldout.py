@@ -80,6 +80,9 @@ def main() -> None:
     if args.card:
         from graspkit.learn.weights import card_path, models_dir
 
+        # one entry per dataset benchmarked (data/deform's and data/deform2's held-back objects are different tests)
+        data = args.dataset.resolve()
+        key = str(data.relative_to(ROOT)) if data.is_relative_to(ROOT) else str(data)
         for spec in methods:
             label, _, path = spec.partition("=")
             weights = Path(path) if path else models_dir() / f"{label}.safetensors"
@@ -87,9 +90,6 @@ def main() -> None:
                 continue
             cp = card_path(weights)
             card = json.loads(cp.read_text())
-            # one entry per dataset benchmarked (data/deform's and data/deform2's held-back objects are different tests)
-            data = args.dataset.resolve()
-            key = str(data.relative_to(ROOT)) if data.is_relative_to(ROOT) else str(data)
             benches = card.get("benchmarks", {})
             benches[key] = {
                 "what": f"python benchmarks/bench_deform_heldout.py --dataset {key} --pairs {args.pairs}: round-robin held-back pairs, "

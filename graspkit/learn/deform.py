@@ -443,22 +443,17 @@ def deform_losses(pred: torch.Tensor, gt: torch.Tensor, b: DeformBatch, w: Defor
     lap = scatter_mean(lap[:, None], batch, B)[:, 0].mean()
     cos = (face_normals(x, b.faces) * face_normals(xg, b.faces)).sum(1)
     normal = scatter_mean((1.0 - cos)[:, None], b.face_batch, B)[:, 0].mean()
-    ch = []
+    err = (err2 + 1e-12).sqrt()  # (P,) mm (the epsilon keeps the tail term's gradient finite at 0)
+    ch, tails = [], []
     for i in range(B):
         rows = torch.nonzero(batch == i)[:, 0]
+        if w.tail > 0:  # the pair's worst tail_fraction of vertices
+            tails.append(torch.topk(err[rows], max(1, int(math.ceil(w.tail_fraction * len(rows))))).values.mean())
         if len(rows) > w.chamfer_points:
             rows = rows[torch.randperm(len(rows), generator=generator)[: w.chamfer_points]]
         ch.append(chamfer_mm(x[rows], xg[rows]))
     chamfer = torch.stack(ch).mean()
-    err = (err2 + 1e-12).sqrt()  # (P,) mm
-    terms = {}
-    if w.tail > 0:
-        tails = []
-        for i in range(B):
-            e = err[batch == i]
-            k = max(1, int(math.ceil(w.tail_fraction * len(e))))
-            tails.append(torch.topk(e, k).values.mean())
-        terms["tail"] = torch.stack(tails).mean()
+    terms = {"tail": torch.stack(tails).mean()} if tails else {}
     with torch.no_grad():
         err_mm = scatter_mean(err[:, None], batch, B)[:, 0].mean()
         max_mm = scatter_max(err[:, None], batch, B)[:, 0].mean()
