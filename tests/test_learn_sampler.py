@@ -93,3 +93,23 @@ def test_validate_keeps_only_grasps_that_hold_and_stops_testing_once_enough_held
     dec = ObjectDecomposition(np.asarray(mug.vertices), np.asarray(mug.faces), str(tmp_path))
     hv, faces = _hands(res.grasps.params)
     assert all(strict_test(v, faces, dec, stop_early=True).holds for v in hv)
+
+
+def test_strict_tests_in_two_processes_keep_the_same_grasps_and_counts(mug, tmp_path):
+    """``StrictTester`` with two processes reads the verdicts in the ranking's order: ``sample_validated`` keeps the
+    same grasps, bitwise, and counts the same tests as with one; and the tester's verdicts are ``strict_test``'s."""
+    from graspkit.learn.sampler import sample_validated
+    from graspkit.metrics.simulate import ObjectDecomposition, StrictTester, strict_test
+
+    cfg = SampleConfig(n=3, seed=5)
+    one, c1 = sample_validated(mug, cfg, max_rounds=10, cache_dir=str(tmp_path))
+    two, c2 = sample_validated(mug, cfg, max_rounds=10, cache_dir=str(tmp_path), test_workers=2)
+    assert c1 == c2 and c1["drawn"] > c1["held"]  # some tested grasps dropped, so the order mattered
+    np.testing.assert_array_equal(one.grasps.params, two.grasps.params)
+    dec = ObjectDecomposition(np.asarray(mug.vertices), np.asarray(mug.faces), str(tmp_path))
+    res = sample_grasps(mug, SampleConfig(n=6, seed=1))
+    hv, faces = _hands(res.grasps.params)
+    with StrictTester(faces, dec, workers=2) as tester:
+        ok, tested = tester.first_holding(hv, need=len(hv) + 1)  # never enough: every hand tested
+    assert tested == len(hv)
+    assert ok.tolist() == [strict_test(v, faces, dec, stop_early=True).holds for v in hv]

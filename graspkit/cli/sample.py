@@ -33,7 +33,7 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
                        side=opts["side"])
     counts = {}
     if opts["validate"]:
-        res, counts = sample_validated(mesh, cfg, opts["max_rounds"])
+        res, counts = sample_validated(mesh, cfg, opts["max_rounds"], test_workers=opts["test_workers"])
     else:
         res = sample_grasps(mesh, cfg)
     g = res.grasps
@@ -98,9 +98,15 @@ def command(
     if method not in LEARNED:
         raise usage_error(f"--method {method!r}: use {', '.join(LEARNED + SYNTHESIS)}")
     model = model or method
+    import os
+
     from graspkit.meshio import MESH_SUFFIXES
+
+    # --validate's strict tests in processes of their own when the objects are not already run in parallel
+    test_workers = min(4, os.cpu_count() or 1) if jobs == 1 and executor == "local" else 1
 
     raise typer.Exit(run_batch("sample", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _learned_worker,
                                {"units": units.value, "n": n, "model": model, "refine": refine, "validate": validate, "up": up,
-                                "temperature": temperature, "max_rounds": max_rounds, "seed": seed, "meshes": meshes, "side": side},
+                                "temperature": temperature, "max_rounds": max_rounds, "seed": seed, "meshes": meshes, "side": side,
+                                "test_workers": test_workers},
                                **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address)))

@@ -329,7 +329,7 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
 
 
 def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: str | None = None, progress=None,
-                     rank_oversample: int = 8, round_depth: int = 2) -> tuple[SampleResult, dict]:
+                     rank_oversample: int = 8, round_depth: int = 2, test_workers: int = 1) -> tuple[SampleResult, dict]:
     """``sample_grasps`` in rounds (seeds seed, seed + 1, ...) keeping only grasps that hold in the ``strict``
     six-direction test (``graspkit.metrics.simulate.strict_test``), until ``cfg.n`` hold or ``max_rounds`` are
     spent; a round's grasps are tested in the ranking's order and the testing stops once n have held. Each round
@@ -338,14 +338,15 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
     ``round_depth`` times n of its ranked grasps (the best ``round_depth`` of every ``rank_oversample`` draws), so
     the next-best of a round, already refined, are tested before a new round is drawn and refined: on the sample
     mug (20 grasps, seeds 0 and 1) 35-39 s with depth 1, 29-31 s with 2, 28-31 s with 4. The object's SDF is built
-    once for all rounds. Returns the result (at most n grasps, ``holds[strict]`` in its metrics) and counts
-    {"rounds", "drawn", "held"}."""
+    once for all rounds. ``test_workers``: processes running the strict tests (``StrictTester``: the same grasps
+    kept as with one, in the same order). Returns the result (at most n grasps, ``holds[strict]`` in its metrics) and
+    counts {"rounds", "drawn", "held"}."""
     from dataclasses import replace
 
     from graspkit.cache import cache_dir as default_cache
     from graspkit.hand import HandModel
     from graspkit.hand.params import GraspSet
-    from graspkit.metrics.simulate import ObjectDecomposition, strict_test
+    from graspkit.metrics.simulate import ObjectDecomposition, StrictTester
 
     t0 = time.perf_counter()
     dec = ObjectDecomposition(np.asarray(mesh.vertices), np.asarray(mesh.faces), cache_dir or str(default_cache("vhacd")))
@@ -354,26 +355,23 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
     sdf = object_sdf(mesh, cfg, torch.float32) if cfg.refine and cfg.side == "right" else None  # once, not per round
     per_round = max(1, min(round_depth, rank_oversample))
     kept_p, kept_m, drawn, r, first = [], [], 0, 0, None
-    while r < max_rounds and sum(len(p) for p in kept_p) < cfg.n:
-        res = sample_grasps(mesh, replace(cfg, n=cfg.n * per_round, seed=cfg.seed + r,
-                                          rank_oversample=max(cfg.rank_oversample, rank_oversample) // per_round), sdf=sdf)
-        first = first or res
-        g = res.grasps
-        p = torch.as_tensor(g.params)
-        with torch.no_grad():
-            hv = hand.pose_grasps(p).vertices.numpy()
-        need = cfg.n - sum(len(q) for q in kept_p)
-        ok = np.zeros(len(g), dtype=bool)
-        for i in range(len(g)):  # best ranked first
-            ok[i] = strict_test(hv[i], faces, dec, stop_early=True).holds
-            drawn += 1
-            if ok.sum() >= need:
-                break
-        kept_p.append(g.params[ok])
-        kept_m.append({k: np.asarray(v)[ok] for k, v in g.metrics.items()})
-        r += 1
-        if progress:
-            progress(min(sum(len(q) for q in kept_p), cfg.n), cfg.n)
+    with StrictTester(faces, dec, test_workers) as tester:
+        while r < max_rounds and sum(len(p) for p in kept_p) < cfg.n:
+            res = sample_grasps(mesh, replace(cfg, n=cfg.n * per_round, seed=cfg.seed + r,
+                                              rank_oversample=max(cfg.rank_oversample, rank_oversample) // per_round), sdf=sdf)
+            first = first or res
+            g = res.grasps
+            p = torch.as_tensor(g.params)
+            with torch.no_grad():
+                hv = hand.pose_grasps(p).vertices.numpy()
+            need = cfg.n - sum(len(q) for q in kept_p)
+            ok, tested = tester.first_holding(hv, need)  # best ranked first
+            drawn += tested
+            kept_p.append(g.params[ok])
+            kept_m.append({k: np.asarray(v)[ok] for k, v in g.metrics.items()})
+            r += 1
+            if progress:
+                progress(min(sum(len(q) for q in kept_p), cfg.n), cfg.n)
     params = np.concatenate(kept_p)[:cfg.n]
     metrics = {k: np.concatenate([m[k] for m in kept_m])[:cfg.n] for k in kept_m[0]}
     metrics["holds[strict]"] = np.ones(len(params))

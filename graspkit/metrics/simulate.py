@@ -185,10 +185,11 @@ def hand_link_groups(n_vertices: int) -> tuple[np.ndarray, ...] | None:
     return tuple(np.flatnonzero(link == j) for j in range(w.shape[1]))
 
 
-def links_in_reach(hand_v: np.ndarray, obj: ObjectDecomposition) -> list[np.ndarray] | None:
-    """The hand's links (``hand_link_groups``) as (P_k, 3) vertex arrays, metres, without those farther than
-    ``STRICT_PIECE_REACH_M`` from the object's bounding box; None when the hand is not of the model's topology."""
-    groups = hand_link_groups(len(hand_v))
+def links_in_reach(hand_v: np.ndarray, obj: ObjectDecomposition, link_groups: tuple | None = None) -> list[np.ndarray] | None:
+    """The hand's links (``hand_link_groups``, or ``link_groups`` when given) as (P_k, 3) vertex arrays, metres,
+    without those farther than ``STRICT_PIECE_REACH_M`` from the object's bounding box; None when the hand is not of
+    the model's topology."""
+    groups = hand_link_groups(len(hand_v)) if link_groups is None else link_groups
     if groups is None:
         return None
     hv = np.asarray(hand_v, dtype=np.float64)
@@ -295,25 +296,26 @@ def kick_displacement(hand_v, hand_f, obj: ObjectDecomposition, steps: int = 12)
     return _simulate(hand_v, hand_f, obj, (0.0, 0.0, -1.0), STRICT_FRICTION, STRICT_FRICTION, steps, None, **strict_hand(hand_v, hand_f, obj))
 
 
-def strict_hand(hand_v, hand_f, obj: ObjectDecomposition) -> dict:
+def strict_hand(hand_v, hand_f, obj: ObjectDecomposition, link_groups: tuple | None = None) -> dict:
     """The ``_simulate``/``build_scene`` keywords of the strict scene's hand: ``links`` (convex solids per link) for a
     hand of the model's topology, else ``pieces`` (``STRICT_HAND_PIECES`` triangle-mesh pieces)."""
-    links = links_in_reach(hand_v, obj)
+    links = links_in_reach(hand_v, obj, link_groups)
     return {"links": links} if links is not None else {"pieces": pieces_in_reach(hand_f, hand_v, obj)}
 
 
-def strict_test(hand_v, hand_f, obj: ObjectDecomposition, stop_early: bool = False) -> StrictResult:
+def strict_test(hand_v, hand_f, obj: ObjectDecomposition, stop_early: bool = False, link_groups: tuple | None = None) -> StrictResult:
     """graspkit's hold test: 1 s at friction 0.8 with gravity from each of six directions, the static hand as 16
     convex link solids (``strict_hand``; ``STRICT_HAND_PIECES`` mesh pieces for a hand of another topology).
 
     ``stop_early`` (for synthesis, where only the verdict matters): a direction's run ends once the object has moved
     more than the hold threshold, and the remaining directions are not run (their displacement is NaN). Grasps that
     hold are always simulated in full; a grasp turned down early had its object 2 cm out of place, which in the full
-    run it practically never recovers from.
+    run it practically never recovers from. ``link_groups``: ``hand_link_groups``' answer, when the caller has it
+    (a test process then needs neither the hand asset nor torch).
     """
     res = StrictResult()
     steps = int(round(STRICT_TIME_S / TIME_STEP_S))
-    hand = strict_hand(hand_v, hand_f, obj)  # split once, used for all six directions
+    hand = strict_hand(hand_v, hand_f, obj, link_groups)  # split once, used for all six directions
     for name, d in STRICT_DIRECTIONS.items():
         try:
             res.displacement_m[name] = _simulate(hand_v, hand_f, obj, d, STRICT_FRICTION, STRICT_FRICTION, steps,
@@ -328,3 +330,83 @@ def strict_test(hand_v, hand_f, obj: ObjectDecomposition, stop_early: bool = Fal
     vals = np.array(list(res.displacement_m.values()))
     res.holds = bool(not res.failed and np.isfinite(vals).all() and (vals < STRICT_HOLD_M).all())
     return res
+
+
+#: Per worker process of ``StrictTester``: the hand's faces and the object's decomposition, set once by its initializer.
+_TESTER_STATE: dict = {}
+
+
+def _tester_init(hand_f: np.ndarray, obj: ObjectDecomposition, link_groups: tuple | None) -> None:
+    _TESTER_STATE.update(faces=hand_f, obj=obj, groups=link_groups)
+    _pybullet()
+
+
+def _tester_holds(hand_v: np.ndarray) -> bool:
+    groups = _TESTER_STATE["groups"]
+    if groups is not None and sum(len(g) for g in groups) != len(hand_v):
+        groups = None  # another topology: strict_test finds out itself
+    return strict_test(hand_v, _TESTER_STATE["faces"], _TESTER_STATE["obj"], stop_early=True, link_groups=groups).holds
+
+
+class StrictTester:
+    """``strict_test`` (``stop_early``) of many hands on one object, in order, until enough hold, in ``workers``
+    processes. Each run is one pybullet scene and independent of every other, so ``workers`` of them at once give the
+    same verdicts; the results are read in the hands' order and the testing stops at the hand with which ``need``
+    have held, so the hands kept (and the count tested) are exactly those of one process. Up to ``WINDOW`` tests per
+    process are queued ahead (a held hand runs all six directions, a dropped one stops in a fraction of that, so one
+    ahead per process left them idle), and those past the deciding hand are cancelled or run on unread.
+    ``workers`` 1: no processes, the tests run here.
+
+    Processes by the ``spawn`` method (as ``graspkit.learn.data`` and ``graspkit.deform.tetmesh``): the caller has
+    torch's thread pool running, which a forked child must not inherit. They start at ``__enter__``, so they are
+    ready by the time the caller has its first hands, and are given the hand's link groups, so they import neither
+    the hand asset nor torch (2 s of a fresh process's first test). Use as a context manager."""
+
+    #: Tests queued ahead per process.
+    WINDOW = 3
+
+    def __init__(self, hand_f: np.ndarray, obj: ObjectDecomposition, workers: int = 1):
+        self.faces, self.obj, self.workers = np.asarray(hand_f), obj, max(1, int(workers))
+        self._pool = None
+
+    def __enter__(self) -> "StrictTester":
+        if self.workers > 1:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            groups = hand_link_groups(int(self.faces.max()) + 1)
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"), initializer=_tester_init,
+                                             initargs=(self.faces, self.obj, groups))
+            for _ in range(self.workers):  # start every process now (the executor starts them on demand)
+                self._pool.submit(int)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def first_holding(self, hands: np.ndarray, need: int) -> tuple[np.ndarray, int]:
+        """(H,) bool, whether each of (H, V, 3) hand vertices (metres) holds (False for those not tested), and the
+        number tested: the hands are tested in order until ``need`` have held."""
+        from collections import deque
+
+        ok = np.zeros(len(hands), dtype=bool)
+        if self._pool is None:
+            for i, v in enumerate(hands):
+                ok[i] = strict_test(v, self.faces, self.obj, stop_early=True).holds
+                if ok.sum() >= need:
+                    return ok, i + 1
+            return ok, len(hands)
+        inflight, nxt, tested = deque(), 0, 0
+        while tested < len(hands):
+            while nxt < len(hands) and len(inflight) < self.WINDOW * self.workers:
+                inflight.append(self._pool.submit(_tester_holds, np.asarray(hands[nxt])))
+                nxt += 1
+            ok[tested] = inflight.popleft().result()
+            tested += 1
+            if ok.sum() >= need:
+                for f in inflight:
+                    f.cancel()
+                break
+        return ok, tested
