@@ -3,7 +3,7 @@ trained on), beside the classical methods: the paper's Table 2 on graspkit's dat
 
     python benchmarks/bench_deform_heldout.py [--dataset data/deform] [--pairs 100]
         [--methods uformer,deform_pointnet=graspkit/assets/models/deform_pointnet.safetensors,graph,arap] [-o OUT.json] [--card]
-        [--split heldout|all]
+        [--split heldout|all] [--max-shards N]
 
 Pairs are taken round-robin over the held-back objects (``graspkit.deform.evaluate.heldout_pairs``), so every object
 weighs the same; each method presses the pair's hand into the rest object and is measured against the FEM's result
@@ -35,13 +35,14 @@ def main() -> None:
     ap.add_argument("--card", action="store_true")
     ap.add_argument("--split", default="heldout", choices=("heldout", "all"),
                     help="all: every object's pairs, for models trained on another dataset (e.g. data/deform's on data/deform2)")
+    ap.add_argument("--max-shards", type=int, help="the first N shards only: the same pairs from a folder that has grown since")
     args = ap.parse_args()
     from graspkit.deform.evaluate import evaluate_dataset
 
     if args.card and args.split != "heldout":
         ap.error("--card writes the held-back benchmark into the model cards: use it with --split heldout")
     methods = tuple(m for m in args.methods.split(",") if m)
-    res = evaluate_dataset(args.dataset, args.pairs, methods, split=args.split)
+    res = evaluate_dataset(args.dataset, args.pairs, methods, split=args.split, max_shards=args.max_shards)
     names = list(res.per_method)
     within = {n: float(np.mean([r[n]["gt_error_max_mm"] <= 4.0 for r in res.per_pair])) for n in names if n != "fem"}
     # the dataset's wholly held-back families (never trained on in any member) against held-back objects of families
@@ -61,7 +62,7 @@ def main() -> None:
                                            for n in ("fem", *names[1:])}} for g, rows in groups.items() if rows}
     per_family = {fam: {n: float(np.mean([r[n]["gt_error_mean_mm"] for r in res.per_pair if r["family"] == fam])) for n in names if n != "fem"}
                   for fam in sorted({r["family"] for r in res.per_pair})}
-    out = {"benchmark": "deform_heldout", "dataset": str(args.dataset), "split": args.split, "pairs": len(res.pairs),
+    out = {"benchmark": "deform_heldout", "dataset": str(args.dataset), "split": args.split, "max_shards": args.max_shards, "pairs": len(res.pairs),
            "objects": sorted({r["object"] for r in res.per_pair}),
            "per_method": res.per_method, "pairs_max_error_within_4mm": within, "seconds_per_press": res.seconds,
            "heldout_families": sorted(unseen), "by_group": by_group, "gt_error_mean_mm_per_family": per_family, "per_pair": res.per_pair}
@@ -92,7 +93,8 @@ def main() -> None:
             card = json.loads(cp.read_text())
             benches = card.get("benchmarks", {})
             benches[key] = {
-                "what": f"python benchmarks/bench_deform_heldout.py --dataset {key} --pairs {args.pairs}: round-robin held-back pairs, "
+                "what": f"python benchmarks/bench_deform_heldout.py --dataset {key} --pairs {args.pairs}"
+                        + (f" --max-shards {args.max_shards}" if args.max_shards else "") + ": round-robin held-back pairs, "
                         "means over the pairs, against the FEM",
                 "pairs": len(res.pairs), "objects": out["objects"], label: res.per_method[label], "graph": res.per_method.get("graph"),
                 "arap": res.per_method.get("arap"), "none": res.per_method.get("none"), "pairs_max_error_within_4mm": within.get(label),

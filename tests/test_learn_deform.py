@@ -237,6 +237,26 @@ def test_cli_deform_defaults_to_the_learned_model(tmp_path):
     assert side["config"]["method"] == "uformer" and side["metrics"]["model"] == "uformer.safetensors"
 
 
+def test_push_out_follows_the_fems_rule_ahead_of_the_finger_and_the_closest_point_without_normals():
+    """A vertex left 3 mm inside a 1 cm slab (the "finger") from its top, its rest normal up: the FEM's active set
+    (and ``push_out`` given the rest normals) puts it where the ray along its inverted normal leaves the slab, 7 mm
+    down, ACTIVE_MARGIN_M beyond; the closest point (no normals) pops it back out on top. Vertices outside stay."""
+    from graspkit.deform.api import ACTIVE_MARGIN_M
+    from graspkit.learn.deform import push_out
+
+    slab = trimesh.creation.box(extents=(0.04, 0.04, 0.01))  # z in [-5, 5] mm
+    x = np.array([[0.0, 0.0, 0.002], [0.0, 0.0, 0.02], [0.03, 0.0, 0.0]])
+    normals = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    fem_rule, moved = push_out(x, slab.vertices, slab.faces, normals=normals)
+    assert moved == 1
+    np.testing.assert_allclose(fem_rule[0], [0.0, 0.0, -0.005 - ACTIVE_MARGIN_M], atol=1e-5)
+    np.testing.assert_array_equal(fem_rule[1:], x[1:])
+    closest, moved = push_out(x, slab.vertices, slab.faces)
+    assert moved == 1
+    np.testing.assert_allclose(closest[0], [0.0, 0.0, 0.005], atol=1e-5)
+    np.testing.assert_array_equal(closest[1:], x[1:])
+
+
 def test_harmonic_prior_meets_the_targets_holds_the_far_side_and_stays_between():
     from graspkit.learn.deform import harmonic_prior
 

@@ -55,14 +55,16 @@ class DeformEvalResult:
     pairs: list = field(default_factory=list)
 
 
-def heldout_pairs(dataset_dir: Path, n_pairs: int, split: str = "heldout") -> list[tuple[dict, int]]:
+def heldout_pairs(dataset_dir: Path, n_pairs: int, split: str = "heldout", max_shards: int | None = None) -> list[tuple[dict, int]]:
     """Up to ``n_pairs`` held-back pairs, spread round-robin over the held-back objects: (shard arrays, row) each.
-    ``split="all"``: every object's pairs (for a model trained on another dataset, to which all of them are new)."""
+    ``split="all"``: every object's pairs (for a model trained on another dataset, to which all of them are new).
+    ``max_shards``: the first shards only (the same pairs from a folder that has grown since)."""
     from graspkit.deform.dataset import read_shards
 
     if split not in ("heldout", "all"):
         raise InputError(f"split {split!r}: use heldout or all")
-    shards = [sh for sh in read_shards(Path(dataset_dir), arrays=True) if (split == "all" or str(sh["split"]) == "heldout") and len(sh["pair"])]
+    shards = [sh for sh in read_shards(Path(dataset_dir), arrays=True, limit=max_shards)
+              if (split == "all" or str(sh["split"]) == "heldout") and len(sh["pair"])]
     if not shards:
         raise InputError(f"{dataset_dir}: no held-back pairs yet (graspkit synth-deform writes them; the held-back objects are "
                          "listed in dataset_card.json)")
@@ -78,10 +80,11 @@ def heldout_pairs(dataset_dir: Path, n_pairs: int, split: str = "heldout") -> li
     return out
 
 
-def evaluate_dataset(dataset_dir: Path, n_pairs: int = 20, methods: tuple = DEFAULT_METHODS, progress=None, split: str = "heldout") -> DeformEvalResult:
+def evaluate_dataset(dataset_dir: Path, n_pairs: int = 20, methods: tuple = DEFAULT_METHODS, progress=None, split: str = "heldout",
+                     max_shards: int | None = None) -> DeformEvalResult:
     """The side-by-side metrics of fem (ground truth), ``methods`` (specs of ``method_config``) and "none" on
     ``n_pairs`` held-back pairs (``split="all"``: pairs of every object, ``heldout_pairs``). Learned models are loaded
-    before the clock starts."""
+    before the clock starts; ``max_shards``: the first shards only."""
     import torch
 
     from graspkit.deform.api import deform_object
@@ -99,7 +102,7 @@ def evaluate_dataset(dataset_dir: Path, n_pairs: int = 20, methods: tuple = DEFA
             get_deform_model(c.model)
     methods = tuple(configs)
     per_pair, seconds, ids = [], {m: [] for m in methods}, []
-    chosen = heldout_pairs(dataset_dir, n_pairs, split)
+    chosen = heldout_pairs(dataset_dir, n_pairs, split, max_shards)
     for sh, k in chosen:
         rest, faces = sh["rest"].astype(np.float64), sh["faces"].astype(np.int64)
         gt = deformed_vertices(sh)[k]

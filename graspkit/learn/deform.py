@@ -33,7 +33,8 @@ Departures from the paper, and why:
   in the FEM ground truth they are Dirichlet targets, so the network has nothing to learn there and the contact
   distance is met by construction. After the network the imprint's rim (two rings around the contact) is
   Taubin-smoothed (the paper smooths the whole prediction; measured, that adds 0.14 mm of error here) and vertices
-  left inside the hand are pushed onto its surface (``push_out``).
+  left inside the hand are moved out of it by the FEM's own active-set rule (``push_out``: along the inverted rest
+  normal to where that ray leaves the hand, ahead of the finger, not to the closest point beside it).
 - The Laplacian term compares the uniform Laplacian coordinates of the prediction with the ground truth's (the
   paper's PyTorch3D Laplacian loss smooths the prediction towards a flat surface, which a curved object is not), and
   the normal term is 1 - cos between predicted and ground-truth face normals (PyTorch3D's normal consistency compares
@@ -492,16 +493,46 @@ PUSH_TOL_M = 1e-4
 SMOOTH_RINGS = 2
 
 
-def push_out(vertices: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray, rounds: int = 2) -> tuple[np.ndarray, int]:
-    """Vertices (V, 3) left inside the hand moved to their closest point on its surface; (vertices, how many moved)."""
+def push_out(vertices: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray, rounds: int = 2, normals: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+    """Vertices (V, 3) left inside the hand moved out of it; (vertices, how many moves). With the rest ``normals``
+    (V, 3), the FEM's own rule first (``graspkit.deform.api``'s active set): a vertex deeper than ``PUSH_TOL_M`` goes
+    to where a ray from it along its inverted rest normal leaves the hand, ``ACTIVE_MARGIN_M`` beyond
+    (``ray_exit_targets``: the closest point where that ray runs along the hand's surface), in up to ``rounds``
+    rounds; then (and without ``normals``, alone) what is still inside goes to its closest point on the surface.
+
+    Why the FEM's rule: the worst vertex of a press is most often in the first ring around the contact, a vertex the
+    finger drags along (the FEM found it inside and constrained it ahead of the finger, 7-13 mm from rest) that the
+    network moves only part of the way; the closest point puts it on the side of the finger instead. Measured on 150
+    *training* pairs of data/deform2 with the shipped UFormer: per-pair max error 3.53 -> 3.29 mm, mean 0.856 ->
+    0.855, Laplacian 0.684 -> 0.685 (the FEM's 0.708)."""
     from graspkit.metrics.penetration import Solid
 
     hand = Solid(hand_v, hand_f)
     x = np.array(vertices, dtype=np.float64)
     moved = 0
-    for _ in range(rounds):
+
+    def deep_inside(x):
         inside = np.flatnonzero(hand.inside(x))  # ray parity first (a tenth of the cost), distances for those only
-        inside = inside[hand.signed_distance(x[inside]) < -PUSH_TOL_M] if len(inside) else inside
+        if not len(inside):
+            return inside, np.zeros(0)
+        d = -hand.signed_distance(x[inside])
+        return inside[d > PUSH_TOL_M], d[d > PUSH_TOL_M]
+
+    if normals is not None:
+        from graspkit.contact import HandScene
+        from graspkit.deform.api import ACTIVE_MARGIN_M
+        from graspkit.deform.targets import ray_exit_targets
+
+        scene = HandScene(hand_v, hand_f)
+        n = np.asarray(normals, dtype=np.float64)
+        for _ in range(rounds):
+            inside, depth = deep_inside(x)
+            if not len(inside):
+                return x, moved
+            x[inside] = ray_exit_targets(x[inside], n[inside], scene.first_hit(x[inside], -n[inside]), depth, hand, ACTIVE_MARGIN_M)
+            moved += len(inside)
+    for _ in range(rounds):
+        inside, _ = deep_inside(x)
         if not len(inside):
             break
         x[inside] = hand.closest_points(x[inside])
@@ -552,7 +583,7 @@ def predict_deformation(model: DeformNet, vertices: np.ndarray, faces: np.ndarra
         mesh = trimesh.Trimesh(x, inp.faces, process=False)
         rim = grow_mask(inp.constrained, mesh, SMOOTH_RINGS) & ~inp.constrained
         x = np.asarray(taubin_smooth(mesh, mask=rim, volumes=False).vertices, dtype=np.float64)
-    x, moved = push_out(x, hand_v, hand_f)
+    x, moved = push_out(x, hand_v, hand_f, normals=inp.normals)
     c = inp.constrained
     res = float(np.linalg.norm(x[c] - inp.vertices[c] - inp.target_disp[c], axis=1).max() * 1000.0) if c.any() else 0.0
     return DeformPrediction(x, int(c.sum()), res, moved, t1 - t0, t2 - t1, time.perf_counter() - t2)
