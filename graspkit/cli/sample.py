@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import os
 import time
 from pathlib import Path
 from typing import Annotated, Optional
@@ -98,8 +99,6 @@ def command(
     if method not in LEARNED:
         raise usage_error(f"--method {method!r}: use {', '.join(LEARNED + SYNTHESIS)}")
     model = model or method
-    import os
-
     from graspkit.meshio import MESH_SUFFIXES
 
     # --validate's strict tests in processes of their own when the objects are not already run in parallel

@@ -183,10 +183,19 @@ REACHED_MM = 0.01
 STALL_FRACTION = 0.99
 
 
+def active_set_targets(points: np.ndarray, normals: np.ndarray, depth: np.ndarray, hand, scene) -> np.ndarray:
+    """(P, 3) metres: where the FEM's active set constrains points (P, 3) found ``depth`` (P,) metres inside the hand
+    (a Solid; ``scene`` its ``HandScene``): the exit of a ray from each along its inverted rest normal (P, 3),
+    ``ACTIVE_MARGIN_M`` beyond (``ray_exit_targets``). Also the learned model's push-out rule
+    (``graspkit.learn.deform.push_out``)."""
+    from graspkit.deform.targets import ray_exit_targets
+
+    return ray_exit_targets(points, normals, scene.first_hit(points, -normals), depth, hand, ACTIVE_MARGIN_M)
+
+
 def _fem_active_set(v, f, out, idx, tgt, hand, hand_v, hand_f, solve, info: dict, cfg: DeformConfig):
     """The FEM's contact loop (module docstring): returns (vertices, constrained indices, their targets)."""
     from graspkit.contact import HandScene
-    from graspkit.deform.targets import ray_exit_targets
     from graspkit.voxel import vertex_normals
 
     normals = vertex_normals(v, f)
@@ -200,7 +209,7 @@ def _fem_active_set(v, f, out, idx, tgt, hand, hand_v, hand_f, solve, info: dict
             new = free[depth[free] * 1000.0 > cfg.penetration_tol_mm]
             if not len(new):
                 break
-            q = ray_exit_targets(out[new], normals[new], scene.first_hit(out[new], -normals[new]), depth[new], hand, ACTIVE_MARGIN_M)
+            q = active_set_targets(out[new], normals[new], depth[new], hand, scene)
             idx, tgt = np.concatenate([idx, new]), np.concatenate([tgt, q])
         out = solve(idx, tgt)
         depth = -hand.signed_distance(out)

@@ -497,7 +497,7 @@ def push_out(vertices: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray, round
     """Vertices (V, 3) left inside the hand moved out of it; (vertices, how many moves). With the rest ``normals``
     (V, 3), the FEM's own rule first (``graspkit.deform.api``'s active set): a vertex deeper than ``PUSH_TOL_M`` goes
     to where a ray from it along its inverted rest normal leaves the hand, ``ACTIVE_MARGIN_M`` beyond
-    (``ray_exit_targets``: the closest point where that ray runs along the hand's surface), in up to ``rounds``
+    (``active_set_targets``: the closest point where that ray runs along the hand's surface), in up to ``rounds``
     rounds; then (and without ``normals``, alone) what is still inside goes to its closest point on the surface.
 
     Why the FEM's rule: the worst vertex of a press is most often in the first ring around the contact, a vertex the
@@ -520,8 +520,7 @@ def push_out(vertices: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray, round
 
     if normals is not None:
         from graspkit.contact import HandScene
-        from graspkit.deform.api import ACTIVE_MARGIN_M
-        from graspkit.deform.targets import ray_exit_targets
+        from graspkit.deform.api import active_set_targets
 
         scene = HandScene(hand_v, hand_f)
         n = np.asarray(normals, dtype=np.float64)
@@ -529,7 +528,7 @@ def push_out(vertices: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray, round
             inside, depth = deep_inside(x)
             if not len(inside):
                 return x, moved
-            x[inside] = ray_exit_targets(x[inside], n[inside], scene.first_hit(x[inside], -n[inside]), depth, hand, ACTIVE_MARGIN_M)
+            x[inside] = active_set_targets(x[inside], n[inside], depth, hand, scene)
             moved += len(inside)
     for _ in range(rounds):
         inside, _ = deep_inside(x)

@@ -389,24 +389,31 @@ class StrictTester:
     def first_holding(self, hands: np.ndarray, need: int) -> tuple[np.ndarray, int]:
         """(H,) bool, whether each of (H, V, 3) hand vertices (metres) holds (False for those not tested), and the
         number tested: the hands are tested in order until ``need`` have held."""
+        ok = np.zeros(len(hands), dtype=bool)
+        verdicts = self._verdicts(hands)
+        tested = 0
+        for tested, holds in enumerate(verdicts, 1):
+            ok[tested - 1] = holds
+            if ok.sum() >= need:
+                break
+        verdicts.close()  # cancels the tests queued past the deciding hand
+        return ok, tested
+
+    def _verdicts(self, hands: np.ndarray):
+        """The hands' verdicts in order: run here, or up to ``WINDOW`` per process queued ahead."""
+        if self._pool is None:
+            for v in hands:
+                yield strict_test(v, self.faces, self.obj, stop_early=True).holds
+            return
         from collections import deque
 
-        ok = np.zeros(len(hands), dtype=bool)
-        if self._pool is None:
-            for i, v in enumerate(hands):
-                ok[i] = strict_test(v, self.faces, self.obj, stop_early=True).holds
-                if ok.sum() >= need:
-                    return ok, i + 1
-            return ok, len(hands)
-        inflight, nxt, tested = deque(), 0, 0
-        while tested < len(hands):
-            while nxt < len(hands) and len(inflight) < self.WINDOW * self.workers:
-                inflight.append(self._pool.submit(_tester_holds, np.asarray(hands[nxt])))
-                nxt += 1
-            ok[tested] = inflight.popleft().result()
-            tested += 1
-            if ok.sum() >= need:
-                for f in inflight:
-                    f.cancel()
-                break
-        return ok, tested
+        inflight, nxt = deque(), 0
+        try:
+            while inflight or nxt < len(hands):
+                while nxt < len(hands) and len(inflight) < self.WINDOW * self.workers:
+                    inflight.append(self._pool.submit(_tester_holds, np.asarray(hands[nxt])))
+                    nxt += 1
+                yield inflight.popleft().result()
+        finally:
+            for f in inflight:
+                f.cancel()
