@@ -35,6 +35,36 @@ def test_library_2_adds_families_that_mesh_and_holds_back_one_whole():
     assert len(others) >= 8  # from many families, not the same one every time
 
 
+def test_extra_objects_grow_a_library_without_changing_its_objects_or_splits(tmp_path):
+    from dataclasses import asdict, replace
+
+    import pytest
+
+    from graspkit.cli._batch import open_dataset_folder
+    from graspkit.deform.dataset import n_shards, shard_path
+
+    base = soft_recipes(150, seed=0, library=2)
+    grown = soft_recipes(150, seed=0, library=2, extra=6)
+    assert grown[:150] == base and len({recipe_id(r) for r in grown}) == 156
+    # the families' turn goes on after the last procedural slot (149 is the soccer ball)
+    assert [r.get("family") for r in grown[150:152]] == [FAMILIES_2[149 % len(FAMILIES_2)], FAMILIES_2[150 % len(FAMILIES_2)]]
+    cfg = DeformDatasetConfig(n_objects=150, pairs_per_object=40)
+    more = replace(cfg, extra_objects=6)
+    assert set(held_out(more)) - set(held_out(cfg)) == {155} | {i for i in range(150, 156) if grown[i].get("family") == "seal"}
+    assert n_shards(more) == n_shards(cfg) + 24
+    # a folder recorded before the field existed opens with it at its default, then grows by it
+    recorded = {k: v for k, v in asdict(cfg).items() if k != "extra_objects"}
+    (tmp_path / "dataset_config.json").write_text(json.dumps(recorded))
+    assert len(open_dataset_folder(tmp_path, cfg, n_shards(cfg), shard_path)) == 600
+    todo = open_dataset_folder(tmp_path, more, n_shards(more), shard_path, growable="extra_objects")
+    assert len(todo) == 624 and json.loads((tmp_path / "dataset_config.json").read_text())["extra_objects"] == 6
+    import typer
+
+    for other in (cfg, replace(more, extra_objects=7, seed=1)):  # shrinking, or growing with another change, is refused
+        with pytest.raises(typer.Exit):
+            open_dataset_folder(tmp_path, other, n_shards(other), shard_path, growable="extra_objects")
+
+
 def test_soft_recipes_are_reproducible_closed_and_varied():
     a = soft_recipes(40, seed=0)
     assert a == soft_recipes(40, seed=0) and a != soft_recipes(40, seed=1)

@@ -71,14 +71,18 @@ def worker_spec(spec: str) -> tuple[int, int]:
 
 
 def open_dataset_folder(out_dir: Path, config, n_shards: int, shard_path: Callable[[Path, int], Path], worker: tuple[int, int] = (0, 1),
-                        max_shards: int | None = None, growable: bool = False) -> list[int]:
+                        max_shards: int | None = None, growable: str | None = None) -> list[int]:
     """A resumable dataset folder: record ``config`` (a dataclass) in ``dataset_config.json`` on first use, refuse a
     folder made with another one (usage error), and return the shards still to build (``s % N == I`` for worker
-    (I, N)), at most ``max_shards``.
+    (I, N)), at most ``max_shards``. A field the recorded config lacks (added to the dataclass since) reads as its
+    default.
 
-    ``growable``: a config that differs only by a larger ``n_objects`` is accepted (and recorded) when the recorded
-    count fills whole shards, so every finished shard keeps its objects; only for recipe lists whose first n entries
-    do not depend on how many are drawn (``graspkit.synth.objects.training_recipes``)."""
+    ``growable``: the name of a count field that may grow (the new config is then recorded) when nothing else
+    differs, for configs where every finished shard keeps its objects when it grows: ``n_objects`` of
+    ``graspkit.synth.dataset`` when the recorded count fills whole shards (its recipes' first n entries do not depend
+    on how many are drawn), ``extra_objects`` of ``graspkit.deform.dataset``."""
+    from dataclasses import MISSING, fields
+
     from graspkit.meshio import write_bytes_atomic
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -86,8 +90,11 @@ def open_dataset_folder(out_dir: Path, config, n_shards: int, shard_path: Callab
     want = json.loads(json.dumps(asdict(config)))
     if cfg_file.exists():
         have = json.loads(cfg_file.read_text())
-        grows = (growable and {k: v for k, v in have.items() if k != "n_objects"} == {k: v for k, v in want.items() if k != "n_objects"}
-                 and want.get("n_objects", 0) > have.get("n_objects", 0) and have.get("n_objects", 0) % have.get("shard_size", 1) == 0)
+        defaults = {f.name: f.default for f in fields(config) if f.default is not MISSING}
+        have = {**json.loads(json.dumps({k: v for k, v in defaults.items() if k not in have})), **have}
+        same_but = {k: v for k, v in have.items() if k != growable} == {k: v for k, v in want.items() if k != growable}
+        grows = (growable is not None and same_but and want.get(growable, 0) > have.get(growable, 0)
+                 and (growable != "n_objects" or have.get("n_objects", 0) % have.get("shard_size", 1) == 0))
         if grows:
             write_bytes_atomic(cfg_file, (json.dumps(want, indent=2) + "\n").encode())
         elif have != want:

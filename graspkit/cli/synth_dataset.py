@@ -51,7 +51,7 @@ def command(
         raise typer.Exit(0)
     if executor not in ("local", "ray"):
         raise usage_error(f"--executor {executor!r}: use local or ray")
-    todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, worker_spec(worker), max_shards=max_shards, growable=True)
+    todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, worker_spec(worker), max_shards=max_shards, growable="n_objects")
     with Progress(console=err_console, disable=quiet or as_json) as progress:
         task = progress.add_task("synth-dataset", total=len(todo) * cfg.shard_size)
         if executor == "ray":  # one Ray task per shard

@@ -16,6 +16,7 @@ from graspkit.cli._batch import err_console, open_dataset_folder, ray_shards, us
 def command(
     out_dir: Annotated[Path, typer.Argument(help="Dataset folder (shards, dataset_card.json).", show_default=False)],
     n_objects: Annotated[int, typer.Option("--objects", help="Soft objects (procedural plush shapes; from 12 on, the last is pybullet's soccer ball).", min=1)] = 40,
+    extra_objects: Annotated[int, typer.Option("--extra-objects", help="Objects appended after --objects, with recipes of their own: grows a finished folder without changing any of its objects or splits.", min=0)] = 0,
     library: Annotated[int, typer.Option("--library", help="Soft-object library: 2 (fifteen families, the seal family held back whole) or 1 (data/deform's ten).", min=1, max=2)] = 2,
     per_object: Annotated[int, typer.Option("--per-object", help="Presses per object.", min=1)] = 50,
     shard_size: Annotated[int, typer.Option("--shard-size", help="Pairs per shard (divides --per-object).", min=1)] = 10,
@@ -36,7 +37,7 @@ def command(
     from graspkit.errors import GraspkitError
 
     wi, wn = worker_spec(worker)
-    cfg = library_config(library, n_objects=n_objects, pairs_per_object=per_object, shard_size=shard_size, seed=seed,
+    cfg = library_config(library, n_objects=n_objects, extra_objects=extra_objects, pairs_per_object=per_object, shard_size=shard_size, seed=seed,
                          edge_length=edge_length)
     try:
         validate(cfg)
@@ -44,7 +45,7 @@ def command(
         raise usage_error(str(exc)) from None
     if executor not in ("local", "ray"):
         raise usage_error(f"--executor {executor!r}: use local or ray")
-    todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, (wi, wn), max_shards)
+    todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, (wi, wn), max_shards, growable="extra_objects")
     ctx: dict = {}
     with Progress(console=err_console, disable=quiet or as_json) as progress:
         task = progress.add_task("synth-deform", total=len(todo) * cfg.shard_size)

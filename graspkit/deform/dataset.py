@@ -44,8 +44,12 @@ PRESS_TYPES = ("flat", "medium_wrap", "power_sphere", "large_diameter", "precisi
 class DeformDatasetConfig:
     """What the deformation dataset holds."""
 
-    #: Soft objects (recipes ``soft_recipes(n_objects, seed, library)``).
+    #: Soft objects (recipes ``soft_recipes(n_objects, seed, library, extra_objects)``).
     n_objects: int = 40
+    #: Objects appended after the first ``n_objects`` (their own recipe stream): how a finished library grows without
+    #: any object, pair or split changing. Held back among them: every ``holdout_every``-th from their last, and the
+    #: held-back families.
+    extra_objects: int = 0
     #: The soft-object library (graspkit.deform.objects.LIBRARIES): 2 has fifteen families; 1 is the ten of
     #: ``data/deform`` (2026-12), whose stored config predates this field.
     library: int = 2
@@ -88,7 +92,7 @@ class DeformDatasetConfig:
 
 
 def n_shards(cfg: DeformDatasetConfig) -> int:
-    return cfg.n_objects * cfg.pairs_per_object // cfg.shard_size
+    return (cfg.n_objects + cfg.extra_objects) * cfg.pairs_per_object // cfg.shard_size
 
 
 #: What each soft-object library's dataset differs in from the config's defaults (library 1 is data/deform's: every
@@ -113,9 +117,11 @@ def held_out(cfg: DeformDatasetConfig) -> list[int]:
     from graspkit.deform.objects import soft_recipes
 
     every = set(range(cfg.n_objects - 1, -1, -cfg.holdout_every))
+    every |= set(range(cfg.n_objects + cfg.extra_objects - 1, cfg.n_objects - 1, -cfg.holdout_every))
     fams = set(cfg.holdout_families)
     if fams:
-        every |= {i for i, r in enumerate(soft_recipes(cfg.n_objects, cfg.seed, cfg.library)) if r.get("family") in fams}
+        recipes = soft_recipes(cfg.n_objects, cfg.seed, cfg.library, cfg.extra_objects)
+        every |= {i for i, r in enumerate(recipes) if r.get("family") in fams}
     return sorted(every, reverse=True)
 
 
@@ -259,7 +265,7 @@ def build_shard(s: int, cfg: DeformDatasetConfig, out_dir: Path, cache_dir: str 
     from graspkit.deform.objects import soft_recipes
     from graspkit.hand import load_hand_model
 
-    recipes = soft_recipes(cfg.n_objects, cfg.seed, cfg.library)
+    recipes = soft_recipes(cfg.n_objects, cfg.seed, cfg.library, cfg.extra_objects)
     p0 = s * cfg.shard_size
     obj = p0 // cfg.pairs_per_object
     cache = _ctx if _ctx is not None else {}
@@ -327,7 +333,7 @@ def write_card(out_dir: Path, cfg: DeformDatasetConfig) -> dict:
     secs = float(sum(sh["seconds"].sum() for sh in shards))
     card = {
         "schema": SCHEMA, "schema_version": SCHEMA_VERSION, "config": asdict(cfg),
-        "recipe": "graspkit.deform.objects.soft_recipes(n_objects, seed, library); pairs as in graspkit.deform.dataset",
+        "recipe": "graspkit.deform.objects.soft_recipes(n_objects, seed, library, extra_objects); pairs as in graspkit.deform.dataset",
         "heldout_families": list(cfg.holdout_families),
         "solver": "Neo-Hookean FEM, projected Newton + AMG-PCG (graspkit.deform.fem), TetGen tets (graspkit[datagen])",
         "shards_done": len(shards), "shards_total": n_shards(cfg), "pairs": pairs, "failed_pairs": failed,

@@ -155,18 +155,30 @@ def _family_parts(family: str, rng: np.random.Generator) -> list[Part]:
     raise ValueError(f"unknown soft family {family!r}")
 
 
-def soft_recipes(n: int, seed: int = 0, library: int = 1) -> list[dict]:
-    """``n`` soft-object recipes of ``library`` (``LIBRARIES``): the families in turn, each object with its own seed and
-    a random size (longest side 8-22 cm), and, when ``n >= 12``, the pybullet soccer ball in the last slot. Library 1's
-    list is the one ``data/deform`` was built from (kept bit for bit); library 2's "random" family draws one of
-    pybullet's random objects (``index``) and an edge rounding (``round``, a share of the size)."""
+def soft_recipes(n: int, seed: int = 0, library: int = 1, extra: int = 0) -> list[dict]:
+    """``n + extra`` soft-object recipes of ``library`` (``LIBRARIES``): the families in turn, each object with its own
+    seed and a random size (longest side 8-22 cm), and, when ``n >= 12``, the pybullet soccer ball in slot ``n - 1``.
+    Library 1's list is the one ``data/deform`` was built from (kept bit for bit); library 2's "random" family draws
+    one of pybullet's random objects (``index``) and an edge rounding (``round``, a share of the size).
+
+    ``extra`` objects follow the first ``n`` from a random stream of their own (the families' turn goes on where it
+    stopped), so a finished library grows without any of its objects changing: the first ``n`` depend on ``n``
+    (the soccer ball sits last), which is why growing means ``extra`` and not a larger ``n``."""
     if library not in LIBRARIES:
         raise ValueError(f"unknown soft-object library {library!r} (have {sorted(LIBRARIES)})")
-    families = LIBRARIES[library]
-    rng = np.random.default_rng(seed)
     n_pb = len(PYBULLET_SOFT) if n >= 12 else 0
+    rng = np.random.default_rng(seed)
+    out = _family_recipes(LIBRARIES[library], range(n - n_pb), rng)
+    for f, size in PYBULLET_SOFT[:n_pb]:
+        out.append({"kind": "pybullet", "file": f, "size": round(size * _u(rng, 0.8, 1.2), 4)})
+    return out + _family_recipes(LIBRARIES[library], range(n - n_pb, n - n_pb + extra), np.random.default_rng([seed, 1]))
+
+
+def _family_recipes(families: tuple, slots: range, rng: np.random.Generator) -> list[dict]:
+    """The procedural and pybullet-random recipes of family turns ``slots`` (slot i is family i % len(families)),
+    drawn from ``rng`` (advanced)."""
     out = []
-    for i in range(n - n_pb):
+    for i in slots:
         fam = families[i % len(families)]
         if fam == "random":
             out.append({"kind": "pybullet_random", "family": fam, "index": int(rng.integers(N_PYBULLET_RANDOM)),
@@ -177,8 +189,6 @@ def soft_recipes(n: int, seed: int = 0, library: int = 1) -> list[dict]:
         hi = 0.17 if fam in ("ball", "fruit", "roundbox") else 0.22
         out.append({"kind": "soft", "family": fam, "seed": int(rng.integers(2**31)), "size": round(_u(rng, 0.08, hi), 4),
                     "blend": round(_u(rng, 0.05, 0.12), 3)})
-    for f, size in PYBULLET_SOFT[:n_pb]:
-        out.append({"kind": "pybullet", "file": f, "size": round(size * _u(rng, 0.8, 1.2), 4)})
     return out
 
 
