@@ -32,7 +32,8 @@ Departures from the paper, and why:
 - The penetrated vertices are moved onto their contact targets exactly, inside the forward pass (``torch.where``):
   in the FEM ground truth they are Dirichlet targets, so the network has nothing to learn there and the contact
   distance is met by construction. After the network the imprint's rim (two rings around the contact) is
-  Taubin-smoothed (the paper smooths the whole prediction; measured, that adds 0.14 mm of error here) and vertices
+  Taubin-smoothed with 2 lambda/mu pairs, not Taubin's 10 (the paper smooths the whole prediction; measured, that
+  adds 0.14 mm of error here, and 10 pairs on the rim 0.14 mm of per-pair max: ``SMOOTH_ITERATIONS``) and vertices
   left inside the hand are moved out of it by the FEM's own active-set rule (``push_out``: along the inverted rest
   normal to where that ray leaves the hand, ahead of the finger, not to the closest point beside it).
 - The Laplacian term compares the uniform Laplacian coordinates of the prediction with the ground truth's (the
@@ -489,8 +490,12 @@ def lr_at(step: int, total: int, lr: float, final: float) -> float:
 
 #: push_out moves vertices deeper than this inside the hand onto its surface, metres (float32 distance queries).
 PUSH_TOL_M = 1e-4
-#: predict_deformation Taubin-smooths this many rings of vertices around the contact.
+#: predict_deformation Taubin-smooths this many rings of vertices around the contact...
 SMOOTH_RINGS = 2
+#: ... with this many lambda/mu pairs (Taubin's 10 smooth away part of the drag the FEM gives the first rings: on 104
+#: *training* pairs of data/deform2, per-pair max / mean / Laplacian, mm, UFormer 3.67 / 0.874 / 0.667 with 10,
+#: 3.53 / 0.867 / 0.676 with 2, 3.62 / 0.864 / 0.691 unsmoothed, the FEM's Laplacian 0.689; PointNet 3.85 -> 3.76 with 2)
+SMOOTH_ITERATIONS = 2
 
 
 def push_out(vertices: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray, rounds: int = 2, normals: np.ndarray | None = None) -> tuple[np.ndarray, int]:
@@ -573,7 +578,7 @@ def predict_deformation(model: DeformNet, vertices: np.ndarray, faces: np.ndarra
     if smooth and inp.constrained.any():
         import trimesh
 
-        from graspkit.smooth import grow_mask, taubin_smooth
+        from graspkit.smooth import TaubinConfig, grow_mask, taubin_smooth
 
         # the paper's Taubin step, on the imprint's rim only: SMOOTH_RINGS rings around the contact, the contact vertices
         # kept on their targets (measured on 25 held-back pairs with the PointNet model: 1.506 mm mean from the FEM
@@ -581,7 +586,7 @@ def predict_deformation(model: DeformNet, vertices: np.ndarray, faces: np.ndarra
         # nearly every vertex)
         mesh = trimesh.Trimesh(x, inp.faces, process=False)
         rim = grow_mask(inp.constrained, mesh, SMOOTH_RINGS) & ~inp.constrained
-        x = np.asarray(taubin_smooth(mesh, mask=rim, volumes=False).vertices, dtype=np.float64)
+        x = np.asarray(taubin_smooth(mesh, TaubinConfig(iterations=SMOOTH_ITERATIONS), mask=rim, volumes=False).vertices, dtype=np.float64)
     x, moved = push_out(x, hand_v, hand_f, normals=inp.normals)
     c = inp.constrained
     res = float(np.linalg.norm(x[c] - inp.vertices[c] - inp.target_disp[c], axis=1).max() * 1000.0) if c.any() else 0.0
