@@ -81,9 +81,10 @@ def main() -> None:
     if args.card:
         from graspkit.learn.weights import card_path, models_dir
 
-        # one entry per dataset benchmarked (data/deform's and data/deform2's held-back objects are different tests)
+        # one entry per test: the dataset (data/deform's and data/deform2's held-back objects differ) and its pairs
         data = args.dataset.resolve()
-        key = str(data.relative_to(ROOT)) if data.is_relative_to(ROOT) else str(data)
+        folder = str(data.relative_to(ROOT)) if data.is_relative_to(ROOT) else str(data)
+        key = f"{folder} ({len(res.pairs)} pairs" + (f", first {args.max_shards} shards)" if args.max_shards else ")")
         for spec in methods:
             label, _, path = spec.partition("=")
             weights = Path(path) if path else models_dir() / f"{label}.safetensors"
@@ -93,7 +94,7 @@ def main() -> None:
             card = json.loads(cp.read_text())
             benches = card.get("benchmarks", {})
             benches[key] = {
-                "what": f"python benchmarks/bench_deform_heldout.py --dataset {key} --pairs {args.pairs}"
+                "what": f"python benchmarks/bench_deform_heldout.py --dataset {folder} --pairs {args.pairs}"
                         + (f" --max-shards {args.max_shards}" if args.max_shards else "") + ": round-robin held-back pairs, "
                         "means over the pairs, against the FEM",
                 "pairs": len(res.pairs), "objects": out["objects"], label: res.per_method[label], "graph": res.per_method.get("graph"),
