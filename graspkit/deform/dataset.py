@@ -12,8 +12,9 @@ is written atomically when complete, so a killed run resumes at the missing shar
 ``--worker i/n`` runs the shards ``s % n == i``, so two processes share a run. Each shard stores the object's recipe,
 rest vertices and faces, and per pair the deformed vertices, the 61-D hand parameters, the grasp type, the material,
 the press depth and the solver's residual, minimum J and Newton steps. Objects whose index is ``n_objects - 1 - k *
-holdout_every``, and every object of a ``holdout_families`` family, are the held-back split (never trained on;
-``eval-deform --dataset`` reads them).
+holdout_every`` (and, among the ``extra_objects`` appended after them, every ``holdout_every``-th from their last),
+and every object of a ``holdout_families`` family, are the held-back split (never trained on; ``eval-deform
+--dataset`` reads them).
 """
 
 from __future__ import annotations
