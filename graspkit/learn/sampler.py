@@ -57,7 +57,17 @@ class SampleConfig:
     close_graded: bool = True
     #: Refined draws per wanted grasp: the grasps kept are those whose thumb and most links touch the object, then
     #: those of the lowest ``surround + rank_effort_weight * ln(effort)`` (``rank_refined``); 1: no ranking.
-    rank_oversample: int = 4
+    rank_oversample: int = 8
+    #: Finalists per wanted grasp: with more draws than this, every draw is first closed on every
+    #: ``prescreen_stride``-th hand vertex and ranked, and only the best ``finalists`` per wanted grasp are closed again
+    #: on the full hand (from their learned pose) and ranked for the grasps kept. Cheaper than closing all
+    #: ``rank_oversample`` draws on the full hand; chosen on held-out training-library objects (README, "Ranking").
+    finalists: int = 2
+    #: Hand vertices the prescreen closes with (every k-th; 1: no prescreen, every draw closed on the full hand).
+    prescreen_stride: int = 3
+    #: Closing steps of the prescreen from the pre-shape to the bend limits (the full closing takes 180: 1.5 degrees a
+    #: step instead of half a degree, so its fingers overshoot the squeeze by up to about 3 mm).
+    prescreen_steps: int = 60
     #: Weight of the static balance in the ranking (``static_effort`` over the strict test's six directions; 0: the
     #: contacts' evenness alone, no linear programmes). Off by default: on 12 held-out training-library objects
     #: (``benchmarks/hold_predictors.py``) 0.2 raised the best quarter's hold rate from 40 to 42 % only, for 0.65 s per
@@ -126,19 +136,22 @@ def object_sdf(mesh, cfg: SampleConfig, dtype=torch.float32):
     return SDFGrid.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), cfg.sdf_resolution, 0.05, dtype=dtype, band_m=cfg.sdf_band_m)
 
 
-def refine_grasps(mesh, params: np.ndarray, model, cfg: SampleConfig, sdf=None) -> tuple[np.ndarray, dict]:
-    """Approach and closing from the learned hands (see the module docstring); params (K, 61) -> (K, 61), facts."""
+def refine_grasps(mesh, params: np.ndarray, model, cfg: SampleConfig, sdf=None, stride: int = 1, close_steps: int = 180) -> tuple[np.ndarray, dict]:
+    """Approach and closing from the learned hands (see the module docstring); params (K, 61) -> (K, 61), facts.
+    ``stride``, ``close_steps``: close on every k-th hand vertex only, in that many steps (the prescreen's coarse
+    closing: contacts are found later and in larger steps, so its hands press deeper)."""
     from graspkit.synth.close import CloseConfig, Closer
 
     if sdf is None:
         sdf = object_sdf(mesh, cfg, model.v_template.dtype)
     closer = Closer(model, CloseConfig(open_fraction=cfg.refine_open, open_fraction_power=cfg.refine_open, squeeze_mm=cfg.squeeze_mm,
-                                       fast_factor=cfg.close_fast, fast_clearance_mm=1.5 * cfg.close_fast, graded=cfg.close_graded))
+                                       fast_factor=cfg.close_fast, fast_clearance_mm=1.5 * cfg.close_fast, graded=cfg.close_graded,
+                                       stride=stride, close_steps=close_steps))
     # thumb opening 0: the thumb's CMC bend is scaled like every other joint's, no extra swing
     return closer.close(sdf, params, ["precision"] * len(params), np.zeros(len(params)))
 
 
-def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig, sdf=None) -> np.ndarray:
+def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig, sdf=None, stride: int = 1) -> np.ndarray:
     """(K,) order of refined hands, best first: those whose thumb and at least three links touch the object (the
     synthesizer's opposition check), then by ``surround + rank_effort_weight * ln(effort)``: how evenly their
     contacts surround it (``Closer.surround``, 0 best) and the least force with which they could hold it against
@@ -146,15 +159,15 @@ def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig,
     they cannot; only with ``rank_effort_weight`` > 0). On 12 held-out training-library objects x 24 refined draws
     (``docs/sample/hold_predictors.json``), the best quarter of each object's draws held 40 % in the strict test by
     evenness alone (42 % with the balance at weight 0.2; all draws 20 %), with a gtta displacement of 1.67 cm
-    (1.49; all 3.39)."""
+    (1.49; all 3.39). ``stride``: the evenness from every k-th hand vertex (the prescreen's)."""
     from graspkit.hand.asset import FINGER_JOINTS
-    from graspkit.synth.close import Closer
+    from graspkit.synth.close import CloseConfig, Closer
 
     if sdf is None:
         sdf = object_sdf(mesh, cfg, hand.v_template.dtype)
     touching = facts["touching"]
     opposed = touching[:, list(FINGER_JOINTS["thumb"])].any(1) & (touching.sum(1) >= 3)
-    closer = Closer(hand)
+    closer = Closer(hand, CloseConfig(stride=stride))
     score = closer.surround(sdf, params)
     if cfg.rank_effort_weight > 0:
         score = score + cfg.rank_effort_weight * np.log(six_direction_effort(mesh, params, sdf, closer))
@@ -303,11 +316,16 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
     t2 = time.perf_counter()
     if cfg.refine and sdf is None:
         sdf = object_sdf(mesh, cfg, hand.v_template.dtype)
+    if cfg.refine and cfg.prescreen_stride > 1 and cfg.rank_oversample > cfg.finalists:
+        # the prescreen: every draw closed coarsely and ranked; the best finalists per wanted grasp go on
+        coarse, cfacts = refine_grasps(mesh, params, hand, cfg, sdf, stride=cfg.prescreen_stride, close_steps=cfg.prescreen_steps)
+        order = rank_refined(mesh, coarse, cfacts, hand, cfg, sdf, stride=cfg.prescreen_stride)
+        params = params[np.sort(order[:len(params) * cfg.finalists // cfg.rank_oversample])]
     if cfg.refine:
         params, facts = refine_grasps(mesh, params, hand, cfg, sdf)
     t_refine = time.perf_counter() - t2
     keep = np.arange(len(params))
-    if facts is not None and cfg.rank_oversample > 1:
+    if facts is not None and len(params) > cfg.n * (cfg.oversample if cfg.up != "none" else 1):
         keep = rank_refined(mesh, params, facts, hand, cfg, sdf)
     low = np.zeros(len(params), dtype=bool)
     if cfg.up != "none":

@@ -240,7 +240,7 @@ class Closer:
         # back off along the palm normal until nothing touches (the pre-shape may start inside the object)
         back = torch.zeros(B, dtype=dt)
         todo = torch.arange(B)
-        for _ in range(int(cfg.approach_max_m / cfg.approach_step_m)):
+        for k in range(int(cfg.approach_max_m / cfg.approach_step_m)):
             depth, _ = self.link_depth(sdf, pose0[todo], go[todo], tr[todo] - back[todo, None] * approach[todo], betas[todo])
             deepest = depth.max(1).values  # (b,) mm
             inside = deepest > 0.0
@@ -248,8 +248,13 @@ class Closer:
                 break
             todo, deepest = todo[inside], deepest[inside]
             step = torch.full_like(deepest, 2 * cfg.approach_step_m)
-            if cfg.graded:  # a point at depth D is inside until the hand has moved at least D
-                step = torch.maximum(step, deepest / 1000.0)
+            if cfg.graded:
+                # a point at depth D is inside until the hand has moved at least D; a hand moving at a slant to the
+                # surface needs more, so the step doubles while it stays inside (the approach below moves back in by
+                # the clearance: backing off too far costs an iteration or two, not a different contact). Measured
+                # on 160 learned hands on the sample mug: 2,577 of the closing's 10,007 hand evaluations went to
+                # backing off in steps of the depth alone, in up to 36 rounds.
+                step = torch.maximum(step, deepest / 1000.0 * 2.0 ** min(k, 6))
             back[todo] += step
         tr = tr - back[:, None] * approach
         travelled = -back
