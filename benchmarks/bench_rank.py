@@ -129,7 +129,7 @@ def main() -> None:
     with concurrent.futures.ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         rows = [row for rs in pool.map(run, jobs) for row in rs]
     summary = {}
-    for label, fields, pert in variants:
+    for label, fields, _ in variants:
         rs = [r for r in rows if r["variant"] == label]
         hold = np.array([r["hold"] for r in rs])
         summary[label] = {"fields": fields, "n": len(rs), "hold_pct[strict]": float(100 * hold.mean()),
@@ -144,7 +144,8 @@ def main() -> None:
     print("\n| variant | n | hold % [strict] | disp cm [gtta] | s / grasp (sampling + refinement, one thread) |", file=sys.stderr)
     print("|---|---|---|---|---|", file=sys.stderr)
     for label, v in summary.items():
-        print(f"| {label} | {v['n']} | {v['hold_pct[strict]']:.1f} ± {v['hold_pct_stderr']:.1f} | {v['disp_gtta_cm']:.2f} | {v['seconds_per_grasp']:.3f} |", file=sys.stderr)
+        hold = f"{v['hold_pct[strict]']:.1f} ± {v['hold_pct_stderr']:.1f}"
+        print(f"| {label} | {v['n']} | {hold} | {v['disp_gtta_cm']:.2f} | {v['seconds_per_grasp']:.3f} |", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -12,10 +12,13 @@ object with.
   off along the palm normal until nothing is inside the object, moved in until it touches, then every joint closed
   until its link presses ``squeeze_mm`` into the object. The object's signed distance grid is the only geometry it
   queries: no physics.
-* Ranking (``rank_oversample``): that many refined draws per wanted grasp, the kept ones those whose thumb and at
+* Ranking (``rank_oversample``): that many learned draws per wanted grasp, the kept ones those whose thumb and at
   least three links touch the object, then those whose contacts surround it most evenly (the synthesizer's checks
-  before its physics test; still no physics). On 6 held-out training objects x 8 grasps (DVQ-VAE):
-  ``benchmarks/bench_refine.py``, README.
+  before its physics test; still no physics). With more draws than ``finalists`` per grasp, a prescreen first closes
+  every draw coarsely (every ``prescreen_stride``-th vertex, ``prescreen_steps`` steps) and ranks them; only the
+  best ``finalists`` per grasp are closed on the full hand and ranked again. Whether a draw can hold is a property of
+  where the model put it: ranking 8 fresh draws per grasp holds far more often than ranking 4, and than ranking 4
+  rigid perturbations of one draw (``benchmarks/bench_rank.py``, README "Ranking").
 * Upright assets (``up`` "z" or "y"): grasps whose hand centroid lies in the lowest ``low_fraction`` of the object's
   height (or below it) cup the base from below; a person lifts a carton by its side or top. ``oversample`` times as many
   grasps are drawn and the first K that pass are kept (the rest, if too few pass, are the highest ones).
@@ -55,13 +58,16 @@ class SampleConfig:
     #: at once (at most ``close_fast``), the approach moves by the hand's clearance. False: 4 steps at once past
     #: 6 mm (with ``close_fast=4``), the approach in 2 mm steps, as the synthesizer closes.
     close_graded: bool = True
-    #: Refined draws per wanted grasp: the grasps kept are those whose thumb and most links touch the object, then
-    #: those of the lowest ``surround + rank_effort_weight * ln(effort)`` (``rank_refined``); 1: no ranking.
+    #: Learned draws per wanted grasp: the grasps kept are those whose thumb and most links touch the object, then
+    #: those of the lowest ``surround + rank_effort_weight * ln(effort)`` (``rank_refined``); 1: no ranking. 8, not
+    #: 4: on 50 held-out training-library objects x 12 grasps (``benchmarks/bench_rank.py``) the strict test held
+    #: 36.8 % of the grasps kept from 8 (prescreened) against 28.3 % from 4 (gtta displacement 1.45 against 1.94 cm).
     rank_oversample: int = 8
     #: Finalists per wanted grasp: with more draws than this, every draw is first closed on every
-    #: ``prescreen_stride``-th hand vertex and ranked, and only the best ``finalists`` per wanted grasp are closed again
-    #: on the full hand (from their learned pose) and ranked for the grasps kept. Cheaper than closing all
-    #: ``rank_oversample`` draws on the full hand; chosen on held-out training-library objects (README, "Ranking").
+    #: ``prescreen_stride``-th hand vertex in ``prescreen_steps`` steps and ranked, and only the best ``finalists``
+    #: per wanted grasp are closed again on the full hand (from their learned pose) and ranked for the grasps kept.
+    #: On 20 of those objects x 16 grasps, the prescreen's 8 held 45.0 % against 44.7 % with all 8 closed on the full
+    #: hand, in about three quarters of the time (20 grasps on the sample mug and the banana, back to back).
     finalists: int = 2
     #: Hand vertices the prescreen closes with (every k-th; 1: no prescreen, every draw closed on the full hand).
     prescreen_stride: int = 3
