@@ -66,8 +66,9 @@ class SampleConfig:
     #: Finalists per wanted grasp: with more draws than this, every draw is first closed on every
     #: ``prescreen_stride``-th hand vertex in ``prescreen_steps`` steps and ranked, and only the best ``finalists``
     #: per wanted grasp are closed again on the full hand (from their learned pose) and ranked for the grasps kept.
-    #: On 20 of those objects x 16 grasps, the prescreen's 8 held 45.0 % against 44.7 % with all 8 closed on the full
-    #: hand, in about three quarters of the time (20 grasps on the sample mug and the banana, back to back).
+    #: On those 50 objects x 12 grasps, the prescreen's 8 held 36.8 % against 36.7 % with all 8 closed on the full
+    #: hand (displacement 1.45 against 1.42 cm), in about three quarters of the time (20 grasps on the sample mug and
+    #: the banana, back to back).
     finalists: int = 2
     #: Hand vertices the prescreen closes with (every k-th; 1: no prescreen, every draw closed on the full hand).
     prescreen_stride: int = 3
