@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_sample import config_fields  # "k=v+k=v" -> SampleConfig fields, as bench_sample's methods take them
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -95,12 +96,6 @@ def run(job: tuple) -> list[dict]:
              "disp_gtta_cm": 100.0 * gtta_displacement(v, hf, dec)} for v in hv]
 
 
-def _fields(spec: str) -> dict:
-    from graspkit.learn.sampler import SampleConfig
-
-    return {k: type(getattr(SampleConfig, k))(v) for k, v in (kv.split("=", 1) for kv in spec.split("+") if kv)}
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, default=ROOT / "data" / "grasps")
@@ -120,10 +115,10 @@ def main() -> None:
 
     cache = args.cache_dir or str(Path(tempfile.gettempdir()) / "graspkit-bench-rank")
     recipes = validation_recipes(args.data, args.objects)
-    variants = [(label, _fields(spec), None) for label, _, spec in (v.partition("=") for v in args.variants.split(",") if v)]
+    variants = [(label, config_fields(spec), None) for label, _, spec in (v.partition("=") for v in args.variants.split(",") if v)]
     if args.perturb:
         ang, sig = (float(x) for x in args.perturb.split(","))
-        variants.append((f"perturb {ang:g} deg / {sig:g} mm", _fields(""), (ang, sig)))
+        variants.append((f"perturb {ang:g} deg / {sig:g} mm", config_fields(""), (ang, sig)))
     jobs = [(label, fields, pert, r, args.per_object, 100 + k, cache) for label, fields, pert in variants for k, r in enumerate(recipes)]
     t0 = time.perf_counter()
     with concurrent.futures.ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:

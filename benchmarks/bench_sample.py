@@ -94,6 +94,13 @@ def _unrotate(params: np.ndarray, R: np.ndarray) -> np.ndarray:
     return rotate_params(torch.as_tensor(params, dtype=torch.float64), Rt, HandModel(dtype=torch.float64)).numpy()
 
 
+def config_fields(options: str) -> dict:
+    """``SampleConfig`` fields from "k=v+k=v" (each value cast to its field's type), e.g. "rank_oversample=8"."""
+    from graspkit.learn.sampler import SampleConfig
+
+    return {k: type(getattr(SampleConfig, k))(v) for k, v in (kv.split("=", 1) for kv in options.split("+") if kv)}
+
+
 def sample_method(method: str, mesh, n: int, seed: int, up: str = "none"):
     """(params (n, 61) in the mesh's frame, seconds) of one method on one (possibly rotated) mesh."""
     from graspkit.learn.sampler import SampleConfig, sample_grasps
@@ -107,8 +114,7 @@ def sample_method(method: str, mesh, n: int, seed: int, up: str = "none"):
     method, _, options = method.partition("@")  # "dvqvae2@rank_oversample=8+rank_effort_weight=0.2": SampleConfig fields
     name, raw = method.removesuffix("-raw"), method.endswith("-raw")
     name = name.partition("=")[2] or name  # "new=runs/x/model.safetensors": weights not (yet) shipped, under a label
-    extra = {k: type(getattr(SampleConfig, k))(v) for k, v in (kv.split("=") for kv in options.split("+") if kv)}
-    res = sample_grasps(mesh, SampleConfig(n=n, model=name, refine=not raw, up=up, seed=seed, **extra))
+    res = sample_grasps(mesh, SampleConfig(n=n, model=name, refine=not raw, up=up, seed=seed, **config_fields(options)))
     return res.grasps.params, time.perf_counter() - t0
 
 

@@ -64,7 +64,7 @@ def test_prescreen_passes_on_the_draws_the_full_closing_ranks_best(mug):
     among all draws closed on the full hand, well above the middle; and the grasps kept touch."""
     from dataclasses import replace
 
-    from graspkit.learn.sampler import object_sdf, rank_refined, refine_grasps
+    from graspkit.learn.sampler import object_sdf, prescreen, rank_refined, refine_grasps
 
     cfg = SampleConfig(n=10, seed=3)
     hand = HandModel(dtype=torch.float32)
@@ -73,8 +73,8 @@ def test_prescreen_passes_on_the_draws_the_full_closing_ranks_best(mug):
     full, facts = refine_grasps(mug, raw, hand, cfg, sdf)
     rank_full = np.empty(len(raw), dtype=np.int64)
     rank_full[rank_refined(mug, full, facts, hand, cfg, sdf)] = np.arange(len(raw))  # 0 best
-    coarse, cfacts = refine_grasps(mug, raw, hand, cfg, sdf, stride=cfg.prescreen_stride, close_steps=cfg.prescreen_steps)
-    passed = rank_refined(mug, coarse, cfacts, hand, cfg, sdf, stride=cfg.prescreen_stride)[: cfg.n * cfg.finalists]
+    passed = prescreen(mug, raw, hand, cfg, sdf)
+    assert len(passed) == cfg.n * cfg.finalists
     assert rank_full[passed].mean() < 0.35 * len(raw)  # a random pick: 0.5
     res = sample_grasps(mug, cfg, sdf=sdf)
     assert len(res.grasps.params) == cfg.n and (res.grasps.metrics["touching_links"] >= 3).mean() >= 0.8

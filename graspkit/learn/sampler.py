@@ -143,17 +143,17 @@ def object_sdf(mesh, cfg: SampleConfig, dtype=torch.float32):
     return SDFGrid.from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), cfg.sdf_resolution, 0.05, dtype=dtype, band_m=cfg.sdf_band_m)
 
 
-def refine_grasps(mesh, params: np.ndarray, model, cfg: SampleConfig, sdf=None, stride: int = 1, close_steps: int = 180) -> tuple[np.ndarray, dict]:
+def refine_grasps(mesh, params: np.ndarray, model, cfg: SampleConfig, sdf=None, stride: int = 1, close_steps: int | None = None) -> tuple[np.ndarray, dict]:
     """Approach and closing from the learned hands (see the module docstring); params (K, 61) -> (K, 61), facts.
     ``stride``, ``close_steps``: close on every k-th hand vertex only, in that many steps (the prescreen's coarse
-    closing: contacts are found later and in larger steps, so its hands press deeper)."""
+    closing: contacts are found later and in larger steps, so its hands press deeper); None: ``CloseConfig``'s."""
     from graspkit.synth.close import CloseConfig, Closer
 
     if sdf is None:
         sdf = object_sdf(mesh, cfg, model.v_template.dtype)
     closer = Closer(model, CloseConfig(open_fraction=cfg.refine_open, open_fraction_power=cfg.refine_open, squeeze_mm=cfg.squeeze_mm,
                                        fast_factor=cfg.close_fast, fast_clearance_mm=1.5 * cfg.close_fast, graded=cfg.close_graded,
-                                       stride=stride, close_steps=close_steps))
+                                       stride=stride, **({} if close_steps is None else {"close_steps": close_steps})))
     # thumb opening 0: the thumb's CMC bend is scaled like every other joint's, no extra swing
     return closer.close(sdf, params, ["precision"] * len(params), np.zeros(len(params)))
 
@@ -179,6 +179,15 @@ def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig,
     if cfg.rank_effort_weight > 0:
         score = score + cfg.rank_effort_weight * np.log(six_direction_effort(mesh, params, sdf, closer))
     return np.lexsort((score, ~opposed))
+
+
+def prescreen(mesh, params: np.ndarray, hand, cfg: SampleConfig, sdf) -> np.ndarray:
+    """(F,) sorted indices of the finalists among learned draws (K, 61): every draw closed coarsely (every
+    ``prescreen_stride``-th vertex, ``prescreen_steps`` steps) and ranked by ``rank_refined``; the best
+    ``finalists`` of every ``rank_oversample`` draws (F = K * finalists / rank_oversample) go on to the full closing."""
+    coarse, facts = refine_grasps(mesh, params, hand, cfg, sdf, stride=cfg.prescreen_stride, close_steps=cfg.prescreen_steps)
+    order = rank_refined(mesh, coarse, facts, hand, cfg, sdf, stride=cfg.prescreen_stride)
+    return np.sort(order[:len(params) * cfg.finalists // cfg.rank_oversample])
 
 
 #: Friction-cone edges of the static balance (``static_effort``): a hexagonal pyramid, inscribed in the cone.
@@ -324,10 +333,7 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
     if cfg.refine and sdf is None:
         sdf = object_sdf(mesh, cfg, hand.v_template.dtype)
     if cfg.refine and cfg.prescreen_stride > 1 and cfg.rank_oversample > cfg.finalists:
-        # the prescreen: every draw closed coarsely and ranked; the best finalists per wanted grasp go on
-        coarse, cfacts = refine_grasps(mesh, params, hand, cfg, sdf, stride=cfg.prescreen_stride, close_steps=cfg.prescreen_steps)
-        order = rank_refined(mesh, coarse, cfacts, hand, cfg, sdf, stride=cfg.prescreen_stride)
-        params = params[np.sort(order[:len(params) * cfg.finalists // cfg.rank_oversample])]
+        params = params[prescreen(mesh, params, hand, cfg, sdf)]
     if cfg.refine:
         params, facts = refine_grasps(mesh, params, hand, cfg, sdf)
     t_refine = time.perf_counter() - t2
