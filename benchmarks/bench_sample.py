@@ -95,10 +95,23 @@ def _unrotate(params: np.ndarray, R: np.ndarray) -> np.ndarray:
 
 
 def config_fields(options: str) -> dict:
-    """``SampleConfig`` fields from "k=v+k=v" (each value cast to its field's type), e.g. "rank_oversample=8"."""
+    """``SampleConfig`` fields from "k=v+k=v" (each value cast to its field's type: true/false for a flag, none for
+    an optional field), e.g. "rank_oversample=8+resume_coarse=false"."""
     from graspkit.learn.sampler import SampleConfig
 
-    return {k: type(getattr(SampleConfig, k))(v) for k, v in (kv.split("=", 1) for kv in options.split("+") if kv)}
+    def cast(key: str, value: str):
+        if not hasattr(SampleConfig, key):
+            raise SystemExit(f"unknown SampleConfig field {key!r}")
+        default = getattr(SampleConfig, key)
+        if value.lower() == "none":
+            return None
+        if isinstance(default, bool):
+            if value.lower() not in ("true", "false"):
+                raise SystemExit(f"{key}={value}: use true or false")
+            return value.lower() == "true"
+        return float(value) if default is None else type(default)(value)
+
+    return {k: cast(k, v) for k, v in (kv.split("=", 1) for kv in options.split("+") if kv)}
 
 
 def sample_method(method: str, mesh, n: int, seed: int, up: str = "none"):

@@ -176,3 +176,59 @@ def test_a_shape_per_hand_matches_blend_then_skin():
         R, t = R[0].numpy(), t[0].numpy() + tr[i].numpy()
         ref = np.einsum("vj,jab,vb->va", w, R, v_shaped) + w @ t
         assert np.abs(out[i] - ref).max() < 1e-12
+
+
+def _chained_reference(rot: np.ndarray, joints: np.ndarray, parents) -> tuple[np.ndarray, np.ndarray]:
+    """Forward kinematics joint by joint in numpy with 4x4 matrices: posed joints (B, J, 3) and rotations (B, J, 3, 3)."""
+    B, J = joints.shape[:2]
+    world = np.zeros((B, J, 4, 4))
+    for j in range(J):
+        local = np.tile(np.eye(4), (B, 1, 1))
+        local[:, :3, :3] = rot[:, j]
+        local[:, :3, 3] = joints[:, j] - (joints[:, parents[j]] if parents[j] >= 0 else 0.0)
+        world[:, j] = local if parents[j] < 0 else world[:, parents[j]] @ local
+    return world[:, :, :3, 3], world[:, :, :3, :3]
+
+
+@pytest.mark.parametrize("parents", [None, [-1, 0, 1, 1, 0, 4]], ids=["mano-fingers", "other-tree"])
+def test_forward_kinematics_matches_chaining_joint_by_joint(model64, parents):
+    """MANO's five fingers chained a level at a time, and any other tree joint by joint, give the transforms of
+    4x4 matrices multiplied down the tree one joint at a time; the skinning transforms map each rest joint to its
+    posed position."""
+    from scipy.spatial.transform import Rotation
+
+    from graspkit.hand import lbs
+
+    par = model64.parents.tolist() if parents is None else parents
+    J = len(par)
+    assert (lbs._chains(torch.as_tensor(par)) is not None) == (parents is None)
+    rng = np.random.default_rng(4)
+    rot = Rotation.random(3 * J, random_state=4).as_matrix().reshape(3, J, 3, 3)
+    joints = rng.normal(size=(3, J, 3)) * 0.05
+    posed, R, t = lbs.rigid_transforms(torch.as_tensor(rot), torch.as_tensor(joints), torch.as_tensor(par))
+    ref_posed, ref_R = _chained_reference(rot, joints, par)
+    assert np.abs(posed.numpy() - ref_posed).max() < 1e-12 and np.abs(R.numpy() - ref_R).max() < 1e-12
+    mapped = (R @ torch.as_tensor(joints)[..., None])[..., 0] + t
+    assert torch.allclose(mapped, posed, atol=1e-12)
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_rest_shapes_pose_the_same_hands_as_their_betas(side):
+    """Posing hands from their blended rest shapes gives the hands of their betas (every vertex, a subset with its
+    keypoints, and a subset of the hands taken by index)."""
+    model = HandModel(side=side, dtype=torch.float64)
+    g = torch.Generator().manual_seed(6)
+    B = 4
+    hp, b = torch.randn(B, 45, generator=g, dtype=torch.float64) * 0.3, torch.randn(B, 10, generator=g, dtype=torch.float64)
+    go, tr = torch.randn(B, 3, generator=g, dtype=torch.float64), torch.randn(B, 3, generator=g, dtype=torch.float64) * 0.1
+    full = model(hand_pose=hp, betas=b, global_orient=go, transl=tr)
+    again = model(hand_pose=hp, global_orient=go, transl=tr, rest=model.rest_shapes(b))
+    assert torch.allclose(again.vertices, full.vertices, atol=1e-12) and again.faces.shape == full.faces.shape
+    ids = torch.arange(0, model.num_vertices, 5)
+    rest = model.rest_shapes(b, ids)
+    assert rest.vertices.shape == (B, len(ids) + 5, 3) and len(rest) == B
+    sub = model(hand_pose=hp, global_orient=go, transl=tr, rest=rest)
+    assert torch.allclose(sub.vertices, full.vertices[:, ids], atol=1e-12) and torch.allclose(sub.keypoints, full.keypoints, atol=1e-12)
+    pick = torch.tensor([2, 0])
+    two = model(hand_pose=hp[pick], global_orient=go[pick], transl=tr[pick], rest=rest[pick])
+    assert torch.allclose(two.vertices, full.vertices[pick][:, ids], atol=1e-12)

@@ -217,3 +217,28 @@ def test_the_thumb_swings_open_only_for_chords_too_wide_for_the_hand(model):
     sdf_thin = SDFGrid.from_mesh(thin.vertices, thin.faces, 64, 0.05, dtype=torch.float64)
     pre_thin, _ = antipodal_placements(thin, sdf_thin, closer, 8, np.random.default_rng(0), types)
     assert len(pre_thin) >= 4 and (pre_thin.metrics["thumb_open_rad"] == 0).all()
+
+
+def test_finger_depth_is_link_depth_on_the_fingers_asked_for(model):
+    """The closing loop's per-finger posing gives the deepest penetration of ``link_depth`` on the links of the
+    fingers asked for, hand by hand (rows of a larger batch's rest shapes), and -inf on the palm and the others."""
+    box = trimesh.creation.box((0.06, 0.05, 0.08))
+    sdf = SDFGrid.from_mesh(box.vertices, box.faces, 48, 0.05, dtype=torch.float64)
+    for stride in (1, 3):
+        closer = Closer(model, CloseConfig(stride=stride))
+        g = torch.Generator().manual_seed(stride)
+        B = 6
+        hp = torch.randn(B, 45, generator=g, dtype=torch.float64) * 0.4
+        go = torch.randn(B, 3, generator=g, dtype=torch.float64)
+        tr = torch.randn(B, 3, generator=g, dtype=torch.float64) * 0.03
+        betas = torch.randn(B, 10, generator=g, dtype=torch.float64)
+        ref, _ = closer.link_depth(sdf, hp, go, tr, betas)
+        assert (ref[:, 1:] > -20.0).any()  # some links reach into the box or near it: the values are not all trivial
+        rest = model.rest_shapes(betas, closer.ids)
+        rows = torch.tensor([4, 1, 3])
+        fingers = torch.rand(len(rows), 5, generator=g) < 0.5
+        fingers[0] = True
+        got = closer.finger_depth(sdf, hp[rows], go[rows], tr[rows], rest, fingers, rows)
+        want_link = torch.cat([torch.zeros(len(rows), 1, dtype=torch.bool), fingers[:, closer.joint_finger]], dim=1)  # (3, 16)
+        assert torch.allclose(got[want_link], ref[rows][want_link], atol=1e-9)
+        assert torch.isinf(got[~want_link]).all() and (got[~want_link] < 0).all()

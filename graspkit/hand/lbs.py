@@ -45,6 +45,24 @@ def matrix_to_axis_angle(R: torch.Tensor) -> torch.Tensor:
     return torch.where((angle < 1e-8)[..., None], v / 2, axis * angle[..., None])
 
 
+def _chains(parents: torch.Tensor) -> tuple[int, int] | None:
+    """(chains, depth) when joints 1..J-1 are ``chains`` consecutive chains of ``depth`` joints each hanging from the
+    root (MANO: 5 fingers of 3 joints), else None."""
+    key = tuple(int(p) for p in parents)
+    if key not in _CHAIN_LAYOUTS:
+        layout = None
+        J = len(key)
+        for depth in range(1, J):
+            if (J - 1) % depth == 0 and all(key[j] == (0 if (j - 1) % depth == 0 else j - 1) for j in range(1, J)):
+                layout = ((J - 1) // depth, depth)
+                break
+        _CHAIN_LAYOUTS[key] = layout
+    return _CHAIN_LAYOUTS[key]
+
+
+_CHAIN_LAYOUTS: dict = {}
+
+
 def rigid_transforms(rot: torch.Tensor, joints: torch.Tensor, parents: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Forward kinematics.
 
@@ -54,19 +72,38 @@ def rigid_transforms(rot: torch.Tensor, joints: torch.Tensor, parents: torch.Ten
     Returns posed joints (B, J, 3) and the skinning transforms as rotations R (B, J, 3, 3) and translations t (B, J, 3),
     metres, that map a rest point x to R x + t.
 
-    Rotations and translations are chained separately (no 4x4 padding), and the per-joint tensors come from one
-    ``unbind``: indexing a stacked tensor per joint costs a full-size zero gradient per index in the backward pass.
+    Rotations and translations are chained separately (no 4x4 padding). A tree of equal chains from the root (MANO's
+    five fingers) is chained a level at a time, all fingers in one product: 3 small matmuls instead of 15 (the
+    closing loop poses small batches hundreds of times, where the per-call cost is the number of operations: 0.70
+    -> 0.29 ms for 2 hands, 1.04 -> 0.66 ms for 160; the same values to the bit). Any other tree is chained joint
+    by joint, the per-joint tensors from one ``unbind`` (indexing a stacked tensor per joint costs a full-size zero
+    gradient per index in the backward pass).
     """
     J = joints.shape[1]
     rel = torch.cat([joints[:, :1], joints[:, 1:] - joints[:, parents[1:]]], dim=1)  # (B, J, 3) offsets from the parent
-    rots, rels = rot.unbind(1), rel.unbind(1)
-    world_r, world_t = [rots[0]], [rels[0]]
-    for j in range(1, J):
-        p = int(parents[j])
-        world_r.append(world_r[p] @ rots[j])
-        world_t.append(world_t[p] + (world_r[p] @ rels[j][..., None])[..., 0])
-    R = torch.stack(world_r, dim=1)  # (B, J, 3, 3): rest-frame joint -> posed
-    posed_joints = torch.stack(world_t, dim=1)
+    layout = _chains(parents)
+    if layout is not None:
+        B, (n, d) = rot.shape[0], layout
+        local = rot[:, 1:].reshape(B, n, d, 3, 3)  # (B, chain, level, 3, 3)
+        offset = rel[:, 1:].reshape(B, n, d, 3, 1)
+        world_r, world_t = rot[:, :1], rel[:, :1]  # (B, 1, 3, 3), (B, 1, 3): the root, broadcast over the chains
+        rs, ts = [], []
+        for k in range(d):
+            world_t = world_t + (world_r @ offset[:, :, k])[..., 0]
+            world_r = world_r @ local[:, :, k]
+            rs.append(world_r)
+            ts.append(world_t)
+        R = torch.cat([rot[:, :1], torch.stack(rs, 2).reshape(B, n * d, 3, 3)], dim=1)
+        posed_joints = torch.cat([rel[:, :1], torch.stack(ts, 2).reshape(B, n * d, 3)], dim=1)
+    else:
+        rots, rels = rot.unbind(1), rel.unbind(1)
+        world_r, world_t = [rots[0]], [rels[0]]
+        for j in range(1, J):
+            p = int(parents[j])
+            world_r.append(world_r[p] @ rots[j])
+            world_t.append(world_t[p] + (world_r[p] @ rels[j][..., None])[..., 0])
+        R = torch.stack(world_r, dim=1)  # (B, J, 3, 3): rest-frame joint -> posed
+        posed_joints = torch.stack(world_t, dim=1)
     # subtract the rotated rest joint position so the transform maps rest points (not joint-relative points)
     t = posed_joints - (R @ joints[..., None])[..., 0]
     return posed_joints, R, t

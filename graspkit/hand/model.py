@@ -61,6 +61,32 @@ class HandOutput:
         return self._normals
 
 
+@dataclass
+class RestShapes:
+    """Hands' shaped rest pose, computed once for hands posed many times with the same shape (the synthesizer's and
+    the sampler's closing loop: ``HandModel.forward(rest=...)`` then skips the shape blend and skins each hand's own rest
+    vertices, a (V, J) @ (J, B * 12) product instead of the (V, J * 34) @ (J * 34, B * 3) one of a shape per hand).
+
+    betas : (B, 10)
+    vertices : (B, K, 3) metres, the rest vertices ``ids`` followed by the 5 fingertips (K = len(ids) + 5), or all V
+        vertices when ``ids`` is None
+    joints : (B, J, 3) metres, the shaped rest joints
+    ids : (K - 5,) long or None
+    """
+
+    betas: torch.Tensor
+    vertices: torch.Tensor
+    joints: torch.Tensor
+    ids: torch.Tensor | None = None
+
+    def __getitem__(self, index) -> "RestShapes":
+        """The hands ``index`` (a (b,) long tensor, a slice or a boolean mask)."""
+        return RestShapes(self.betas[index], self.vertices[index], self.joints[index], self.ids)
+
+    def __len__(self) -> int:
+        return int(self.betas.shape[0])
+
+
 class HandModel(torch.nn.Module):
     """MANO-layout hand layer.
 
@@ -133,6 +159,18 @@ class HandModel(torch.nn.Module):
             self._blend_rows_cache = cached
         return cached[1]
 
+    def rest_shapes(self, betas, vertex_ids: torch.Tensor | None = None) -> RestShapes:
+        """The shaped rest hands of betas (B, 10) for ``forward(rest=...)``: every vertex, or the subset
+        ``vertex_ids`` (K,) long (and the fingertips, for the keypoints)."""
+        betas = self._batch(betas, NUM_BETAS, "betas", 1 if betas is None else torch.as_tensor(betas).reshape(-1, NUM_BETAS).shape[0])
+        ids = None if vertex_ids is None else torch.as_tensor(vertex_ids, dtype=torch.long)
+        rows = slice(None) if ids is None else torch.cat([ids, self.tips])
+        K = self.shapedirs.shape[2]
+        sd = self.shapedirs[rows]  # (K', 3, 10)
+        v = self.v_template[rows] + (betas @ sd.reshape(-1, K).T).reshape(len(betas), -1, 3)  # (B, K', 3)
+        j = self.j_template + (betas @ self.jointdirs.reshape(-1, K).T).reshape(len(betas), NUM_JOINTS, 3)
+        return RestShapes(betas, v, j, ids)
+
     # ------------------------------------------------------------------------------------------------------------
     @classmethod
     def from_mano(cls, path, side: Side | None = None, use_pca: bool = False, num_pca_comps: int = 6, flat_hand_mean: bool = True,
@@ -160,12 +198,17 @@ class HandModel(torch.nn.Module):
             raise InputError(f"{name} must be (B, {n}), got {tuple(x.shape)}")
         return x.expand(B, n) if x.shape[0] == 1 and B > 1 else x
 
-    def forward(self, hand_pose=None, betas=None, global_orient=None, transl=None, vertex_ids: torch.Tensor | None = None) -> HandOutput:
+    def forward(self, hand_pose=None, betas=None, global_orient=None, transl=None, vertex_ids: torch.Tensor | None = None,
+                rest: RestShapes | None = None) -> HandOutput:
         """Pose hands; every argument optional (zeros) and broadcast from batch 1. See the module docstring.
 
         ``vertex_ids`` (K,) long: skin only these vertices (``vertices`` is then (B, K, 3) and has no faces; keypoints are
         still exact), for optimisers that need a subset of the surface.
+        ``rest``: the hands' ``rest_shapes`` (instead of ``betas`` and ``vertex_ids``, which it carries): the same
+        hands as from their betas, to rounding, without blending their shapes again.
         """
+        if rest is not None:
+            betas, vertex_ids = rest.betas, rest.ids
         n_pose = self.num_pca_comps if self.use_pca else 45
         given = [torch.as_tensor(x) for x in (hand_pose, betas, global_orient, transl) if x is not None]
         B = max([1] + [x.reshape(-1, x.shape[-1]).shape[0] for x in given])
@@ -173,7 +216,7 @@ class HandModel(torch.nn.Module):
         given_betas = betas
         betas = self._batch(betas, NUM_BETAS, "betas", B)  # validates the shape first
         # one row of betas for the whole batch: every hand has the same rest shape
-        shared_shape = given_betas is None or torch.as_tensor(given_betas).numel() == NUM_BETAS
+        shared_shape = rest is None and (given_betas is None or torch.as_tensor(given_betas).numel() == NUM_BETAS)
         global_orient = self._batch(global_orient, 3, "global_orient", B)
         transl = self._batch(transl, 3, "transl", B)
         if self.use_pca:
@@ -184,19 +227,25 @@ class HandModel(torch.nn.Module):
             global_orient = global_orient * self.aa_mirror
             transl = transl * torch.diagonal(self.mirror)
         V, K = self.shapedirs.shape[0], self.shapedirs.shape[2]
-        rows = betas[:1] if shared_shape else betas  # one shared shape: blend it once, not B times
-        v_shaped = self.v_template + (rows @ self.shapedirs.reshape(-1, K).T).reshape(len(rows), V, 3)  # (B or 1, V, 3)
-        j_rest = self.j_template + (betas @ self.jointdirs.reshape(-1, K).T).reshape(B, NUM_JOINTS, 3)  # (B, J, 3)
+        if rest is not None:
+            v_shaped, j_rest = rest.vertices.expand(B, -1, 3), rest.joints.expand(B, NUM_JOINTS, 3)  # (B, K or V, 3), (B, J, 3)
+        else:
+            rows = betas[:1] if shared_shape else betas  # one shared shape: blend it once, not B times
+            v_shaped = self.v_template + (rows @ self.shapedirs.reshape(-1, K).T).reshape(len(rows), V, 3)  # (B or 1, V, 3)
+            j_rest = self.j_template + (betas @ self.jointdirs.reshape(-1, K).T).reshape(B, NUM_JOINTS, 3)  # (B, J, 3)
         full = torch.cat([global_orient, hand_pose], dim=1).reshape(B, NUM_JOINTS, 3)
         rot = lbs.axis_angle_to_matrix(full)  # (B, J, 3, 3)
+        rest_rows = slice(None) if rest is None or rest.ids is None else torch.cat([rest.ids, self.tips])
         if self.posedirs is not None:
             eye = torch.eye(3, dtype=rot.dtype, device=rot.device)
             feat = (rot[:, 1:] - eye).reshape(B, -1)  # (B, 135)
-            v_shaped = v_shaped + torch.einsum("bp,vdp->bvd", feat, self.posedirs)  # (B, V, 3)
+            v_shaped = v_shaped + torch.einsum("bp,vdp->bvd", feat, self.posedirs[rest_rows])  # (B, V or K, 3)
         joints, R, t = lbs.rigid_transforms(rot, j_rest, self.parents)
         if vertex_ids is not None:
             ids = torch.cat([torch.as_tensor(vertex_ids, dtype=torch.long), self.tips])
-            if shared_shape and self.posedirs is None:
+            if rest is not None:  # the rest shapes of the subset: skinned as they are
+                sub = lbs.skin_vertices(v_shaped, self.weights[ids], R, t) + transl[:, None]
+            elif shared_shape and self.posedirs is None:
                 sub = lbs.skin_shared_rest(v_shaped[0, ids], self.weights[ids], R, t) + transl[:, None]
             elif self.posedirs is None:  # a shape per hand: the one-GEMM path on the rows of the subset
                 sub = lbs.skin_blended_shapes(self._blend_left_rows(ids), betas, R, t) + transl[:, None]
@@ -210,7 +259,9 @@ class HandModel(torch.nn.Module):
             return HandOutput(sub[:, :K], joints, keypoints, torch.zeros(0, 3, dtype=torch.long))
         # the weights sum to 1, so adding transl to every joint's transform adds it to every vertex (no (B, V, 3) pass)
         t = t + transl[:, None]
-        if shared_shape and self.posedirs is None:
+        if rest is not None:
+            verts = lbs.skin_vertices(v_shaped, self.weights, R, t)
+        elif shared_shape and self.posedirs is None:
             verts = lbs.skin_shared_rest(v_shaped[0], self.weights, R, t)  # one rest shape: the one-GEMM path
         elif self.posedirs is None:
             verts = lbs.skin_blended_shapes(self._blend_left(), betas, R, t)  # a shape per hand, still one GEMM

@@ -25,7 +25,11 @@ produce the normal forces friction needs. Why not the energy optimiser (``graspk
 on training objects, its contacts mostly did not oppose one another (issue #5's diagnosis); placing the thumb and the
 fingers on an opposed chord and closing makes opposition by construction and leaves the physics test to judge the hold.
 
-Letters: B hands, L = 16 links (0 palm, then the 15 finger joints in MANO order), P hand points.
+Cost: the loops evaluate only the hands still moving, blend each hand's shape once (``HandModel.rest_shapes``) and,
+while closing, pose and look up only the points of the fingers that still close (``Closer.finger_depth``); these
+change no result beyond rounding.
+
+Letters: B hands, F = 5 fingers, L = 16 links (0 palm, then the 15 finger joints in MANO order), P hand points.
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ from graspkit.errors import InputError
 from graspkit.hand.anatomy import pose_to_angles
 from graspkit.hand.asset import FINGER_JOINTS
 from graspkit.hand.lbs import axis_angle_to_matrix
+from graspkit.hand.model import RestShapes
 from graspkit.synth.geometry import finger_pads
 from graspkit.synth.types import TYPE_CONTACTS
 
@@ -134,17 +139,79 @@ class Closer:
             for k, j in enumerate(chain):
                 for m in chain[k:]:
                     self.stop_links[j - 1, m] = True
+        # the closing loop poses only the fingers that still close (``finger_depth``): each finger's points (F, n)
+        # (padded with repeats of its last point: a repeated point changes no link's deepest value), their links,
+        # and the finger of each of the 15 joints
+        chains = list(FINGER_JOINTS.values())
+        pts = [np.flatnonzero(np.isin(link, chain)) for chain in chains]
+        n = max(len(x) for x in pts)
+        self.finger_points = torch.as_tensor(np.stack([np.pad(x, (0, n - len(x)), mode="edge") for x in pts]))  # (F, n)
+        self.finger_links = self.link[self.finger_points]  # (F, n)
+        self.finger_weights = model.weights[self.ids[self.finger_points]]  # (F, n, J)
+        self.joint_finger = torch.as_tensor([next(f for f, c in enumerate(chains) if j in c) for j in range(1, 16)])  # (15,)
+        self.joint_finger_onehot = torch.nn.functional.one_hot(self.joint_finger, len(chains)).to(model.v_template.dtype)  # (15, F)
+        # the fast path poses the points itself: a right hand of axis-angle poses without pose correctives (the
+        # bundled hand); any other model goes through its own forward
+        self._own_skinning = model.posedirs is None and not model.use_pca and (model.side == "right" or model.asset.meta.get("side", "right") != "right")
 
     def _angles_to_pose(self, ang: torch.Tensor) -> torch.Tensor:
         return angles_to_hand_pose(ang, self.frame_t)
 
     def link_depth(self, sdf, hand_pose, go, tr, betas) -> tuple[torch.Tensor, torch.Tensor]:
-        """(B, 16) deepest penetration per link, mm (positive inside; -inf for a link with no point), and (B, P) SDF, m."""
-        out = self.model(hand_pose=hand_pose, global_orient=go, transl=tr, betas=betas, vertex_ids=self.ids)
+        """(B, 16) deepest penetration per link, mm (positive inside; -inf for a link with no point), and (B, P) SDF, m.
+        ``betas``: (B, 10), or the hands' ``RestShapes`` of this closer's points (``HandModel.rest_shapes(betas,
+        self.ids)``: a loop posing the same hands many times blends their shapes once)."""
+        if isinstance(betas, RestShapes):
+            out = self.model(hand_pose=hand_pose, global_orient=go, transl=tr, rest=betas)
+        else:
+            out = self.model(hand_pose=hand_pose, global_orient=go, transl=tr, betas=betas, vertex_ids=self.ids)
         sd = sdf(out.vertices)  # (B, P) metres
         depth = torch.full((sd.shape[0], 16), -float("inf"), dtype=sd.dtype)
         depth = depth.scatter_reduce(1, self.link.expand_as(sd), -sd * 1000.0, reduce="amax", include_self=True)
         return depth, sd
+
+    def finger_rest(self, rest: RestShapes) -> torch.Tensor:
+        """(B, F, n, 3) metres: the rest positions of each finger's points (``finger_points``) of hands' ``rest``
+        shapes on this closer's points, for ``finger_depth``."""
+        return rest.vertices[:, self.finger_points]
+
+    def finger_depth(self, sdf, hand_pose, go, tr, rest: RestShapes, fingers: torch.Tensor, hands: torch.Tensor | None = None,
+                     finger_rest: torch.Tensor | None = None) -> torch.Tensor:
+        """(b, 16) deepest penetration per link, mm, of the fingers (b, F) bool of hands posed by (b, 45) poses, (b, 3)
+        orientations and translations; -inf for the palm and for every finger not asked for. ``rest``: the rest shapes
+        on this closer's points of B >= b hands, ``hands`` (b,) long their rows (None: all, b = B), ``finger_rest``
+        their ``finger_rest`` when the caller keeps it. ``link_depth``'s values on the links it returns (to
+        rounding); only the points of the fingers asked for are posed and looked up (the closing loop's: on the sample
+        mug and the YCB banana, 44 % of its hands' fingers were still closing)."""
+        b = len(hand_pose)
+        hands = torch.arange(b) if hands is None else hands
+        if not self._own_skinning:
+            depth, _ = self.link_depth(sdf, hand_pose, go, tr, rest[hands])
+            keep = torch.cat([torch.zeros(b, 1, dtype=torch.bool), fingers[:, self.joint_finger]], dim=1)  # (b, 16)
+            return torch.where(keep, depth, torch.tensor(-float("inf"), dtype=depth.dtype))
+        from graspkit.hand import lbs
+
+        m = self.model
+        finger_rest = self.finger_rest(rest) if finger_rest is None else finger_rest
+        rot = lbs.axis_angle_to_matrix(torch.cat([go, hand_pose + m.pose_mean], dim=1).reshape(b, 16, 3))
+        _, R, t = lbs.rigid_transforms(rot, rest.joints[hands], m.parents)
+        A = torch.cat([R, t[..., None]], dim=-1)  # (b, J, 3, 4)
+        J, n = A.shape[1], self.finger_points.shape[1]
+        xs, slots = [], []
+        for f in range(self.finger_points.shape[0]):
+            hb = torch.nonzero(fingers[:, f])[:, 0]
+            if not len(hb):
+                continue
+            # LBS of these points only: (n, J) weights @ (J, h * 12) blended transforms, applied to each hand's rest
+            T = (self.finger_weights[f] @ A[hb].permute(1, 0, 2, 3).reshape(J, -1)).reshape(n, len(hb), 3, 4)
+            X = finger_rest[hands[hb], f].transpose(0, 1)  # (n, h, 3)
+            xs.append(((T[..., :3] * X[:, :, None, :]).sum(-1) + T[..., 3] + tr[hb][None]).reshape(-1, 3))
+            slots.append((hb[None, :] * 16 + self.finger_links[f][:, None]).reshape(-1))  # (n * h,) into (b * 16)
+        depth = torch.full((b * 16,), -float("inf"), dtype=A.dtype)
+        if xs:
+            sd = sdf(torch.cat(xs))
+            depth = depth.scatter_reduce(0, torch.cat(slots), -sd * 1000.0, reduce="amax", include_self=True)
+        return depth.reshape(b, 16)
 
     @torch.no_grad()
     def surround(self, sdf, params: np.ndarray, near_m: float = 0.003, chunk: int = 256) -> np.ndarray:
@@ -229,7 +296,8 @@ class Closer:
         B = len(p)
         if B == 0:
             return np.zeros((0, 61)), {"touching": np.zeros((0, 16), dtype=bool), "depth_mm": np.zeros((0, 16)), "approach_m": np.zeros(0)}
-        betas, go, tr = p[:, :10], p[:, 10:13], p[:, 58:61].clone()
+        go, tr = p[:, 10:13], p[:, 58:61].clone()
+        rest = self.model.rest_shapes(p[:, :10], self.ids)  # the hands' shapes, blended once for the loops below
         ang = bent_angles(p[:, 13:58], self.fractions(types), self.frames, torch.as_tensor(thumb_open, dtype=dt))  # (B, 15, 3) the pre-shape
         # palm normal in the world: the hand's -z column of its global rotation
         approach = -axis_angle_to_matrix(go)[:, :, 2]  # (B, 3) the direction the palm faces
@@ -241,7 +309,7 @@ class Closer:
         back = torch.zeros(B, dtype=dt)
         todo = torch.arange(B)
         for k in range(int(cfg.approach_max_m / cfg.approach_step_m)):
-            depth, _ = self.link_depth(sdf, pose0[todo], go[todo], tr[todo] - back[todo, None] * approach[todo], betas[todo])
+            depth, _ = self.link_depth(sdf, pose0[todo], go[todo], tr[todo] - back[todo, None] * approach[todo], rest[todo])
             deepest = depth.max(1).values  # (b,) mm
             inside = deepest > 0.0
             if not inside.any():
@@ -257,7 +325,6 @@ class Closer:
                 step = torch.maximum(step, deepest / 1000.0 * 2.0 ** min(k, 6))
             back[todo] += step
         tr = tr - back[:, None] * approach
-        travelled = -back
         todo = torch.arange(B)
         clear = torch.zeros(B, dtype=dt)  # metres the hand can move in without any point entering (graded)
         moved = torch.zeros(B, dtype=dt)  # metres moved in, at most approach_max_m
@@ -266,12 +333,11 @@ class Closer:
             if cfg.graded:
                 step = torch.maximum(step, clear[todo] - cfg.approach_step_m)
             trial = tr[todo] + step[:, None] * approach[todo]
-            depth, _ = self.link_depth(sdf, pose0[todo], go[todo], trial, betas[todo])
+            depth, _ = self.link_depth(sdf, pose0[todo], go[todo], trial, rest[todo])
             ok = depth.max(1).values <= 0.0
             clear[todo] = -depth.max(1).values / 1000.0
             todo, step = todo[ok], step[ok]
             tr[todo] = trial[ok]
-            travelled[todo] += step
             moved[todo] += step
             todo = todo[moved[todo] < cfg.approach_max_m - 1e-9]
             if not len(todo):
@@ -281,11 +347,13 @@ class Closer:
         step = (end - start) / cfg.close_steps  # (B, 15)
         active = torch.ones(B, 15, dtype=torch.bool)
         todo = torch.arange(B)
+        finger_rest = self.finger_rest(rest) if self._own_skinning else None  # (B, F, n, 3)
         scale = torch.ones(B, 15, dtype=dt)  # fast_factor where a joint's links are clear of the object
         for _ in range(cfg.close_steps):
             a = ang[todo]
             a[..., 2] = torch.minimum(a[..., 2] + step[todo] * scale[todo] * active[todo], end[todo])
-            depth, _ = self.link_depth(sdf, self._angles_to_pose(a), go[todo], tr[todo], betas[todo])
+            fingers = (active[todo].to(dt) @ self.joint_finger_onehot) > 0  # (b, F) fingers with a joint still closing
+            depth = self.finger_depth(sdf, self._angles_to_pose(a), go[todo], tr[todo], rest, fingers, todo, finger_rest)
             if cfg.fast_factor > 1:
                 nearest = torch.where(self.stop_links[None], depth[:, None, :], torch.tensor(-float("inf"), dtype=dt)).max(-1).values  # (b, 15)
                 if cfg.graded:
@@ -300,10 +368,11 @@ class Closer:
             todo = todo[act.any(1)]
             if not len(todo):
                 break
-        depth, _ = self.link_depth(sdf, self._angles_to_pose(ang), go, tr, betas)
+        depth, _ = self.link_depth(sdf, self._angles_to_pose(ang), go, tr, rest)
         out = p.clone()
         out[:, 13:58] = self._angles_to_pose(ang)
         out[:, 58:61] = tr
+        travelled = ((tr - p[:, 58:61]) * approach).sum(-1)  # (B,) metres along the palm normal (negative: backed off)
         facts = {"touching": (depth > 0).numpy(), "depth_mm": depth.numpy(), "approach_m": travelled.numpy()}
         return out.numpy().astype(np.float64), facts
 
