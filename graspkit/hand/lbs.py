@@ -22,11 +22,25 @@ def axis_angle_to_matrix(aa: torch.Tensor) -> torch.Tensor:
     # sin(t)/t and (1-cos t)/t^2 with Taylor expansions near zero, so gradients stay finite.
     a = torch.where(small, 1 - theta2 / 6, torch.sin(theta) / theta)
     b = torch.where(small, 0.5 - theta2 / 24, (1 - torch.cos(theta)) / torch.where(small, torch.ones_like(theta2), theta2))
-    x, y, z = aa.unbind(-1)
-    zero = torch.zeros_like(x)
-    K = torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], dim=-1).reshape(*aa.shape[:-1], 3, 3)  # (..., 3, 3)
+    # the cross-product matrix as one product with a constant 0/+-1 matrix (exact: each entry is one component),
+    # instead of unbinding and stacking nine tensors: the closing loop calls this hundreds of times on small batches
+    K = (aa @ _skew_basis(aa.dtype, aa.device)).reshape(*aa.shape[:-1], 3, 3)  # (..., 3, 3)
     eye = torch.eye(3, dtype=aa.dtype, device=aa.device).expand_as(K)
     return eye + a[..., None] * K + b[..., None] * (K @ K)
+
+
+_SKEW: dict = {}
+
+
+def _skew_basis(dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """(3, 9): v @ it is the row-major cross-product matrix [v]_x = [[0, -z, y], [z, 0, -x], [-y, x, 0]] of v (3,)."""
+    key = (dtype, device)
+    if key not in _SKEW:
+        G = torch.zeros(3, 9, dtype=dtype, device=device)
+        for component, entry, sign in ((2, 1, -1.0), (1, 2, 1.0), (2, 3, 1.0), (0, 5, -1.0), (1, 6, -1.0), (0, 7, 1.0)):
+            G[component, entry] = sign
+        _SKEW[key] = G
+    return _SKEW[key]
 
 
 def matrix_to_axis_angle(R: torch.Tensor) -> torch.Tensor:

@@ -165,7 +165,11 @@ class Closer:
             out = self.model(hand_pose=hand_pose, global_orient=go, transl=tr, rest=betas)
         else:
             out = self.model(hand_pose=hand_pose, global_orient=go, transl=tr, betas=betas, vertex_ids=self.ids)
-        sd = sdf(out.vertices)  # (B, P) metres
+        return self.points_depth(sdf, out.vertices)
+
+    def points_depth(self, sdf, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``link_depth`` of posed points (B, P, 3) metres, this closer's points of B hands."""
+        sd = sdf(points)  # (B, P) metres
         depth = torch.full((sd.shape[0], 16), -float("inf"), dtype=sd.dtype)
         depth = depth.scatter_reduce(1, self.link.expand_as(sd), -sd * 1000.0, reduce="amax", include_self=True)
         return depth, sd
@@ -306,10 +310,12 @@ class Closer:
         # that stopped stays where it is, so leaving it out changes nothing but the cost (measured: 80 learned hands
         # on the mug, 7.8 s -> see benchmarks/bench_sample.py).
         # back off along the palm normal until nothing touches (the pre-shape may start inside the object)
+        # the approach moves the open pre-shape rigidly: its points are posed once, at no translation, and moved
+        shape0 = self.model(hand_pose=pose0, global_orient=go, transl=torch.zeros_like(tr), rest=rest).vertices  # (B, P, 3)
         back = torch.zeros(B, dtype=dt)
         todo = torch.arange(B)
         for k in range(int(cfg.approach_max_m / cfg.approach_step_m)):
-            depth, _ = self.link_depth(sdf, pose0[todo], go[todo], tr[todo] - back[todo, None] * approach[todo], rest[todo])
+            depth, _ = self.points_depth(sdf, shape0[todo] + (tr[todo] - back[todo, None] * approach[todo])[:, None])
             deepest = depth.max(1).values  # (b,) mm
             inside = deepest > 0.0
             if not inside.any():
@@ -333,7 +339,7 @@ class Closer:
             if cfg.graded:
                 step = torch.maximum(step, clear[todo] - cfg.approach_step_m)
             trial = tr[todo] + step[:, None] * approach[todo]
-            depth, _ = self.link_depth(sdf, pose0[todo], go[todo], trial, rest[todo])
+            depth, _ = self.points_depth(sdf, shape0[todo] + trial[:, None])
             ok = depth.max(1).values <= 0.0
             clear[todo] = -depth.max(1).values / 1000.0
             todo, step = todo[ok], step[ok]

@@ -117,10 +117,14 @@ class SDFGrid:
         is added to the clamped boundary value."""
         shape = points.shape[:-1]
         p = points.reshape(-1, 3)
-        u = (p - self.lo) / (self.hi - self.lo)  # (P, 3) in [0, 1]
-        outside = (p - p.clamp(self.lo, self.hi)).norm(dim=-1)
+        q = p.clamp(self.lo, self.hi)  # (P, 3) the nearest point of the grid's box
+        if p.requires_grad:
+            outside = (p - q).norm(dim=-1)  # norm's gradient is 0, not nan, at 0
+        else:  # a third of the query's time for small batches went to norm (the closing loop's)
+            d = p - q
+            outside = (d * d).sum(-1).sqrt()
         # grid_sample wants (N, C, D, H, W) with coordinates (x->W, y->H, z->D) in [-1, 1]
-        grid = (u.clamp(0, 1) * 2 - 1).reshape(1, -1, 1, 1, 3)  # last dim (x, y, z) indexes (W, H, D)
+        grid = ((q - self.lo) / (self.hi - self.lo) * 2 - 1).reshape(1, -1, 1, 1, 3)  # last dim (x, y, z) indexes (W, H, D)
         vol = self.values.permute(2, 1, 0)[None, None]  # (1, 1, Z, Y, X)
         val = torch.nn.functional.grid_sample(vol, grid, align_corners=True, mode="bilinear").reshape(-1)
         return (val + outside).reshape(shape)
