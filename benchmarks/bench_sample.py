@@ -307,7 +307,11 @@ def main() -> None:
             cp = card_path(models_dir() / f"{m}.safetensors")
             if cp.is_file():
                 card = json.loads(cp.read_text())
-                card["benchmark"] = {"command": result["command"], "refined": s, "raw": summary.get(f"{m}-raw"), "targets": TARGETS}
+                old = card.get("benchmark") or {}
+                bench = {"command": result["command"], "refined": s, "raw": summary.get(f"{m}-raw"), "targets": TARGETS}
+                if bench["raw"] is None and old.get("raw") is not None:  # a run of the refined method alone keeps the raw row it did not rerun
+                    bench["raw"], bench["raw_command"] = old["raw"], old.get("raw_command", old.get("command"))
+                card["benchmark"] = bench
                 cp.write_text(json.dumps(card, indent=2) + "\n")
     f = lambda s, k, fmt: (fmt % s[k]) if s.get(k) is not None else "-"  # noqa: E731
     print("\n| method | n | contact % [dvq] | vol cm³ [dvq] | vol cm³ [exact] | disp cm [gtta] | Q [dvq] | hold % [strict] | entropy (pooled / per object) "

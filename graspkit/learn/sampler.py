@@ -59,10 +59,11 @@ class SampleConfig:
     #: 6 mm (with ``close_fast=4``), the approach in 2 mm steps, as the synthesizer closes.
     close_graded: bool = True
     #: Learned draws per wanted grasp: the grasps kept are those whose thumb and most links touch the object, then
-    #: those of the lowest ``surround + rank_effort_weight * ln(effort)`` (``rank_refined``); 1: no ranking. 8, not
-    #: 4: on 50 held-out training-library objects x 12 grasps (``benchmarks/bench_rank.py``) the strict test held
-    #: 36.8 % of the grasps kept from 8 (prescreened) against 28.3 % from 4 (gtta displacement 1.45 against 1.94 cm).
-    rank_oversample: int = 8
+    #: those of the lowest ``surround + rank_effort_weight * ln(effort)`` (``rank_refined``); 1: no ranking. On 50
+    #: held-out training-library objects x 12 grasps (``benchmarks/bench_rank.py``, prescreened, 2 finalists per
+    #: grasp) the strict test held 28.3 % of the grasps kept from 4 draws, 37.0 % from 8, 42.8 % from 12 and 43.5 %
+    #: from 16 (gtta displacement 1.94, 1.47, 1.32, 1.19 cm), at 0.095, 0.112 and 0.136 s per grasp from 8, 12, 16.
+    rank_oversample: int = 12
     #: Finalists per wanted grasp: with more draws than this, every draw is first closed on every
     #: ``prescreen_stride``-th hand vertex in ``prescreen_steps`` steps and ranked, and only the best ``finalists``
     #: per wanted grasp are closed again on the full hand (from their learned pose) and ranked for the grasps kept.
