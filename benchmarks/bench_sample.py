@@ -96,7 +96,7 @@ def _unrotate(params: np.ndarray, R: np.ndarray) -> np.ndarray:
 
 def config_fields(options: str) -> dict:
     """``SampleConfig`` fields from "k=v+k=v" (each value cast to its field's type: true/false for a flag, none for
-    an optional field), e.g. "rank_oversample=8+resume_coarse=false"."""
+    an optional field), e.g. "rank_oversample=8+close_graded=false"."""
     from graspkit.learn.sampler import SampleConfig
 
     def cast(key: str, value: str):

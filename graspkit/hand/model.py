@@ -162,7 +162,7 @@ class HandModel(torch.nn.Module):
     def rest_shapes(self, betas, vertex_ids: torch.Tensor | None = None) -> RestShapes:
         """The shaped rest hands of betas (B, 10) for ``forward(rest=...)``: every vertex, or the subset
         ``vertex_ids`` (K,) long (and the fingertips, for the keypoints)."""
-        betas = self._batch(betas, NUM_BETAS, "betas", 1 if betas is None else torch.as_tensor(betas).reshape(-1, NUM_BETAS).shape[0])
+        betas = self._batch(betas, NUM_BETAS, "betas", 1)  # (B, 10), validated; None: one mean hand
         ids = None if vertex_ids is None else torch.as_tensor(vertex_ids, dtype=torch.long)
         rows = slice(None) if ids is None else torch.cat([ids, self.tips])
         K = self.shapedirs.shape[2]
@@ -183,6 +183,11 @@ class HandModel(torch.nn.Module):
                     hands_components=extra["hands_components"], hands_mean=extra["hands_mean"], flat_hand_mean=flat_hand_mean)
         model.side = side or extra["side"]
         return model
+
+    @property
+    def mirrored(self) -> bool:
+        """A left hand posed as the mirror of a right-hand asset (see the module docstring)."""
+        return self.side == "left" and self.asset.meta.get("side", "right") == "right"
 
     @property
     def num_vertices(self) -> int:
@@ -222,7 +227,7 @@ class HandModel(torch.nn.Module):
         if self.use_pca:
             hand_pose = hand_pose @ self.hands_components  # (B, 45)
         hand_pose = hand_pose + self.pose_mean
-        if self.side == "left" and self.asset.meta.get("side", "right") == "right":
+        if self.mirrored:
             hand_pose = (hand_pose.reshape(B, 15, 3) * self.aa_mirror).reshape(B, 45)
             global_orient = global_orient * self.aa_mirror
             transl = transl * torch.diagonal(self.mirror)
@@ -252,7 +257,7 @@ class HandModel(torch.nn.Module):
             else:
                 sub = lbs.skin_vertices(v_shaped.expand(B, V, 3)[:, ids], self.weights[ids], R, t) + transl[:, None]
             joints = joints + transl[:, None]
-            if self.side == "left" and self.asset.meta.get("side", "right") == "right":
+            if self.mirrored:
                 sub, joints = sub @ self.mirror, joints @ self.mirror
             K = len(ids) - 5
             keypoints = torch.cat([joints, sub[:, K:]], dim=1)[:, self.keypoint_order]
@@ -268,7 +273,7 @@ class HandModel(torch.nn.Module):
         else:
             verts = lbs.skin_vertices(v_shaped.expand(B, V, 3), self.weights, R, t)
         joints = joints + transl[:, None]
-        if self.side == "left" and self.asset.meta.get("side", "right") == "right":
+        if self.mirrored:
             verts = verts @ self.mirror
             joints = joints @ self.mirror
         keypoints = torch.cat([joints, verts[:, self.tips]], dim=1)[:, self.keypoint_order]  # (B, 21, 3)

@@ -17,8 +17,8 @@ object with.
   before its physics test; still no physics). With more draws than ``finalists`` per grasp, a prescreen first closes
   every draw coarsely (every ``prescreen_stride``-th vertex, ``prescreen_steps`` steps) and ranks them; only the
   best ``finalists`` per grasp are closed on the full hand and ranked again. Whether a draw can hold is a property of
-  where the model put it: ranking 8 fresh draws per grasp holds far more often than ranking 4, and than ranking 4
-  rigid perturbations of one draw (``benchmarks/bench_rank.py``, README "Ranking").
+  where the model put it: ranking more fresh draws per grasp (12 by default) holds more often, and ranking 4 holds
+  more often than ranking 4 rigid perturbations of one draw (``benchmarks/bench_rank.py``, README "Ranking").
 * Upright assets (``up`` "z" or "y"): grasps whose hand centroid lies in the lowest ``low_fraction`` of the object's
   height (or below it) cup the base from below; a person lifts a carton by its side or top. ``oversample`` times as many
   grasps are drawn and the first K that pass are kept (the rest, if too few pass, are the highest ones).

@@ -152,7 +152,7 @@ class Closer:
         self.joint_finger_onehot = torch.nn.functional.one_hot(self.joint_finger, len(chains)).to(model.v_template.dtype)  # (15, F)
         # the fast path poses the points itself: a right hand of axis-angle poses without pose correctives (the
         # bundled hand); any other model goes through its own forward
-        self._own_skinning = model.posedirs is None and not model.use_pca and (model.side == "right" or model.asset.meta.get("side", "right") != "right")
+        self._own_skinning = model.posedirs is None and not model.use_pca and not model.mirrored
 
     def _angles_to_pose(self, ang: torch.Tensor) -> torch.Tensor:
         return angles_to_hand_pose(ang, self.frame_t)
@@ -199,19 +199,15 @@ class Closer:
         finger_rest = self.finger_rest(rest) if finger_rest is None else finger_rest
         rot = lbs.axis_angle_to_matrix(torch.cat([go, hand_pose + m.pose_mean], dim=1).reshape(b, 16, 3))
         _, R, t = lbs.rigid_transforms(rot, rest.joints[hands], m.parents)
-        A = torch.cat([R, t[..., None]], dim=-1)  # (b, J, 3, 4)
-        J, n = A.shape[1], self.finger_points.shape[1]
         xs, slots = [], []
         for f in range(self.finger_points.shape[0]):
             hb = torch.nonzero(fingers[:, f])[:, 0]
             if not len(hb):
                 continue
-            # LBS of these points only: (n, J) weights @ (J, h * 12) blended transforms, applied to each hand's rest
-            T = (self.finger_weights[f] @ A[hb].permute(1, 0, 2, 3).reshape(J, -1)).reshape(n, len(hb), 3, 4)
-            X = finger_rest[hands[hb], f].transpose(0, 1)  # (n, h, 3)
-            xs.append(((T[..., :3] * X[:, :, None, :]).sum(-1) + T[..., 3] + tr[hb][None]).reshape(-1, 3))
-            slots.append((hb[None, :] * 16 + self.finger_links[f][:, None]).reshape(-1))  # (n * h,) into (b * 16)
-        depth = torch.full((b * 16,), -float("inf"), dtype=A.dtype)
+            # LBS of this finger's points only, each hand's own rest shape: (h, n, 3)
+            xs.append((lbs.skin_vertices(finger_rest[hands[hb], f], self.finger_weights[f], R[hb], t[hb]) + tr[hb][:, None]).reshape(-1, 3))
+            slots.append((hb[:, None] * 16 + self.finger_links[f][None, :]).reshape(-1))  # (h * n,) into (b * 16)
+        depth = torch.full((b * 16,), -float("inf"), dtype=R.dtype)
         if xs:
             sd = sdf(torch.cat(xs))
             depth = depth.scatter_reduce(0, torch.cat(slots), -sd * 1000.0, reduce="amax", include_self=True)
