@@ -101,6 +101,20 @@ def test_cli_sample_defaults_to_the_learned_sampler(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mug.grasps.json", "mug.grasps.json.prov.json", "summary.json"]
 
 
+def test_cli_sample_never_imports_open3d(tmp_path):
+    """The default ``graspkit sample`` (learned draws, refined and ranked on the banded SDF grid) runs without open3d,
+    whose import was 0.8 s of the 5 s command: the grid comes from libigl (``synth.geometry._banded_signed_distance``)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom graspkit.cli.main import app\n"
+            f"try:\n    app(['sample', {str(SAMPLES / 'mug.obj')!r}, '-n', '2', '-o', {str(tmp_path)!r}, '-q'])\nexcept SystemExit:\n    pass\n"
+            "sys.stderr.write('OPEN3D=' + str('open3d' in sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert (tmp_path / "mug.grasps.json").is_file(), out.stderr
+    assert out.stderr.split("OPEN3D=")[-1].strip() == "False", out.stderr
+
+
 def test_validate_keeps_only_grasps_that_hold_and_stops_testing_once_enough_held(mug, tmp_path):
     """``sample_validated``: every grasp returned holds in the strict test (rerun here from the grasps alone), there
     are exactly n of them, and no grasp is tested after the n-th held (``drawn`` counts the tests)."""

@@ -1,5 +1,5 @@
-"""graspkit.synth.geometry.SDFGrid: the dense-mesh path (KD-trees and ray parity) agrees with open3d's signed
-distance."""
+"""graspkit.synth.geometry.SDFGrid: the dense-mesh path (KD-trees and ray parity) and the banded one (libigl) agree with
+open3d's signed distance."""
 
 from __future__ import annotations
 
@@ -23,7 +23,8 @@ def test_dense_mesh_sdf_matches_the_exact_one(monkeypatch):
 
 def test_banded_sdf_is_exact_near_the_surface_and_a_lower_bound_beyond():
     """``band_m``: the grid nodes within the band of a mug-like solid (a box with a handle) are open3d's exact signed
-    distance; the others keep their sign and never read farther from the surface than they are."""
+    distance (the banded grid's come from libigl); the others keep their sign and never read farther from the surface
+    than they are."""
     m = trimesh.util.concatenate([trimesh.creation.box([0.08, 0.06, 0.1]),
                                   trimesh.creation.box([0.02, 0.02, 0.06], trimesh.transformations.translation_matrix([0.05, 0, 0]))])
     m = trimesh.boolean.union([trimesh.creation.box([0.08, 0.06, 0.1]),

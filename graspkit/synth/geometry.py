@@ -42,25 +42,40 @@ def _dense_distance(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray,
     return dist
 
 
-def _banded_distance(solid, axes: list[np.ndarray], pts: np.ndarray, band_m: float, stride: int = 3) -> np.ndarray:
-    """(R, R, R) unsigned distance (metres) over the grid ``pts`` (R, R, R, 3) of ``axes`` (three (R,) coordinate
-    arrays): exact (open3d's
-    closest point) wherever the distance is below ``band_m``, a lower bound elsewhere. The exact distance is taken on
-    every ``stride``-th node (and the last) first; a node's distance is at least its nearest such node's minus their
+def _banded_signed_distance(vertices: np.ndarray, faces: np.ndarray, axes: list[np.ndarray], pts: np.ndarray, band_m: float,
+                            stride: int = 3) -> np.ndarray:
+    """(R, R, R) signed distance (metres, negative inside) of a closed, outward-oriented mesh over the grid ``pts``
+    (R, R, R, 3) of ``axes`` (three (R,) coordinate arrays): exact wherever the distance is below ``band_m``, a lower
+    bound of the magnitude elsewhere, with the right sign everywhere. The exact signed distance is taken on every
+    ``stride``-th node (and the last) first; a node's distance is at least its nearest such node's minus their
     separation (a distance function is 1-Lipschitz), and only nodes whose bound is below ``band_m`` get their own
-    query. Why: far from the surface open3d's query is slowest and the grid has most of its nodes; measured on a
-    64^3 grid, 1.27 -> 0.17 s on the YCB banana, 0.42 -> 0.10 s on the sample mug, with every node within
-    ``band_m`` exact."""
+    query. A node beyond the band lies inside the empty ball around its coarse node, so it has that node's sign.
+    Why: far from the surface the closest-point query is slowest and the grid has most of its nodes (64^3 grid:
+    1.27 -> 0.17 s on the YCB banana with open3d's query).
+
+    libigl's ``signed_distance`` (AABB tree, sign by pseudonormal: exact for the closed, consistently wound meshes
+    ``graspkit sample`` refines on) rather than open3d's RaycastingScene, which the exact grid uses: libigl is a
+    dependency already and imports in no time after trimesh, where importing open3d took 0.8 s of a 5 s
+    ``graspkit sample`` (measured, CPU seconds of the import: 0.95 against 0.0)."""
+    import igl
+
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+
+    def signed(points: np.ndarray) -> np.ndarray:  # (P,) metres
+        return igl.signed_distance(np.ascontiguousarray(points, dtype=np.float64), v, f, sign_type=igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)[0]
+
     res = len(axes[0])
     coarse = np.unique(np.r_[np.arange(0, res, stride), res - 1])
     nodes = np.stack(np.meshgrid(*[a[coarse] for a in axes], indexing="ij"), axis=-1)  # (C, C, C, 3)
-    d_coarse = solid.distance(nodes.reshape(-1, 3)).reshape(nodes.shape[:3])
+    s_coarse = signed(nodes.reshape(-1, 3)).reshape(nodes.shape[:3])
     nearest = np.abs(np.arange(res)[:, None] - coarse[None, :]).argmin(1)  # (R,) the closest coarse index per axis
     ix = np.ix_(nearest, nearest, nearest)
-    dist = d_coarse[ix] - np.linalg.norm(pts - nodes[ix], axis=-1)
-    near = dist < band_m
-    dist[near] = solid.distance(pts[near])
-    return dist
+    bound = np.abs(s_coarse[ix]) - np.linalg.norm(pts - nodes[ix], axis=-1)  # (R, R, R) metres
+    sd = np.where(s_coarse[ix] < 0, -1.0, 1.0) * bound
+    near = bound < band_m
+    sd[near] = signed(pts[near])
+    return sd
 
 
 @dataclass
@@ -80,10 +95,10 @@ class SDFGrid:
                   band_m: float | None = None) -> "SDFGrid":
         """Grid over the bounding box plus ``margin`` (open3d RaycastingScene signed distance; the mesh must be closed).
 
-        ``band_m``: exact only within that distance of the surface, a lower bound of the magnitude beyond
-        (``_banded_distance``; the learned sampler's refinement, which moves by clearances and stops on contact, so
-        a smaller far value only makes it step more carefully). None: exact everywhere (the synthesizer's, whose
-        dataset recipe reproduces with it).
+        ``band_m``: exact only within that distance of the surface, a lower bound of the magnitude beyond, from
+        libigl (``_banded_signed_distance``; the learned sampler's refinement, which moves by clearances and stops on
+        contact, so a smaller far value only makes it step more carefully; it never imports open3d). None: exact
+        everywhere from open3d (the synthesizer's, whose dataset recipe reproduces with it).
 
         A mesh of more than ``DENSE_FACES`` faces (a raw scan) gets its distances from ``_dense_distance`` and its
         signs from open3d's ray-parity occupancy: open3d's closest-point query slows down on dense meshes away from
@@ -94,15 +109,14 @@ class SDFGrid:
         hi = np.asarray(vertices).max(0) + margin
         axes = [np.linspace(lo[k], hi[k], resolution) for k in range(3)]
         pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        solid = Solid(vertices, faces)
         if len(faces) > DENSE_FACES:
-            sd = np.where(solid.inside(pts), -1.0, 1.0) * _dense_distance(np.asarray(vertices, dtype=np.float64), np.asarray(faces), pts)
+            inside = Solid(vertices, faces).inside(pts)
+            sd = np.where(inside, -1.0, 1.0) * _dense_distance(np.asarray(vertices, dtype=np.float64), np.asarray(faces), pts)
             sd = sd.reshape(resolution, resolution, resolution)
         elif band_m is not None:
-            sign = np.where(solid.inside(pts), -1.0, 1.0).reshape(resolution, resolution, resolution)
-            sd = sign * _banded_distance(solid, axes, pts.reshape(resolution, resolution, resolution, 3), band_m)
+            sd = _banded_signed_distance(vertices, faces, axes, pts.reshape(resolution, resolution, resolution, 3), band_m)
         else:
-            sd = solid.signed_distance(pts).reshape(resolution, resolution, resolution)
+            sd = Solid(vertices, faces).signed_distance(pts).reshape(resolution, resolution, resolution)
         return cls(torch.as_tensor(sd, dtype=dtype), torch.as_tensor(lo, dtype=dtype), torch.as_tensor(hi, dtype=dtype))
 
     def normals(self, points: torch.Tensor, eps: float = 1e-3) -> torch.Tensor:
