@@ -54,7 +54,10 @@ def _banded_signed_distance(vertices: np.ndarray, faces: np.ndarray, axes: list[
     1.27 -> 0.17 s on the YCB banana with open3d's query).
 
     libigl's ``signed_distance`` (AABB tree, sign by pseudonormal: exact for the closed, consistently wound meshes
-    ``graspkit sample`` refines on) rather than open3d's RaycastingScene, which the exact grid uses: libigl is a
+    ``graspkit sample`` refines on; on 3 of 32 training-library objects it was right at a node or two where open3d's
+    ray parity was not, by the winding number; on parts that overlap without a union neither is right: a box and a
+    cylinder concatenated, 1,860 and 2,058 wrong nodes of 11,770 inside) rather than open3d's RaycastingScene, which
+    the exact grid uses: libigl is a
     dependency already and imports in no time after trimesh, where importing open3d took 0.8 s of a 5 s
     ``graspkit sample`` (measured, CPU seconds of the import: 0.95 against 0.0)."""
     import igl
