@@ -234,7 +234,8 @@ def main() -> None:
     ap.add_argument("--up-per-object", type=int, default=20, help="Grasps per upright object for the pick-up measure.")
     ap.add_argument("--cache-dir", default=None)
     ap.add_argument("-o", "--output", type=Path)
-    ap.add_argument("--card", action="store_true", help="Write each shipped model's numbers into its model card (graspkit/assets/models).")
+    ap.add_argument("--card", action="store_true", help="Write each shipped model's numbers into its model card (graspkit/assets/models): "
+                    "'benchmark_100_per_object' at 100 or more per object, 'benchmark' otherwise.")
     args = ap.parse_args()
     import concurrent.futures
     import multiprocessing
@@ -305,7 +306,12 @@ def main() -> None:
             if m.endswith("-raw") or m == "close":
                 continue
             cp = card_path(models_dir() / f"{m}.safetensors")
-            if cp.is_file():
+            if cp.is_file() and args.per_object >= 100:  # the protocol: its own entry, beside the 20-per-object one
+                card = json.loads(cp.read_text())
+                card["benchmark_100_per_object"] = {"command": result["command"], "file": str(args.output) if args.output else None,
+                                                    "per_object": args.per_object, "rotations": args.rotations, "refined": s}
+                cp.write_text(json.dumps(card, indent=2) + "\n")
+            elif cp.is_file():
                 card = json.loads(cp.read_text())
                 old = card.get("benchmark") or {}
                 bench = {"command": result["command"], "refined": s, "raw": summary.get(f"{m}-raw"), "targets": TARGETS}
