@@ -63,7 +63,10 @@ def _banded_signed_distance(vertices: np.ndarray, faces: np.ndarray, axes: list[
     import igl
 
     v = np.ascontiguousarray(vertices, dtype=np.float64)
-    f = np.ascontiguousarray(faces, dtype=np.int64)
+    f = np.asarray(faces, dtype=np.int64)
+    doubled = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)  # (F,) twice the areas
+    scale = float(np.ptp(v, axis=0).max()) if len(v) else 1.0
+    f = np.ascontiguousarray(f[doubled > 1e-12 * scale**2])  # a zero-area face has no normal: it turns pseudonormal signs
 
     def signed(points: np.ndarray) -> np.ndarray:  # (P,) metres
         return igl.signed_distance(np.ascontiguousarray(points, dtype=np.float64), v, f, sign_type=igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)[0]
