@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from graspkit.errors import MeshError
 from graspkit.hand.asset import FINGER_JOINTS, FINGERS
 
 #: Faces above which ``SDFGrid.from_mesh`` takes distances from ``_dense_distance`` (see there).
@@ -57,16 +58,18 @@ def _banded_signed_distance(vertices: np.ndarray, faces: np.ndarray, axes: list[
     ``graspkit sample`` refines on; on 3 of 32 training-library objects it was right at a node or two where open3d's
     ray parity was not, by the winding number; on parts that overlap without a union neither is right: a box and a
     cylinder concatenated, 1,860 and 2,058 wrong nodes of 11,770 inside) rather than open3d's RaycastingScene, which
-    the exact grid uses: libigl is a
-    dependency already and imports in no time after trimesh, where importing open3d took 0.8 s of a 5 s
-    ``graspkit sample`` (measured, CPU seconds of the import: 0.95 against 0.0)."""
+    the exact grid uses: libigl is a dependency already and imports in no time after trimesh, where importing open3d
+    took 0.8 s of a 5 s ``graspkit sample`` (measured, CPU seconds of the import: 0.95 against 0.0). Zero-area faces
+    are left out of the query (they have no normal, and one turned the signs of half a box's surroundings)."""
     import igl
 
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     doubled = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)  # (F,) twice the areas
     scale = float(np.ptp(v, axis=0).max()) if len(v) else 1.0
-    f = np.ascontiguousarray(f[doubled > 1e-12 * scale**2])  # a zero-area face has no normal: it turns pseudonormal signs
+    f = np.ascontiguousarray(f[doubled > 1e-12 * scale**2])
+    if not len(f):
+        raise MeshError(f"a mesh of {len(faces)} faces, none of them of non-zero area, has no signed distance; check the mesh")
 
     def signed(points: np.ndarray) -> np.ndarray:  # (P,) metres
         return igl.signed_distance(np.ascontiguousarray(points, dtype=np.float64), v, f, sign_type=igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)[0]
