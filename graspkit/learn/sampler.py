@@ -49,8 +49,10 @@ class SampleConfig:
     #: Pre-shape of the refinement: the learned bend scaled by this (0 flat, 1 the learned pose). Chosen with
     #: ``rank_oversample`` on held-out training-library objects (``benchmarks/bench_refine.py``), never on YCB.
     refine_open: float = 0.15
-    #: The refinement's squeeze, mm.
-    squeeze_mm: float = 1.0
+    #: The refinement's squeeze, mm: a link stops closing this far inside the object. On 50 held-out training-library
+    #: objects x 12 grasps (``benchmarks/bench_rank.py``) 0.75 held 46.8 % against 43.0 % at 1 mm (paired per object
+    #: +3.8 +- 1.6; 0.5 / 0.6 / 1.5 mm: 43.7 / 44.3 / 40.7 %), pressing in less (exact volume 0.21 against 0.30 cm³).
+    squeeze_mm: float = 0.75
     #: The closing's fast steps for fingers clear of the object, at most (``CloseConfig.fast_factor``; 1: every step
     #: small).
     close_fast: int = 16
