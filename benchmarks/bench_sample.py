@@ -306,19 +306,19 @@ def main() -> None:
             if m.endswith("-raw") or m == "close":
                 continue
             cp = card_path(models_dir() / f"{m}.safetensors")
-            if cp.is_file() and args.per_object >= 100:  # the protocol: its own entry, beside the 20-per-object one
-                card = json.loads(cp.read_text())
+            if not cp.is_file():
+                continue
+            card = json.loads(cp.read_text())
+            if args.per_object >= 100:  # the protocol: its own entry, beside the 20-per-object one
                 card["benchmark_100_per_object"] = {"command": result["command"], "file": str(args.output) if args.output else None,
                                                     "per_object": args.per_object, "rotations": args.rotations, "refined": s}
-                cp.write_text(json.dumps(card, indent=2) + "\n")
-            elif cp.is_file():
-                card = json.loads(cp.read_text())
+            else:
                 old = card.get("benchmark") or {}
                 bench = {"command": result["command"], "refined": s, "raw": summary.get(f"{m}-raw"), "targets": TARGETS}
                 if bench["raw"] is None and old.get("raw") is not None:  # a run of the refined method alone keeps the raw row it did not rerun
                     bench["raw"], bench["raw_command"] = old["raw"], old.get("raw_command", old.get("command"))
                 card["benchmark"] = bench
-                cp.write_text(json.dumps(card, indent=2) + "\n")
+            cp.write_text(json.dumps(card, indent=2) + "\n")
     f = lambda s, k, fmt: (fmt % s[k]) if s.get(k) is not None else "-"  # noqa: E731
     print("\n| method | n | contact % [dvq] | vol cm³ [dvq] | vol cm³ [exact] | disp cm [gtta] | Q [dvq] | hold % [strict] | entropy (pooled / per object) "
           "| cluster size (pooled) | s / 20 grasps | from below % (up=z / none) |", file=sys.stderr)

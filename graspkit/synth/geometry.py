@@ -62,12 +62,11 @@ def _banded_signed_distance(vertices: np.ndarray, faces: np.ndarray, axes: list[
     took 0.8 s of a 5 s ``graspkit sample`` (measured, CPU seconds of the import: 0.95 against 0.0). Zero-area faces
     are left out of the query (they have no normal, and one turned the signs of half a box's surroundings)."""
     import igl
+    import trimesh
 
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
-    doubled = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)  # (F,) twice the areas
-    scale = float(np.ptp(v, axis=0).max()) if len(v) else 1.0
-    f = np.ascontiguousarray(f[doubled > 1e-12 * scale**2])
+    f = np.ascontiguousarray(f[trimesh.triangles.nondegenerate(v[f])])  # trimesh's rule, as meshio.repair_mesh drops them
     if not len(f):
         raise MeshError(f"a mesh of {len(faces)} faces, none of them of non-zero area, has no signed distance; check the mesh")
 
