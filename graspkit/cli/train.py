@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shlex
+import time
 from dataclasses import asdict
 from pathlib import Path
 from typing import Annotated, Optional
@@ -109,6 +110,90 @@ def grasp(
     if not quiet:
         v = card["validation"]["final"] or {}
         err_console.print(f"{path}: {card['parameters']:,} parameters, {card['training_seconds']:.0f} s, validation loss {v.get('loss', float('nan')):.3f}")
+    raise typer.Exit(0)
+
+
+@app.command("ranker")
+def ranker(
+    data: Annotated[Path, typer.Option("--data", help="A graspkit synth-dataset folder: its training-split objects are labelled, its validation split measures.")] = Path("data/grasps"),
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Run folder (draws/, val/, model.safetensors, model.card.json); default graspkit-out/train/hold_ranker.")] = None,
+    sampler: Annotated[str, typer.Option("--sampler", help="The learned sampler whose draws are labelled (a shipped name or .safetensors).")] = "dvqvae2",
+    objects: Annotated[int, typer.Option("--objects", help="Training-split objects labelled, evenly spaced over the dataset.", min=1)] = 320,
+    val_objects: Annotated[int, typer.Option("--val-objects", help="Validation-split objects labelled to measure the ranker (the first N).", min=1)] = 60,
+    draws: Annotated[int, typer.Option("--draws", help="Learned draws per object, each closed and put through the strict test.", min=2)] = 16,
+    epochs: Annotated[int, typer.Option("--epochs", min=1)] = 100,
+    hidden: Annotated[int, typer.Option("--hidden", help="Hidden units per layer.", min=1)] = 32,
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    workers: Annotated[int, typer.Option("--workers", help="Processes labelling objects.", min=1)] = 2,
+    ship: Annotated[Optional[str], typer.Option("--ship", help="Also copy the weights and card to graspkit/assets/models/NAME.safetensors.")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
+) -> None:
+    """Train the learned sampler's hold ranker: the sampler's draws on training-split objects, closed as it closes them
+    and labelled by the strict hold test (resumable: labelled objects are kept in RUN/draws), then a small MLP per
+    ranking stage. Measured on validation-split objects; use it with graspkit sample --ranker RUN/model.safetensors."""
+    if not data.is_dir():
+        raise usage_error(f"--data {data}: no such folder; make one with graspkit synth-dataset {data}")
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from graspkit import __version__
+    from graspkit.cache import cache_dir
+    from graspkit.errors import GraspkitError
+    from graspkit.learn.data import shards_hash, split_recipes
+    from graspkit.learn.ranker import N_FEATURES, RankerConfig, evaluate_ranker, fit_ranker, label_objects, load_labelled
+    from graspkit.learn.weights import RANKER_FORMAT, models_dir, save_weights
+
+    out = out or Path("graspkit-out") / "train" / "hold_ranker"
+    command = shlex.join(["graspkit", "train", "ranker", "--data", str(data), "--sampler", sampler, "--objects", str(objects), "--val-objects",
+                          str(val_objects), "--draws", str(draws), "--epochs", str(epochs), "--hidden", str(hidden), "--seed", str(seed)])
+    cfg = RankerConfig(hidden=hidden, epochs=epochs, seed=seed)
+    t0 = time.perf_counter()
+    try:
+        train = split_recipes(data, "train")
+        step = max(1, len(train) // objects)
+        train = train[::step][:objects]
+        val = split_recipes(data, "val")[:val_objects]
+        vhacd = str(cache_dir("vhacd"))
+        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeRemainingColumn(),
+                      TextColumn("{task.fields[terms]}"), console=err_console, disable=quiet) as progress:
+            tasks: dict = {}
+
+            def report(stage, done, total, terms=""):
+                if stage not in tasks:
+                    tasks[stage] = progress.add_task(stage, total=total, terms="")
+                progress.update(tasks[stage], completed=done, terms=terms)
+
+            # seeds: training objects from seed * 100003, validation from seed * 100003 + 50000 (never the same draws)
+            tr = label_objects(train, out / "draws", draws, seed * 100003, vhacd, sampler, workers, lambda d, n: report("label training objects", d, n))
+            va = label_objects(val, out / "val", draws, seed * 100003 + 50000, vhacd, sampler, workers, lambda d, n: report("label validation objects", d, n))
+            tdata, vdata = load_labelled(tr), load_labelled(va)
+            net, history = fit_ranker({s: tdata[s] for s in ("coarse", "full")}, tdata["hold"], cfg,
+                                      lambda stage, d, n, loss: report(f"fit {stage}", d, n, f"loss {loss:.3g}"))
+    except GraspkitError as exc:
+        err_console.print(f"[bold red]error:[/] {exc}")
+        raise typer.Exit(1) from exc
+    measured = evaluate_ranker(net, vdata)
+    config = {"ranker": asdict(cfg), "features": N_FEATURES}
+    card = {
+        "model": "hold_ranker", "graspkit_version": __version__, "parameters": int(sum(p.numel() for p in net.parameters())),
+        "data": {"folder": str(data), "sha256": shards_hash(data), "sampler": sampler, "training_objects": len(train), "validation_objects": len(val),
+                 "draws_per_object": draws, "training_draws": int(len(tdata["hold"])), "training_hold_pct": float(100 * tdata["hold"].mean()),
+                 "split": f"by object: sha256('split:' + recipe_id) < 10 % is validation; training objects every {step}-th of the training split",
+                 "labels": "the strict six-direction hold test of each draw's full closing (graspkit.metrics.simulate.strict_test)",
+                 "recipe": "graspkit synth-dataset (graspkit.synth.objects.training_recipes); YCB objects never used"},
+        "command": command, "seed": seed, "epochs": epochs, "training_seconds": round(time.perf_counter() - t0, 1),
+        "labelling": {"strict_test_cpu_seconds": round(float(tdata["seconds"].sum() + vdata["seconds"].sum()), 1),
+                      "note": "training_seconds counts this invocation only; labelled objects found in the run folder are not relabelled"},
+        "machine": "2-core CPU", "final_loss": {s: [h["loss"] for h in history if h["stage"] == s][-1] for s in ("coarse", "full")},
+        "validation": measured, "config": config,
+    }
+    path = save_weights(net, config, out / "model.safetensors", card, format=RANKER_FORMAT)
+    if ship:
+        save_weights(net, config, models_dir() / f"{ship}.safetensors", card, format=RANKER_FORMAT)
+    if not quiet:
+        f = measured["full"]
+        err_console.print(f"{path}: {card['parameters']:,} parameters; validation ({measured['objects']} objects, {measured['draws']} draws): "
+                          f"AUC {f['auc']['ranker']:.3f} (evenness {f['auc']['evenness']:.3f}), best 2 of {draws} hold "
+                          f"{f['hold_pct_best_2']['ranker']:.1f} % (evenness {f['hold_pct_best_2']['evenness']:.1f} %)")
     raise typer.Exit(0)
 
 

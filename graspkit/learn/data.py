@@ -103,6 +103,12 @@ def split_of(recipe_id: str, val_fraction: float) -> str:
 def validation_recipes(data_dir: Path, limit: int | None = None, val_fraction: float = 0.1) -> list[dict]:
     """The recipes of the held-out (validation) objects of a grasp dataset that have validated grasps, in shard
     order, at most ``limit``: the objects the learned samplers' settings are chosen on (never YCB)."""
+    return split_recipes(data_dir, "val", val_fraction)[:limit]
+
+
+def split_recipes(data_dir: Path, split: str, val_fraction: float = 0.1) -> list[dict]:
+    """The recipes of a grasp dataset's objects of one ``split`` ("train" or "val", ``split_of``) that have validated
+    grasps, in shard order."""
     import json
 
     from graspkit.synth.dataset import read_shards
@@ -110,9 +116,9 @@ def validation_recipes(data_dir: Path, limit: int | None = None, val_fraction: f
     recipes = []
     for sh in read_shards(data_dir):
         for o in json.loads(str(sh["objects"])):
-            if o.get("accepted", 0) > 0 and split_of(o["recipe_id"], val_fraction) == "val":
+            if o.get("accepted", 0) > 0 and split_of(o["recipe_id"], val_fraction) == split:
                 recipes.append(o["recipe"])
-    return recipes[:limit]
+    return recipes
 
 
 def shards_hash(data_dir: Path) -> str:

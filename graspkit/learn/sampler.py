@@ -13,10 +13,13 @@ object with.
   until its link presses ``squeeze_mm`` into the object. The object's signed distance grid is the only geometry it
   queries: no physics.
 * Ranking (``rank_oversample``): that many learned draws per wanted grasp, the kept ones those whose thumb and at
-  least three links touch the object, then those whose contacts surround it most evenly (the synthesizer's checks
-  before its physics test; still no physics). With more draws than ``finalists`` per grasp, a prescreen first closes
-  every draw coarsely (every ``prescreen_stride``-th vertex, ``prescreen_steps`` steps) and ranks them; only the
-  best ``finalists`` per grasp are closed on the full hand and ranked again. Whether a draw can hold is a property of
+  least three links touch the object, then those the learned hold ranker (``ranker``, ``graspkit.learn.ranker``: a
+  small MLP on physics-free features of the closed hand, trained on the strict test's verdicts of this sampler's
+  draws on training-library objects) scores most likely to hold; with ``ranker=None``, those whose contacts surround
+  it most evenly (the synthesizer's checks before its physics test). No physics at sampling time. With more draws
+  than ``finalists`` per grasp, a prescreen first closes every draw coarsely (every ``prescreen_stride``-th vertex,
+  ``prescreen_steps`` steps) and ranks them (the ranker's "coarse" head); only the best ``finalists`` per grasp are
+  closed on the full hand and ranked again (its "full" head). Whether a draw can hold is a property of
   where the model put it: ranking more fresh draws per grasp (12 by default) holds more often, and ranking 4 holds
   more often than ranking 4 rigid perturbations of one draw (``benchmarks/bench_rank.py``, README "Ranking").
 * Upright assets (``up`` "z" or "y"): grasps whose hand centroid lies in the lowest ``low_fraction`` of the object's
@@ -84,6 +87,11 @@ class SampleConfig:
     #: 80 refined hands; with ``rank_oversample=8`` it reached 53 % there, and 26 % on YCB (against 20 %, at twice
     #: the refinement's time). README, "Ranking by static balance".
     rank_effort_weight: float = 0.0
+    #: The learned hold ranker that orders refined draws after the opposition check (a shipped name or a
+    #: .safetensors path, ``graspkit.learn.ranker``; trained by ``graspkit train ranker`` on the strict verdicts of
+    #: this sampler's draws on training-library objects). None: the contacts' evenness (``Closer.surround``) orders
+    #: them, as before the ranker.
+    ranker: str | None = "hold_ranker"
     #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
     up: str = "none"
     #: With ``up``: the lowest share of the height a hand centroid must be above.
@@ -126,6 +134,17 @@ class SampleResult:
 
 
 _MODELS: dict = {}
+_RANKERS: dict = {}
+
+
+def get_ranker(spec: str):
+    """The ``HoldRanker`` of a shipped name or weights path, loaded once per process."""
+    from graspkit.learn.weights import load_ranker, resolve
+
+    path = resolve(spec).resolve()
+    if path not in _RANKERS:
+        _RANKERS[path] = load_ranker(str(path))[0]
+    return _RANKERS[path]
 
 
 def get_model(spec: str):
@@ -163,7 +182,9 @@ def refine_grasps(mesh, params: np.ndarray, model, cfg: SampleConfig, sdf=None, 
 
 def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig, sdf=None, stride: int = 1) -> np.ndarray:
     """(K,) order of refined hands, best first: those whose thumb and at least three links touch the object (the
-    synthesizer's opposition check), then by ``surround + rank_effort_weight * ln(effort)``: how evenly their
+    synthesizer's opposition check), then, with ``cfg.ranker`` (the default), by the learned hold ranker's score of
+    the stage (``graspkit.learn.ranker``: "coarse" for the prescreen's ``stride`` > 1, else "full"); without one, by
+    ``surround + rank_effort_weight * ln(effort)``: how evenly their
     contacts surround it (``Closer.surround``, 0 best) and the least force with which they could hold it against
     gravity from every one of the strict test's six directions (``static_effort``, in weights; ``EFFORT_CAP`` where
     they cannot; only with ``rank_effort_weight`` > 0). On 12 held-out training-library objects x 24 refined draws
@@ -178,8 +199,13 @@ def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig,
     touching = facts["touching"]
     opposed = touching[:, list(FINGER_JOINTS["thumb"])].any(1) & (touching.sum(1) >= 3)
     closer = Closer(hand, CloseConfig(stride=stride))
-    score = closer.surround(sdf, params)
-    if cfg.rank_effort_weight > 0:
+    if cfg.ranker:
+        from graspkit.learn.ranker import hold_features
+
+        score = get_ranker(cfg.ranker).score("coarse" if stride > 1 else "full", hold_features(sdf, closer, params, mesh, touching))
+    else:
+        score = closer.surround(sdf, params)
+    if cfg.rank_effort_weight > 0 and not cfg.ranker:
         score = score + cfg.rank_effort_weight * np.log(six_direction_effort(mesh, params, sdf, closer))
     return np.lexsort((score, ~opposed))
 
@@ -359,6 +385,13 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
         metrics["approach_m"] = np.asarray(facts["approach_m"], dtype=np.float64)[keep]
     grasps = GraspSet(params[keep], hand_model_info(hand), [""] * len(keep), metrics)
     info = {"name": cfg.model, "kind": kind, "weights": str(path), "card": card and {k: card.get(k) for k in ("model", "command", "seed", "epochs", "data")}}
+    if cfg.refine and cfg.ranker and facts is not None:
+        from graspkit.learn.weights import read_card, resolve
+
+        rpath = resolve(cfg.ranker).resolve()
+        rcard = read_card(rpath)
+        info["ranker"] = {"name": cfg.ranker, "weights": str(rpath),
+                          "card": rcard and {k: rcard.get(k) for k in ("model", "command", "seed", "epochs", "data")}}
     return SampleResult(grasps, {"load": t_load, "sample": t_sample, "refine": t_refine, "total": time.perf_counter() - t0}, info)
 
 

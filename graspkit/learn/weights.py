@@ -18,6 +18,8 @@ FORMAT = "graspkit.grasp_sampler"
 FORMAT_VERSION = 1
 #: The learned deformation's weights (graspkit.learn.deform).
 DEFORM_FORMAT = "graspkit.deform_model"
+#: The sampler's learned hold ranker (graspkit.learn.ranker).
+RANKER_FORMAT = "graspkit.hold_ranker"
 
 
 def models_dir() -> Path:
@@ -100,6 +102,15 @@ def load_deform_model(spec: str):
 
     path, tensors, config = _read(spec, DEFORM_FORMAT, "deformation model")
     model = _fill(DeformNet(DeformTrainConfig.from_dict(config).model), tensors, path)
+    return model, config, read_card(path)
+
+
+def load_ranker(spec: str):
+    """(HoldRanker in eval mode, RankerConfig dict, card or None) of a shipped name (``hold_ranker``) or a weights path."""
+    from graspkit.learn.ranker import HoldRanker, RankerConfig
+
+    path, tensors, config = _read(spec, RANKER_FORMAT, "hold ranker")
+    model = _fill(HoldRanker(RankerConfig(**config["ranker"]), int(config["features"])), tensors, path)
     return model, config, read_card(path)
 
 
