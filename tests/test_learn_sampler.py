@@ -101,7 +101,16 @@ def test_cli_sample_defaults_to_the_learned_sampler(tmp_path):
     gs = GraspSet.load(tmp_path / "mug.grasps.json")
     prov = json.loads((tmp_path / "mug.grasps.json.prov.json").read_text())
     assert len(gs) == 3 and prov["model"]["kind"] == "dvqvae2" and prov["model"]["card"]["command"].startswith("graspkit train grasp")
+    assert prov["model"]["ranker"]["card"]["command"].startswith("graspkit train ranker")  # the grasps name the ranker that chose them
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mug.grasps.json", "mug.grasps.json.prov.json", "summary.json"]
+    plain = tmp_path / "plain"
+    res = run_cli(["sample", SAMPLES / "mug.obj", "-n", "3", "--seed", "4", "--ranker", "none", "-o", plain, "-q"])
+    assert res.exit_code == 0, res.stdout
+    prov = json.loads((plain / "mug.grasps.json.prov.json").read_text())
+    assert "ranker" not in prov["model"] and prov["config"]["ranker"] is None
+    assert not np.array_equal(GraspSet.load(plain / "mug.grasps.json").params, gs.params)  # another ranking, other grasps
+    res = run_cli(["sample", SAMPLES / "mug.obj", "--method", "close", "--ranker", "none", "-o", tmp_path / "x", "-q"])
+    assert res.exit_code != 0 and "--ranker" in res.output
 
 
 def test_cli_sample_never_imports_open3d(tmp_path):

@@ -1,4 +1,5 @@
-"""graspkit train: train the learned models on graspkit's own datasets (``train grasp``: the grasp samplers; ``train deform``: the learned deformation)."""
+"""graspkit train: train the learned models on graspkit's own datasets (``train grasp``: the grasp samplers; ``train ranker``: the
+samplers' hold ranker; ``train deform``: the learned deformation)."""
 
 from __future__ import annotations
 
@@ -177,7 +178,7 @@ def ranker(
         "model": "hold_ranker", "graspkit_version": __version__, "parameters": int(sum(p.numel() for p in net.parameters())),
         "data": {"folder": str(data), "sha256": shards_hash(data), "sampler": sampler, "training_objects": len(train), "validation_objects": len(val),
                  "draws_per_object": draws, "training_draws": int(len(tdata["hold"])), "training_hold_pct": float(100 * tdata["hold"].mean()),
-                 "split": f"by object: sha256('split:' + recipe_id) < 10 % is validation; training objects every {step}-th of the training split",
+                 "split": f"by object: sha256('split:' + recipe_id) < 10 % is validation; the training objects every {step} of the training split's, in shard order",
                  "labels": "the strict six-direction hold test of each draw's full closing (graspkit.metrics.simulate.strict_test)",
                  "recipe": "graspkit synth-dataset (graspkit.synth.objects.training_recipes); YCB objects never used"},
         "command": command, "seed": seed, "epochs": epochs, "training_seconds": round(time.perf_counter() - t0, 1),

@@ -92,6 +92,10 @@ class SampleConfig:
     #: this sampler's draws on training-library objects). None: the contacts' evenness (``Closer.surround``) orders
     #: them, as before the ranker.
     ranker: str | None = "hold_ranker"
+    #: With ``ranker``: the contacts' evenness (``Closer.surround``, 0 best, 1 one-sided) added with this weight to
+    #: minus the ranker's probability of holding, so that among draws the ranker gives no chance the evenest come
+    #: first (0: the ranker alone).
+    rank_evenness_weight: float = 0.0
     #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
     up: str = "none"
     #: With ``up``: the lowest share of the height a hand centroid must be above.
@@ -203,6 +207,8 @@ def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig,
         from graspkit.learn.ranker import hold_features
 
         score = get_ranker(cfg.ranker).score("coarse" if stride > 1 else "full", hold_features(sdf, closer, params, mesh, touching))
+        if cfg.rank_evenness_weight > 0:  # minus the probability of holding, plus the weighted evenness
+            score = -1.0 / (1.0 + np.exp(score)) + cfg.rank_evenness_weight * closer.surround(sdf, params)
     else:
         score = closer.surround(sdf, params)
     if cfg.rank_effort_weight > 0 and not cfg.ranker:
