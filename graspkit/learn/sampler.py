@@ -94,8 +94,10 @@ class SampleConfig:
     ranker: str | None = "hold_ranker"
     #: With ``ranker``: the contacts' evenness (``Closer.surround``, 0 best, 1 one-sided) added with this weight to
     #: minus the ranker's probability of holding, so that among draws the ranker gives no chance the evenest come
-    #: first (0: the ranker alone).
-    rank_evenness_weight: float = 0.0
+    #: first (0: the ranker alone). On YCB (100 per object, README "The hold ranker") 1.0 held 36.7 % against the
+    #: ranker alone's 36.5 % and evenness alone's 30.3 %, with a gtta displacement of 2.07 against 2.25 and 2.17 cm:
+    #: on the objects where nearly nothing holds the ranker alone chose draws that fall faster.
+    rank_evenness_weight: float = 1.0
     #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
     up: str = "none"
     #: With ``up``: the lowest share of the height a hand centroid must be above.
