@@ -54,15 +54,6 @@ def run(job: tuple) -> list[dict]:
     return rows
 
 
-def auc(score: np.ndarray, label: np.ndarray) -> float:
-    """Area under the ROC curve of ``score`` (lower = predicted to hold) for the boolean ``label``."""
-    pos, neg = score[label], score[~label]
-    if len(pos) == 0 or len(neg) == 0:
-        return float("nan")
-    less = (pos[:, None] < neg[None, :]).mean() + 0.5 * (pos[:, None] == neg[None, :]).mean()
-    return float(less)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", default="dvqvae2")
@@ -77,6 +68,7 @@ def main() -> None:
     import multiprocessing
 
     from graspkit.learn.data import validation_recipes
+    from graspkit.learn.ranker import auc
 
     recipes = validation_recipes(args.data, args.objects)
     squeezes = [float(s) for s in args.squeeze.split(",")]

@@ -41,6 +41,8 @@ LINKS = 16
 N_FEATURES = LINKS * 8 + 57
 #: Stages of the ranking, each with its own head: the prescreen's coarse closings and the finalists' full ones.
 STAGES = ("coarse", "full")
+#: Columns of ``hold_features``: the length of the contacts' mean normal, and the share of points in contact.
+EVENNESS_COL, CONTACT_SHARE_COL = LINKS * 8, LINKS * 8 + 7
 
 
 @dataclass
@@ -70,6 +72,13 @@ def opposed(touching: np.ndarray) -> np.ndarray:
 
     touching = np.asarray(touching, dtype=bool)
     return touching[:, list(FINGER_JOINTS["thumb"])].any(1) & (touching.sum(1) >= 3)
+
+
+def evenness(features: np.ndarray) -> np.ndarray:
+    """(K,) ``Closer.surround`` of the hands whose ``hold_features`` (K, N_FEATURES) these are (the same points and
+    contact distance): the length of their contacts' mean outward normal, 1 for a hand with no contact."""
+    f = np.asarray(features, dtype=np.float64)
+    return np.where(f[:, CONTACT_SHARE_COL] > 0, f[:, EVENNESS_COL], 1.0)
 
 
 def principal_extents(vertices: np.ndarray) -> np.ndarray:
@@ -225,9 +234,9 @@ def labelled_draws(mesh, draws: int, seed: int, cache_dir: str, model: str = "dv
     raw = sample_grasps(mesh, replace(cfg, refine=False, rank_oversample=1), sdf=sdf).grasps.params
     coarse, fc = refine_grasps(mesh, raw, hand, cfg, sdf, stride=cfg.prescreen_stride, close_steps=cfg.prescreen_steps)
     full, ff = refine_grasps(mesh, raw, hand, cfg, sdf)
-    c_coarse, c_full = Closer(hand, CloseConfig(stride=cfg.prescreen_stride)), Closer(hand, CloseConfig(stride=1))
-    out = {"coarse": hold_features(sdf, c_coarse, coarse, mesh, fc["touching"]), "full": hold_features(sdf, c_full, full, mesh, ff["touching"]),
-           "surround_coarse": c_coarse.surround(sdf, coarse), "surround_full": c_full.surround(sdf, full)}
+    out = {"coarse": hold_features(sdf, Closer(hand, CloseConfig(stride=cfg.prescreen_stride)), coarse, mesh, fc["touching"]),
+           "full": hold_features(sdf, Closer(hand, CloseConfig(stride=1)), full, mesh, ff["touching"])}
+    out["surround_coarse"], out["surround_full"] = evenness(out["coarse"]), evenness(out["full"])
     h64 = HandModel(dtype=torch.float64)
     with torch.no_grad():
         hv = h64.pose_grasps(torch.as_tensor(full)).vertices.numpy()

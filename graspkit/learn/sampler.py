@@ -144,12 +144,13 @@ _RANKERS: dict = {}
 
 
 def get_ranker(spec: str):
-    """The ``HoldRanker`` of a shipped name or weights path, loaded once per process."""
+    """(``HoldRanker``, card or None, weights path) of a shipped name or weights path, loaded once per process."""
     from graspkit.learn.weights import load_ranker, resolve
 
     path = resolve(spec).resolve()
     if path not in _RANKERS:
-        _RANKERS[path] = load_ranker(str(path))[0]
+        net, _, card = load_ranker(str(path))
+        _RANKERS[path] = (net, card, path)
     return _RANKERS[path]
 
 
@@ -197,20 +198,21 @@ def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig,
     (``docs/sample/hold_predictors.json``), the best quarter of each object's draws held 40 % in the strict test by
     evenness alone (42 % with the balance at weight 0.2; all draws 20 %), with a gtta displacement of 1.67 cm
     (1.49; all 3.39). ``stride``: the evenness from every k-th hand vertex (the prescreen's)."""
-    from graspkit.hand.asset import FINGER_JOINTS
+    from graspkit.learn.ranker import opposed as opposition
     from graspkit.synth.close import CloseConfig, Closer
 
     if sdf is None:
         sdf = object_sdf(mesh, cfg, hand.v_template.dtype)
     touching = facts["touching"]
-    opposed = touching[:, list(FINGER_JOINTS["thumb"])].any(1) & (touching.sum(1) >= 3)
+    opposed = opposition(touching)
     closer = Closer(hand, CloseConfig(stride=stride))
     if cfg.ranker:
-        from graspkit.learn.ranker import hold_features
+        from graspkit.learn.ranker import evenness, hold_features
 
-        score = get_ranker(cfg.ranker).score("coarse" if stride > 1 else "full", hold_features(sdf, closer, params, mesh, touching))
+        feats = hold_features(sdf, closer, params, mesh, touching)
+        score = get_ranker(cfg.ranker)[0].score("coarse" if stride > 1 else "full", feats)
         if cfg.rank_evenness_weight > 0:  # minus the probability of holding, plus the weighted evenness
-            score = -1.0 / (1.0 + np.exp(score)) + cfg.rank_evenness_weight * closer.surround(sdf, params)
+            score = -1.0 / (1.0 + np.exp(score)) + cfg.rank_evenness_weight * evenness(feats)
     else:
         score = closer.surround(sdf, params)
     if cfg.rank_effort_weight > 0 and not cfg.ranker:
@@ -394,10 +396,7 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
     grasps = GraspSet(params[keep], hand_model_info(hand), [""] * len(keep), metrics)
     info = {"name": cfg.model, "kind": kind, "weights": str(path), "card": card and {k: card.get(k) for k in ("model", "command", "seed", "epochs", "data")}}
     if cfg.refine and cfg.ranker and facts is not None:
-        from graspkit.learn.weights import read_card, resolve
-
-        rpath = resolve(cfg.ranker).resolve()
-        rcard = read_card(rpath)
+        _, rcard, rpath = get_ranker(cfg.ranker)
         info["ranker"] = {"name": cfg.ranker, "weights": str(rpath),
                           "card": rcard and {k: rcard.get(k) for k in ("model", "command", "seed", "epochs", "data")}}
     return SampleResult(grasps, {"load": t_load, "sample": t_sample, "refine": t_refine, "total": time.perf_counter() - t0}, info)
