@@ -106,6 +106,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, default=ROOT / "data" / "grasps")
     ap.add_argument("--objects", type=int, default=50)
+    ap.add_argument("--wide", type=int, default=0, help="Also the first N wide validation objects (8-12 cm thinnest side).")
     ap.add_argument("--per-object", type=int, default=12)
     ap.add_argument("--variants", default="old=rank_oversample=4+prescreen_stride=1,default=")
     ap.add_argument("--perturb", default=None, help="ANG,SIG: also rank rigid perturbations of single draws (degrees, mm).")
@@ -121,6 +122,7 @@ def main() -> None:
 
     cache = args.cache_dir or str(Path(tempfile.gettempdir()) / "graspkit-bench-rank")
     recipes = validation_recipes(args.data, args.objects)
+    recipes += [r for r in validation_recipes(args.data) if "minor_m" in r and r not in recipes][:args.wide]
     variants = [(label, config_fields(spec), None) for label, _, spec in (v.partition("=") for v in args.variants.split(",") if v)]
     if args.perturb:
         ang, sig = (float(x) for x in args.perturb.split(","))
@@ -130,16 +132,21 @@ def main() -> None:
     with concurrent.futures.ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         rows = [row for rs in pool.map(run, jobs) for row in rs]
     summary = {}
-    for label, fields, _ in variants:
-        rs = [r for r in rows if r["variant"] == label]
+    wide = {100 + k for k, r in enumerate(recipes) if "minor_m" in r}
+    groups = [(label, fields, label, lambda r: True) for label, fields, _ in variants]
+    if wide:
+        groups += [(f"{label} [{part}]", fields, label, (lambda r: r["object"] in wide) if part == "wide" else (lambda r: r["object"] not in wide))
+                   for label, fields, _ in variants for part in ("narrow", "wide")]
+    for name, fields, label, keep in groups:
+        rs = [r for r in rows if r["variant"] == label and keep(r)]
         hold = np.array([r["hold"] for r in rs])
-        summary[label] = {"fields": fields, "n": len(rs), "hold_pct[strict]": float(100 * hold.mean()),
+        summary[name] = {"fields": fields, "n": len(rs), "hold_pct[strict]": float(100 * hold.mean()),
                           "hold_pct_stderr": float(100 * np.sqrt(hold.mean() * (1 - hold.mean()) / len(rs))),
                           "disp_gtta_cm": float(np.mean([r["disp_gtta_cm"] for r in rs])),
                           "vol_exact_cm3": float(np.mean([r["vol_exact_cm3"] for r in rs if r.get("vol_exact_cm3") is not None] or [np.nan])),
                           "depth_mm": float(np.mean([r["depth_mm"] for r in rs])),
                           "seconds_per_grasp": float(np.mean([r["seconds"] for r in rs]))}
-    out = {"benchmark": "rank", "command": " ".join(["python", "benchmarks/bench_rank.py", *sys.argv[1:]]), "objects": len(recipes),
+    out = {"benchmark": "rank", "command": " ".join(["python", "benchmarks/bench_rank.py", *sys.argv[1:]]), "objects": len(recipes), "wide_objects": len(wide),
            "per_object": args.per_object, "wall_seconds": time.perf_counter() - t0, "summary": summary, "rows": rows}
     if args.output:
         args.output.write_text(json.dumps(out, indent=2))

@@ -13,7 +13,19 @@ import torch
 from conftest import ROOT, SAMPLES, run_cli
 
 from graspkit.hand import HandModel
-from graspkit.learn.ranker import LINKS, N_FEATURES, RankerConfig, auc, fit_ranker, hold_features, principal_extents, top_hold
+from graspkit.learn.ranker import (
+    GTTA_CLIP_CM,
+    LINKS,
+    N_FEATURES,
+    RankerConfig,
+    auc,
+    fit_ranker,
+    gtta_label,
+    hold_features,
+    principal_extents,
+    rank_score,
+    top_hold,
+)
 from graspkit.learn.sampler import SampleConfig, object_sdf, refine_grasps, sample_grasps
 from graspkit.learn.weights import load_ranker, models_dir
 from graspkit.meshio import load_mesh
@@ -108,6 +120,32 @@ def test_fit_learns_a_planted_rule_and_its_loss_falls():
     assert np.array_equal(net.score("full", xt), net2.score("full", xt))
 
 
+def test_gtta_heads_learn_a_planted_displacement_and_rank_by_it():
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(3000, N_FEATURES)).astype(np.float32)
+    hold = x[:, 5] > 0.8
+    disp_m = np.clip(0.04 + 0.02 * x[:, 9:10] + 0.003 * rng.normal(size=(3000, 3)), 0.0, None)  # (N, 3) metres, 3 directions
+    disp_m[0, :] = np.nan  # every direction failed: left out of the fit
+    disp_m[1, 0] = np.nan  # one failed: the mean of the others
+    label = gtta_label(disp_m)
+    assert np.isnan(label[0]) and np.isclose(label[1], 100 * disp_m[1, 1:].mean(), rtol=1e-5)
+    assert np.nanmax(label) <= GTTA_CLIP_CM
+    cfg = RankerConfig(epochs=15, seed=3, gtta=True)
+    net, hist = fit_ranker({"coarse": x, "full": x}, hold, cfg, gtta=label)
+    assert set(net.heads) == {"coarse", "full", "coarse_gtta", "full_gtta"}
+    losses = [h["loss"] for h in hist if h["stage"] == "full_gtta"]
+    assert losses[-1] < 0.3 * losses[0]
+    xt = rng.normal(size=(400, N_FEATURES)).astype(np.float32)
+    truth = np.clip(4.0 + 2.0 * xt[:, 9], 0.0, GTTA_CLIP_CM)
+    assert np.corrcoef(net.gtta_cm("full", xt), truth)[0, 1] > 0.9
+    # the blend: with a large gtta weight the order is that of the predicted displacement
+    order = np.argsort(rank_score(net, "full", xt, 0.0, 100.0))
+    assert np.corrcoef(np.arange(400), truth[order])[0, 1] > 0.85
+    assert np.array_equal(rank_score(net, "full", xt), net.score("full", xt))  # no weights: the ranker's score
+    plain, _ = fit_ranker({"coarse": x, "full": x}, hold, RankerConfig(epochs=2))
+    assert plain.gtta_cm("full", xt) is None and np.array_equal(rank_score(plain, "full", xt, 0.0, 1.0), plain.score("full", xt))
+
+
 def test_top_hold_keeps_each_groups_best():
     score = np.array([0.1, 0.9, 0.5, 0.2, 0.8, 0.3])
     hold = np.array([True, False, False, False, True, True])
@@ -137,14 +175,25 @@ def test_shipped_ranker_loads_and_orders_draws(mug, closed):
 def test_cli_train_ranker_labels_fits_and_the_sampler_uses_it(tmp_path):
     out = tmp_path / "rk"
     r = run_cli(["train", "ranker", "--data", ROOT / "data" / "grasps", "--objects", "2", "--val-objects", "1", "--draws", "4",
-                 "--epochs", "3", "--workers", "1", "-o", out, "-q"])
+                 "--gtta-dirs", "3", "--epochs", "3", "--workers", "1", "-o", out, "-q"])
     assert r.exit_code == 0, r.output
     assert len(list((out / "draws").glob("*.npz"))) == 2 and len(list((out / "val").glob("*.npz"))) == 1
     card = json.loads((out / "model.card.json").read_text())
     assert card["data"]["training_draws"] == 8 and card["validation"]["draws"] == 4
     assert card["command"].startswith("graspkit train ranker") and "--objects 2" in card["command"]
     net, _, _ = load_ranker(str(out / "model.safetensors"))
-    assert set(net.heads) == {"coarse", "full"}
+    assert set(net.heads) == {"coarse", "full", "coarse_gtta", "full_gtta"}  # with gtta labels
+    lab = np.load(out / "draws" / "00000.npz")
+    assert lab["gtta"].shape == (4, 3) and np.allclose(np.linalg.norm(lab["gtta_dir"], axis=2), 1.0, atol=1e-6)
+    assert np.nanmax(lab["gtta"]) < 0.2  # metres: 35 steps of free fall go 10.4 cm
+    assert "gtta_cm_best_1" in card["validation"]["full"]
+    assert float(lab["thumb_open_deg"]) == SampleConfig().refine_thumb_open_deg and "--thumb-open-deg -20" in card["command"]
+    # asked for draws closed with another thumb swing, the run folder's files are labelled anew, not reused
+    r = run_cli(["train", "ranker", "--data", ROOT / "data" / "grasps", "--objects", "2", "--val-objects", "1", "--draws", "4",
+                 "--thumb-open-deg", "0", "--epochs", "1", "--workers", "1", "-o", out, "-q"])
+    assert r.exit_code == 0, r.output
+    again = np.load(out / "draws" / "00000.npz")
+    assert float(again["thumb_open_deg"]) == 0.0 and not np.array_equal(again["full"], lab["full"])
     mug = load_mesh(SAMPLES / "mug.obj").require_mesh()
     res = sample_grasps(mug, SampleConfig(n=3, seed=0, ranker=str(out / "model.safetensors")))
     assert res.grasps.params.shape == (3, 61) and res.model["ranker"]["weights"].endswith("model.safetensors")

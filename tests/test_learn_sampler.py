@@ -59,6 +59,30 @@ def test_refinement_touches_without_sinking_in(mug):
     assert (res.grasps.metrics["touching_links"] >= 1).mean() >= 0.75
 
 
+def test_refinement_swings_the_thumb_open_before_closing(mug):
+    from graspkit.learn.sampler import refine_grasps
+    from graspkit.metrics.simulate import hand_link_groups
+    from graspkit.synth.close import CloseConfig, Closer
+
+    raw = sample_grasps(mug, SampleConfig(n=6, seed=3, refine=False, rank_oversample=1)).grasps.params
+    hand = HandModel(dtype=torch.float32)
+    groups = hand_link_groups(hand.num_vertices)
+    p = torch.as_tensor(raw, dtype=torch.float32)
+    closer = Closer(hand, CloseConfig(open_fraction=0.15))
+    spans = {}
+    for deg in (0.0, SampleConfig().refine_thumb_open_deg):
+        pose = closer.preshape(p, ["precision"] * len(p), np.full(len(p), np.radians(deg)))
+        with torch.no_grad():
+            v = hand(hand_pose=pose, global_orient=p[:, 10:13], transl=p[:, 58:61], betas=p[:, :10]).vertices.numpy()
+        spans[deg] = np.linalg.norm(v[:, groups[15]].mean(1) - v[:, groups[3]].mean(1), axis=1)  # thumb to index tip, metres
+    assert SampleConfig().refine_thumb_open_deg == -20.0
+    assert (spans[-20.0] > spans[0.0] + 0.005).all()  # the open pre-shape spans wider objects
+    cfg0, cfg20 = SampleConfig(refine_thumb_open_deg=0.0), SampleConfig()
+    c0, _ = refine_grasps(mug, raw, hand, cfg0)
+    c20, f20 = refine_grasps(mug, raw, hand, cfg20)
+    assert not np.allclose(c0[:, 13:58], c20[:, 13:58]) and (f20["touching"].sum(1) >= 1).all()
+
+
 def test_prescreen_passes_on_the_draws_the_full_closing_ranks_best(mug):
     """The coarse closing (every third vertex, 60 steps) is a proxy for the full one: the finalists it passes on rank,
     among all draws closed on the full hand, well above the middle; and the grasps kept touch. Checked at the previous 1 mm

@@ -114,6 +114,14 @@ def grasp(
     raise typer.Exit(0)
 
 
+def _wide(recipes: list[dict], taken: list[dict], n: int, spaced: bool) -> list[dict]:
+    """``n`` of the wide recipes (those with a ``minor_m``) not in ``taken``: evenly spaced, or the first n."""
+    wide = [r for r in recipes if "minor_m" in r and r not in taken]
+    if not spaced or n >= len(wide):
+        return wide[:n]
+    return [wide[round(i * (len(wide) - 1) / max(1, n - 1))] for i in range(n)]
+
+
 @app.command("ranker")
 def ranker(
     data: Annotated[Path, typer.Option("--data", help="A graspkit synth-dataset folder: its training-split objects are labelled, its validation split measures.")] = Path("data/grasps"),
@@ -121,9 +129,14 @@ def ranker(
     sampler: Annotated[str, typer.Option("--sampler", help="The learned sampler whose draws are labelled (a shipped name or .safetensors).")] = "dvqvae2",
     objects: Annotated[int, typer.Option("--objects", help="Training-split objects labelled, evenly spaced over the dataset.", min=1)] = 320,
     val_objects: Annotated[int, typer.Option("--val-objects", help="Validation-split objects labelled to measure the ranker (the first N).", min=1)] = 60,
+    wide_objects: Annotated[int, typer.Option("--wide-objects", help="Wide training-split objects (8-12 cm thinnest side) labelled as well, evenly spaced.", min=0)] = 0,
+    val_wide_objects: Annotated[int, typer.Option("--val-wide-objects", help="Wide validation-split objects labelled as well (the first N).", min=0)] = 0,
     draws: Annotated[int, typer.Option("--draws", help="Learned draws per object, each closed and put through the strict test.", min=2)] = 16,
+    gtta_dirs: Annotated[int, typer.Option("--gtta-dirs", help="Random gravity directions per draw of a gtta displacement label, for heads that predict it (0: none; measured: they did not lower the displacement, README).", min=0)] = 0,
+    thumb_open_deg: Annotated[Optional[float], typer.Option("--thumb-open-deg", help="The refinement's thumb swing of the labelled draws, degrees (default: the sampler's, SampleConfig.refine_thumb_open_deg).")] = None,
     epochs: Annotated[int, typer.Option("--epochs", min=1)] = 100,
     hidden: Annotated[int, typer.Option("--hidden", help="Hidden units per layer.", min=1)] = 32,
+    gtta_weight: Annotated[float, typer.Option("--gtta-weight", help="The sampler's weight of the predicted gtta displacement (per cm) that the validation measures (SampleConfig.rank_gtta_weight).", min=0.0)] = 0.0,
     seed: Annotated[int, typer.Option("--seed")] = 0,
     workers: Annotated[int, typer.Option("--workers", help="Processes labelling objects.", min=1)] = 2,
     ship: Annotated[Optional[str], typer.Option("--ship", help="Also copy the weights and card to graspkit/assets/models/NAME.safetensors.")] = None,
@@ -140,19 +153,24 @@ def ranker(
     from graspkit.cache import cache_dir
     from graspkit.errors import GraspkitError
     from graspkit.learn.data import shards_hash, split_recipes
-    from graspkit.learn.ranker import N_FEATURES, RankerConfig, evaluate_ranker, fit_ranker, label_objects, load_labelled
+    from graspkit.learn.ranker import N_FEATURES, RankerConfig, evaluate_ranker, fit_ranker, gtta_label, label_objects, load_labelled
+    from graspkit.learn.sampler import SampleConfig
     from graspkit.learn.weights import RANKER_FORMAT, models_dir, save_weights
 
     out = out or Path("graspkit-out") / "train" / "hold_ranker"
+    thumb_open_deg = SampleConfig().refine_thumb_open_deg if thumb_open_deg is None else thumb_open_deg
     command = shlex.join(["graspkit", "train", "ranker", "--data", str(data), "--sampler", sampler, "--objects", str(objects), "--val-objects",
-                          str(val_objects), "--draws", str(draws), "--epochs", str(epochs), "--hidden", str(hidden), "--seed", str(seed)])
-    cfg = RankerConfig(hidden=hidden, epochs=epochs, seed=seed)
+                          str(val_objects), "--wide-objects", str(wide_objects), "--val-wide-objects", str(val_wide_objects), "--draws", str(draws),
+                          "--gtta-dirs", str(gtta_dirs), "--thumb-open-deg", f"{thumb_open_deg:g}", "--epochs", str(epochs), "--hidden", str(hidden),
+                          "--gtta-weight", str(gtta_weight), "--seed", str(seed)])
+    cfg = RankerConfig(hidden=hidden, epochs=epochs, seed=seed, gtta=gtta_dirs > 0)
     t0 = time.perf_counter()
     try:
-        train = split_recipes(data, "train")
-        step = max(1, len(train) // objects)
-        train = train[::step][:objects]
-        val = split_recipes(data, "val")[:val_objects]
+        train_all, val_all = split_recipes(data, "train"), split_recipes(data, "val")
+        step = max(1, len(train_all) // objects)
+        train, val = train_all[::step][:objects], val_all[:val_objects]
+        train += _wide(train_all, train, wide_objects, spaced=True)
+        val += _wide(val_all, val, val_wide_objects, spaced=False)
         vhacd = str(cache_dir("vhacd"))
         with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeRemainingColumn(),
                       TextColumn("{task.fields[terms]}"), console=err_console, disable=quiet) as progress:
@@ -164,28 +182,35 @@ def ranker(
                 progress.update(tasks[stage], completed=done, terms=terms)
 
             # seeds: training objects from seed * 100003, validation from seed * 100003 + 50000 (never the same draws)
-            tr = label_objects(train, out / "draws", draws, seed * 100003, vhacd, sampler, workers, lambda d, n: report("label training objects", d, n))
-            va = label_objects(val, out / "val", draws, seed * 100003 + 50000, vhacd, sampler, workers, lambda d, n: report("label validation objects", d, n))
+            va = label_objects(val, out / "val", draws, seed * 100003 + 50000, vhacd, sampler, workers, lambda d, n: report("label validation objects", d, n),
+                               gtta_dirs, thumb_open_deg)
+            tr = label_objects(train, out / "draws", draws, seed * 100003, vhacd, sampler, workers, lambda d, n: report("label training objects", d, n),
+                               gtta_dirs, thumb_open_deg)
             tdata, vdata = load_labelled(tr), load_labelled(va)
             net, history = fit_ranker({s: tdata[s] for s in ("coarse", "full")}, tdata["hold"], cfg,
-                                      lambda stage, d, n, loss: report(f"fit {stage}", d, n, f"loss {loss:.3g}"))
+                                      lambda stage, d, n, loss: report(f"fit {stage}", d, n, f"loss {loss:.3g}"),
+                                      gtta_label(tdata["gtta"]) if cfg.gtta else None)
     except GraspkitError as exc:
         err_console.print(f"[bold red]error:[/] {exc}")
         raise typer.Exit(1) from exc
-    measured = evaluate_ranker(net, vdata)
+    measured = evaluate_ranker(net, vdata, gtta_weight=gtta_weight)
+    measured_wide = evaluate_ranker(net, load_labelled(va[val_objects:]), gtta_weight=gtta_weight) if len(va) > val_objects else None
     config = {"ranker": asdict(cfg), "features": N_FEATURES}
     card = {
         "model": "hold_ranker", "graspkit_version": __version__, "parameters": int(sum(p.numel() for p in net.parameters())),
         "data": {"folder": str(data), "sha256": shards_hash(data), "sampler": sampler, "training_objects": len(train), "validation_objects": len(val),
                  "draws_per_object": draws, "training_draws": int(len(tdata["hold"])), "training_hold_pct": float(100 * tdata["hold"].mean()),
                  "split": f"by object: sha256('split:' + recipe_id) < 10 % is validation; the training objects every {step} of the training split's, in shard order",
-                 "labels": "the strict six-direction hold test of each draw's full closing (graspkit.metrics.simulate.strict_test)",
+                 "wide_training_objects": sum("minor_m" in r for r in train), "wide_validation_objects": sum("minor_m" in r for r in val),
+                 "labels": "the strict six-direction hold test of each draw's full closing (graspkit.metrics.simulate.strict_test)"
+                           + (f"; its gtta displacement with gravity from {gtta_dirs} random directions (graspkit.metrics.simulate.gtta_displacement),"
+                              " mean over them, clipped at 10 cm" if cfg.gtta else ""),
                  "recipe": "graspkit synth-dataset (graspkit.synth.objects.training_recipes); YCB objects never used"},
         "command": command, "seed": seed, "epochs": epochs, "training_seconds": round(time.perf_counter() - t0, 1),
         "labelling": {"strict_test_cpu_seconds": round(float(tdata["seconds"].sum() + vdata["seconds"].sum()), 1),
                       "note": "training_seconds counts this invocation only; labelled objects found in the run folder are not relabelled"},
-        "machine": "2-core CPU", "final_loss": {s: [h["loss"] for h in history if h["stage"] == s][-1] for s in ("coarse", "full")},
-        "validation": measured, "config": config,
+        "machine": "2-core CPU", "final_loss": {s: [h["loss"] for h in history if h["stage"] == s][-1] for s in net.heads},
+        "validation": measured, "validation_wide": measured_wide, "config": config,
     }
     path = save_weights(net, config, out / "model.safetensors", card, format=RANKER_FORMAT)
     if ship:

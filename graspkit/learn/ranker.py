@@ -16,15 +16,20 @@ trained on the same draws' verdicts.
   (3, dm, smallest first), the hand pose (45, axis-angle radians) and whether the hand opposes (thumb and three links touching).
 * **Labels** (``labelled_draws``): draws of the shipped sampler on *training-split* objects of ``data/grasps``
   (rebuilt from their recipes; never the validation objects, never YCB), each closed coarsely and on the full hand as
-  the sampler closes them, the full closing put through ``graspkit.metrics.simulate.strict_test``.
+  the sampler closes them, the full closing put through ``graspkit.metrics.simulate.strict_test``; optionally
+  (``gtta_dirs``) also its gtta displacement with gravity from random directions.
 * **Model** (``HoldRanker``): per stage a two-layer MLP (``hidden`` units, ReLU, dropout) on standardised features,
   the standardisation stored with the weights; trained by ``fit_ranker`` (AdamW, binary cross-entropy, seeded).
+  With gtta labels (``RankerConfig.gtta``) a second MLP per stage regresses the displacement, which the sampler can
+  add to its score (``SampleConfig.rank_gtta_weight``): measured, it did not lower the displacement of the kept
+  draws (README, "The hold ranker"), so the shipped ranker has none.
   A small MLP in torch, not a gradient-boosted tree library: torch is already the package's dependency and the
   weights then load like the samplers' (safetensors, a card beside them).
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +37,8 @@ from pathlib import Path
 import numpy as np
 import torch
 from torch import nn
+
+logger = logging.getLogger(__name__)
 
 #: A hand point within this distance of the surface (or inside) is in contact, metres (``Closer.surround``'s).
 CONTACT_M = 0.003
@@ -63,6 +70,9 @@ class RankerConfig:
     batch: int = 256
     #: Seed of the initialisation, the dropout and the batch order.
     seed: int = 0
+    #: Also a head per stage that regresses the draw's gtta displacement (``gtta_label``, cm): trained when the
+    #: labelled draws carry gtta labels (``labelled_draws``' "gtta").
+    gtta: bool = False
 
 
 def opposed(touching: np.ndarray) -> np.ndarray:
@@ -146,35 +156,81 @@ class _Head(nn.Module):
         return self.net((x - self.mean) / self.std)[:, 0]
 
 
+#: Displacement at which the gtta label is clipped, cm: 35 steps of free fall take the object 10.4 cm.
+GTTA_CLIP_CM = 10.0
+
+
+def gtta_label(gtta: np.ndarray) -> np.ndarray:
+    """(N,) float32 cm: the mean over the labelled gravity directions of (N, G) gtta displacements (metres, NaN for a
+    failed simulation, left out), clipped to ``GTTA_CLIP_CM``; NaN where every direction failed."""
+    g = np.asarray(gtta, dtype=np.float64) * 100.0
+    ok = np.isfinite(g)
+    mean = np.where(ok, np.minimum(g, GTTA_CLIP_CM), 0.0).sum(1) / np.maximum(ok.sum(1), 1)
+    return np.where(ok.any(1), mean, np.nan).astype(np.float32)
+
+
 class HoldRanker(nn.Module):
-    """A head per stage (``STAGES``); ``score(stage, features)`` (K,) float64, lower = more likely to hold."""
+    """A head per stage (``STAGES``); ``score(stage, features)`` (K,) float64, lower = more likely to hold. With
+    ``cfg.gtta`` also a head per stage "STAGE_gtta": ``gtta_cm(stage, features)`` (K,) the predicted gtta
+    displacement, cm."""
 
     def __init__(self, cfg: RankerConfig | None = None, n_features: int = N_FEATURES):
         super().__init__()
         self.cfg = cfg or RankerConfig()
-        self.heads = nn.ModuleDict({s: _Head(n_features, self.cfg.hidden, self.cfg.dropout) for s in STAGES})
+        names = list(STAGES) + ([f"{s}_gtta" for s in STAGES] if self.cfg.gtta else [])
+        self.heads = nn.ModuleDict({s: _Head(n_features, self.cfg.hidden, self.cfg.dropout) for s in names})
 
     @torch.no_grad()
-    def score(self, stage: str, features: np.ndarray) -> np.ndarray:
+    def _run(self, head: str, features: np.ndarray) -> np.ndarray:
         was = self.training
         self.eval()
-        logits = self.heads[stage](torch.as_tensor(np.asarray(features, dtype=np.float32)))
+        out = self.heads[head](torch.as_tensor(np.asarray(features, dtype=np.float32)))
         self.train(was)
-        return -logits.double().numpy()
+        return out.double().numpy()
+
+    def score(self, stage: str, features: np.ndarray) -> np.ndarray:
+        return -self._run(stage, features)
+
+    def gtta_cm(self, stage: str, features: np.ndarray) -> np.ndarray | None:
+        """(K,) float64 predicted gtta displacement, cm; None for a ranker without gtta heads."""
+        return self._run(f"{stage}_gtta", features) if f"{stage}_gtta" in self.heads else None
 
 
-def fit_ranker(features: dict[str, np.ndarray], hold: np.ndarray, cfg: RankerConfig | None = None, progress=None) -> tuple[HoldRanker, list[dict]]:
+def rank_score(ranker: HoldRanker, stage: str, features: np.ndarray, evenness_weight: float = 0.0, gtta_weight: float = 0.0) -> np.ndarray:
+    """(K,) float64 the sampler's ranking score of draws (lower first) from their ``hold_features`` (K, F): the
+    ranker's score alone when both weights are 0, else minus its probability of holding plus ``evenness_weight`` times
+    the evenness (``evenness``, 0 best, 1 one-sided) plus ``gtta_weight`` times the predicted gtta displacement (cm;
+    only for a ranker with gtta heads)."""
+    score = ranker.score(stage, features)
+    gtta = ranker.gtta_cm(stage, features) if gtta_weight > 0 else None
+    if evenness_weight > 0 or gtta is not None:
+        score = -1.0 / (1.0 + np.exp(np.minimum(score, 700.0))) + evenness_weight * evenness(features)  # exp(709) overflows
+        if gtta is not None:
+            score = score + gtta_weight * gtta
+    return score
+
+
+def fit_ranker(features: dict[str, np.ndarray], hold: np.ndarray, cfg: RankerConfig | None = None, progress=None,
+               gtta: np.ndarray | None = None) -> tuple[HoldRanker, list[dict]]:
     """A ``HoldRanker`` trained on labelled draws: ``features`` {stage: (N, F) float32}, ``hold`` (N,) bool (the strict
-    verdicts of the draws' full closings). Returns the model (eval mode) and the per-epoch history [{stage, epoch,
-    loss}]. Deterministic for a seed (one torch thread or not: the batches are small and the sums short)."""
+    verdicts of the draws' full closings), ``gtta`` (N,) cm (``gtta_label``; NaN rows left out), needed with
+    ``cfg.gtta``. Returns the model (eval mode) and the per-epoch history [{stage, epoch, loss}]. Deterministic for a
+    seed (one torch thread or not: the batches are small and the sums short). The gtta heads' loss: mean squared error
+    in cm."""
     cfg = cfg or RankerConfig()
+    if cfg.gtta and gtta is None:
+        raise ValueError("fit_ranker: cfg.gtta needs the draws' gtta labels")
     torch.manual_seed(cfg.seed)
     model = HoldRanker(cfg, next(iter(features.values())).shape[1])
-    y = torch.as_tensor(np.asarray(hold, dtype=np.float32))
     history = []
-    for stage in STAGES:
-        head = model.heads[stage]
+    for name in model.heads:
+        stage, regress = name.removesuffix("_gtta"), name.endswith("_gtta")
+        head = model.heads[name]
         x = torch.as_tensor(np.asarray(features[stage], dtype=np.float32))
+        y = torch.as_tensor(np.asarray(gtta if regress else hold, dtype=np.float32))
+        if regress:
+            keep = torch.isfinite(y)
+            x, y = x[keep], y[keep]
         head.mean.copy_(x.mean(0))
         head.std.copy_(x.std(0) + 1e-6)
         opt = torch.optim.AdamW(head.net.parameters(), cfg.lr, weight_decay=cfg.weight_decay)
@@ -185,14 +241,17 @@ def fit_ranker(features: dict[str, np.ndarray], hold: np.ndarray, cfg: RankerCon
             total = 0.0
             for lo in range(0, len(x), cfg.batch):
                 b = perm[lo:lo + cfg.batch]
-                loss = nn.functional.binary_cross_entropy_with_logits(head(x[b]), y[b])
+                if regress:
+                    loss = nn.functional.mse_loss(head(x[b]), y[b])
+                else:
+                    loss = nn.functional.binary_cross_entropy_with_logits(head(x[b]), y[b])
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
                 total += float(loss.detach()) * len(b)
-            history.append({"stage": stage, "epoch": ep + 1, "loss": total / max(1, len(x))})
+            history.append({"stage": name, "epoch": ep + 1, "loss": total / max(1, len(x))})
             if progress:
-                progress(stage, ep + 1, cfg.epochs, history[-1]["loss"])
+                progress(name, ep + 1, cfg.epochs, history[-1]["loss"])
     model.eval()
     return model, history
 
@@ -215,12 +274,17 @@ def top_hold(score: np.ndarray, hold: np.ndarray, group: np.ndarray, k: int) -> 
     return float(100 * np.mean(rates)) if rates else float("nan")
 
 
-def labelled_draws(mesh, draws: int, seed: int, cache_dir: str, model: str = "dvqvae2") -> dict[str, np.ndarray]:
+def labelled_draws(mesh, draws: int, seed: int, cache_dir: str, model: str = "dvqvae2", gtta_dirs: int = 0,
+                   strict: bool = True, thumb_open_deg: float | None = None) -> dict[str, np.ndarray]:
     """``draws`` learned draws of the sampler on a closed mesh (metres), closed as the sampler closes them (the
     prescreen's coarse closing and the full one, from the same learned hands) and the full closing tested:
     {"coarse", "full": (D, N_FEATURES) float32, "surround_coarse", "surround_full": (D,) the ranking's evenness,
-    "hold": (D,) bool, the strict verdicts, "seconds": () the strict tests' time}. ``cache_dir``: the convex
-    decompositions' cache."""
+    "hold": (D,) bool, the strict verdicts, "seconds": () the strict tests' time, "gtta": (D, G) float32 metres, the
+    gtta displacement with gravity along each of ``gtta_dirs`` random directions "gtta_dir" (D, G, 3), seeded by
+    ``seed`` (random: the benchmark turns the object at random, so gravity comes from any direction relative to it;
+    only with ``gtta_dirs`` > 0)}. ``strict=False``: no strict test (no "hold", "seconds"). ``cache_dir``: the convex
+    decompositions' cache. ``thumb_open_deg``: the refinement's ``SampleConfig.refine_thumb_open_deg`` (None: its
+    default)."""
     from dataclasses import replace
 
     from graspkit.hand import HandModel
@@ -229,6 +293,8 @@ def labelled_draws(mesh, draws: int, seed: int, cache_dir: str, model: str = "dv
     from graspkit.synth.close import CloseConfig, Closer
 
     cfg = SampleConfig(n=draws, seed=seed, model=model, ranker=None)
+    if thumb_open_deg is not None:
+        cfg = replace(cfg, refine_thumb_open_deg=thumb_open_deg)
     sdf = object_sdf(mesh, cfg)
     hand = HandModel(dtype=torch.float32)
     raw = sample_grasps(mesh, replace(cfg, refine=False, rank_oversample=1), sdf=sdf).grasps.params
@@ -237,16 +303,33 @@ def labelled_draws(mesh, draws: int, seed: int, cache_dir: str, model: str = "dv
     out = {"coarse": hold_features(sdf, Closer(hand, CloseConfig(stride=cfg.prescreen_stride)), coarse, mesh, fc["touching"]),
            "full": hold_features(sdf, Closer(hand, CloseConfig(stride=1)), full, mesh, ff["touching"])}
     out["surround_coarse"], out["surround_full"] = evenness(out["coarse"]), evenness(out["full"])
+    out["thumb_open_deg"] = np.float64(cfg.refine_thumb_open_deg)
     h64 = HandModel(dtype=torch.float64)
     with torch.no_grad():
         hv = h64.pose_grasps(torch.as_tensor(full)).vertices.numpy()
     hf = h64.faces.numpy()
     dec = ObjectDecomposition(np.asarray(mesh.vertices), np.asarray(mesh.faces), cache_dir)
     groups = hand_link_groups(hv.shape[1])
-    t0 = time.perf_counter()
-    out["hold"] = np.array([bool(strict_test(v, hf, dec, stop_early=True, link_groups=groups).holds) for v in hv])
-    out["seconds"] = np.float64(time.perf_counter() - t0)
+    if strict:
+        t0 = time.perf_counter()
+        out["hold"] = np.array([bool(strict_test(v, hf, dec, stop_early=True, link_groups=groups).holds) for v in hv])
+        out["seconds"] = np.float64(time.perf_counter() - t0)
+    if gtta_dirs > 0:
+        dirs = np.random.default_rng([seed, 1]).normal(size=(len(hv), gtta_dirs, 3))
+        dirs /= np.linalg.norm(dirs, axis=2, keepdims=True)
+        out["gtta_dir"] = dirs.astype(np.float32)
+        out["gtta"] = np.array([[_gtta_or_nan(v, hf, dec, d) for d in dd] for v, dd in zip(hv, dirs)], dtype=np.float32)
     return out
+
+
+def _gtta_or_nan(hand_v, hand_f, dec, direction) -> float:
+    """gtta displacement (m) with gravity along ``direction``, NaN where the simulation fails."""
+    from graspkit.metrics.simulate import SimulationError, gtta_displacement
+
+    try:
+        return gtta_displacement(hand_v, hand_f, dec, tuple(float(c) for c in direction))
+    except SimulationError:
+        return float("nan")
 
 
 def _label_one(job: tuple) -> str:
@@ -254,25 +337,56 @@ def _label_one(job: tuple) -> str:
     torch.set_num_threads(1)
     from graspkit.synth.objects import build_object
 
-    recipe, draws, seed, model, cache_dir, path = job
-    res = labelled_draws(build_object(recipe), draws, seed, cache_dir, model)
+    recipe, draws, seed, model, cache_dir, path, gtta_dirs, thumb = job
+    mesh = build_object(recipe)
+    old = dict(np.load(path)) if Path(path).is_file() else None
+    if old is not None and _thumb(old) != _resolved_thumb(thumb):
+        old = None  # labelled with another pre-shape: label anew
+    if old is not None:  # labelled before the gtta labels: the same draws again (seeded), the strict verdicts kept
+        res = labelled_draws(mesh, draws, seed, cache_dir, model, gtta_dirs, strict=False, thumb_open_deg=thumb)
+        if all(np.array_equal(res[k], old[k]) for k in STAGES):
+            res = {**old, **res}
+        else:  # the draws came out otherwise (another torch build): label them anew
+            logger.warning("%s: the draws differ from the labelled ones; labelling them again", path)
+            old = None
+    if old is None:
+        res = labelled_draws(mesh, draws, seed, cache_dir, model, gtta_dirs, thumb_open_deg=thumb)
     tmp = path + ".tmp.npz"
     np.savez(tmp, **res)
     Path(tmp).replace(path)
     return path
 
 
+def _thumb(labelled) -> float:
+    """The refinement's thumb swing a labelled file's draws were closed with (files from before it was recorded: 0)."""
+    return float(labelled["thumb_open_deg"]) if "thumb_open_deg" in labelled else 0.0
+
+
+def _resolved_thumb(thumb_open_deg: float | None) -> float:
+    from graspkit.learn.sampler import SampleConfig
+
+    return float(SampleConfig().refine_thumb_open_deg if thumb_open_deg is None else thumb_open_deg)
+
+
+def _stale(labelled, gtta_dirs: int, thumb: float) -> bool:
+    """Whether a labelled file must be labelled (again): without the wanted gtta labels, or closed otherwise."""
+    return (gtta_dirs > 0 and "gtta" not in labelled.files) or _thumb(labelled) != thumb
+
+
 def label_objects(recipes: list[dict], folder: Path, draws: int, seed: int, cache_dir: str, model: str = "dvqvae2", workers: int = 1,
-                  progress=None) -> list[Path]:
+                  progress=None, gtta_dirs: int = 0, thumb_open_deg: float | None = None) -> list[Path]:
     """``labelled_draws`` of every recipe's object (seed ``seed + index``), one ``folder/NNNNN.npz`` each; files
-    already there are kept (an interrupted run resumes). ``workers`` processes (spawned; one torch thread each).
-    Returns the files in the recipes' order."""
+    already there are kept (an interrupted run resumes), those without gtta labels (when ``gtta_dirs`` > 0) given
+    them, those closed with another thumb swing labelled anew. ``workers`` processes (spawned; one torch thread
+    each). Returns the files in the recipes' order."""
     import concurrent.futures
     import multiprocessing
 
     folder.mkdir(parents=True, exist_ok=True)
     paths = [folder / f"{i:05d}.npz" for i in range(len(recipes))]
-    jobs = [(r, draws, seed + i, model, cache_dir, str(p)) for i, (r, p) in enumerate(zip(recipes, paths)) if not p.is_file()]
+    thumb = _resolved_thumb(thumb_open_deg)
+    jobs = [(r, draws, seed + i, model, cache_dir, str(p), gtta_dirs, thumb) for i, (r, p) in enumerate(zip(recipes, paths))
+            if not p.is_file() or _stale(np.load(p), gtta_dirs, thumb)]
     done = len(recipes) - len(jobs)
     if progress:
         progress(done, len(recipes))
@@ -296,7 +410,8 @@ def label_objects(recipes: list[dict], folder: Path, draws: int, seed: int, cach
 def load_labelled(paths: list[Path]) -> dict[str, np.ndarray]:
     """The labelled draws of ``label_objects``' files, concatenated, with "object" (N,) the file's index."""
     parts = [dict(np.load(p)) for p in paths]
-    out = {k: np.concatenate([q[k] for q in parts]) for k in ("coarse", "full", "surround_coarse", "surround_full", "hold")}
+    keys = ["coarse", "full", "surround_coarse", "surround_full", "hold"] + (["gtta"] if all("gtta" in q for q in parts) else [])
+    out = {k: np.concatenate([q[k] for q in parts]) for k in keys}
     out["object"] = np.concatenate([np.full(len(q["hold"]), i) for i, q in enumerate(parts)])
     out["seconds"] = np.array([float(q["seconds"]) for q in parts])
     return out
@@ -307,18 +422,43 @@ def _finite(x: float) -> float | None:
     return None if not np.isfinite(x) else float(x)
 
 
-def evaluate_ranker(ranker: HoldRanker, data: dict[str, np.ndarray], keep: tuple[int, ...] = (1, 2, 4)) -> dict:
-    """How a ranker and the evenness alone (the ranking without a ranker) order labelled draws of held-out objects:
-    per stage the AUC of telling held from dropped draws and the hold rate of each object's best k draws
-    (``top_hold``), both with the opposition check first as the sampler ranks."""
-    out = {"draws": int(len(data["hold"])), "objects": int(len(np.unique(data["object"]))), "hold_pct_all": float(100 * np.mean(data["hold"]))}
+def top_mean(score: np.ndarray, value: np.ndarray, group: np.ndarray, k: int) -> float:
+    """The mean ``value`` of the best ``k`` draws of each group by ``score`` (lower first; NaN values left out),
+    averaged over the groups: e.g. the gtta displacement a ranking that keeps k of each object's draws would give."""
+    score, value, group = np.asarray(score), np.asarray(value, dtype=np.float64), np.asarray(group)
+    means = []
+    for idx in (np.flatnonzero(group == g) for g in np.unique(group)):
+        v = value[idx[np.argsort(score[idx], kind="stable")[:k]]]
+        if np.isfinite(v).any():
+            means.append(np.nanmean(v))
+    return float(np.mean(means)) if means else float("nan")
+
+
+def evaluate_ranker(ranker: HoldRanker, data: dict[str, np.ndarray], keep: tuple[int, ...] = (1, 2, 4), evenness_weight: float = 1.0,
+                    gtta_weight: float = 0.0) -> dict:
+    """How a ranker, the sampler's ranking with it (``rank_score`` with these weights) and the evenness alone (the
+    ranking without a ranker) order labelled draws of held-out objects: per stage the AUC of telling held from
+    dropped draws and the hold rate of each object's best k draws (``top_hold``), both with the opposition check
+    first as the sampler ranks; with gtta labels, also the best k draws' gtta displacement (cm, ``top_mean``) and
+    the gtta heads' correlation with the label."""
+    out = {"draws": int(len(data["hold"])), "objects": int(len(np.unique(data["object"]))), "hold_pct_all": float(100 * np.mean(data["hold"])),
+           "weights": {"evenness": evenness_weight, "gtta": gtta_weight}}
+    label = gtta_label(data["gtta"]) if "gtta" in data else None
+    if label is not None:
+        out["gtta_cm_all"] = float(np.nanmean(label))
     for stage in STAGES:
-        opp = data[stage][:, -1] > 0.5
-        learned = ranker.score(stage, data[stage])
-        even = data[f"surround_{stage}"]
-        row = {"auc": {"ranker": _finite(auc(learned, data["hold"])), "evenness": _finite(auc(even, data["hold"]))}}
+        opp = 1e3 * (data[stage][:, -1] > 0.5)
+        scores = {"ranker": ranker.score(stage, data[stage]), "evenness": data[f"surround_{stage}"],
+                  "sampler": rank_score(ranker, stage, data[stage], evenness_weight, gtta_weight)}
+        row = {"auc": {name: _finite(auc(sc, data["hold"])) for name, sc in scores.items()}}
         for k in keep:
-            row[f"hold_pct_best_{k}"] = {"ranker": top_hold(learned - 1e3 * opp, data["hold"], data["object"], k),
-                                         "evenness": top_hold(even - 1e3 * opp, data["hold"], data["object"], k)}
+            row[f"hold_pct_best_{k}"] = {name: top_hold(sc - opp, data["hold"], data["object"], k) for name, sc in scores.items()}
+            if label is not None:
+                row[f"gtta_cm_best_{k}"] = {name: _finite(top_mean(sc - opp, label, data["object"], k)) for name, sc in scores.items()}
+        pred = ranker.gtta_cm(stage, data[stage])
+        if label is not None and pred is not None:
+            ok = np.isfinite(label)
+            row["gtta_head"] = {"correlation": _finite(np.corrcoef(pred[ok], label[ok])[0, 1]),
+                                "rmse_cm": _finite(np.sqrt(np.mean((pred[ok] - label[ok]) ** 2))), "label_std_cm": _finite(label[ok].std())}
         out[stage] = row
     return out

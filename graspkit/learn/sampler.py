@@ -8,9 +8,10 @@ object with.
 * The object is centred on its bounding box (the frame the models were trained in), sampled into ``points`` surface
   points with normals (seeded) and its voxel hierarchy; the grasps are moved back to the asset's own frame.
 * Refinement (``refine``): the synthesizer's approach and closing (``graspkit.synth.close.Closer``) started from the
-  learned hand: its bend opened to ``refine_open`` of itself (twist, spread and the thumb's opposition kept), backed
-  off along the palm normal until nothing is inside the object, moved in until it touches, then every joint closed
-  until its link presses ``squeeze_mm`` into the object. The object's signed distance grid is the only geometry it
+  learned hand: its bend opened to ``refine_open`` of itself (twist, spread and the thumb's opposition kept; the thumb
+  swung open, ``refine_thumb_open_deg``, for the span of a wide object), backed off along the palm normal until
+  nothing is inside the object, moved in until it touches, then every joint closed until its link presses
+  ``squeeze_mm`` into the object. The object's signed distance grid is the only geometry it
   queries: no physics.
 * Ranking (``rank_oversample``): that many learned draws per wanted grasp, the kept ones those whose thumb and at
   least three links touch the object, then those the learned hold ranker (``ranker``, ``graspkit.learn.ranker``: a
@@ -52,6 +53,13 @@ class SampleConfig:
     #: Pre-shape of the refinement: the learned bend scaled by this (0 flat, 1 the learned pose). Chosen with
     #: ``rank_oversample`` on held-out training-library objects (``benchmarks/bench_refine.py``), never on YCB.
     refine_open: float = 0.15
+    #: The thumb CMC's bend in the refinement's pre-shape, degrees (negative: swung open, away from the fingers; the
+    #: joint's limit is -20; 0: the thumb's bend opened like every other joint's, ``refine_open`` of itself), as the
+    #: synthesizer swings it open on wide chords. On 71 held-out training-library objects x 12 grasps
+    #: (``benchmarks/bench_rank.py --objects 50 --wide 21``, ``docs/sample/bench_rank_thumb.json``) -20 held 43.8 %
+    #: against 39.3 % (paired +4.5 +- 1.4 points; the 21 wide objects 17.5 against 8.3 %) with a gtta displacement of
+    #: 1.60 against 1.87 cm.
+    refine_thumb_open_deg: float = -20.0
     #: The refinement's squeeze, mm: a link stops closing this far inside the object. On 50 held-out training-library
     #: objects x 12 grasps (``benchmarks/bench_rank.py``) 0.75 held 46.8 % against 43.0 % at 1 mm (paired per object
     #: +3.8 +- 1.6; 0.5 / 0.6 / 1.5 mm: 43.7 / 44.3 / 40.7 %), pressing in less (exact volume 0.21 against 0.30 cm³).
@@ -98,6 +106,8 @@ class SampleConfig:
     #: ranker alone's 36.5 % and evenness alone's 30.3 %, with a gtta displacement of 2.07 against 2.25 and 2.17 cm:
     #: on the objects where nearly nothing holds the ranker alone chose draws that fall faster.
     rank_evenness_weight: float = 1.0
+    #: With a ranker that has gtta heads: its predicted gtta displacement (cm) added with this weight (0: not used).
+    rank_gtta_weight: float = 0.0
     #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
     up: str = "none"
     #: With ``up``: the lowest share of the height a hand centroid must be above.
@@ -183,8 +193,8 @@ def refine_grasps(mesh, params: np.ndarray, model, cfg: SampleConfig, sdf=None, 
     closer = Closer(model, CloseConfig(open_fraction=cfg.refine_open, open_fraction_power=cfg.refine_open, squeeze_mm=cfg.squeeze_mm,
                                        fast_factor=cfg.close_fast, fast_clearance_mm=1.5 * cfg.close_fast, graded=cfg.close_graded,
                                        stride=stride, **({} if close_steps is None else {"close_steps": close_steps})))
-    # thumb opening 0: the thumb's CMC bend is scaled like every other joint's, no extra swing
-    return closer.close(sdf, params, ["precision"] * len(params), np.zeros(len(params)))
+    thumb = np.full(len(params), np.radians(cfg.refine_thumb_open_deg))  # (K,) the pre-shape's thumb CMC bend, radians
+    return closer.close(sdf, params, ["precision"] * len(params), thumb)
 
 
 def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig, sdf=None, stride: int = 1) -> np.ndarray:
@@ -207,12 +217,10 @@ def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig,
     opposed = opposition(touching)
     closer = Closer(hand, CloseConfig(stride=stride))
     if cfg.ranker:
-        from graspkit.learn.ranker import evenness, hold_features
+        from graspkit.learn.ranker import hold_features, rank_score
 
         feats = hold_features(sdf, closer, params, mesh, touching)
-        score = get_ranker(cfg.ranker)[0].score("coarse" if stride > 1 else "full", feats)
-        if cfg.rank_evenness_weight > 0:  # minus the probability of holding, plus the weighted evenness
-            score = -1.0 / (1.0 + np.exp(score)) + cfg.rank_evenness_weight * evenness(feats)
+        score = rank_score(get_ranker(cfg.ranker)[0], "coarse" if stride > 1 else "full", feats, cfg.rank_evenness_weight, cfg.rank_gtta_weight)
     else:
         score = closer.surround(sdf, params)
     if cfg.rank_effort_weight > 0 and not cfg.ranker:
