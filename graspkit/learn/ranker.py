@@ -340,7 +340,7 @@ def _label_one(job: tuple) -> str:
     recipe, draws, seed, model, cache_dir, path, gtta_dirs, thumb = job
     mesh = build_object(recipe)
     old = dict(np.load(path)) if Path(path).is_file() else None
-    if old is not None and _thumb(old) != _resolved_thumb(thumb):
+    if old is not None and _thumb(old) != thumb:
         old = None  # labelled with another pre-shape: label anew
     if old is not None:  # labelled before the gtta labels: the same draws again (seeded), the strict verdicts kept
         res = labelled_draws(mesh, draws, seed, cache_dir, model, gtta_dirs, strict=False, thumb_open_deg=thumb)
@@ -368,9 +368,12 @@ def _resolved_thumb(thumb_open_deg: float | None) -> float:
     return float(SampleConfig().refine_thumb_open_deg if thumb_open_deg is None else thumb_open_deg)
 
 
-def _stale(labelled, gtta_dirs: int, thumb: float) -> bool:
-    """Whether a labelled file must be labelled (again): without the wanted gtta labels, or closed otherwise."""
-    return (gtta_dirs > 0 and "gtta" not in labelled.files) or _thumb(labelled) != thumb
+def _stale(path: Path, gtta_dirs: int, thumb: float) -> bool:
+    """Whether a labelled file must be labelled (again): missing, without the wanted gtta labels, or closed otherwise."""
+    if not path.is_file():
+        return True
+    with np.load(path) as labelled:
+        return (gtta_dirs > 0 and "gtta" not in labelled.files) or _thumb(labelled) != thumb
 
 
 def label_objects(recipes: list[dict], folder: Path, draws: int, seed: int, cache_dir: str, model: str = "dvqvae2", workers: int = 1,
@@ -386,7 +389,7 @@ def label_objects(recipes: list[dict], folder: Path, draws: int, seed: int, cach
     paths = [folder / f"{i:05d}.npz" for i in range(len(recipes))]
     thumb = _resolved_thumb(thumb_open_deg)
     jobs = [(r, draws, seed + i, model, cache_dir, str(p), gtta_dirs, thumb) for i, (r, p) in enumerate(zip(recipes, paths))
-            if not p.is_file() or _stale(np.load(p), gtta_dirs, thumb)]
+            if _stale(p, gtta_dirs, thumb)]
     done = len(recipes) - len(jobs)
     if progress:
         progress(done, len(recipes))
