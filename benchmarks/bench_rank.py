@@ -10,7 +10,8 @@ a table.
 A variant is ``LABEL=FIELD=VALUE+...`` (``SampleConfig`` fields; empty: the defaults). Each variant samples
 ``--per-object`` refined, ranked grasps per object with the same seeds; each grasp is measured by the strict
 six-direction hold test and the gtta displacement (``graspkit.metrics.simulate``), and its penetration by the exact
-intersection volume and the deepest hand vertex inside the object (``graspkit.metrics.penetration``). ``--perturb ANG,SIG`` adds a
+intersection volume, the exact volume inside its convex hull (what the paper's dvq volume approximates) and the deepest
+hand vertex inside the object (``graspkit.metrics.penetration``). ``--perturb ANG,SIG`` adds a
 variant that ranks, instead of fresh draws, ``rank_oversample`` rigid perturbations of each single draw (rotations
 about the palm normal through the palm centre, uniform within +-ANG degrees, and shifts in the palm's plane, normal
 with SIG mm): whether a local search around a draw finds holding grasps as fresh draws do.
@@ -95,10 +96,12 @@ def run(job: tuple) -> list[dict]:
     groups = hand_link_groups(hv.shape[1])
     ov, of = np.asarray(mesh.vertices), np.asarray(mesh.faces)
     solid = Solid(ov, of)
+    hull = mesh.convex_hull
     return [{"variant": label, "object": seed, "seconds": secs / len(hv),
              "hold": bool(strict_test(v, hf, dec, stop_early=True, link_groups=groups).holds),
              "disp_gtta_cm": 100.0 * gtta_displacement(v, hf, dec),
              "vol_exact_cm3": exact_volume(v, hf, ov, of),
+             "vol_hull_cm3": exact_volume(v, hf, np.asarray(hull.vertices), np.asarray(hull.faces)),
              "depth_mm": float(max(0.0, -solid.signed_distance(v).min()) * 1000.0)} for v in hv]
 
 
@@ -144,6 +147,7 @@ def main() -> None:
                           "hold_pct_stderr": float(100 * np.sqrt(hold.mean() * (1 - hold.mean()) / len(rs))),
                           "disp_gtta_cm": float(np.mean([r["disp_gtta_cm"] for r in rs])),
                           "vol_exact_cm3": float(np.mean([r["vol_exact_cm3"] for r in rs if r.get("vol_exact_cm3") is not None] or [np.nan])),
+                          "vol_hull_cm3": float(np.nanmean([r.get("vol_hull_cm3") if r.get("vol_hull_cm3") is not None else np.nan for r in rs] or [np.nan])),
                           "depth_mm": float(np.mean([r["depth_mm"] for r in rs])),
                           "seconds_per_grasp": float(np.mean([r["seconds"] for r in rs]))}
     out = {"benchmark": "rank", "command": " ".join(["python", "benchmarks/bench_rank.py", *sys.argv[1:]]), "objects": len(recipes), "wide_objects": len(wide),
@@ -151,12 +155,12 @@ def main() -> None:
     if args.output:
         args.output.write_text(json.dumps(out, indent=2))
     print(json.dumps({k: v for k, v in out.items() if k != "rows"}, indent=2))
-    print("\n| variant | n | hold % [strict] | disp cm [gtta] | vol cm³ [exact] | depth mm | s / grasp (sampling + refinement, one thread) |",
+    print("\n| variant | n | hold % [strict] | disp cm [gtta] | vol cm³ [exact] | vol cm³ [hull] | depth mm | s / grasp (sampling + refinement, one thread) |",
           file=sys.stderr)
-    print("|---|---|---|---|---|---|---|", file=sys.stderr)
+    print("|---|---|---|---|---|---|---|---|", file=sys.stderr)
     for label, v in summary.items():
         hold = f"{v['hold_pct[strict]']:.1f} ± {v['hold_pct_stderr']:.1f}"
-        print(f"| {label} | {v['n']} | {hold} | {v['disp_gtta_cm']:.2f} | {v['vol_exact_cm3']:.2f} | {v['depth_mm']:.2f} | "
+        print(f"| {label} | {v['n']} | {hold} | {v['disp_gtta_cm']:.2f} | {v['vol_exact_cm3']:.2f} | {v['vol_hull_cm3']:.2f} | {v['depth_mm']:.2f} | "
               f"{v['seconds_per_grasp']:.3f} |", file=sys.stderr)
 
 

@@ -107,6 +107,32 @@ def test_prescreen_passes_on_the_draws_the_full_closing_ranks_best(mug):
     assert len(res.grasps.params) == cfg.n and (res.grasps.metrics["touching_links"] >= 3).mean() >= 0.8
 
 
+def test_hull_volume_estimates_the_hand_inside_the_convex_hull(mug):
+    """The ranking's estimate of the volume that the paper's dvq counts: against manifold3d's exact intersection of
+    the hand with the mug's convex hull (its cavity and the handle's hole included), on sampled grasps; 0 far away;
+    and a weight on it in the ranking keeps hands with less of it."""
+    from graspkit.learn.sampler import hull_planes, hull_volume_cm3
+    from graspkit.metrics.penetration import exact_volume
+    from graspkit.synth.close import Closer
+
+    params = sample_grasps(mug, SampleConfig(n=12, seed=2, rank_oversample=4)).grasps.params
+    planes = hull_planes(mug.vertices)
+    hand = HandModel(dtype=torch.float32)
+    est = hull_volume_cm3(planes, Closer(hand), params)
+    hull = mug.convex_hull
+    hv, hf = _hands(params)
+    exact = np.array([exact_volume(v, hf, np.asarray(hull.vertices), np.asarray(hull.faces)) for v in hv])
+    assert exact.max() > 0.5  # some hands lie inside the hull, or the comparison says nothing
+    assert abs(est.mean() - exact.mean()) < 0.35 * exact.mean() and np.corrcoef(est, exact)[0, 1] > 0.7
+    far = params.copy()
+    far[:, 58:61] += 0.3  # 30 cm away
+    assert np.all(hull_volume_cm3(planes, Closer(hand), far) == 0)
+    assert SampleConfig().rank_hull_weight == 0.05
+    base = sample_grasps(mug, SampleConfig(n=6, seed=4, rank_hull_weight=0.0))
+    weighted = sample_grasps(mug, SampleConfig(n=6, seed=4, rank_hull_weight=0.2))
+    assert hull_volume_cm3(planes, Closer(hand), weighted.grasps.params).mean() < hull_volume_cm3(planes, Closer(hand), base.grasps.params).mean()
+
+
 def test_up_keeps_hands_off_the_base(mug):
     from graspkit.synth.types import from_below
 
@@ -133,6 +159,11 @@ def test_cli_sample_defaults_to_the_learned_sampler(tmp_path):
     prov = json.loads((plain / "mug.grasps.json.prov.json").read_text())
     assert "ranker" not in prov["model"] and prov["config"]["ranker"] is None
     assert not np.array_equal(GraspSet.load(plain / "mug.grasps.json").params, gs.params)  # another ranking, other grasps
+    hull0 = tmp_path / "hull0"
+    res = run_cli(["sample", SAMPLES / "mug.obj", "-n", "3", "--seed", "4", "--hull-weight", "0", "-o", hull0, "-q"])
+    assert res.exit_code == 0, res.stdout
+    assert json.loads((hull0 / "mug.grasps.json.prov.json").read_text())["config"]["rank_hull_weight"] == 0.0
+    assert json.loads((tmp_path / "mug.grasps.json.prov.json").read_text())["config"]["rank_hull_weight"] == 0.05
     res = run_cli(["sample", SAMPLES / "mug.obj", "--method", "close", "--ranker", "none", "-o", tmp_path / "x", "-q"])
     assert res.exit_code != 0 and "--ranker" in res.output
 

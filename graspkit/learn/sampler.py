@@ -108,6 +108,15 @@ class SampleConfig:
     rank_evenness_weight: float = 1.0
     #: With a ranker that has gtta heads: its predicted gtta displacement (cm) added with this weight (0: not used).
     rank_gtta_weight: float = 0.0
+    #: Weight of the hand's volume inside the object's convex hull in the ranking (``hull_volume_cm3``, cm³; 0: not
+    #: used, every hand ranked as before). The paper's penetration volume [dvq] counts the hand inside the hull, so a
+    #: hand that wraps a drill's handle or lies in a banana's curve adds to it without entering the object. On 71
+    #: held-out training-library objects x 12 grasps (``benchmarks/bench_rank.py --objects 50 --wide 21``,
+    #: ``docs/sample/bench_rank_hull.json``; paired per object against 0) 0.05 lowered the exact volume inside the
+    #: hull from 2.30 to 1.53 cm³ (-0.76 +- 0.14) and 0.7 x gtta displacement + 0.3 x that volume (Q's weights) by
+    #: 0.27 +- 0.08, at a hold rate of 41.8 against 43.8 % (-2.0 +- 0.8); 0.02 / 0.1: -0.16 / -0.27 on that sum,
+    #: -0.8 / -3.4 points of hold.
+    rank_hull_weight: float = 0.05
     #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
     up: str = "none"
     #: With ``up``: the lowest share of the height a hand centroid must be above.
@@ -197,7 +206,7 @@ def refine_grasps(mesh, params: np.ndarray, model, cfg: SampleConfig, sdf=None, 
     return closer.close(sdf, params, ["precision"] * len(params), thumb)
 
 
-def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig, sdf=None, stride: int = 1) -> np.ndarray:
+def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig, sdf=None, stride: int = 1, hull=None) -> np.ndarray:
     """(K,) order of refined hands, best first: those whose thumb and at least three links touch the object (the
     synthesizer's opposition check), then, with ``cfg.ranker`` (the default), by the learned hold ranker's score of
     the stage (``graspkit.learn.ranker``: "coarse" for the prescreen's ``stride`` > 1, else "full"); without one, by
@@ -223,17 +232,53 @@ def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig,
         score = rank_score(get_ranker(cfg.ranker)[0], "coarse" if stride > 1 else "full", feats, cfg.rank_evenness_weight, cfg.rank_gtta_weight)
     else:
         score = closer.surround(sdf, params)
+    if cfg.rank_hull_weight > 0:
+        score = score + cfg.rank_hull_weight * hull_volume_cm3(hull_planes(mesh.vertices) if hull is None else hull, closer, params)
     if cfg.rank_effort_weight > 0 and not cfg.ranker:
         score = score + cfg.rank_effort_weight * np.log(six_direction_effort(mesh, params, sdf, closer))
     return np.lexsort((score, ~opposed))
 
 
-def prescreen(mesh, params: np.ndarray, hand, cfg: SampleConfig, sdf) -> np.ndarray:
+def hull_planes(vertices: np.ndarray, merge_m: float = 0.0005) -> np.ndarray:
+    """(H, 4) the face planes of the convex hull of (V, 3) vertices (metres): unit outward normal and offset, a point x
+    inside when ``x @ n + offset < 0`` for every plane. Facets within ``merge_m`` of coplanar are merged (qhull's
+    ``C-`` option): a scanned banana's hull of 6,554 triangles becomes 83 planes, whose signed distance inside differs
+    from the full hull's by at most 1.1 mm (1.1-1.3 mm on four YCB objects, 20,000 points in their boxes)."""
+    from scipy.spatial import ConvexHull
+
+    return np.unique(np.round(ConvexHull(np.asarray(vertices, dtype=np.float64), qhull_options=f"Qt C-{merge_m:g}").equations, 9), axis=0)
+
+
+def hull_volume_cm3(planes: np.ndarray, closer, params: np.ndarray, soft_m: float = 0.003) -> np.ndarray:
+    """(K,) an estimate of the volume (cm³) of hands (K, 61) inside a convex hull (``hull_planes``, metres), what the
+    paper's penetration volume [dvq] measures: per link, its volume (the convex hull of its points ``closer`` poses,
+    at the template) times the mean over those points of min(1, depth inside the hull / ``soft_m``), summed over
+    the links. No mesh boolean (manifold3d took 20 ms a hand, too slow for the ranking's 240 draws): the signed
+    distance to the hull is the largest of its planes', a matrix product for all the hands. Against the exact
+    intersection with the hull (manifold3d) on 20 sampled grasps each of four YCB objects, the estimate's mean was
+    within 15 % of the exact one (power drill 13.0 against 14.0 cm³, banana 4.2 against 4.0) and their correlation
+    0.76-0.99."""
+    from scipy.spatial import ConvexHull
+
+    dtype = closer.model.v_template.dtype
+    pl = torch.as_tensor(np.asarray(planes), dtype=dtype)  # (H, 4)
+    link = closer.link.numpy()  # (P,) link of each posed point
+    rest = closer.model.v_template.double().numpy()[closer.ids.numpy()]  # (P, 3) the points at the template
+    vol_cm3 = np.array([ConvexHull(rest[link == j]).volume for j in range(int(link.max()) + 1)]) * 1e6  # (links,)
+    with torch.no_grad():
+        p = torch.as_tensor(np.asarray(params), dtype=dtype)
+        x = closer.model(hand_pose=p[:, 13:58], global_orient=p[:, 10:13], transl=p[:, 58:61], betas=p[:, :10], vertex_ids=closer.ids).vertices
+        inside = ((x @ pl[:, :3].T + pl[:, 3]).amax(-1).neg() / soft_m).clamp(0, 1).double().numpy()  # (K, P)
+    share = np.stack([inside[:, link == j].mean(1) for j in range(len(vol_cm3))], 1)  # (K, links)
+    return share @ vol_cm3
+
+
+def prescreen(mesh, params: np.ndarray, hand, cfg: SampleConfig, sdf, hull=None) -> np.ndarray:
     """(F,) sorted indices of the finalists among learned draws (K, 61): every draw closed coarsely (every
     ``prescreen_stride``-th vertex, ``prescreen_steps`` steps) and ranked by ``rank_refined``; the best
     ``finalists`` of every ``rank_oversample`` draws (F = K * finalists / rank_oversample) go on to the full closing."""
     coarse, facts = refine_grasps(mesh, params, hand, cfg, sdf, stride=cfg.prescreen_stride, close_steps=cfg.prescreen_steps)
-    order = rank_refined(mesh, coarse, facts, hand, cfg, sdf, stride=cfg.prescreen_stride)
+    order = rank_refined(mesh, coarse, facts, hand, cfg, sdf, stride=cfg.prescreen_stride, hull=hull)
     return np.sort(order[:len(params) * cfg.finalists // cfg.rank_oversample])
 
 
@@ -379,14 +424,15 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
     t2 = time.perf_counter()
     if cfg.refine and sdf is None:
         sdf = object_sdf(mesh, cfg, hand.v_template.dtype)
+    hull = hull_planes(v) if cfg.refine and cfg.rank_hull_weight > 0 else None
     if cfg.refine and cfg.prescreen_stride > 1 and cfg.rank_oversample > cfg.finalists:
-        params = params[prescreen(mesh, params, hand, cfg, sdf)]
+        params = params[prescreen(mesh, params, hand, cfg, sdf, hull)]
     if cfg.refine:
         params, facts = refine_grasps(mesh, params, hand, cfg, sdf)
     t_refine = time.perf_counter() - t2
     keep = np.arange(len(params))
     if facts is not None and len(params) > cfg.n * (cfg.oversample if cfg.up != "none" else 1):
-        keep = rank_refined(mesh, params, facts, hand, cfg, sdf)
+        keep = rank_refined(mesh, params, facts, hand, cfg, sdf, hull=hull)
     low = np.zeros(len(params), dtype=bool)
     if cfg.up != "none":
         p = torch.as_tensor(params, dtype=torch.float32)
