@@ -127,8 +127,8 @@ def test_hull_volume_estimates_the_hand_inside_the_convex_hull(mug):
     far = params.copy()
     far[:, 58:61] += 0.3  # 30 cm away
     assert np.all(hull_volume_cm3(planes, Closer(hand), far) == 0)
-    assert SampleConfig().rank_hull_weight == 0.05
-    base = sample_grasps(mug, SampleConfig(n=6, seed=4, rank_hull_weight=0.0))
+    assert SampleConfig().rank_hull_weight == 0.0
+    base = sample_grasps(mug, SampleConfig(n=6, seed=4))
     weighted = sample_grasps(mug, SampleConfig(n=6, seed=4, rank_hull_weight=0.2))
     assert hull_volume_cm3(planes, Closer(hand), weighted.grasps.params).mean() < hull_volume_cm3(planes, Closer(hand), base.grasps.params).mean()
 
@@ -159,11 +159,11 @@ def test_cli_sample_defaults_to_the_learned_sampler(tmp_path):
     prov = json.loads((plain / "mug.grasps.json.prov.json").read_text())
     assert "ranker" not in prov["model"] and prov["config"]["ranker"] is None
     assert not np.array_equal(GraspSet.load(plain / "mug.grasps.json").params, gs.params)  # another ranking, other grasps
-    hull0 = tmp_path / "hull0"
-    res = run_cli(["sample", SAMPLES / "mug.obj", "-n", "3", "--seed", "4", "--hull-weight", "0", "-o", hull0, "-q"])
+    hull = tmp_path / "hull"
+    res = run_cli(["sample", SAMPLES / "mug.obj", "-n", "3", "--seed", "4", "--hull-weight", "0.05", "-o", hull, "-q"])
     assert res.exit_code == 0, res.stdout
-    assert json.loads((hull0 / "mug.grasps.json.prov.json").read_text())["config"]["rank_hull_weight"] == 0.0
-    assert json.loads((tmp_path / "mug.grasps.json.prov.json").read_text())["config"]["rank_hull_weight"] == 0.05
+    assert json.loads((hull / "mug.grasps.json.prov.json").read_text())["config"]["rank_hull_weight"] == 0.05
+    assert json.loads((tmp_path / "mug.grasps.json.prov.json").read_text())["config"]["rank_hull_weight"] == 0.0
     res = run_cli(["sample", SAMPLES / "mug.obj", "--method", "close", "--ranker", "none", "-o", tmp_path / "x", "-q"])
     assert res.exit_code != 0 and "--ranker" in res.output
 

@@ -31,7 +31,7 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     t0 = time.perf_counter()
     mesh, repairs = closed_mesh(item, opts["units"])
     cfg = SampleConfig(n=opts["n"], model=opts["model"], refine=opts["refine"], up=opts["up"], temperature=opts["temperature"], seed=opts["seed"],
-                       side=opts["side"], ranker=opts["ranker"], **({} if opts["hull_weight"] is None else {"rank_hull_weight": opts["hull_weight"]}))
+                       side=opts["side"], ranker=opts["ranker"], rank_hull_weight=opts["hull_weight"])
     counts = {}
     if opts["validate"]:
         res, counts = sample_validated(mesh, cfg, opts["max_rounds"], test_workers=opts["test_workers"])
@@ -61,7 +61,7 @@ def command(
     refine: Annotated[bool, typer.Option("--refine/--no-refine", help="Learned methods: approach and close each hand on the object's SDF (no physics).")] = True,
     validate: Annotated[bool, typer.Option("--validate", help="Learned methods: keep only grasps that hold in the six-direction strict test, in rounds until -n hold.")] = False,
     ranker: Annotated[str, typer.Option("--ranker", help="Learned methods: the hold ranker that orders the refined draws (shipped hold_ranker, or a .safetensors of graspkit train ranker); none: the contacts' evenness alone.")] = "hold_ranker",
-    hull_weight: Annotated[Optional[float], typer.Option("--hull-weight", help="Learned methods: how strongly the ranking avoids hands inside the object's convex hull, per cm³ (the paper's dvq penetration volume counts them; default 0.05); 0 ranks grasps through handles and in concave curves like any other.", min=0.0)] = None,
+    hull_weight: Annotated[float, typer.Option("--hull-weight", help="Learned methods: rank hands inside the object's convex hull down by this much per cm³ of it (the paper's dvq penetration volume counts them). 0 (default): off; on YCB 0.05 lowered the dvq volume and Q but held less, as grasps of handles and concave sides hold.", min=0.0)] = 0.0,
     up: Up = "none",
     side: Side = "right",
     temperature: Annotated[float, typer.Option("--temperature", help="Learned methods: sampling temperature.", min=0.0)] = 1.0,
@@ -92,7 +92,7 @@ def command(
     if side not in ("right", "left"):
         raise usage_error(f"--side {side!r}: use right or left")
     if method in SYNTHESIS:
-        if model or validate or ranker != "hold_ranker" or hull_weight is not None:
+        if model or validate or ranker != "hold_ranker" or hull_weight:
             raise usage_error("--model, --ranker, --hull-weight and --validate are options of the learned methods (synthesis always validates)")
         raise typer.Exit(run("sample", inputs, n=batch, want=n, max_rounds=max_rounds, seed=seed, method=method, iterations=iterations,
                              grasp_types=grasp_types, no_hold=no_hold, keep_failed=False, meshes=meshes, units=units, out_dir=out_dir, force=force,

@@ -108,15 +108,18 @@ class SampleConfig:
     rank_evenness_weight: float = 1.0
     #: With a ranker that has gtta heads: its predicted gtta displacement (cm) added with this weight (0: not used).
     rank_gtta_weight: float = 0.0
-    #: Weight of the hand's volume inside the object's convex hull in the ranking (``hull_volume_cm3``, cm³; 0: not
-    #: used, every hand ranked as before). The paper's penetration volume [dvq] counts the hand inside the hull, so a
-    #: hand that wraps a drill's handle or lies in a banana's curve adds to it without entering the object. On 71
-    #: held-out training-library objects x 12 grasps (``benchmarks/bench_rank.py --objects 50 --wide 21``,
+    #: Weight of the hand's volume inside the object's convex hull in the ranking (``hull_volume_cm3``, per cm³; 0,
+    #: the default: not used). The paper's penetration volume [dvq] counts the hand inside the hull, so a hand that
+    #: wraps a drill's handle or lies in a banana's curve adds to it without entering the object. On 71 held-out
+    #: training-library objects x 12 grasps (``benchmarks/bench_rank.py --objects 50 --wide 21``,
     #: ``docs/sample/bench_rank_hull.json``; paired per object against 0) 0.05 lowered the exact volume inside the
-    #: hull from 2.30 to 1.53 cm³ (-0.76 +- 0.14) and 0.7 x gtta displacement + 0.3 x that volume (Q's weights) by
-    #: 0.27 +- 0.08, at a hold rate of 41.8 against 43.8 % (-2.0 +- 0.8); 0.02 / 0.1: -0.16 / -0.27 on that sum,
-    #: -0.8 / -3.4 points of hold.
-    rank_hull_weight: float = 0.05
+    #: hull from 2.30 to 1.53 cm³ and 0.7 x gtta displacement + 0.3 x that volume (Q's weights) by 0.27 +- 0.08,
+    #: but the hold rate fell from 43.8 to 41.8 % (-2.0 +- 0.8; 0.02 / 0.1: -0.8 +- 0.6 / -3.4 +- 1.2). On YCB
+    #: (100 per object, ``docs/sample/bench_ycb_dvqvae2_100_hull05.json``) 0.05 gave Q 1.72 against 1.94 and dvq
+    #: volume 1.39 against 2.54 cm³, with hold 35.1 against 38.1 % and displacement 1.86 against 1.69 cm: it ranks
+    #: grasps of handles and concave sides (the drill's grip, the banana's curve) down, and those hold. Off by
+    #: default: holding under gravity and grasps people make come before a metric's convex hull.
+    rank_hull_weight: float = 0.0
     #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
     up: str = "none"
     #: With ``up``: the lowest share of the height a hand centroid must be above.
