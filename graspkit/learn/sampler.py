@@ -120,6 +120,9 @@ class SampleConfig:
     #: grasps of handles and concave sides (the drill's grip, the banana's curve) down, and those hold. Off by
     #: default: holding under gravity and grasps people make come before a metric's convex hull.
     rank_hull_weight: float = 0.0
+    #: With ``rank_hull_weight`` and a ranker: the hull term scaled by the ranker's probability that the draw does
+    #: not hold, so that draws likely to hold keep their place wherever they lie and the others are ordered by it.
+    rank_hull_gate: bool = False
     #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
     up: str = "none"
     #: With ``up``: the lowest share of the height a hand centroid must be above.
@@ -236,7 +239,10 @@ def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig,
     else:
         score = closer.surround(sdf, params)
     if cfg.rank_hull_weight > 0:
-        score = score + cfg.rank_hull_weight * hull_volume_cm3(hull_planes(mesh.vertices) if hull is None else hull, closer, params)
+        vol = hull_volume_cm3(hull_planes(mesh.vertices) if hull is None else hull, closer, params)
+        if cfg.rank_hull_gate and cfg.ranker:  # times the ranker's probability of not holding
+            vol = vol / (1.0 + np.exp(-np.clip(get_ranker(cfg.ranker)[0].score("coarse" if stride > 1 else "full", feats), -700.0, 700.0)))
+        score = score + cfg.rank_hull_weight * vol
     if cfg.rank_effort_weight > 0 and not cfg.ranker:
         score = score + cfg.rank_effort_weight * np.log(six_direction_effort(mesh, params, sdf, closer))
     return np.lexsort((score, ~opposed))
