@@ -130,7 +130,10 @@ def test_hull_volume_estimates_the_hand_inside_the_convex_hull(mug):
     assert SampleConfig().rank_hull_weight == 0.0
     base = sample_grasps(mug, SampleConfig(n=6, seed=4))
     weighted = sample_grasps(mug, SampleConfig(n=6, seed=4, rank_hull_weight=0.2))
-    assert hull_volume_cm3(planes, Closer(hand), weighted.grasps.params).mean() < hull_volume_cm3(planes, Closer(hand), base.grasps.params).mean()
+    gated = sample_grasps(mug, SampleConfig(n=6, seed=4, rank_hull_weight=0.2, rank_hull_gate=True))
+    vol = {k: hull_volume_cm3(planes, Closer(hand), r.grasps.params).mean() for k, r in (("base", base), ("weighted", weighted), ("gated", gated))}
+    # the gate scales the term by the chance of not holding (< 1): it moves the ranking less than the term alone
+    assert vol["weighted"] < vol["gated"] < vol["base"], vol
 
 
 def test_up_keeps_hands_off_the_base(mug):
