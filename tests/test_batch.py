@@ -247,3 +247,33 @@ def test_ctrl_c_at_any_moment_stops_the_batch_with_exit_130(tmp_path, delay):
     if (out / "summary.json").exists():  # stopped inside the batch: what is on disk is what the summary says
         summary = json.loads((out / "summary.json").read_text())
         assert summary["interrupted"] and summary["counts"]["ok"] == len(list(out.glob("*.contact.npz"))) < 30
+
+
+def test_an_item_interrupted_between_its_outputs_leaves_none_of_them(tmp_path):
+    """Ctrl-C after an item wrote its first output and before its second (the race the subprocess test above hits
+    only sometimes): the part is removed, so the folder holds what the summary says; an item finished earlier stays."""
+    from graspkit.batch import BatchInput
+    from graspkit.cli import STOP
+    from graspkit.cli._batch import run_batch
+
+    d = tmp_path / "in"
+    d.mkdir()
+    for name in ("a", "b"):
+        (d / f"{name}.obj").write_text("v 0 0 0\n")
+    out = tmp_path / "out"
+
+    def worker(item: BatchInput, outputs, opts):
+        outputs[0].write_text("first")
+        if item.path.stem == "b":
+            STOP["sig"] = 2  # what the SIGINT handler records before it raises
+            raise KeyboardInterrupt
+        outputs[1].write_text("second")
+
+    outs = lambda it: [out / f"{it.path.stem}.one", out / f"{it.path.stem}.two"]  # noqa: E731
+    try:
+        code = run_batch("fake", [str(d)], (".obj",), outs, worker, {}, out_dir=out, quiet=True)
+    finally:
+        STOP["sig"] = None
+    summary = json.loads((out / "summary.json").read_text())
+    assert code == 130 and summary["interrupted"] and summary["counts"]["ok"] == 1
+    assert sorted(p.name for p in out.iterdir()) == ["a.one", "a.two", "summary.json"]

@@ -288,11 +288,22 @@ def run_batch(
         signal.signal(signal.SIGINT, old_int)
     interrupted = interrupted or terminated["sig"] is not None
     if interrupted:
-        # items whose every output was written before the interrupt (parallel workers finish theirs) count as done
+        # items whose every output was written before the interrupt (parallel workers finish theirs) count as done;
+        # an item is all its outputs or none: the part of one that this run wrote before the interrupt is removed (a
+        # grasp file without its meshes, a contact map without its PLY), so the folder holds what the summary says
         finished = {r.input for r in results}
         for item, outs in todo:
-            if str(item.path) not in finished and outs and all(o.exists() for o in outs):
+            if str(item.path) in finished or not outs:
+                continue
+            if all(o.exists() for o in outs):
                 results.append(ItemResult(str(item.path), "ok", outputs=[str(o) for o in outs], message="finished before the interrupt"))
+                continue
+            for o in [*outs, outs[0].with_name(outs[0].name + ".prov.json")]:
+                try:
+                    if o.stat().st_mtime >= t_wall:
+                        o.unlink()
+                except FileNotFoundError:
+                    pass
 
     # another run into the same folder may have finished items this one found taken or written: its word counts
     prev = out_dir / "summary.json"
