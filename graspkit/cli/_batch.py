@@ -291,6 +291,8 @@ def run_batch(
         # items whose every output was written before the interrupt (parallel workers finish theirs) count as done;
         # an item is all its outputs or none: the part of one that this run wrote before the interrupt is removed (a
         # grasp file without its meshes, a contact map without its PLY), so the folder holds what the summary says
+        from graspkit.provenance import sidecar_path
+
         finished = {r.input for r in results}
         for item, outs in todo:
             if str(item.path) in finished or not outs:
@@ -298,7 +300,7 @@ def run_batch(
             if all(o.exists() for o in outs):
                 results.append(ItemResult(str(item.path), "ok", outputs=[str(o) for o in outs], message="finished before the interrupt"))
                 continue
-            for o in [*outs, outs[0].with_name(outs[0].name + ".prov.json")]:
+            for o in [*outs, sidecar_path(outs[0])]:
                 try:
                     if o.stat().st_mtime >= t_wall:
                         o.unlink()

@@ -196,15 +196,21 @@ class HoldRanker(nn.Module):
         return self._run(f"{stage}_gtta", features) if f"{stage}_gtta" in self.heads else None
 
 
-def rank_score(ranker: HoldRanker, stage: str, features: np.ndarray, evenness_weight: float = 0.0, gtta_weight: float = 0.0) -> np.ndarray:
+def hold_probability(score: np.ndarray) -> np.ndarray:
+    """(K,) float64 the probability of holding of draws whose ``HoldRanker.score`` (minus the logit) this is."""
+    return 1.0 / (1.0 + np.exp(np.clip(score, -700.0, 700.0)))  # exp(709) overflows
+
+
+def rank_score(ranker: HoldRanker, stage: str, features: np.ndarray, evenness_weight: float = 0.0, gtta_weight: float = 0.0,
+               score: np.ndarray | None = None) -> np.ndarray:
     """(K,) float64 the sampler's ranking score of draws (lower first) from their ``hold_features`` (K, F): the
     ranker's score alone when both weights are 0, else minus its probability of holding plus ``evenness_weight`` times
     the evenness (``evenness``, 0 best, 1 one-sided) plus ``gtta_weight`` times the predicted gtta displacement (cm;
-    only for a ranker with gtta heads)."""
-    score = ranker.score(stage, features)
+    only for a ranker with gtta heads). ``score``: the ranker's score of these features, when the caller has it."""
+    score = ranker.score(stage, features) if score is None else score
     gtta = ranker.gtta_cm(stage, features) if gtta_weight > 0 else None
     if evenness_weight > 0 or gtta is not None:
-        score = -1.0 / (1.0 + np.exp(np.minimum(score, 700.0))) + evenness_weight * evenness(features)  # exp(709) overflows
+        score = -hold_probability(score) + evenness_weight * evenness(features)
         if gtta is not None:
             score = score + gtta_weight * gtta
     return score

@@ -232,16 +232,18 @@ def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig,
     opposed = opposition(touching)
     closer = Closer(hand, CloseConfig(stride=stride))
     if cfg.ranker:
-        from graspkit.learn.ranker import hold_features, rank_score
+        from graspkit.learn.ranker import hold_features, hold_probability, rank_score
 
+        net, stage = get_ranker(cfg.ranker)[0], "coarse" if stride > 1 else "full"
         feats = hold_features(sdf, closer, params, mesh, touching)
-        score = rank_score(get_ranker(cfg.ranker)[0], "coarse" if stride > 1 else "full", feats, cfg.rank_evenness_weight, cfg.rank_gtta_weight)
+        learned = net.score(stage, feats)
+        score = rank_score(net, stage, feats, cfg.rank_evenness_weight, cfg.rank_gtta_weight, score=learned)
     else:
         score = closer.surround(sdf, params)
     if cfg.rank_hull_weight > 0:
         vol = hull_volume_cm3(hull_planes(mesh.vertices) if hull is None else hull, closer, params)
         if cfg.rank_hull_gate and cfg.ranker:  # times the ranker's probability of not holding
-            vol = vol / (1.0 + np.exp(-np.clip(get_ranker(cfg.ranker)[0].score("coarse" if stride > 1 else "full", feats), -700.0, 700.0)))
+            vol = vol * (1.0 - hold_probability(learned))
         score = score + cfg.rank_hull_weight * vol
     if cfg.rank_effort_weight > 0 and not cfg.ranker:
         score = score + cfg.rank_effort_weight * np.log(six_direction_effort(mesh, params, sdf, closer))
