@@ -19,6 +19,7 @@ from graspkit.learn.deform import (
     DeformNet,
     deform_losses,
     mesh_edges,
+    random_rotations,
     uniform_laplacian,
     vertex_features,
 )
@@ -203,6 +204,30 @@ def test_tiny_training_lowers_the_loss(tmp_path, monkeypatch):
         train_deform(data, DeformTrainConfig(model=cfg.model, epochs=7, threads=1), tmp_path / "run")
 
 
+@pytest.mark.parametrize("truth", [False, True])
+@pytest.mark.parametrize("kind", ["uformer", "pointnet"])
+def test_a_training_step_keeps_every_tensor_on_the_models_device(tmp_path, monkeypatch, kind, truth):
+    """As tests/test_learn_train.py's for the grasp samplers: model and batch on torch's meta device (tests/meta_device.py),
+    the losses back-propagated; a tensor made on the CPU on the way raises."""
+    from meta_device import HostReads
+
+    from graspkit.learn.deform_data import load_deform_data
+    from graspkit.learn.train_deform import _batch
+
+    monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
+    cfg = DeformModelConfig(kind=kind, dims=(16, 24, 32), depth=1)
+    data = load_deform_data("data/deform", cfg, max_shards=1)
+    model = DeformNet(cfg).to("meta")
+    rows = data.rows("train")[:3]
+    g = torch.Generator().manual_seed(0)
+    with HostReads(truth):
+        b, gt = _batch(data, rows, random_rotations(len(rows), g), "meta")
+        terms = deform_losses(model(b), gt, b, DeformLossWeights(tail=0.1, chamfer_points=64), g)
+        terms["loss"].backward()
+    assert {v.device.type for v in terms.values()} == {"meta"}
+    assert all(q.grad is not None and q.grad.device.type == "meta" for q in model.parameters())
+
+
 def test_shipped_weights_load_and_deform_the_sample_with_vertex_order_kept(press):
     from graspkit.learn.deform import get_deform_model, predict_deformation
     from graspkit.metrics.penetration import Solid
@@ -288,7 +313,9 @@ def test_cli_train_deform_writes_weights_a_card_and_they_load(tmp_path, monkeypa
     assert card["command"].endswith("--max-shards 1 --threads 1") and card["data"]["pairs"] >= 8 and card["epochs"] == 1
     model, config, back = load_deform_model(str(out / "model.safetensors"))
     assert back == card and config["model"]["kind"] == "uformer"
-    assert run_cli(["train", "deform", "--device", "cuda", "-o", out]).exit_code == 2  # said plainly, not half-run
+    if not torch.cuda.is_available():  # said plainly, not half-run
+        res = run_cli(["train", "deform", "--device", "cuda", "-o", out])
+        assert res.exit_code == 2 and "CUDA" in res.output
 
 
 def test_cli_train_deform_on_two_datasets_keeps_each_split(tmp_path, monkeypatch):

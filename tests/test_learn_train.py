@@ -107,3 +107,51 @@ def test_weights_round_trip_and_sample(tiny_data, tmp_path):
     b = sample_grasps(box, SampleConfig(n=4, model=str(path), refine=False, seed=3))
     assert a.grasps.params.shape == (4, 61) and np.isfinite(a.grasps.params).all()
     assert np.array_equal(a.grasps.params, b.grasps.params)
+
+
+@pytest.mark.parametrize("truth", [False, True])
+@pytest.mark.parametrize("kind", ["dvqvae2", "dvqvae", "cvae"])
+def test_a_training_step_keeps_every_tensor_on_the_models_device(tiny_data, kind, truth):
+    """What ``--device cuda`` needs, checked without a GPU: the model on torch's meta device (tests/meta_device.py),
+    a batch made, the losses and the prior's loss back-propagated; a tensor made on the CPU anywhere on the way
+    raises. ``truth``: the value every data-dependent branch sees (both sides are taken)."""
+    from meta_device import HostReads
+
+    from graspkit.hand import HandModel
+    from graspkit.learn.grasp import LossWeights, build_model, grasp_losses, random_rotations
+    from graspkit.learn.train import _batches, _chunks, make_batch
+
+    hand = HandModel(dtype=torch.float32)
+    model = build_model(_tiny(kind).model, hand).to("meta")
+    assert hand.v_template.device.type == "meta" and model.prior_ids.device.type == "meta" and model.part_ids[0].device.type == "meta"
+    chunks = _batches(_chunks(tiny_data, tiny_data.grasp_rows("train")[:16], 4, None), 16)[0]
+    R = random_rotations(len(chunks), torch.Generator().manual_seed(0))  # drawn on the CPU, as training does
+    with HostReads(truth):
+        ob, obj_of, p, gv, contact = make_batch(tiny_data, chunks, R, hand, kind == "dvqvae2")
+        out, extra = model(ob, gv, obj_of)
+        terms = grasp_losses(model, out, extra, p, gv, ob, obj_of, contact, LossWeights(), 0.5, 0.5)
+        terms["loss"].backward()
+        if kind != "cvae":
+            oi = model.encode_object(ob)["obj_index"][obj_of]
+            model.prior_loss(oi, torch.stack([q.indices for q in model.encode_hand(gv)], 1)).backward()
+    assert {v.device.type for v in terms.values()} == {"meta"}
+    grads = [q.grad for q in model.parameters()]
+    assert all(g is not None and g.device.type == "meta" for g in grads)
+
+
+def test_check_device_says_what_is_missing():
+    from graspkit.errors import InputError
+    from graspkit.learn.train import check_device
+
+    assert check_device("cpu") == torch.device("cpu")
+    with pytest.raises(InputError, match="not a device"):
+        check_device("gpu0")
+    with pytest.raises(InputError, match="cpu or cuda"):
+        check_device("meta")
+    if not torch.cuda.is_available():  # CI's machines
+        with pytest.raises(InputError, match="no CUDA GPU"):
+            check_device("cuda")
+        from conftest import run_cli
+
+        res = run_cli(["train", "grasp", "--device", "cuda:0", "--max-objects", "2"])
+        assert res.exit_code == 2 and "CUDA" in res.output

@@ -19,6 +19,19 @@ app = typer.Typer(cls=FlagGroup, add_completion=False, help="Train the learned m
                   no_args_is_help=True, context_settings={"help_option_names": ["-h", "--help"]})
 
 KINDS = ("dvqvae2", "dvqvae", "cvae")
+DEVICE_HELP = ("cpu, cuda or cuda:N (a CUDA build of torch and a GPU). The data are drawn on the CPU either way; only a CPU "
+               "run is bitwise reproducible, and a run may resume on another device.")
+
+
+def _machine(dev, threads: int) -> str:
+    """What trained a model, for its card."""
+    import os
+
+    import torch
+
+    if dev.type == "cuda":
+        return f"{torch.cuda.get_device_name(dev)} ({dev})"
+    return "%d-core CPU (torch threads %d)" % (os.cpu_count() or 1, threads or torch.get_num_threads())
 
 
 def _trained(out: Path, net, cfg):
@@ -26,7 +39,7 @@ def _trained(out: Path, net, cfg):
     lists, as the checkpoint has it)."""
     import torch
 
-    net.load_state_dict(torch.load(out / "checkpoint.pt", weights_only=True)["model"])
+    net.load_state_dict(torch.load(out / "checkpoint.pt", weights_only=True, map_location="cpu")["model"])
     return net, json.loads(json.dumps(asdict(cfg)))
 
 
@@ -43,6 +56,7 @@ def grasp(
     threads: Annotated[int, typer.Option("--threads", help="Torch threads (0: torch's default).", min=0)] = 0,
     max_objects: Annotated[Optional[int], typer.Option("--max-objects", help="Use only the first N objects with grasps (quick runs, tests).", min=1)] = None,
     workers: Annotated[int, typer.Option("--workers", help="Processes rebuilding the objects the first time (cached after).", min=1)] = 2,
+    device: Annotated[str, typer.Option("--device", help=DEVICE_HELP)] = "cpu",
     ship: Annotated[Optional[str], typer.Option("--ship", help="Also copy the weights and card to graspkit/assets/models/NAME.safetensors.")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
 ) -> None:
@@ -57,15 +71,20 @@ def grasp(
     from graspkit.errors import GraspkitError
     from graspkit.learn.data import load_grasp_data
     from graspkit.learn.grasp import GraspModelConfig
-    from graspkit.learn.train import TrainConfig, train_grasp
+    from graspkit.learn.train import TrainConfig, check_device, train_grasp
     from graspkit.learn.weights import models_dir, save_weights
 
+    try:
+        dev = check_device(device)
+    except GraspkitError as exc:
+        raise usage_error(str(exc)) from exc
     out = out or Path("graspkit-out") / "train" / model
     # the command that reproduces this run (every option that changes the result, spelled out; torch's sums depend on its
     # thread count)
     command = shlex.join(["graspkit", "train", "grasp", "--model", model, "--data", str(data), "--epochs", str(epochs), "--prior-epochs",
                           str(prior_epochs), "--batch", str(batch), "--lr", str(lr), "--seed", str(seed)]
-                         + (["--max-objects", str(max_objects)] if max_objects else []) + (["--threads", str(threads)] if threads else []))
+                         + (["--max-objects", str(max_objects)] if max_objects else []) + (["--threads", str(threads)] if threads else [])
+                         + (["--device", device] if dev.type != "cpu" else []))
     cfg = TrainConfig(model=GraspModelConfig(kind=model), epochs=epochs, prior_epochs=prior_epochs if model != "cvae" else 0, batch=batch, lr=lr,
                       seed=seed, threads=threads)
     try:
@@ -80,11 +99,10 @@ def grasp(
                 shown = " ".join(f"{k} {v:.3g}" for k, v in terms.items() if k in ("loss", "vertex", "contact", "penetration", "vq", "kl", "prior_ce"))
                 progress.update(tasks[stage], completed=done, terms=shown)
 
-            state = train_grasp(ds, cfg, out, progress=report)
+            state = train_grasp(ds, cfg, out, progress=report, device=dev)
     except GraspkitError as exc:
         err_console.print(f"[bold red]error:[/] {exc}")
         raise typer.Exit(1) from exc
-    import torch
 
     from graspkit import __version__
     from graspkit.learn.grasp import build_model
@@ -101,7 +119,7 @@ def grasp(
                  "recipe": "graspkit synth-dataset (graspkit.synth.objects.training_recipes); YCB objects never used"},
         "command": command,
         "seed": seed, "epochs": epochs, "prior_epochs": cfg.prior_epochs, "training_seconds": round(state["seconds"], 1),
-        "machine": "2-core CPU (torch threads %d)" % (threads or torch.get_num_threads()),
+        "machine": _machine(dev, threads),
         "validation": {"final": val[-1] if val else None, "prior_final": pval[-1] if pval else None},
         "config": config,
     }
@@ -238,7 +256,7 @@ def deform(
     tail_weight: Annotated[float, typer.Option("--tail-weight", help="Weight of a loss on each pair's worst 1 % of vertices (mm), for the per-pair maximum error; 0: the paper's losses only.", min=0.0)] = 0.0,
     seed: Annotated[int, typer.Option("--seed")] = 0,
     threads: Annotated[int, typer.Option("--threads", help="Torch threads (0: torch's default).", min=0)] = 0,
-    device: Annotated[str, typer.Option("--device", help="cpu (the only device this command trains on yet).")] = "cpu",
+    device: Annotated[str, typer.Option("--device", help=DEVICE_HELP)] = "cpu",
     max_shards: Annotated[Optional[int], typer.Option("--max-shards", help="Use only the first N shards (quick runs, tests).", min=1)] = None,
     ship: Annotated[Optional[str], typer.Option("--ship", help="Also copy the weights and card to graspkit/assets/models/NAME.safetensors.")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
@@ -251,15 +269,19 @@ def deform(
         raise usage_error(f"--pe {pe!r}: use normal or xyz")
     if contact not in ("paper", "object-to-hand"):
         raise usage_error(f"--contact {contact!r}: use paper or object-to-hand")
-    if device != "cpu":
-        raise usage_error(f"--device {device!r}: training runs on the CPU only in this version (use --device cpu)")
+    from graspkit.errors import GraspkitError
+    from graspkit.learn.train import check_device
+
+    try:
+        dev = check_device(device)
+    except GraspkitError as exc:
+        raise usage_error(str(exc)) from exc
     folders = data or [Path("data/deform")]
     for d in folders:
         if not d.is_dir():
             raise usage_error(f"--data {d}: no such folder; make one with graspkit synth-deform {d}")
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from graspkit.errors import GraspkitError
     from graspkit.learn.deform import DeformLossWeights, DeformModelConfig, DeformNet, n_parameters
     from graspkit.learn.deform_data import data_summary, load_deform_data, merge_deform_data
     from graspkit.learn.train_deform import DeformTrainConfig, train_deform
@@ -270,7 +292,8 @@ def deform(
                           "--lr", str(lr), "--depth", str(depth), "--pe", pe, "--seed", str(seed)]
                          + (["--contact", contact] if contact != "paper" else []) + (["--condition"] if condition else [])
                          + (["--tail-weight", str(tail_weight)] if tail_weight else [])
-                         + (["--max-shards", str(max_shards)] if max_shards else []) + (["--threads", str(threads)] if threads else []))
+                         + (["--max-shards", str(max_shards)] if max_shards else []) + (["--threads", str(threads)] if threads else [])
+                         + (["--device", device] if dev.type != "cpu" else []))
     cfg = DeformTrainConfig(model=DeformModelConfig(kind=model, depth=depth, pe=pe, contact=contact, condition=condition), weights=DeformLossWeights(tail=tail_weight),
                             epochs=epochs, batch=batch, lr=lr, seed=seed, threads=threads)
     try:
@@ -287,12 +310,11 @@ def deform(
                 shown = " ".join(f"{k} {v:.3g}" for k, v in terms.items() if k in ("loss", "error_mm", "chamfer"))
                 progress.update(task, completed=done, total=total, terms=shown)
 
-            state = train_deform(ds, cfg, out, progress=report)
+            state = train_deform(ds, cfg, out, progress=report, device=dev)
     except GraspkitError as exc:
         err_console.print(f"[bold red]error:[/] {exc}")
         raise typer.Exit(1) from exc
     import numpy as np
-    import torch
 
     from graspkit import __version__
 
@@ -307,7 +329,7 @@ def deform(
                  "split": "the dataset's held-back objects (dataset_card.json heldout_objects) are the validation set",
                  "recipe": "graspkit synth-deform (graspkit.deform.objects.soft_recipes, Neo-Hookean FEM); YCB objects never used"},
         "command": command, "seed": seed, "epochs": epochs, "training_seconds": round(state["seconds"], 1),
-        "machine": "2-core CPU (torch threads %d)" % (threads or torch.get_num_threads()),
+        "machine": _machine(dev, threads),
         "validation": {"final": val[-1] if val else None}, "config": config,
     }
     path = save_weights(net, config, out / "model.safetensors", card, format=DEFORM_FORMAT)

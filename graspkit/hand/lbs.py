@@ -53,7 +53,7 @@ def matrix_to_axis_angle(R: torch.Tensor) -> torch.Tensor:
     # near pi: axis from the symmetric part
     near_pi = angle > 3.14159 - 1e-3
     if near_pi.any():
-        S = (R + R.transpose(-1, -2)) / 2 - cos[..., None, None] * torch.eye(3, dtype=R.dtype)
+        S = (R + R.transpose(-1, -2)) / 2 - cos[..., None, None] * torch.eye(3, dtype=R.dtype, device=R.device)
         ax_pi = torch.nn.functional.normalize(S.diagonal(dim1=-2, dim2=-1).clamp_min(0).sqrt() * torch.sign(v + 1e-30), dim=-1)
         axis = torch.where(near_pi[..., None], ax_pi, axis)
     return torch.where((angle < 1e-8)[..., None], v / 2, axis * angle[..., None])

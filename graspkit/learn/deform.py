@@ -406,6 +406,11 @@ class DeformBatch:
             level_feat.append(x)
         return cls(feat, level_feat, torch.cat(cons), torch.cat(tds), hier, torch.cat(faces), torch.cat(edges), torch.cat(fb), torch.cat(pri))
 
+    def to(self, device) -> "DeformBatch":
+        """The same batch with its tensors on ``device``."""
+        return DeformBatch(self.feat.to(device), [t.to(device) for t in self.level_feat], self.constrained.to(device), self.target_disp.to(device),
+                           self.hier.to(device), self.faces.to(device), self.edges.to(device), self.face_batch.to(device), self.prior.to(device))
+
 
 # ---------------------------------------------------------------------------------------------------------------------
 # Losses
@@ -452,7 +457,7 @@ def deform_losses(pred: torch.Tensor, gt: torch.Tensor, b: DeformBatch, w: Defor
         if w.tail > 0:  # the pair's worst tail_fraction of vertices
             tails.append(torch.topk(err[rows], max(1, int(math.ceil(w.tail_fraction * len(rows))))).values.mean())
         if len(rows) > w.chamfer_points:
-            rows = rows[torch.randperm(len(rows), generator=generator)[: w.chamfer_points]]
+            rows = rows[torch.randperm(len(rows), generator=generator)[: w.chamfer_points].to(rows.device)]  # drawn on the CPU
         ch.append(chamfer_mm(x[rows], xg[rows]))
     chamfer = torch.stack(ch).mean()
     terms = {"tail": torch.stack(tails).mean()} if tails else {}

@@ -175,6 +175,12 @@ class ObjectBatch:
         hier = Hierarchy.collate(pe, ne, [c.assign for c in clouds], [c.knn for c in clouds]) if need_hier else None
         return cls(pe, ne, hier, p, n)
 
+    def to(self, device) -> "ObjectBatch":
+        """The same batch with its tensors on ``device``."""
+        mv = lambda t: None if t is None else t.to(device)  # noqa: E731
+        return ObjectBatch(mv(self.points), mv(self.normals), None if self.hier is None else self.hier.to(device), mv(self.surface),
+                           mv(self.surface_normals))
+
 
 class ObjectEncoder(nn.Module):
     """(ObjectBatch) -> (B, out): a PointNet or a Mesh UFormer over [xyz (dm), normal]."""
@@ -209,6 +215,14 @@ class _HandOwner(nn.Module):
         self.part_ids = [torch.as_tensor(np.flatnonzero(np.asarray(a.parts) == p)) for p in range(6)]
         self.prior_ids = torch.as_tensor(np.asarray(a.contact_prior))
         self.sub_ids = torch.arange(0, hand.num_vertices, 2)  # the vertices the re-encoder and L_p use
+
+    def _apply(self, fn, recurse=True):
+        # .to(device) moves the hand layer and the vertex index lists with the weights (they are not in the module tree)
+        super()._apply(fn, recurse)
+        self.hand._apply(fn, recurse)
+        self.part_ids = [fn(t) for t in self.part_ids]
+        self.prior_ids, self.sub_ids = fn(self.prior_ids), fn(self.sub_ids)
+        return self
 
     def hand_at_identity(self, betas: torch.Tensor, pose: torch.Tensor):
         return self.hand(hand_pose=pose, betas=betas)
@@ -313,7 +327,7 @@ class DVQVAE(_Decoder):
 
     def prior_grid(self, obj_index: torch.Tensor, part_indices: torch.Tensor | None = None) -> torch.Tensor:
         """(B, 3, 3) grid: column 0 the object index, the part indices (B, 6) in PART_CELLS (zeros when None)."""
-        grid = torch.zeros(len(obj_index), 3, 3, dtype=torch.long)
+        grid = torch.zeros(len(obj_index), 3, 3, dtype=torch.long, device=obj_index.device)
         grid[:, :, 0] = obj_index[:, None]
         if part_indices is not None:
             for p, (i, j) in enumerate(PART_CELLS):
@@ -323,8 +337,8 @@ class DVQVAE(_Decoder):
     def prior_loss(self, obj_index: torch.Tensor, part_indices: torch.Tensor) -> torch.Tensor:
         """Cross-entropy of the prior on the six part cells."""
         logits = self.prior(self.prior_grid(obj_index, part_indices), obj_index)
-        rows = torch.tensor([c[0] for c in PART_CELLS])
-        cols = torch.tensor([c[1] for c in PART_CELLS])
+        rows = torch.tensor([c[0] for c in PART_CELLS], device=logits.device)
+        cols = torch.tensor([c[1] for c in PART_CELLS], device=logits.device)
         return F.cross_entropy(logits[:, :, rows, cols], part_indices)
 
     @torch.no_grad()
@@ -370,7 +384,7 @@ class GraspCVAE(_Decoder):
     @torch.no_grad()
     def sample(self, ob: ObjectBatch, n: int, generator: torch.Generator | None = None, temperature: float = 1.0) -> GraspOut:
         f = self.enc_obj(ob).repeat_interleave(n, 0)
-        z = torch.randn(len(f), self.cfg.latent, generator=generator) * temperature
+        z = torch.randn(len(f), self.cfg.latent, generator=generator).to(f.device) * temperature  # drawn on the CPU: the same on any device
         return self.decode(z, f)
 
 

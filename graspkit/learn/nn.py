@@ -135,7 +135,7 @@ class VectorQuantizer(nn.Module):
         if dead.any():
             k = int(dead.sum())
             # batch vectors, jittered by a tenth of the batch's spread so restarted copies of one vector separate
-            new = z[torch.randint(len(z), (k,))] + 0.1 * z.std(0, keepdim=True) * torch.randn(k, z.shape[1], dtype=z.dtype)
+            new = z[torch.randint(len(z), (k,))] + 0.1 * z.std(0, keepdim=True) * torch.randn(k, z.shape[1], dtype=z.dtype).to(z.device)
             share = 1.0 / len(z)  # as if used once in a batch
             self.embed[dead] = new
             self.embed_avg[dead] = new * share
@@ -279,6 +279,11 @@ class Hierarchy:
             sizes.append(m)
         return cls(pos, nrm, knn, assign, batch, sizes, B)
 
+    def to(self, device) -> "Hierarchy":
+        """The same hierarchy with its tensors on ``device``."""
+        mv = lambda ts: [t.to(device) for t in ts]  # noqa: E731
+        return Hierarchy(mv(self.pos), mv(self.normal), mv(self.knn), mv(self.assign), mv(self.batch), list(self.sizes), self.B)
+
 
 class MeshUFormer(nn.Module):
     """The Mesh UFormer over a flattened hierarchy: per level ``depth`` point-transformer layers, scatter-mean down to
@@ -417,5 +422,6 @@ class GatedPixelCNN(nn.Module):
                 if self.given[i, j]:
                     continue
                 logits = self.forward(grid, label)[:, :, i, j] / max(temperature, 1e-6)
-                grid[:, i, j] = torch.multinomial(torch.softmax(logits, dim=1), 1, generator=generator)[:, 0]
+                # drawn on the CPU with a CPU generator: the same draws on any device
+                grid[:, i, j] = torch.multinomial(torch.softmax(logits, dim=1).cpu(), 1, generator=generator)[:, 0].to(grid.device)
         return grid

@@ -98,16 +98,37 @@ def _batches(chunks: list[np.ndarray], batch: int) -> list[list[np.ndarray]]:
     return out
 
 
+def check_device(device: str) -> torch.device:
+    """The torch device a ``--device`` string names, or InputError when this machine has none such: ``cpu``, ``cuda``
+    or ``cuda:N`` (needs a CUDA build of torch and a GPU)."""
+    try:
+        dev = torch.device(device)
+    except RuntimeError as exc:
+        raise InputError(f"--device {device!r}: not a device ({exc}); use cpu, cuda or cuda:N") from exc
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise InputError(f"--device {device}: this torch ({torch.__version__}) sees no CUDA GPU; install a CUDA build of torch on a "
+                             "machine with one, or use --device cpu")
+        if dev.index is not None and dev.index >= torch.cuda.device_count():
+            raise InputError(f"--device {device}: this machine has {torch.cuda.device_count()} CUDA device(s), numbered from 0")
+    elif dev.type != "cpu":
+        raise InputError(f"--device {device}: training runs on cpu or cuda")
+    return dev
+
+
 def make_batch(data, chunks: list[np.ndarray], R: torch.Tensor, hand, need_hier: bool):
     """(ObjectBatch of the chunks' objects rotated by R (C, 3, 3), obj_of (B,), params (B, 61), hand vertices
-    (B, V, 3), contact (B, N)) for a list of C chunks."""
+    (B, V, 3), contact (B, N)) for a list of C chunks, on the hand's device (the rotations are drawn on the CPU, so a
+    run draws the same ones on any device)."""
+    dev = hand.v_template.device
     rows = np.concatenate(chunks)
     obj_of = torch.as_tensor(np.repeat(np.arange(len(chunks)), [len(c) for c in chunks]))
-    ob = ObjectBatch.from_clouds([data.objects[int(data.obj[c[0]])] for c in chunks], R, need_hier)
-    p = rotate_params(torch.as_tensor(data.params[rows]), R[obj_of], hand)
+    ob = ObjectBatch.from_clouds([data.objects[int(data.obj[c[0]])] for c in chunks], R, need_hier).to(dev)
+    obj_of, R = obj_of.to(dev), R.to(dev)
+    p = rotate_params(torch.as_tensor(data.params[rows]).to(dev), R[obj_of], hand)
     with torch.no_grad():
         gv = hand.pose_grasps(p).vertices
-    return ob, obj_of, p, gv, torch.as_tensor(data.contact[rows])
+    return ob, obj_of, p, gv, torch.as_tensor(data.contact[rows]).to(dev)
 
 
 def _save_atomic(obj, path: Path) -> None:
@@ -181,10 +202,13 @@ def _prior_set(model, data, cfg: TrainConfig, hand, rows: np.ndarray, seed: int)
     return torch.cat(oi), torch.cat(pi)
 
 
-def train_grasp(data, cfg: TrainConfig, run_dir: str | Path, progress=None, resume: bool = True) -> dict:
+def train_grasp(data, cfg: TrainConfig, run_dir: str | Path, progress=None, resume: bool = True, device: str | torch.device = "cpu") -> dict:
     """Train (or resume) a sampler in ``run_dir``; returns the history (per-epoch train/val terms, seconds).
 
-    ``progress(stage, done, total, terms)`` is called after every step (the CLI's progress bar).
+    ``progress(stage, done, total, terms)`` is called after every step (the CLI's progress bar). ``device``: where the
+    model and its batches live (``check_device``); the batches' rotations and order are drawn on the CPU, so a run
+    sees the same data on any device, but only a CPU run is bitwise reproducible (GPU kernels sum in other orders).
+    A checkpoint is not tied to a device: a run may resume on another one.
     """
     from graspkit.hand import HandModel
 
@@ -195,7 +219,7 @@ def train_grasp(data, cfg: TrainConfig, run_dir: str | Path, progress=None, resu
     ckpt_path = run_dir / "checkpoint.pt"
     torch.manual_seed(cfg.seed)
     hand = HandModel(dtype=torch.float32)
-    model = build_model(cfg.model, hand)
+    model = build_model(cfg.model, hand).to(device)  # moves the hand layer too (``_HandOwner._apply``)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     state = {"epoch": 0, "prior_epoch": 0, "history": [], "seconds": 0.0, "prior_best": None}
     rng = np.random.default_rng(cfg.seed)
@@ -203,7 +227,7 @@ def train_grasp(data, cfg: TrainConfig, run_dir: str | Path, progress=None, resu
     pgen = torch.Generator().manual_seed(cfg.seed + 3)  # the prior stage's own: it starts the same however stage 1 ended
     prior_opt = torch.optim.Adam(model.prior.parameters(), lr=cfg.prior_lr) if hasattr(model, "prior") else None
     if resume and ckpt_path.is_file():
-        ck = torch.load(ckpt_path, weights_only=True)
+        ck = torch.load(ckpt_path, weights_only=True, map_location="cpu")  # the optimiser's state follows its parameters' device
         want = json.loads(json.dumps(asdict(cfg)))
         have = ck["config"]
         prior_keys = [k for k in want if k.startswith("prior_")]
@@ -293,7 +317,7 @@ def train_grasp(data, cfg: TrainConfig, run_dir: str | Path, progress=None, resu
             perm = torch.randperm(len(oi), generator=pgen)
             tot, m = 0.0, 0
             for lo in range(0, len(perm), cfg.prior_batch):
-                idx = perm[lo:lo + cfg.prior_batch]
+                idx = perm[lo:lo + cfg.prior_batch].to(oi.device)
                 step = state["prior_epoch"] * math.ceil(len(oi) / cfg.prior_batch) + lo // cfg.prior_batch
                 steps = cfg.prior_epochs * math.ceil(len(oi) / cfg.prior_batch)
                 for grp in prior_opt.param_groups:

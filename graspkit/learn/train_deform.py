@@ -55,23 +55,25 @@ class DeformTrainConfig:
         return cls(model=DeformModelConfig(**m), weights=DeformLossWeights(**d.pop("weights")), **d)
 
 
-def _batch(data, rows, R):
+def _batch(data, rows, R, device="cpu"):
+    """(DeformBatch, gt (P, 3) metres) of ``rows`` rotated by R (B, 3, 3), on ``device`` (collated on the CPU)."""
     items = [data.inputs[int(r)] for r in rows]
     b = DeformBatch.collate(items, R)
     gt = torch.cat([torch.as_tensor(data.gt[int(r)], dtype=torch.float32) @ R[i].to(torch.float32).T for i, r in enumerate(rows)])
-    return b, gt
+    return b.to(device), gt.to(device)
 
 
 @torch.no_grad()
 def validate_deform(model, data, cfg: DeformTrainConfig, rows: np.ndarray, seed: int = 1234) -> dict:
-    """Mean loss terms over ``rows`` (weighted by pairs) under fixed rotations, model in eval mode."""
+    """Mean loss terms over ``rows`` (weighted by pairs) under fixed rotations, model in eval mode (on its device)."""
+    device = next(model.parameters()).device
     model.eval()
     g = torch.Generator().manual_seed(seed)
     sums: dict = {}
     n = 0
     for lo in range(0, len(rows), cfg.batch):
         rs = rows[lo:lo + cfg.batch]
-        b, gt = _batch(data, rs, random_rotations(len(rs), g))
+        b, gt = _batch(data, rs, random_rotations(len(rs), g), device)
         terms = deform_losses(model(b), gt, b, cfg.weights, g)
         for k, v in terms.items():
             sums[k] = sums.get(k, 0.0) + float(v) * len(rs)
@@ -80,22 +82,23 @@ def validate_deform(model, data, cfg: DeformTrainConfig, rows: np.ndarray, seed:
     return {k: v / max(n, 1) for k, v in sums.items()}
 
 
-def train_deform(data, cfg: DeformTrainConfig, run_dir: str | Path, progress=None, resume: bool = True) -> dict:
+def train_deform(data, cfg: DeformTrainConfig, run_dir: str | Path, progress=None, resume: bool = True, device: str | torch.device = "cpu") -> dict:
     """Train (or resume) the deformation network in ``run_dir``; returns the state (history, seconds, epoch).
-    ``progress(done, total, terms)`` is called after every step."""
+    ``progress(done, total, terms)`` is called after every step. ``device``: as ``graspkit.learn.train.train_grasp``'s
+    (the order, rotations and chamfer subsets are drawn on the CPU; only a CPU run is bitwise reproducible)."""
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     ckpt_path = run_dir / "checkpoint.pt"
     torch.manual_seed(cfg.seed)
-    model = DeformNet(cfg.model)
+    model = DeformNet(cfg.model).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     state = {"epoch": 0, "history": [], "seconds": 0.0}
     rng = np.random.default_rng(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
     if resume and ckpt_path.is_file():
-        ck = torch.load(ckpt_path, weights_only=True)
+        ck = torch.load(ckpt_path, weights_only=True, map_location="cpu")
         if ck["config"] != json.loads(json.dumps(asdict(cfg))):
             raise InputError(f"{ckpt_path}: a checkpoint of another configuration; use another run folder or the same options")
         model.load_state_dict(ck["model"])
@@ -124,7 +127,7 @@ def train_deform(data, cfg: DeformTrainConfig, run_dir: str | Path, progress=Non
             for grp in opt.param_groups:
                 grp["lr"] = lr_at(step, total, cfg.lr, cfg.lr_final)
             rs = perm[s * cfg.batch:(s + 1) * cfg.batch]
-            b, gt = _batch(data, rs, random_rotations(len(rs), gen))
+            b, gt = _batch(data, rs, random_rotations(len(rs), gen), device)
             terms = deform_losses(model(b), gt, b, cfg.weights, gen)
             opt.zero_grad(set_to_none=True)
             terms["loss"].backward()
