@@ -158,3 +158,19 @@ def test_pixelcnn_sampling_keeps_given_cells_and_stays_in_the_vocabulary():
     assert out.min() >= 0 and out.max() < 7
     again = net.sample(start, torch.full((6,), 4), generator=torch.Generator().manual_seed(0))
     assert torch.equal(out, again)
+
+
+def test_pointnet_without_gradients_runs_in_chunks_with_the_same_result():
+    from graspkit.learn.nn import PointNet
+
+    torch.manual_seed(0)
+    net = PointNet(3, (64, 128), 32)
+    x = torch.randn(3 * PointNet.CHUNK + 5, 200, 3)  # chunks of 16 and a last one of 5
+    with torch.no_grad():
+        chunked = net(x)
+    at_once = net(x).detach()  # gradients on: the whole batch in one pass
+    assert chunked.shape == (len(x), 32)
+    torch.testing.assert_close(chunked, at_once, rtol=1e-6, atol=1e-6)
+    # each row is its own sample's: the max-pool never mixes samples across a chunk's edge
+    with torch.no_grad():
+        torch.testing.assert_close(net(x[17:18]), chunked[17:18], rtol=1e-6, atol=1e-6)

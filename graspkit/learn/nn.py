@@ -58,7 +58,15 @@ class PointNet(nn.Module):
         self.head = nn.Linear(prev, c_out)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.head(self.point(x).max(dim=1).values)
+        if torch.is_grad_enabled() or len(x) <= self.CHUNK:
+            return self.head(self.point(x).max(dim=1).values)
+        # without gradients (sampling), a few samples at a time: the (B, N, 256) activations of hundreds of draws' hands
+        # do not fit a CPU's cache and the pass was memory-bound (re-encoding 480 hands: 0.06 s in chunks of 16 against
+        # 0.16-0.3 s at once, the same numbers bitwise)
+        return self.head(torch.cat([self.point(x[i:i + self.CHUNK]).max(dim=1).values for i in range(0, len(x), self.CHUNK)]))
+
+    #: Samples per chunk of a pass without gradients.
+    CHUNK = 16
 
 
 # ---------------------------------------------------------------------------------------------------------------------
