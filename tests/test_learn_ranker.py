@@ -172,6 +172,25 @@ def test_shipped_ranker_loads_and_orders_draws(mug, closed):
     assert "ranker" not in plain.model and plain.grasps.params.shape == res.grasps.params.shape
 
 
+def test_labelled_files_closed_otherwise_are_stale(tmp_path):
+    """A run folder's labelled file is reused only when its draws were closed as asked: the thumb swing and the
+    prescreen's stride and steps (files from before the prescreen was recorded: every 3rd vertex, 60 steps)."""
+    from graspkit.learn.ranker import LEGACY_PRESCREEN, _stale, resolved_closing
+
+    p = tmp_path / "a.npz"
+    np.savez(p, thumb_open_deg=np.float64(-20), prescreen_stride=np.int64(6), prescreen_steps=np.int64(40))
+    assert not _stale(p, 0, (-20.0, 6, 40))
+    assert _stale(p, 0, (-20.0, 3, 60)) and _stale(p, 0, (-20.0, 6, 60)) and _stale(p, 0, (0.0, 6, 40))
+    assert _stale(p, 3, (-20.0, 6, 40))  # gtta labels asked for, none there
+    legacy = tmp_path / "b.npz"
+    np.savez(legacy, thumb_open_deg=np.float64(0))
+    assert LEGACY_PRESCREEN == (3, 60) and not _stale(legacy, 0, (0.0, 3, 60)) and _stale(legacy, 0, (0.0, 6, 40))
+    assert _stale(tmp_path / "missing.npz", 0, (0.0, 3, 60))
+    d = SampleConfig()
+    assert resolved_closing() == (d.refine_thumb_open_deg, d.prescreen_stride, d.prescreen_steps)
+    assert resolved_closing(0, 3, 60) == (0.0, 3, 60)
+
+
 def test_cli_train_ranker_labels_fits_and_the_sampler_uses_it(tmp_path):
     out = tmp_path / "rk"
     r = run_cli(["train", "ranker", "--data", ROOT / "data" / "grasps", "--objects", "2", "--val-objects", "1", "--draws", "4",
@@ -188,12 +207,16 @@ def test_cli_train_ranker_labels_fits_and_the_sampler_uses_it(tmp_path):
     assert np.nanmax(lab["gtta"]) < 0.2  # metres: 35 steps of free fall go 10.4 cm
     assert "gtta_cm_best_1" in card["validation"]["full"]
     assert float(lab["thumb_open_deg"]) == SampleConfig().refine_thumb_open_deg and "--thumb-open-deg -20" in card["command"]
-    # asked for draws closed with another thumb swing, the run folder's files are labelled anew, not reused
+    d = SampleConfig()
+    assert (int(lab["prescreen_stride"]), int(lab["prescreen_steps"])) == (d.prescreen_stride, d.prescreen_steps)
+    assert f"--prescreen-stride {d.prescreen_stride} --prescreen-steps {d.prescreen_steps}" in card["command"]
+    # asked for draws closed otherwise, the run folder's files are labelled anew, not reused
     r = run_cli(["train", "ranker", "--data", ROOT / "data" / "grasps", "--objects", "2", "--val-objects", "1", "--draws", "4",
-                 "--thumb-open-deg", "0", "--epochs", "1", "--workers", "1", "-o", out, "-q"])
+                 "--thumb-open-deg", "0", "--prescreen-stride", "3", "--prescreen-steps", "60", "--epochs", "1", "--workers", "1", "-o", out, "-q"])
     assert r.exit_code == 0, r.output
     again = np.load(out / "draws" / "00000.npz")
     assert float(again["thumb_open_deg"]) == 0.0 and not np.array_equal(again["full"], lab["full"])
+    assert (int(again["prescreen_stride"]), int(again["prescreen_steps"])) == (3, 60)
     mug = load_mesh(SAMPLES / "mug.obj").require_mesh()
     res = sample_grasps(mug, SampleConfig(n=3, seed=0, ranker=str(out / "model.safetensors")))
     assert res.grasps.params.shape == (3, 61) and res.model["ranker"]["weights"].endswith("model.safetensors")

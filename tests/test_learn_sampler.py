@@ -84,7 +84,7 @@ def test_refinement_swings_the_thumb_open_before_closing(mug):
 
 
 def test_prescreen_passes_on_the_draws_the_full_closing_ranks_best(mug):
-    """The coarse closing (every third vertex, 60 steps) is a proxy for the full one: the finalists it passes on rank,
+    """The coarse closing (the defaults: every 6th vertex, 40 steps) is a proxy for the full one: the finalists it passes on rank,
     among all draws closed on the full hand, well above the middle; and the grasps kept touch. Checked at the previous 1 mm
     squeeze: with the default 0.75 mm the coarse closing agrees less (the finalists' mean rank on the mug, seeds 3-6:
     0.29-0.42 of the draws against 0.24-0.38 at 1 mm; a random pick 0.5), though the whole ranking holds more

@@ -152,6 +152,8 @@ def ranker(
     draws: Annotated[int, typer.Option("--draws", help="Learned draws per object, each closed and put through the strict test.", min=2)] = 16,
     gtta_dirs: Annotated[int, typer.Option("--gtta-dirs", help="Random gravity directions per draw of a gtta displacement label, for heads that predict it (0: none; measured: they did not lower the displacement, README).", min=0)] = 0,
     thumb_open_deg: Annotated[Optional[float], typer.Option("--thumb-open-deg", help="The refinement's thumb swing of the labelled draws, degrees (default: the sampler's, SampleConfig.refine_thumb_open_deg).")] = None,
+    prescreen_stride: Annotated[Optional[int], typer.Option("--prescreen-stride", help="The prescreen's closing of the labelled draws: every k-th hand vertex (default: the sampler's, SampleConfig.prescreen_stride).", min=1)] = None,
+    prescreen_steps: Annotated[Optional[int], typer.Option("--prescreen-steps", help="The prescreen's closing steps (default: the sampler's, SampleConfig.prescreen_steps).", min=1)] = None,
     epochs: Annotated[int, typer.Option("--epochs", min=1)] = 100,
     hidden: Annotated[int, typer.Option("--hidden", help="Hidden units per layer.", min=1)] = 32,
     gtta_weight: Annotated[float, typer.Option("--gtta-weight", help="The sampler's weight of the predicted gtta displacement (per cm) that the validation measures (SampleConfig.rank_gtta_weight).", min=0.0)] = 0.0,
@@ -171,15 +173,15 @@ def ranker(
     from graspkit.cache import cache_dir
     from graspkit.errors import GraspkitError
     from graspkit.learn.data import shards_hash, split_recipes
-    from graspkit.learn.ranker import N_FEATURES, RankerConfig, evaluate_ranker, fit_ranker, gtta_label, label_objects, load_labelled
-    from graspkit.learn.sampler import SampleConfig
+    from graspkit.learn.ranker import N_FEATURES, RankerConfig, evaluate_ranker, fit_ranker, gtta_label, label_objects, load_labelled, resolved_closing
     from graspkit.learn.weights import RANKER_FORMAT, models_dir, save_weights
 
     out = out or Path("graspkit-out") / "train" / "hold_ranker"
-    thumb_open_deg = SampleConfig().refine_thumb_open_deg if thumb_open_deg is None else thumb_open_deg
+    thumb_open_deg, prescreen_stride, prescreen_steps = resolved_closing(thumb_open_deg, prescreen_stride, prescreen_steps)
     command = shlex.join(["graspkit", "train", "ranker", "--data", str(data), "--sampler", sampler, "--objects", str(objects), "--val-objects",
                           str(val_objects), "--wide-objects", str(wide_objects), "--val-wide-objects", str(val_wide_objects), "--draws", str(draws),
-                          "--gtta-dirs", str(gtta_dirs), "--thumb-open-deg", f"{thumb_open_deg:g}", "--epochs", str(epochs), "--hidden", str(hidden),
+                          "--gtta-dirs", str(gtta_dirs), "--thumb-open-deg", f"{thumb_open_deg:g}",
+                          "--prescreen-stride", str(prescreen_stride), "--prescreen-steps", str(prescreen_steps), "--epochs", str(epochs), "--hidden", str(hidden),
                           "--gtta-weight", str(gtta_weight), "--seed", str(seed)])
     cfg = RankerConfig(hidden=hidden, epochs=epochs, seed=seed, gtta=gtta_dirs > 0)
     t0 = time.perf_counter()
@@ -201,9 +203,9 @@ def ranker(
 
             # seeds: training objects from seed * 100003, validation from seed * 100003 + 50000 (never the same draws)
             va = label_objects(val, out / "val", draws, seed * 100003 + 50000, vhacd, sampler, workers, lambda d, n: report("label validation objects", d, n),
-                               gtta_dirs, thumb_open_deg)
+                               gtta_dirs, thumb_open_deg, prescreen_stride, prescreen_steps)
             tr = label_objects(train, out / "draws", draws, seed * 100003, vhacd, sampler, workers, lambda d, n: report("label training objects", d, n),
-                               gtta_dirs, thumb_open_deg)
+                               gtta_dirs, thumb_open_deg, prescreen_stride, prescreen_steps)
             tdata, vdata = load_labelled(tr), load_labelled(va)
             net, history = fit_ranker({s: tdata[s] for s in ("coarse", "full")}, tdata["hold"], cfg,
                                       lambda stage, d, n, loss: report(f"fit {stage}", d, n, f"loss {loss:.3g}"),

@@ -281,7 +281,8 @@ def top_hold(score: np.ndarray, hold: np.ndarray, group: np.ndarray, k: int) -> 
 
 
 def labelled_draws(mesh, draws: int, seed: int, cache_dir: str, model: str = "dvqvae2", gtta_dirs: int = 0,
-                   strict: bool = True, thumb_open_deg: float | None = None) -> dict[str, np.ndarray]:
+                   strict: bool = True, thumb_open_deg: float | None = None, prescreen_stride: int | None = None,
+                   prescreen_steps: int | None = None) -> dict[str, np.ndarray]:
     """``draws`` learned draws of the sampler on a closed mesh (metres), closed as the sampler closes them (the
     prescreen's coarse closing and the full one, from the same learned hands) and the full closing tested:
     {"coarse", "full": (D, N_FEATURES) float32, "surround_coarse", "surround_full": (D,) the ranking's evenness,
@@ -289,8 +290,9 @@ def labelled_draws(mesh, draws: int, seed: int, cache_dir: str, model: str = "dv
     gtta displacement with gravity along each of ``gtta_dirs`` random directions "gtta_dir" (D, G, 3), seeded by
     ``seed`` (random: the benchmark turns the object at random, so gravity comes from any direction relative to it;
     only with ``gtta_dirs`` > 0)}. ``strict=False``: no strict test (no "hold", "seconds"). ``cache_dir``: the convex
-    decompositions' cache. ``thumb_open_deg``: the refinement's ``SampleConfig.refine_thumb_open_deg`` (None: its
-    default)."""
+    decompositions' cache. ``thumb_open_deg``, ``prescreen_stride``, ``prescreen_steps``: the refinement's
+    ``SampleConfig.refine_thumb_open_deg`` and the prescreen's closing (None: the sampler's defaults); the file records
+    all three."""
     from dataclasses import replace
 
     from graspkit.hand import HandModel
@@ -301,6 +303,10 @@ def labelled_draws(mesh, draws: int, seed: int, cache_dir: str, model: str = "dv
     cfg = SampleConfig(n=draws, seed=seed, model=model, ranker=None)
     if thumb_open_deg is not None:
         cfg = replace(cfg, refine_thumb_open_deg=thumb_open_deg)
+    if prescreen_stride is not None:
+        cfg = replace(cfg, prescreen_stride=prescreen_stride)
+    if prescreen_steps is not None:
+        cfg = replace(cfg, prescreen_steps=prescreen_steps)
     sdf = object_sdf(mesh, cfg)
     hand = HandModel(dtype=torch.float32)
     raw = sample_grasps(mesh, replace(cfg, refine=False, rank_oversample=1), sdf=sdf).grasps.params
@@ -310,6 +316,7 @@ def labelled_draws(mesh, draws: int, seed: int, cache_dir: str, model: str = "dv
            "full": hold_features(sdf, Closer(hand, CloseConfig(stride=1)), full, mesh, ff["touching"])}
     out["surround_coarse"], out["surround_full"] = evenness(out["coarse"]), evenness(out["full"])
     out["thumb_open_deg"] = np.float64(cfg.refine_thumb_open_deg)
+    out["prescreen_stride"], out["prescreen_steps"] = np.int64(cfg.prescreen_stride), np.int64(cfg.prescreen_steps)
     h64 = HandModel(dtype=torch.float64)
     with torch.no_grad():
         hv = h64.pose_grasps(torch.as_tensor(full)).vertices.numpy()
@@ -343,59 +350,75 @@ def _label_one(job: tuple) -> str:
     torch.set_num_threads(1)
     from graspkit.synth.objects import build_object
 
-    recipe, draws, seed, model, cache_dir, path, gtta_dirs, thumb = job
+    recipe, draws, seed, model, cache_dir, path, gtta_dirs, closing = job
     mesh = build_object(recipe)
     old = dict(np.load(path)) if Path(path).is_file() else None
-    if old is not None and _thumb(old) != thumb:
-        old = None  # labelled with another pre-shape: label anew
+    if old is not None and _closing(old) != closing:
+        old = None  # labelled with another pre-shape or prescreen: label anew
+    thumb, stride, steps = closing
     if old is not None:  # labelled before the gtta labels: the same draws again (seeded), the strict verdicts kept
-        res = labelled_draws(mesh, draws, seed, cache_dir, model, gtta_dirs, strict=False, thumb_open_deg=thumb)
+        res = labelled_draws(mesh, draws, seed, cache_dir, model, gtta_dirs, strict=False, thumb_open_deg=thumb, prescreen_stride=stride,
+                             prescreen_steps=steps)
         if all(np.array_equal(res[k], old[k]) for k in STAGES):
             res = {**old, **res}
         else:  # the draws came out otherwise (another torch build): label them anew
             logger.warning("%s: the draws differ from the labelled ones; labelling them again", path)
             old = None
     if old is None:
-        res = labelled_draws(mesh, draws, seed, cache_dir, model, gtta_dirs, thumb_open_deg=thumb)
+        res = labelled_draws(mesh, draws, seed, cache_dir, model, gtta_dirs, thumb_open_deg=thumb, prescreen_stride=stride, prescreen_steps=steps)
     tmp = path + ".tmp.npz"
     np.savez(tmp, **res)
     Path(tmp).replace(path)
     return path
 
 
-def _thumb(labelled) -> float:
-    """The refinement's thumb swing a labelled file's draws were closed with (files from before it was recorded: 0)."""
-    return float(labelled["thumb_open_deg"]) if "thumb_open_deg" in labelled else 0.0
+#: The prescreen's closing of labelled files from before it was recorded (every 3rd vertex, 60 steps: the sampler's
+#: defaults until December 2026).
+LEGACY_PRESCREEN = (3, 60)
 
 
-def _resolved_thumb(thumb_open_deg: float | None) -> float:
+def _closing(labelled) -> tuple[float, int, int]:
+    """(thumb swing, prescreen stride, prescreen steps) a labelled file's draws were closed with (files from before
+    each was recorded: 0 and ``LEGACY_PRESCREEN``)."""
+    thumb = float(labelled["thumb_open_deg"]) if "thumb_open_deg" in labelled else 0.0
+    if "prescreen_stride" in labelled:
+        return thumb, int(labelled["prescreen_stride"]), int(labelled["prescreen_steps"])
+    return (thumb, *LEGACY_PRESCREEN)
+
+
+def resolved_closing(thumb_open_deg: float | None = None, prescreen_stride: int | None = None,
+                     prescreen_steps: int | None = None) -> tuple[float, int, int]:
+    """The closing of labelled draws: each given value, else the sampler's default (``SampleConfig``)."""
     from graspkit.learn.sampler import SampleConfig
 
-    return float(SampleConfig().refine_thumb_open_deg if thumb_open_deg is None else thumb_open_deg)
+    d = SampleConfig()
+    return (float(d.refine_thumb_open_deg if thumb_open_deg is None else thumb_open_deg),
+            int(d.prescreen_stride if prescreen_stride is None else prescreen_stride), int(d.prescreen_steps if prescreen_steps is None else prescreen_steps))
 
 
-def _stale(path: Path, gtta_dirs: int, thumb: float) -> bool:
+def _stale(path: Path, gtta_dirs: int, closing: tuple[float, int, int]) -> bool:
     """Whether a labelled file must be labelled (again): missing, without the wanted gtta labels, or closed otherwise."""
     if not path.is_file():
         return True
     with np.load(path) as labelled:
-        return (gtta_dirs > 0 and "gtta" not in labelled.files) or _thumb(labelled) != thumb
+        return (gtta_dirs > 0 and "gtta" not in labelled.files) or _closing(labelled) != closing
 
 
 def label_objects(recipes: list[dict], folder: Path, draws: int, seed: int, cache_dir: str, model: str = "dvqvae2", workers: int = 1,
-                  progress=None, gtta_dirs: int = 0, thumb_open_deg: float | None = None) -> list[Path]:
+                  progress=None, gtta_dirs: int = 0, thumb_open_deg: float | None = None, prescreen_stride: int | None = None,
+                  prescreen_steps: int | None = None) -> list[Path]:
     """``labelled_draws`` of every recipe's object (seed ``seed + index``), one ``folder/NNNNN.npz`` each; files
     already there are kept (an interrupted run resumes), those without gtta labels (when ``gtta_dirs`` > 0) given
-    them, those closed with another thumb swing labelled anew. ``workers`` processes (spawned; one torch thread
+    them, those closed with another thumb swing or prescreen labelled anew. ``workers`` processes (spawned; one torch thread
     each). Returns the files in the recipes' order."""
     import concurrent.futures
     import multiprocessing
 
     folder.mkdir(parents=True, exist_ok=True)
     paths = [folder / f"{i:05d}.npz" for i in range(len(recipes))]
-    thumb = _resolved_thumb(thumb_open_deg)
-    jobs = [(r, draws, seed + i, model, cache_dir, str(p), gtta_dirs, thumb) for i, (r, p) in enumerate(zip(recipes, paths))
-            if _stale(p, gtta_dirs, thumb)]
+    closing = resolved_closing(thumb_open_deg, prescreen_stride, prescreen_steps)
+    jobs = [(r, draws, seed + i, model, cache_dir, str(p), gtta_dirs, closing) for i, (r, p) in enumerate(zip(recipes, paths))
+            if _stale(p, gtta_dirs, closing)]
     done = len(recipes) - len(jobs)
     if progress:
         progress(done, len(recipes))

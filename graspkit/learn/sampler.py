@@ -76,7 +76,13 @@ class SampleConfig:
     #: held-out training-library objects x 12 grasps (``benchmarks/bench_rank.py``, prescreened, 2 finalists per
     #: grasp) the strict test held 28.3 % of the grasps kept from 4 draws, 37.0 % from 8, 42.8 % from 12 and 43.5 %
     #: from 16 (gtta displacement 1.94, 1.47, 1.32, 1.19 cm), at 0.095, 0.112 and 0.136 s per grasp from 8, 12, 16.
-    rank_oversample: int = 12
+    #: 24 (the default since December 2026), with the cheaper prescreen below (every 6th vertex, 40 steps), that the
+    #: draws' re-encoding in chunks (``PointNet``) paid for: on 71 held-out training-library objects x 12 grasps
+    #: (``bench_rank.py --objects 50 --wide 21``, ``docs/sample/bench_rank_cheap_prescreen.json``) 46.9 % held against
+    #: 43.8 % with 12 (paired +3.2 +- 2.0 points; 16 draws so prescreened: +0.0 +- 2.1), displacement 1.51 against
+    #: 1.60 cm; on YCB (100 per object, ``docs/sample/bench_ycb_dvqvae2_100_r24s6p40.json``) 44.4 against 38.1 %,
+    #: Q 1.86 against 1.94; 20 refined grasps 1.75 against 1.57 s (``bench_sample.py``'s timing, three objects).
+    rank_oversample: int = 24
     #: Finalists per wanted grasp: with more draws than this, every draw is first closed on every
     #: ``prescreen_stride``-th hand vertex in ``prescreen_steps`` steps and ranked, and only the best ``finalists``
     #: per wanted grasp are closed again on the full hand (from their learned pose) and ranked for the grasps kept.
@@ -84,11 +90,14 @@ class SampleConfig:
     #: hand (displacement 1.45 against 1.42 cm), in about three quarters of the time (20 grasps on the sample mug and
     #: the banana, back to back).
     finalists: int = 2
-    #: Hand vertices the prescreen closes with (every k-th; 1: no prescreen, every draw closed on the full hand).
-    prescreen_stride: int = 3
-    #: Closing steps of the prescreen from the pre-shape to the bend limits (the full closing takes 180: 1.5 degrees a
-    #: step instead of half a degree, so its fingers overshoot the squeeze by up to about 3 mm).
-    prescreen_steps: int = 60
+    #: Hand vertices the prescreen closes with (every k-th; 1: no prescreen, every draw closed on the full hand). 6
+    #: with 24 draws (3 with 12 before: ``rank_oversample``).
+    prescreen_stride: int = 6
+    #: Closing steps of the prescreen from the pre-shape to the bend limits (the full closing takes 180: 2.25 degrees a
+    #: step instead of half a degree, so its fingers overshoot the squeeze by more). 40 with 24 draws
+    #: (60 with 12 before; the shipped ranker's "coarse" head was trained on closings at every 3rd vertex in 60 steps
+    #: and still ranks these: the held-out gain above is with it).
+    prescreen_steps: int = 40
     #: Weight of the static balance in the ranking (``static_effort`` over the strict test's six directions; 0: the
     #: contacts' evenness alone, no linear programmes). Off by default: on 12 held-out training-library objects
     #: (``benchmarks/hold_predictors.py``) 0.2 raised the best quarter's hold rate from 40 to 42 % only, for 0.65 s per
