@@ -167,8 +167,16 @@ def test_cli_sample_defaults_to_the_learned_sampler(tmp_path):
     assert res.exit_code == 0, res.stdout
     assert json.loads((hull / "mug.grasps.json.prov.json").read_text())["config"]["rank_hull_weight"] == 0.05
     assert json.loads((tmp_path / "mug.grasps.json.prov.json").read_text())["config"]["rank_hull_weight"] == 0.0
+    few = tmp_path / "few"
+    res = run_cli(["sample", SAMPLES / "mug.obj", "-n", "3", "--seed", "4", "--draws", "2", "-o", few, "-q"])
+    assert res.exit_code == 0, res.stdout
+    assert json.loads((few / "mug.grasps.json.prov.json").read_text())["config"]["rank_oversample"] == 2
+    assert json.loads((tmp_path / "mug.grasps.json.prov.json").read_text())["config"]["rank_oversample"] == SampleConfig().rank_oversample == 24
+    assert not np.array_equal(GraspSet.load(few / "mug.grasps.json").params, gs.params)  # other draws ranked, other grasps
     res = run_cli(["sample", SAMPLES / "mug.obj", "--method", "close", "--ranker", "none", "-o", tmp_path / "x", "-q"])
     assert res.exit_code != 0 and "--ranker" in res.output
+    res = run_cli(["sample", SAMPLES / "mug.obj", "--method", "close", "--draws", "4", "-o", tmp_path / "x", "-q"])
+    assert res.exit_code != 0 and "--draws" in res.output
 
 
 def test_cli_sample_never_imports_open3d(tmp_path):
