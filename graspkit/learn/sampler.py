@@ -21,7 +21,7 @@ object with.
   than ``finalists`` per grasp, a prescreen first closes every draw coarsely (every ``prescreen_stride``-th vertex,
   ``prescreen_steps`` steps) and ranks them (the ranker's "coarse" head); only the best ``finalists`` per grasp are
   closed on the full hand and ranked again (its "full" head). Whether a draw can hold is a property of
-  where the model put it: ranking more fresh draws per grasp (12 by default) holds more often, and ranking 4 holds
+  where the model put it: ranking more fresh draws per grasp (24 by default) holds more often, and ranking 4 holds
   more often than ranking 4 rigid perturbations of one draw (``benchmarks/bench_rank.py``, README "Ranking").
 * Upright assets (``up`` "z" or "y"): grasps whose hand centroid lies in the lowest ``low_fraction`` of the object's
   height (or below it) cup the base from below; a person lifts a carton by its side or top. ``oversample`` times as many
