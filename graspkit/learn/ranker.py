@@ -300,13 +300,8 @@ def labelled_draws(mesh, draws: int, seed: int, cache_dir: str, model: str = "dv
     from graspkit.metrics.simulate import ObjectDecomposition, hand_link_groups, strict_test
     from graspkit.synth.close import CloseConfig, Closer
 
-    cfg = SampleConfig(n=draws, seed=seed, model=model, ranker=None)
-    if thumb_open_deg is not None:
-        cfg = replace(cfg, refine_thumb_open_deg=thumb_open_deg)
-    if prescreen_stride is not None:
-        cfg = replace(cfg, prescreen_stride=prescreen_stride)
-    if prescreen_steps is not None:
-        cfg = replace(cfg, prescreen_steps=prescreen_steps)
+    given = {"refine_thumb_open_deg": thumb_open_deg, "prescreen_stride": prescreen_stride, "prescreen_steps": prescreen_steps}
+    cfg = SampleConfig(n=draws, seed=seed, model=model, ranker=None, **{k: v for k, v in given.items() if v is not None})
     sdf = object_sdf(mesh, cfg)
     hand = HandModel(dtype=torch.float32)
     raw = sample_grasps(mesh, replace(cfg, refine=False, rank_oversample=1), sdf=sdf).grasps.params
