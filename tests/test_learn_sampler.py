@@ -4,6 +4,7 @@ the refinement touches without sinking in; --up keeps hands off the base; the CL
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -127,13 +128,19 @@ def test_hull_volume_estimates_the_hand_inside_the_convex_hull(mug):
     far = params.copy()
     far[:, 58:61] += 0.3  # 30 cm away
     assert np.all(hull_volume_cm3(planes, Closer(hand), far) == 0)
-    assert SampleConfig().rank_hull_weight == 0.0
-    base = sample_grasps(mug, SampleConfig(n=6, seed=4))
-    weighted = sample_grasps(mug, SampleConfig(n=6, seed=4, rank_hull_weight=0.2))
+    assert SampleConfig().rank_hull_weight == 0.05 and SampleConfig().rank_hull_gate
+    base = sample_grasps(mug, SampleConfig(n=6, seed=4, rank_hull_weight=0.0))
+    weighted = sample_grasps(mug, SampleConfig(n=6, seed=4, rank_hull_weight=0.2, rank_hull_gate=False))
     gated = sample_grasps(mug, SampleConfig(n=6, seed=4, rank_hull_weight=0.2, rank_hull_gate=True))
     vol = {k: hull_volume_cm3(planes, Closer(hand), r.grasps.params).mean() for k, r in (("base", base), ("weighted", weighted), ("gated", gated))}
     # the gate scales the term by the chance of not holding (< 1): it moves the ranking less than the term alone
     assert vol["weighted"] < vol["gated"] < vol["base"], vol
+    # the gate needs the ranker's probability: without a ranker a gated term is left out, an ungated one counts
+    from graspkit.learn.sampler import hull_ranks
+
+    assert hull_ranks(SampleConfig()) and not hull_ranks(SampleConfig(ranker=None)) and hull_ranks(SampleConfig(ranker=None, rank_hull_gate=False))
+    plain = SampleConfig(n=6, seed=4, ranker=None)
+    assert np.array_equal(sample_grasps(mug, plain).grasps.params, sample_grasps(mug, replace(plain, rank_hull_weight=0.0)).grasps.params)
 
 
 def test_up_keeps_hands_off_the_base(mug):
@@ -163,10 +170,10 @@ def test_cli_sample_defaults_to_the_learned_sampler(tmp_path):
     assert "ranker" not in prov["model"] and prov["config"]["ranker"] is None
     assert not np.array_equal(GraspSet.load(plain / "mug.grasps.json").params, gs.params)  # another ranking, other grasps
     hull = tmp_path / "hull"
-    res = run_cli(["sample", SAMPLES / "mug.obj", "-n", "3", "--seed", "4", "--hull-weight", "0.05", "-o", hull, "-q"])
+    res = run_cli(["sample", SAMPLES / "mug.obj", "-n", "3", "--seed", "4", "--hull-weight", "0.2", "--no-hull-gate", "-o", hull, "-q"])
     assert res.exit_code == 0, res.stdout
-    assert json.loads((hull / "mug.grasps.json.prov.json").read_text())["config"]["rank_hull_weight"] == 0.05
-    assert json.loads((tmp_path / "mug.grasps.json.prov.json").read_text())["config"]["rank_hull_weight"] == 0.0
+    assert [json.loads((hull / "mug.grasps.json.prov.json").read_text())["config"][k] for k in ("rank_hull_weight", "rank_hull_gate")] == [0.2, False]
+    assert [json.loads((tmp_path / "mug.grasps.json.prov.json").read_text())["config"][k] for k in ("rank_hull_weight", "rank_hull_gate")] == [0.05, True]
     few = tmp_path / "few"
     res = run_cli(["sample", SAMPLES / "mug.obj", "-n", "3", "--seed", "4", "--draws", "2", "-o", few, "-q"])
     assert res.exit_code == 0, res.stdout

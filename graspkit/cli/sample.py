@@ -31,8 +31,9 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     t0 = time.perf_counter()
     mesh, repairs = closed_mesh(item, opts["units"])
     cfg = SampleConfig(n=opts["n"], model=opts["model"], refine=opts["refine"], up=opts["up"], temperature=opts["temperature"], seed=opts["seed"],
-                       side=opts["side"], ranker=opts["ranker"], rank_hull_weight=opts["hull_weight"],
-                       **({"rank_oversample": opts["draws"]} if opts["draws"] else {}))
+                       side=opts["side"], ranker=opts["ranker"],
+                       **{k: opts[o] for k, o in (("rank_oversample", "draws"), ("rank_hull_weight", "hull_weight"), ("rank_hull_gate", "hull_gate"))
+                          if opts[o] is not None})
     counts = {}
     if opts["validate"]:
         res, counts = sample_validated(mesh, cfg, opts["max_rounds"], test_workers=opts["test_workers"])
@@ -62,7 +63,8 @@ def command(
     refine: Annotated[bool, typer.Option("--refine/--no-refine", help="Learned methods: approach and close each hand on the object's SDF (no physics).")] = True,
     validate: Annotated[bool, typer.Option("--validate", help="Learned methods: keep only grasps that hold in the six-direction strict test, in rounds until -n hold.")] = False,
     ranker: Annotated[str, typer.Option("--ranker", help="Learned methods: the hold ranker that orders the refined draws (shipped hold_ranker, or a .safetensors of graspkit train ranker); none: the contacts' evenness alone.")] = "hold_ranker",
-    hull_weight: Annotated[float, typer.Option("--hull-weight", help="Learned methods: rank hands inside the object's convex hull down by this much per cm³ of it (the paper's dvq penetration volume counts them). 0 (default): off; on YCB 0.05 lowered the dvq volume and Q but held less, as grasps of handles and concave sides hold.", min=0.0)] = 0.0,
+    hull_weight: Annotated[Optional[float], typer.Option("--hull-weight", help="Learned methods: rank hands inside the object's convex hull down by this much per cm³ of it (the paper's dvq penetration volume counts them; default 0.05, SampleConfig.rank_hull_weight; 0: off). On YCB 0.05 gated lowered the dvq volume from 2.63 to 1.77 cm³ and Q from 1.86 to 1.75, holding as often.", min=0.0)] = None,
+    hull_gate: Annotated[Optional[bool], typer.Option("--hull-gate/--no-hull-gate", help="Learned methods: scale the hull term by the ranker's chance that the hand does not hold (default; needs a ranker), or count it in full (held less: grasps of handles and concave sides hold).")] = None,
     draws: Annotated[Optional[int], typer.Option("--draws", help="Learned methods: draws refined and ranked per grasp kept (default 24, SampleConfig.rank_oversample; fewer is faster and holds less often: 12 held 38 % on YCB against 44 %; 1: no ranking).", min=1)] = None,
     up: Up = "none",
     side: Side = "right",
@@ -94,8 +96,8 @@ def command(
     if side not in ("right", "left"):
         raise usage_error(f"--side {side!r}: use right or left")
     if method in SYNTHESIS:
-        if model or validate or ranker != "hold_ranker" or hull_weight or draws:
-            raise usage_error("--model, --ranker, --hull-weight, --draws and --validate are options of the learned methods (synthesis always validates)")
+        if model or validate or ranker != "hold_ranker" or hull_weight is not None or hull_gate is not None or draws:
+            raise usage_error("--model, --ranker, --hull-weight, --hull-gate, --draws and --validate are options of the learned methods (synthesis always validates)")
         raise typer.Exit(run("sample", inputs, n=batch, want=n, max_rounds=max_rounds, seed=seed, method=method, iterations=iterations,
                              grasp_types=grasp_types, no_hold=no_hold, keep_failed=False, meshes=meshes, units=units, out_dir=out_dir, force=force,
                              skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, up=up, side=side,
@@ -112,5 +114,5 @@ def command(
                                {"units": units.value, "n": n, "model": model, "refine": refine, "validate": validate, "up": up,
                                 "temperature": temperature, "max_rounds": max_rounds, "seed": seed, "meshes": meshes, "side": side,
                                 "test_workers": test_workers, "ranker": None if ranker.lower() == "none" else ranker, "hull_weight": hull_weight,
-                                "draws": draws},
+                                "hull_gate": hull_gate, "draws": draws},
                                **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address)))

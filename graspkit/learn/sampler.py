@@ -117,21 +117,24 @@ class SampleConfig:
     rank_evenness_weight: float = 1.0
     #: With a ranker that has gtta heads: its predicted gtta displacement (cm) added with this weight (0: not used).
     rank_gtta_weight: float = 0.0
-    #: Weight of the hand's volume inside the object's convex hull in the ranking (``hull_volume_cm3``, per cm³; 0,
-    #: the default: not used). The paper's penetration volume [dvq] counts the hand inside the hull, so a hand that
-    #: wraps a drill's handle or lies in a banana's curve adds to it without entering the object. On 71 held-out
-    #: training-library objects x 12 grasps (``benchmarks/bench_rank.py --objects 50 --wide 21``,
-    #: ``docs/sample/bench_rank_hull.json``; paired per object against 0) 0.05 lowered the exact volume inside the
-    #: hull from 2.30 to 1.53 cm³ and 0.7 x gtta displacement + 0.3 x that volume (Q's weights) by 0.27 +- 0.08,
-    #: but the hold rate fell from 43.8 to 41.8 % (-2.0 +- 0.8; 0.02 / 0.1: -0.8 +- 0.6 / -3.4 +- 1.2). On YCB
-    #: (100 per object, ``docs/sample/bench_ycb_dvqvae2_100_hull05.json``) 0.05 gave Q 1.72 against 1.94 and dvq
-    #: volume 1.39 against 2.54 cm³, with hold 35.1 against 38.1 % and displacement 1.86 against 1.69 cm: it ranks
-    #: grasps of handles and concave sides (the drill's grip, the banana's curve) down, and those hold. Off by
-    #: default: holding under gravity and grasps people make come before a metric's convex hull.
-    rank_hull_weight: float = 0.0
-    #: With ``rank_hull_weight`` and a ranker: the hull term scaled by the ranker's probability that the draw does
-    #: not hold, so that draws likely to hold keep their place wherever they lie and the others are ordered by it.
-    rank_hull_gate: bool = False
+    #: Weight of the hand's volume inside the object's convex hull in the ranking (``hull_volume_cm3``, per cm³; 0:
+    #: not used). The paper's penetration volume [dvq] counts the hand inside the hull, so a hand that wraps a
+    #: drill's handle or lies in a banana's curve adds to it without entering the object. Alone (``rank_hull_gate``
+    #: off) it ranks grasps of handles and concave sides down, and those hold: on 71 held-out training-library
+    #: objects x 12 grasps at 12 draws (``benchmarks/bench_rank.py --objects 50 --wide 21``,
+    #: ``docs/sample/bench_rank_hull.json``; paired per object) 0.05 lowered the exact volume inside the hull from
+    #: 2.30 to 1.53 cm³ but the hold rate from 43.8 to 41.8 % (-2.0 +- 0.8). The default, 0.05 gated: at 24 draws on
+    #: the same objects and seeds (``docs/sample/bench_rank_hullgate24.json``) hold 46.6 against 46.9 % (-0.4 +- 0.6),
+    #: displacement 1.58 against 1.51 cm (+0.07 +- 0.05), the volume inside the hull 1.82 against 2.65 cm³
+    #: (-0.83 +- 0.25) and 0.7 x displacement + 0.3 x that volume (Q's weights) -0.20 +- 0.08 (0.1 gated: hold
+    #: -2.7 +- 0.9). On YCB (100 per object, ``docs/sample/bench_ycb_dvqvae2_100_r24_hullgate05.json``) Q 1.75
+    #: against 1.86, dvq volume 1.77 against 2.63 cm³, hold 43.9 against 44.4 %, displacement 1.74 against 1.53 cm.
+    rank_hull_weight: float = 0.05
+    #: With ``rank_hull_weight``: the hull term scaled by the ranker's probability that the draw does not hold, so
+    #: that draws likely to hold keep their place wherever they lie and the others are ordered by it. The gate needs
+    #: the ranker: with ``ranker=None`` a gated term is not used (the evenness ranking stays as it was measured);
+    #: off, the term counts in full with or without a ranker.
+    rank_hull_gate: bool = True
     #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
     up: str = "none"
     #: With ``up``: the lowest share of the height a hand centroid must be above.
@@ -249,14 +252,19 @@ def rank_refined(mesh, params: np.ndarray, facts: dict, hand, cfg: SampleConfig,
         score = rank_score(net, stage, feats, cfg.rank_evenness_weight, cfg.rank_gtta_weight, score=learned)
     else:
         score = closer.surround(sdf, params)
-    if cfg.rank_hull_weight > 0:
+    if hull_ranks(cfg):
         vol = hull_volume_cm3(hull_planes(mesh.vertices) if hull is None else hull, closer, params)
-        if cfg.rank_hull_gate and cfg.ranker:  # times the ranker's probability of not holding
+        if cfg.rank_hull_gate:  # times the ranker's probability of not holding
             vol = vol * (1.0 - hold_probability(learned))
         score = score + cfg.rank_hull_weight * vol
     if cfg.rank_effort_weight > 0 and not cfg.ranker:
         score = score + cfg.rank_effort_weight * np.log(six_direction_effort(mesh, params, sdf, closer))
     return np.lexsort((score, ~opposed))
+
+
+def hull_ranks(cfg: SampleConfig) -> bool:
+    """Whether the hull term enters the ranking: a weight, and a ranker for the gate (``SampleConfig.rank_hull_gate``)."""
+    return cfg.rank_hull_weight > 0 and (bool(cfg.ranker) or not cfg.rank_hull_gate)
 
 
 def hull_planes(vertices: np.ndarray, merge_m: float = 0.0005) -> np.ndarray:
@@ -444,7 +452,7 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
     t2 = time.perf_counter()
     if cfg.refine and sdf is None:
         sdf = object_sdf(mesh, cfg, hand.v_template.dtype)
-    hull = hull_planes(v) if cfg.refine and cfg.rank_hull_weight > 0 else None
+    hull = hull_planes(v) if cfg.refine and hull_ranks(cfg) else None
     if cfg.refine and cfg.prescreen_stride > 1 and cfg.rank_oversample > cfg.finalists:
         params = params[prescreen(mesh, params, hand, cfg, sdf, hull)]
     if cfg.refine:
