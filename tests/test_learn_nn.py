@@ -160,6 +160,40 @@ def test_pixelcnn_sampling_keeps_given_cells_and_stays_in_the_vocabulary():
     assert torch.equal(out, again)
 
 
+@torch.no_grad()
+def sample_full(net: GatedPixelCNN, grid: torch.Tensor, label: torch.Tensor, temperature: float, generator) -> torch.Tensor:
+    """PixelCNN sampling the plain way: the whole network on every row and the whole grid for each cell."""
+    grid = grid.clone()
+    for i, j in [(i, j) for i in range(3) for j in range(3) if not net.given[i, j]]:
+        logits = net(grid, label)[:, :, i, j] / temperature
+        grid[:, i, j] = torch.multinomial(torch.softmax(logits, dim=1), 1, generator=generator)[:, 0]
+    return grid
+
+
+def test_pixelcnn_sampling_once_per_prefix_draws_as_the_whole_network_does():
+    """``sample`` runs the network once per distinct (label, earlier cells) and on rows 0..i only: the draws are
+    those of the whole network on every row (``sample_full``), and the first cell is computed once per label."""
+    torch.manual_seed(0)
+    given = torch.zeros(3, 3, dtype=torch.bool)
+    given[:, 0] = True
+    net = GatedPixelCNN(K=3, n_classes=4, grid=(3, 3), dim=16, layers=3, given=given).eval()
+    label = torch.tensor([1] * 40 + [3] * 24)
+    start = torch.zeros(64, 3, 3, dtype=torch.long)
+    start[:, :, 0] = label[:, None]
+    rows = []
+    features = net._features
+    net._features = lambda grid, lab: rows.append(tuple(grid.shape)) or features(grid, lab)
+    for seed in range(4):
+        for temperature in (1.0, 0.5):
+            rows.clear()
+            fast = net.sample(start, label, temperature, torch.Generator().manual_seed(seed))
+            assert rows[0] == (2, 1, 3)  # the first cell: once per label, on row 0 alone
+            assert len(rows) == 6 and sum(r[0] * r[1] for r in rows) < 0.6 * 6 * 64 * 3  # grid rows through the network
+            full = sample_full(net, start, label, temperature, torch.Generator().manual_seed(seed))
+            assert torch.equal(fast, full)
+    assert len(torch.unique(fast.reshape(64, 9), dim=0)) > 8  # the draws differ, not one grid repeated
+
+
 def test_pointnet_without_gradients_runs_in_chunks_with_the_same_result():
     from graspkit.learn.nn import PointNet
 

@@ -412,24 +412,39 @@ class GatedPixelCNN(nn.Module):
         self.head = nn.Sequential(nn.Conv2d(dim, 4 * dim, 1), nn.ReLU(), nn.Conv2d(4 * dim, K, 1))
 
     def forward(self, grid: torch.Tensor, label: torch.Tensor) -> torch.Tensor:
-        g = self.given[None]
+        return self.head(self._features(grid, label))
+
+    def _features(self, grid: torch.Tensor, label: torch.Tensor) -> torch.Tensor:
+        """(B, dim, H', W) the horizontal stack's last features of a (B, H', W) grid (H' <= H rows: the stacks are
+        causal in rows, so the features of rows < H' are those of the whole grid's)."""
+        g = self.given[None, : grid.shape[1]]
         x = torch.where(g[..., None], self.embed_given(grid.clamp(max=self.embed_given.num_embeddings - 1)), self.embed(grid.clamp(max=self.K - 1)))
-        x = x.permute(0, 3, 1, 2)  # (B, dim, H, W)
+        x = x.permute(0, 3, 1, 2)  # (B, dim, H', W)
         xv, xh = x, x
         for layer in self.layers:
             xv, xh = layer(xv, xh, label)
-        return self.head(xh)
+        return xh
 
     @torch.no_grad()
     def sample(self, given_grid: torch.Tensor, label: torch.Tensor, temperature: float = 1.0, generator: torch.Generator | None = None) -> torch.Tensor:
-        """(B, H, W) int64: the given cells of ``given_grid`` kept, every other cell drawn in raster order."""
+        """(B, H, W) int64: the given cells of ``given_grid`` kept, every other cell drawn in raster order.
+
+        The logits of cell (i, j) depend on the label and the cells before it only, so each step runs the network once
+        per distinct (label, earlier cells) among the B rows (one for a whole batch's first cell), on rows 0..i of the
+        grid, and the head on cell (i, j) alone; the draws are those of running it on every row and the whole grid
+        (a test checks it against that), at about 0.65 of the cost for DVQ-VAE's 3x3 grid."""
         grid = given_grid.clone()
-        H, W = self.grid
+        B, (H, W) = len(grid), self.grid
         for i in range(H):
             for j in range(W):
                 if self.given[i, j]:
                     continue
-                logits = self.forward(grid, label)[:, :, i, j] / max(temperature, 1e-6)
+                key = torch.cat([label[:, None], grid.reshape(B, H * W)[:, : i * W + j]], 1)
+                _, inverse = torch.unique(key, dim=0, return_inverse=True)
+                first = torch.full((int(inverse.max()) + 1,), B, dtype=torch.long, device=grid.device)
+                first = first.scatter_reduce(0, inverse, torch.arange(B, device=grid.device), "amin")
+                feats = self._features(grid[first, : i + 1], label[first])[:, :, i : i + 1, j : j + 1]
+                logits = self.head(feats)[:, :, 0, 0][inverse] / max(temperature, 1e-6)
                 # drawn on the CPU with a CPU generator: the same draws on any device
                 grid[:, i, j] = torch.multinomial(torch.softmax(logits, dim=1).cpu(), 1, generator=generator)[:, 0].to(grid.device)
         return grid
