@@ -36,4 +36,9 @@ if command -v npm >/dev/null; then
 else
   echo "install.sh: npm not found; install Node.js for the glTF validator the tests run" >&2
 fi
+# graspkit's own bytecode: pip compiles what it installs, but an editable install leaves graspkit's modules to be
+# compiled on import, and where PYTHONDONTWRITEBYTECODE is set (as on the machines graspkit is measured on) they were
+# compiled again by every command: 0.1-0.16 s of a `graspkit sample` (measured). compileall writes them regardless; a
+# module edited later is recompiled as before (Python checks the source's timestamp).
+"$VENV/bin/python" -m compileall -q graspkit >/dev/null
 "$VENV/bin/python" -c "import graspkit, pyrender, OpenGL; print('graspkit', graspkit.__version__, 'ready in', '$VENV')"
