@@ -440,8 +440,8 @@ class GatedPixelCNN(nn.Module):
                 if self.given[i, j]:
                     continue
                 key = torch.cat([label[:, None], grid.reshape(B, H * W)[:, : i * W + j]], 1)
-                _, inverse = torch.unique(key, dim=0, return_inverse=True)
-                first = torch.full((int(inverse.max()) + 1,), B, dtype=torch.long, device=grid.device)
+                rows, inverse = torch.unique(key, dim=0, return_inverse=True)
+                first = torch.full((len(rows),), B, dtype=torch.long, device=grid.device)
                 first = first.scatter_reduce(0, inverse, torch.arange(B, device=grid.device), "amin")
                 feats = self._features(grid[first, : i + 1], label[first])[:, :, i : i + 1, j : j + 1]
                 logits = self.head(feats)[:, :, 0, 0][inverse] / max(temperature, 1e-6)
