@@ -14,7 +14,11 @@ intersection volume, the exact volume inside its convex hull (what the paper's d
 hand vertex inside the object (``graspkit.metrics.penetration``). ``--perturb ANG,SIG`` adds a
 variant that ranks, instead of fresh draws, ``rank_oversample`` rigid perturbations of each single draw (rotations
 about the palm normal through the palm centre, uniform within +-ANG degrees, and shifts in the palm's plane, normal
-with SIG mm): whether a local search around a draw finds holding grasps as fresh draws do.
+with SIG mm): whether a local search around a draw finds holding grasps as fresh draws do. ``--dataset`` adds two
+rows that need no sampler: each object's own validated grasps of the dataset (the first ``--per-object``, as
+``synth-dataset`` kept them) and the same grasps closed again by the sampler's refinement (pre-shape, approach,
+closing; ``refine_grasps`` at the defaults): what the refinement keeps of a grasp that holds, beside what the learned
+draws reach (``single=rank_oversample=1``: one draw per grasp, closed, no ranking).
 """
 
 from __future__ import annotations
@@ -68,6 +72,13 @@ def _perturbed(mesh, cfg, sdf, hand, rng, ang_deg: float, sig_mm: float) -> np.n
     return closed[best]
 
 
+def _recipe_ids(data: Path) -> dict:
+    """{recipe as sorted JSON: its recipe_id} of a dataset's objects."""
+    from graspkit.synth.dataset import read_shards
+
+    return {json.dumps(o["recipe"], sort_keys=True): o["recipe_id"] for sh in read_shards(data) for o in json.loads(str(sh["objects"]))}
+
+
 def run(job: tuple) -> list[dict]:
     import torch
 
@@ -83,7 +94,13 @@ def run(job: tuple) -> list[dict]:
     cfg = SampleConfig(n=n, seed=seed, **fields)
     sdf = object_sdf(mesh, cfg)
     t0 = time.perf_counter()
-    if perturb:
+    if perturb and perturb[0] == "dataset":  # ("dataset", reclose, (k, 61) the object's validated grasps)
+        params = np.asarray(perturb[2])[:n]
+        if perturb[1]:
+            from graspkit.learn.sampler import refine_grasps
+
+            params = refine_grasps(mesh, params, HandModel(dtype=torch.float32), cfg, sdf)[0]
+    elif perturb:
         params = _perturbed(mesh, cfg, sdf, HandModel(dtype=torch.float32), np.random.default_rng(seed), *perturb)
     else:
         params = sample_grasps(mesh, cfg, sdf=sdf).grasps.params
@@ -113,6 +130,7 @@ def main() -> None:
     ap.add_argument("--per-object", type=int, default=12)
     ap.add_argument("--variants", default="old=rank_oversample=4+prescreen_stride=1,default=")
     ap.add_argument("--perturb", default=None, help="ANG,SIG: also rank rigid perturbations of single draws (degrees, mm).")
+    ap.add_argument("--dataset", action="store_true", help="Also the objects' own validated grasps, as they are and closed again by the refinement.")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--cache-dir", default=None)
     ap.add_argument("-o", "--output", type=Path)
@@ -131,6 +149,18 @@ def main() -> None:
         ang, sig = (float(x) for x in args.perturb.split(","))
         variants.append((f"perturb {ang:g} deg / {sig:g} mm", config_fields(""), (ang, sig)))
     jobs = [(label, fields, pert, r, args.per_object, 100 + k, cache) for label, fields, pert in variants for k, r in enumerate(recipes)]
+    if args.dataset:
+        from graspkit.synth.dataset import read_shards
+
+        own: dict = {}
+        for sh in read_shards(args.data):
+            for i, rid in enumerate(sh["recipe_id"]):
+                own.setdefault(str(rid), []).append(sh["params"][i])
+        ids = _recipe_ids(args.data)
+        for label, reclose in (("dataset", False), ("dataset re-closed", True)):
+            variants.append((label, {}, None))
+            jobs += [(label, {}, ("dataset", reclose, np.asarray(own[ids[json.dumps(r, sort_keys=True)]])), r, args.per_object, 100 + k, cache)
+                     for k, r in enumerate(recipes)]
     t0 = time.perf_counter()
     with concurrent.futures.ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         rows = [row for rs in pool.map(run, jobs) for row in rs]

@@ -135,6 +135,16 @@ class SampleConfig:
     #: the ranker: with ``ranker=None`` a gated term is not used (the evenness ranking stays as it was measured);
     #: off, the term counts in full with or without a ranker.
     rank_hull_gate: bool = True
+    #: Validated grasps of this many nearest training objects (``graspkit.learn.retrieve``), moved onto the object,
+    #: prescreened and ranked beside the learned draws (0: the learned draws alone). Needs ``refine``. On 71 held-out
+    #: training-library objects x 12 grasps (``benchmarks/bench_rank.py --objects 50 --wide 21 --variants
+    #: ret8=retrieve=8``, ``docs/sample/bench_rank_retrieve8.json``; paired per object against the default, same seeds)
+    #: 8 held 56.2 against 46.6 % (+9.6 +- 2.2 points; the 21 wide objects 30.6 against 15.5 %), displacement 1.25
+    #: against 1.58 cm (-0.33 +- 0.08), volume inside the hull +0.28 +- 0.10 cm³, about 0.15 s more for 20 grasps.
+    #: Off by default until its timing, pick-up grasps and contact sheet are checked (README, "Grasps retrieved").
+    retrieve: int = 0
+    #: With ``retrieve``: the grasp library, a shipped name or a .safetensors path (``scripts/build_grasp_library.py``).
+    library: str = "grasp_library"
     #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
     up: str = "none"
     #: With ``up``: the lowest share of the height a hand centroid must be above.
@@ -163,6 +173,8 @@ class SampleConfig:
             raise InputError(f"side must be right or left, not {self.side!r}")
         if self.up not in ("z", "y", "none"):
             raise InputError(f"up axis must be z, y or none, not {self.up!r}")
+        if self.retrieve < 0:
+            raise InputError(f"retrieve must be 0 or more, not {self.retrieve}")
         if self.n < 1 or self.oversample < 1:
             raise InputError(f"n and oversample must be at least 1, not {self.n} and {self.oversample}")
 
@@ -301,13 +313,13 @@ def hull_volume_cm3(planes: np.ndarray, closer, params: np.ndarray, soft_m: floa
     return share @ vol_cm3
 
 
-def prescreen(mesh, params: np.ndarray, hand, cfg: SampleConfig, sdf, hull=None) -> np.ndarray:
+def prescreen(mesh, params: np.ndarray, hand, cfg: SampleConfig, sdf, hull=None, keep: int | None = None) -> np.ndarray:
     """(F,) sorted indices of the finalists among learned draws (K, 61): every draw closed coarsely (every
     ``prescreen_stride``-th vertex, ``prescreen_steps`` steps) and ranked by ``rank_refined``; the best
     ``finalists`` of every ``rank_oversample`` draws (F = K * finalists / rank_oversample) go on to the full closing."""
     coarse, facts = refine_grasps(mesh, params, hand, cfg, sdf, stride=cfg.prescreen_stride, close_steps=cfg.prescreen_steps)
     order = rank_refined(mesh, coarse, facts, hand, cfg, sdf, stride=cfg.prescreen_stride, hull=hull)
-    return np.sort(order[:len(params) * cfg.finalists // cfg.rank_oversample])
+    return np.sort(order[:len(params) * cfg.finalists // cfg.rank_oversample if keep is None else keep])
 
 
 #: Friction-cone edges of the static balance (``static_effort``): a hexagonal pyramid, inscribed in the cone.
@@ -445,16 +457,20 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
     with torch.no_grad():
         out = net.sample(ob, draws, generator=g, temperature=cfg.temperature)
     params = out.params.double().numpy()
+    hand = HandModel(dtype=torch.float32)
+    if cfg.refine and cfg.retrieve > 0:  # the library's grasps of the nearest training objects, beside the draws
+        from graspkit.learn.retrieve import load_library, retrieve
+
+        params = np.concatenate([params, retrieve(cloud.points, cfg.retrieve, load_library(cfg.library), hand)])
     params[:, 58:61] += centre
     t_sample = time.perf_counter() - t1
-    hand = HandModel(dtype=torch.float32)
     facts = None
     t2 = time.perf_counter()
     if cfg.refine and sdf is None:
         sdf = object_sdf(mesh, cfg, hand.v_template.dtype)
     hull = hull_planes(v) if cfg.refine and hull_ranks(cfg) else None
     if cfg.refine and cfg.prescreen_stride > 1 and cfg.rank_oversample > cfg.finalists:
-        params = params[prescreen(mesh, params, hand, cfg, sdf, hull)]
+        params = params[prescreen(mesh, params, hand, cfg, sdf, hull, keep=draws * cfg.finalists // cfg.rank_oversample)]
     if cfg.refine:
         params, facts = refine_grasps(mesh, params, hand, cfg, sdf)
     t_refine = time.perf_counter() - t2
