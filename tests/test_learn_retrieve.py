@@ -95,10 +95,13 @@ def test_shipped_library_has_a_card_and_feeds_the_sampler():
     assert lib.offsets[-1] == len(lib.grasps) == card["data"]["grasps"] and len(lib.points) == card["data"]["objects"]
     assert np.isfinite(lib.grasps).all() and np.all(np.diff(lib.offsets) > 0)
     mug = load_mesh(SAMPLES / "mug.obj").require_mesh()
-    a = sample_grasps(mug, SampleConfig(n=4, seed=3, retrieve=4)).grasps.params
-    b = sample_grasps(mug, SampleConfig(n=4, seed=3, retrieve=4)).grasps.params
+    res = sample_grasps(mug, SampleConfig(n=4, seed=3, retrieve=4))
+    a, b = res.grasps.params, sample_grasps(mug, SampleConfig(n=4, seed=3, retrieve=4)).grasps.params
     assert a.shape == (4, 61) and np.isfinite(a).all()
     np.testing.assert_array_equal(a, b)
+    assert set(np.unique(res.grasps.metrics["retrieved"])) <= {0.0, 1.0}  # each grasp says where it came from
+    assert res.model["library"]["neighbours"] == 4 and res.model["library"]["card"]["model"] == "grasp_library"
+    assert "retrieved" not in sample_grasps(mug, SampleConfig(n=2, seed=3)).grasps.metrics
 
 
 def test_retrieve_must_not_be_negative():
@@ -107,3 +110,17 @@ def test_retrieve_must_not_be_negative():
 
     with pytest.raises(InputError, match="retrieve"):
         SampleConfig(retrieve=-1)
+
+
+def test_sample_command_takes_retrieve(tmp_path):
+    from conftest import SAMPLES, run_cli
+
+    from graspkit.hand.params import GraspSet
+
+    res = run_cli(["sample", SAMPLES / "mug.obj", "-n", "3", "--seed", "4", "--retrieve", "4", "-o", tmp_path, "-q"])
+    assert res.exit_code == 0, res.stdout
+    prov = json.loads((tmp_path / "mug.grasps.json.prov.json").read_text())
+    assert prov["config"]["retrieve"] == 4 and prov["model"]["library"]["card"]["command"].startswith("python scripts/build_grasp_library.py")
+    assert len(GraspSet.load(tmp_path / "mug.grasps.json")) == 3
+    res = run_cli(["sample", SAMPLES / "mug.obj", "--method", "close", "--retrieve", "4", "-o", tmp_path / "x", "-q"])
+    assert res.exit_code == 2 and "--retrieve" in res.stderr  # a usage error: retrieval is a learned method's option

@@ -462,6 +462,7 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
         from graspkit.learn.retrieve import load_library, retrieve
 
         params = np.concatenate([params, retrieve(cloud.points, cfg.retrieve, load_library(cfg.library), hand)])
+    retrieved = np.arange(len(params)) >= draws  # (K,) from the library, not the model
     params[:, 58:61] += centre
     t_sample = time.perf_counter() - t1
     facts = None
@@ -470,7 +471,8 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
         sdf = object_sdf(mesh, cfg, hand.v_template.dtype)
     hull = hull_planes(v) if cfg.refine and hull_ranks(cfg) else None
     if cfg.refine and cfg.prescreen_stride > 1 and cfg.rank_oversample > cfg.finalists:
-        params = params[prescreen(mesh, params, hand, cfg, sdf, hull, keep=draws * cfg.finalists // cfg.rank_oversample)]
+        finalists = prescreen(mesh, params, hand, cfg, sdf, hull, keep=draws * cfg.finalists // cfg.rank_oversample)
+        params, retrieved = params[finalists], retrieved[finalists]
     if cfg.refine:
         params, facts = refine_grasps(mesh, params, hand, cfg, sdf)
     t_refine = time.perf_counter() - t2
@@ -488,6 +490,8 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
         keep = np.concatenate([ok, bad[np.argsort(-height[bad], kind="stable")]])
     keep = keep[:cfg.n]
     metrics = {"from_below": low[keep].astype(np.float64)}
+    if cfg.refine and cfg.retrieve > 0:
+        metrics["retrieved"] = retrieved[keep].astype(np.float64)
     if facts is not None:
         metrics["touching_links"] = facts["touching"][keep].sum(1).astype(np.float64)
         metrics["approach_m"] = np.asarray(facts["approach_m"], dtype=np.float64)[keep]
@@ -497,6 +501,13 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
         _, rcard, rpath = get_ranker(cfg.ranker)
         info["ranker"] = {"name": cfg.ranker, "weights": str(rpath),
                           "card": rcard and {k: rcard.get(k) for k in ("model", "command", "seed", "epochs", "data")}}
+    if cfg.refine and cfg.retrieve > 0:
+        from graspkit.learn.weights import read_card, resolve
+
+        lpath = resolve(cfg.library).resolve()
+        lcard = read_card(lpath)
+        info["library"] = {"name": cfg.library, "weights": str(lpath), "neighbours": cfg.retrieve,
+                           "card": lcard and {k: lcard.get(k) for k in ("model", "command", "data")}}
     return SampleResult(grasps, {"load": t_load, "sample": t_sample, "refine": t_refine, "total": time.perf_counter() - t0}, info)
 
 
