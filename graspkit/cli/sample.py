@@ -67,7 +67,7 @@ def command(
     hull_weight: Annotated[Optional[float], typer.Option("--hull-weight", help="Learned methods: rank hands inside the object's convex hull down by this much per cm³ of it (the paper's dvq penetration volume counts them; default 0.05, SampleConfig.rank_hull_weight; 0: off). On YCB 0.05 gated lowered the dvq volume from 2.63 to 1.77 cm³ and Q from 1.86 to 1.75, holding as often.", min=0.0)] = None,
     hull_gate: Annotated[Optional[bool], typer.Option("--hull-gate/--no-hull-gate", help="Learned methods: scale the hull term by the ranker's chance that the hand does not hold (default; needs a ranker), or count it in full (held less: grasps of handles and concave sides hold).")] = None,
     draws: Annotated[Optional[int], typer.Option("--draws", help="Learned methods: draws refined and ranked per grasp kept (default 24, SampleConfig.rank_oversample; fewer is faster and holds less often: 12 held 38 % on YCB against 44 %; 1: no ranking).", min=1)] = None,
-    retrieve: Annotated[Optional[int], typer.Option("--retrieve", help="Learned methods: also rank the validated grasps of the K most similar training objects of the shipped grasp library, moved onto the object (default 0: off; 8 on 71 held-out training-library objects held 56 % against 47 %, displacement 1.25 against 1.58 cm).", min=0)] = None,
+    retrieve: Annotated[Optional[int], typer.Option("--retrieve", help="Learned methods: rank, beside the learned draws, the validated grasps of the K most similar training objects of the shipped grasp library, moved onto the object (default 8, SampleConfig.retrieve; 0: the learned draws alone. On 71 held-out training-library objects 8 held 56 % against 47 %, displacement 1.25 against 1.58 cm).", min=0)] = None,
     up: Up = "none",
     side: Side = "right",
     temperature: Annotated[float, typer.Option("--temperature", help="Learned methods: sampling temperature.", min=0.0)] = 1.0,
@@ -98,7 +98,7 @@ def command(
     if side not in ("right", "left"):
         raise usage_error(f"--side {side!r}: use right or left")
     if method in SYNTHESIS:
-        if model or validate or ranker != "hold_ranker" or hull_weight is not None or hull_gate is not None or draws or retrieve:
+        if model or validate or ranker != "hold_ranker" or hull_weight is not None or hull_gate is not None or draws or retrieve is not None:
             raise usage_error("--model, --ranker, --hull-weight, --hull-gate, --draws, --retrieve and --validate are options of the learned methods (synthesis always validates)")
         raise typer.Exit(run("sample", inputs, n=batch, want=n, max_rounds=max_rounds, seed=seed, method=method, iterations=iterations,
                              grasp_types=grasp_types, no_hold=no_hold, keep_failed=False, meshes=meshes, units=units, out_dir=out_dir, force=force,

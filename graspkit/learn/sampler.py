@@ -141,8 +141,8 @@ class SampleConfig:
     #: ret8=retrieve=8``, ``docs/sample/bench_rank_retrieve8.json``; paired per object against the default, same seeds)
     #: 8 held 56.2 against 46.6 % (+9.6 +- 2.2 points; the 21 wide objects 30.6 against 15.5 %), displacement 1.25
     #: against 1.58 cm (-0.33 +- 0.08), volume inside the hull +0.28 +- 0.10 cm³, about 0.15 s more for 20 grasps.
-    #: Off by default until its timing, pick-up grasps and contact sheet are checked (README, "Grasps retrieved").
-    retrieve: int = 0
+    #: 8, the default since December 2026 (README, "Grasps retrieved from the library", for YCB).
+    retrieve: int = 8
     #: With ``retrieve``: the grasp library, a shipped name or a .safetensors path (``scripts/build_grasp_library.py``).
     library: str = "grasp_library"
     #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
@@ -540,7 +540,9 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
     kept_p, kept_m, drawn, r, first = [], [], 0, 0, None
     with StrictTester(faces, dec, test_workers) as tester:
         while r < max_rounds and sum(len(p) for p in kept_p) < cfg.n:
-            res = sample_grasps(mesh, replace(cfg, n=cfg.n * per_round, seed=cfg.seed + r,
+            # the library's grasps in the first round only: they do not change with the seed, so later rounds would
+            # rank the same ones again and keep duplicates
+            res = sample_grasps(mesh, replace(cfg, n=cfg.n * per_round, seed=cfg.seed + r, retrieve=cfg.retrieve if r == 0 else 0,
                                               rank_oversample=max(cfg.rank_oversample, rank_oversample) // per_round), sdf=sdf)
             first = first or res
             g = res.grasps
