@@ -221,7 +221,7 @@ def test_strict_tests_in_two_processes_keep_the_same_grasps_and_counts(mug, tmp_
     from graspkit.learn.sampler import sample_validated
     from graspkit.metrics.simulate import ObjectDecomposition, StrictTester, strict_test
 
-    cfg = SampleConfig(n=3, seed=5)
+    cfg = SampleConfig(n=3, seed=5, retrieve=0)  # the learned draws alone: with the library's grasps all three first tested hold
     one, c1 = sample_validated(mug, cfg, max_rounds=10, cache_dir=str(tmp_path))
     two, c2 = sample_validated(mug, cfg, max_rounds=10, cache_dir=str(tmp_path), test_workers=2)
     assert c1 == c2 and c1["drawn"] > c1["held"]  # some tested grasps dropped, so the order mattered
