@@ -72,13 +72,6 @@ def _perturbed(mesh, cfg, sdf, hand, rng, ang_deg: float, sig_mm: float) -> np.n
     return closed[best]
 
 
-def _recipe_ids(data: Path) -> dict:
-    """{recipe as sorted JSON: its recipe_id} of a dataset's objects."""
-    from graspkit.synth.dataset import read_shards
-
-    return {json.dumps(o["recipe"], sort_keys=True): o["recipe_id"] for sh in read_shards(data) for o in json.loads(str(sh["objects"]))}
-
-
 def run(job: tuple) -> list[dict]:
     import torch
 
@@ -152,14 +145,14 @@ def main() -> None:
     if args.dataset:
         from graspkit.synth.dataset import read_shards
 
-        own: dict = {}
+        own: dict = {}  # recipe (sorted JSON) -> its object's validated grasps
         for sh in read_shards(args.data):
+            ids = {o["recipe_id"]: json.dumps(o["recipe"], sort_keys=True) for o in json.loads(str(sh["objects"]))}
             for i, rid in enumerate(sh["recipe_id"]):
-                own.setdefault(str(rid), []).append(sh["params"][i])
-        ids = _recipe_ids(args.data)
+                own.setdefault(ids[str(rid)], []).append(sh["params"][i])
         for label, reclose in (("dataset", False), ("dataset re-closed", True)):
             variants.append((label, {}, None))
-            jobs += [(label, {}, ("dataset", reclose, np.asarray(own[ids[json.dumps(r, sort_keys=True)]])), r, args.per_object, 100 + k, cache)
+            jobs += [(label, {}, ("dataset", reclose, np.asarray(own[json.dumps(r, sort_keys=True)])), r, args.per_object, 100 + k, cache)
                      for k, r in enumerate(recipes)]
     t0 = time.perf_counter()
     with concurrent.futures.ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:

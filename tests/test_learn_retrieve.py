@@ -58,7 +58,7 @@ def test_descriptor_is_rotation_invariant_and_alignment_finds_the_rotation():
     d, axes, mean = principal(pts)
     dm, axes_m, mean_m = principal(moved)
     np.testing.assert_allclose(dm, d, atol=1e-9)  # extents along the principal axes: a rotation leaves them alone
-    R, t, dist = align(pts, axes, mean, moved, axes_m, mean_m, cKDTree(moved))
+    R, t, dist = align(pts, axes, mean, axes_m, mean_m, cKDTree(moved))
     np.testing.assert_allclose(R, R0, atol=1e-6)
     np.testing.assert_allclose(pts @ R.T + t, moved, atol=1e-9)
     assert dist < 1e-9

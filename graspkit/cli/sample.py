@@ -91,8 +91,9 @@ def command(
     """Sample -n grasps on each object, write OUT/NAME.grasps.json.
 
     By default the learned DVQ-VAE-2 draws them in one batched pass, the validated grasps of the most similar training
-    objects join them (--retrieve), and all are refined by approach and closing and ranked (seconds per object); --validate keeps only grasps that hold in physics. --method close|optimize synthesizes validated
-    grasps instead (minutes per object)."""
+    objects join them (--retrieve), and all are refined by approach and closing and ranked (seconds per object);
+    --validate keeps only grasps that hold in physics. --method close|optimize synthesizes validated grasps instead
+    (minutes per object)."""
     if up not in ("z", "y", "none"):
         raise usage_error(f"--up {up!r}: use z, y or none")
     if side not in ("right", "left"):

@@ -24,7 +24,6 @@ learned sampler, not part of the paper.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -50,6 +49,9 @@ class GraspLibrary:
     descriptors: np.ndarray
     frames: np.ndarray
     means: np.ndarray
+    #: The file it was read from and its card (None: no card beside it).
+    path: Path | None = None
+    card: dict | None = None
 
 
 def principal(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -65,12 +67,13 @@ def principal(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def build_library(data, points: int = LIBRARY_POINTS) -> tuple[dict, dict]:
     """(tensors, config) of the library of a ``GraspData``'s training-split objects, for ``save_library``."""
-    train = [i for i in range(len(data.objects)) if data.split[i] == "train" and (data.obj == i).any()]
+    by_obj = [np.flatnonzero(data.obj == i) for i in range(len(data.objects))]  # each object's grasp rows
+    train = [i for i in range(len(data.objects)) if data.split[i] == "train" and len(by_obj[i])]
+    rows = [by_obj[i] for i in train]
     pts = np.stack([data.objects[i].points[:points] for i in train]).astype(np.float32)  # (O, P, 3)
     # the descriptors from every point of each cloud: an extent from a few hundred points falls short of the object's
     # by a varying amount (on held-out objects, 256-point descriptors held 53.8 % against 60.1 % in a first trial)
     desc, frames, means = (np.stack(x).astype(np.float32) for x in zip(*(principal(data.objects[i].points.astype(np.float64)) for i in train)))
-    rows = [np.flatnonzero(data.obj == i) for i in train]
     offsets = np.concatenate([[0], np.cumsum([len(r) for r in rows])]).astype(np.int64)
     grasps = np.concatenate([data.params[r] for r in rows]).astype(np.float32)
     return ({"points": pts.astype(np.float16), "offsets": offsets, "grasps": grasps, "descriptors": desc, "frames": frames, "means": means},
@@ -82,20 +85,10 @@ def build_library(data, points: int = LIBRARY_POINTS) -> tuple[dict, dict]:
 def save_library(tensors: dict, config: dict, path: str | Path, card: dict | None = None) -> Path:
     """Write a library (``build_library``) as safetensors, its config in the metadata, and ``card`` beside it."""
     import torch
-    from safetensors.torch import save_file
 
-    from graspkit.learn.weights import FORMAT_VERSION, card_path
+    from graspkit.learn.weights import save_tensors
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    save_file({k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in tensors.items()}, str(tmp),
-              metadata={"format": LIBRARY_FORMAT, "format_version": str(FORMAT_VERSION), "config": json.dumps(config)})
-    tmp.replace(path)
-    path.chmod(0o644)
-    if card is not None:
-        card_path(path).write_text(json.dumps(card, indent=2) + "\n")
-    return path
+    return save_tensors({k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in tensors.items()}, config, path, card, LIBRARY_FORMAT)
 
 
 _LIBRARIES: dict = {}
@@ -103,7 +96,7 @@ _LIBRARIES: dict = {}
 
 def load_library(spec: str = "grasp_library") -> GraspLibrary:
     """The library of a shipped name or a .safetensors path, loaded once per process."""
-    from graspkit.learn.weights import _read, resolve
+    from graspkit.learn.weights import _read, read_card, resolve
 
     path = resolve(spec).resolve()
     if path not in _LIBRARIES:
@@ -112,13 +105,13 @@ def load_library(spec: str = "grasp_library") -> GraspLibrary:
         if pts.ndim != 3 or len(t["offsets"]) != len(pts) + 1:
             raise ModelAssetError(f"{path}: a grasp library's points and offsets do not agree; rebuild it with scripts/build_grasp_library.py")
         shape = (t[k].double().numpy() for k in ("descriptors", "frames", "means"))
-        _LIBRARIES[path] = GraspLibrary(pts, t["offsets"].numpy(), t["grasps"].double().numpy(), *shape)
+        _LIBRARIES[path] = GraspLibrary(pts, t["offsets"].numpy(), t["grasps"].double().numpy(), *shape, path=path, card=read_card(path))
     return _LIBRARIES[path]
 
 
-def align(src: np.ndarray, src_axes: np.ndarray, src_mean: np.ndarray, dst: np.ndarray, dst_axes: np.ndarray, dst_mean: np.ndarray,
+def align(src: np.ndarray, src_axes: np.ndarray, src_mean: np.ndarray, dst_axes: np.ndarray, dst_mean: np.ndarray,
           tree) -> tuple[np.ndarray, np.ndarray, float]:
-    """(R (3, 3), t (3,), mean distance, metres) moving (N, 3) points ``src`` onto ``dst`` (its cKDTree ``tree``):
+    """(R (3, 3), t (3,), mean distance, metres) moving (N, 3) points ``src`` onto the points of the cKDTree ``tree``:
     principal axes onto principal axes, the best of the four sign choices that keep a rotation."""
     best = None
     for s in ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)):
@@ -149,7 +142,7 @@ def retrieve(points: np.ndarray, k: int, library: GraspLibrary, hand) -> np.ndar
     near = np.argsort(np.linalg.norm(library.descriptors - desc, axis=1), kind="stable")[:k]
     out = []
     for j in near:
-        R, t, _ = align(library.points[j].astype(np.float64), library.frames[j], library.means[j], pts, axes, mean, tree)
+        R, t, _ = align(library.points[j].astype(np.float64), library.frames[j], library.means[j], axes, mean, tree)
         g = torch.as_tensor(library.grasps[library.offsets[j]:library.offsets[j + 1]], dtype=hand.v_template.dtype)
         g = rotate_params(g, torch.as_tensor(R, dtype=g.dtype), hand)
         g[:, 58:61] += torch.as_tensor(t, dtype=g.dtype)

@@ -458,10 +458,12 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
         out = net.sample(ob, draws, generator=g, temperature=cfg.temperature)
     params = out.params.double().numpy()
     hand = HandModel(dtype=torch.float32)
+    library = None
     if cfg.refine and cfg.retrieve > 0:  # the library's grasps of the nearest training objects, beside the draws
         from graspkit.learn.retrieve import load_library, retrieve
 
-        params = np.concatenate([params, retrieve(cloud.points, cfg.retrieve, load_library(cfg.library), hand)])
+        library = load_library(cfg.library)
+        params = np.concatenate([params, retrieve(cloud.points, cfg.retrieve, library, hand)])
     retrieved = np.arange(len(params)) >= draws  # (K,) from the library, not the model
     params[:, 58:61] += centre
     t_sample = time.perf_counter() - t1
@@ -490,7 +492,7 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
         keep = np.concatenate([ok, bad[np.argsort(-height[bad], kind="stable")]])
     keep = keep[:cfg.n]
     metrics = {"from_below": low[keep].astype(np.float64)}
-    if cfg.refine and cfg.retrieve > 0:
+    if library is not None:
         metrics["retrieved"] = retrieved[keep].astype(np.float64)
     if facts is not None:
         metrics["touching_links"] = facts["touching"][keep].sum(1).astype(np.float64)
@@ -501,13 +503,9 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
         _, rcard, rpath = get_ranker(cfg.ranker)
         info["ranker"] = {"name": cfg.ranker, "weights": str(rpath),
                           "card": rcard and {k: rcard.get(k) for k in ("model", "command", "seed", "epochs", "data")}}
-    if cfg.refine and cfg.retrieve > 0:
-        from graspkit.learn.weights import read_card, resolve
-
-        lpath = resolve(cfg.library).resolve()
-        lcard = read_card(lpath)
-        info["library"] = {"name": cfg.library, "weights": str(lpath), "neighbours": cfg.retrieve,
-                           "card": lcard and {k: lcard.get(k) for k in ("model", "command", "data")}}
+    if library is not None:
+        info["library"] = {"name": cfg.library, "weights": str(library.path), "neighbours": cfg.retrieve,
+                           "card": library.card and {k: library.card.get(k) for k in ("model", "command", "data")}}
     return SampleResult(grasps, {"load": t_load, "sample": t_sample, "refine": t_refine, "total": time.perf_counter() - t0}, info)
 
 

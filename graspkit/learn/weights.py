@@ -35,12 +35,17 @@ def card_path(weights: str | Path) -> Path:
 def save_weights(model, config: dict, path: str | Path, card: dict | None = None, format: str = FORMAT) -> Path:
     """Write the model's parameters and buffers (float32) with ``config`` (a TrainConfig as a dict) in the metadata,
     and ``card`` beside it when given; ``format``: FORMAT (grasp samplers) or DEFORM_FORMAT. Returns the path."""
+    tensors = {k: v.detach().contiguous().clone() for k, v in model.state_dict().items()}
+    return save_tensors({k: (v.float() if v.is_floating_point() else v) for k, v in tensors.items()}, config, path, card, format)
+
+
+def save_tensors(tensors: dict, config: dict, path: str | Path, card: dict | None, format: str) -> Path:
+    """Write ``tensors`` (name: torch tensor) atomically as safetensors with ``format`` and ``config`` (JSON) in the
+    metadata, and ``card`` beside it when given (``save_weights``; the grasp library's ``save_library``)."""
     from safetensors.torch import save_file
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tensors = {k: v.detach().contiguous().clone() for k, v in model.state_dict().items()}
-    tensors = {k: (v.float() if v.is_floating_point() else v) for k, v in tensors.items()}
     tmp = path.with_name(f".{path.name}.tmp")
     save_file(tensors, str(tmp), metadata={"format": format, "format_version": str(FORMAT_VERSION), "config": json.dumps(config)})
     tmp.replace(path)
