@@ -101,7 +101,7 @@ def test_shipped_library_has_a_card_and_feeds_the_sampler():
     np.testing.assert_array_equal(a, b)
     assert set(np.unique(res.grasps.metrics["retrieved"])) <= {0.0, 1.0}  # each grasp says where it came from
     assert res.model["library"]["neighbours"] == 4 and res.model["library"]["card"]["model"] == "grasp_library"
-    assert SampleConfig().retrieve == 8  # the default
+    assert SampleConfig().retrieve == 16  # the default
     assert "retrieved" not in sample_grasps(mug, SampleConfig(n=2, seed=3, retrieve=0)).grasps.metrics
 
 

@@ -128,7 +128,7 @@ def test_hull_volume_estimates_the_hand_inside_the_convex_hull(mug):
     far = params.copy()
     far[:, 58:61] += 0.3  # 30 cm away
     assert np.all(hull_volume_cm3(planes, Closer(hand), far) == 0)
-    assert SampleConfig().rank_hull_weight == 0.05 and SampleConfig().rank_hull_gate
+    assert SampleConfig().rank_hull_weight == 0.1 and SampleConfig().rank_hull_gate
     base = sample_grasps(mug, SampleConfig(n=6, seed=4, rank_hull_weight=0.0))
     weighted = sample_grasps(mug, SampleConfig(n=6, seed=4, rank_hull_weight=0.2, rank_hull_gate=False))
     gated = sample_grasps(mug, SampleConfig(n=6, seed=4, rank_hull_weight=0.2, rank_hull_gate=True))
@@ -173,12 +173,12 @@ def test_cli_sample_defaults_to_the_learned_sampler(tmp_path):
     res = run_cli(["sample", SAMPLES / "mug.obj", "-n", "3", "--seed", "4", "--hull-weight", "0.2", "--no-hull-gate", "-o", hull, "-q"])
     assert res.exit_code == 0, res.stdout
     assert [json.loads((hull / "mug.grasps.json.prov.json").read_text())["config"][k] for k in ("rank_hull_weight", "rank_hull_gate")] == [0.2, False]
-    assert [json.loads((tmp_path / "mug.grasps.json.prov.json").read_text())["config"][k] for k in ("rank_hull_weight", "rank_hull_gate")] == [0.05, True]
+    assert [json.loads((tmp_path / "mug.grasps.json.prov.json").read_text())["config"][k] for k in ("rank_hull_weight", "rank_hull_gate")] == [0.1, True]
     few = tmp_path / "few"
     res = run_cli(["sample", SAMPLES / "mug.obj", "-n", "3", "--seed", "4", "--draws", "2", "-o", few, "-q"])
     assert res.exit_code == 0, res.stdout
     assert json.loads((few / "mug.grasps.json.prov.json").read_text())["config"]["rank_oversample"] == 2
-    assert json.loads((tmp_path / "mug.grasps.json.prov.json").read_text())["config"]["rank_oversample"] == SampleConfig().rank_oversample == 24
+    assert json.loads((tmp_path / "mug.grasps.json.prov.json").read_text())["config"]["rank_oversample"] == SampleConfig().rank_oversample == 12
     assert not np.array_equal(GraspSet.load(few / "mug.grasps.json").params, gs.params)  # other draws ranked, other grasps
     res = run_cli(["sample", SAMPLES / "mug.obj", "--method", "close", "--ranker", "none", "-o", tmp_path / "x", "-q"])
     assert res.exit_code != 0 and "--ranker" in res.output
@@ -213,6 +213,18 @@ def test_validate_keeps_only_grasps_that_hold_and_stops_testing_once_enough_held
     dec = ObjectDecomposition(np.asarray(mug.vertices), np.asarray(mug.faces), str(tmp_path))
     hv, faces = _hands(res.grasps.params)
     assert all(strict_test(v, faces, dec, stop_early=True).holds for v in hv)
+
+
+def test_validate_over_rounds_records_which_grasps_the_library_gave(mug, tmp_path):
+    """With the retrieval, ``--validate``'s first round ranks the library's grasps and later rounds the model's draws
+    alone: a run of two rounds keeps grasps of both, and its ``retrieved`` metric covers every grasp (it once failed
+    with a KeyError when a second round was needed)."""
+    from graspkit.learn.sampler import sample_validated
+
+    res, counts = sample_validated(mug, SampleConfig(n=3, seed=5), max_rounds=10, cache_dir=str(tmp_path), round_depth=1)
+    assert counts["rounds"] == 2 and counts["held"] == 3  # the first round's 3 best: 2 held
+    got = res.grasps.metrics["retrieved"]
+    assert len(got) == 3 and got[0] == 1 and got[-1] == 0  # the second round's grasp is the model's
 
 
 def test_strict_tests_in_two_processes_keep_the_same_grasps_and_counts(mug, tmp_path):

@@ -82,7 +82,10 @@ class SampleConfig:
     #: 43.8 % with 12 (paired +3.2 +- 2.0 points; 16 draws so prescreened: +0.0 +- 2.1), displacement 1.51 against
     #: 1.60 cm; on YCB (100 per object, ``docs/sample/bench_ycb_dvqvae2_100_r24s6p40.json``) 44.4 against 38.1 %,
     #: Q 1.86 against 1.94; 20 refined grasps 1.75 against 1.57 s (``bench_sample.py``'s timing, three objects).
-    rank_oversample: int = 24
+    #: 12 again since the retrieval (``retrieve``) of 16 neighbours joined the draws: on the same 71 objects
+    #: (``docs/sample/bench_rank_draws_retrieve.json``), with 8 neighbours 12 draws held as 24 did (56.2 against
+    #: 56.2 %, paired +0.0 +- 1.4 points, displacement -0.09 +- 0.05 cm) at two thirds of the time per grasp.
+    rank_oversample: int = 12
     #: Finalists per wanted grasp: with more draws than this, every draw is first closed on every
     #: ``prescreen_stride``-th hand vertex in ``prescreen_steps`` steps and ranked, and only the best ``finalists``
     #: per wanted grasp are closed again on the full hand (from their learned pose) and ranked for the grasps kept.
@@ -91,7 +94,7 @@ class SampleConfig:
     #: the banana, back to back).
     finalists: int = 2
     #: Hand vertices the prescreen closes with (every k-th; 1: no prescreen, every draw closed on the full hand). 6
-    #: with 24 draws (3 with 12 before: ``rank_oversample``).
+    #: with 24 draws (3 with 12 before: ``rank_oversample``), and still 6 with 12 draws and the retrieval (measured so).
     prescreen_stride: int = 6
     #: Closing steps of the prescreen from the pre-shape to the bend limits (the full closing takes 180: 2.25 degrees a
     #: step instead of half a degree, so its fingers overshoot the squeeze by more). 40 with 24 draws
@@ -129,7 +132,10 @@ class SampleConfig:
     #: (-0.83 +- 0.25) and 0.7 x displacement + 0.3 x that volume (Q's weights) -0.20 +- 0.08 (0.1 gated: hold
     #: -2.7 +- 0.9). On YCB (100 per object, ``docs/sample/bench_ycb_dvqvae2_100_r24_hullgate05.json``) Q 1.75
     #: against 1.86, dvq volume 1.77 against 2.63 cm³, hold 43.9 against 44.4 %, displacement 1.74 against 1.53 cm.
-    rank_hull_weight: float = 0.05
+    #: 0.1 gated since 16 retrieval neighbours and 12 draws became the default (``retrieve``): on the 71 held-out
+    #: objects (``docs/sample/bench_rank_draws_retrieve.json``) the volume inside the hull -0.15 +- 0.04 cm³ against
+    #: 0.05, hold -0.9 +- 0.6 points, Q-like -0.05 +- 0.02.
+    rank_hull_weight: float = 0.1
     #: With ``rank_hull_weight``: the hull term scaled by the ranker's probability that the draw does not hold, so
     #: that draws likely to hold keep their place wherever they lie and the others are ordered by it. The gate needs
     #: the ranker: with ``ranker=None`` a gated term is not used (the evenness ranking stays as it was measured);
@@ -141,8 +147,13 @@ class SampleConfig:
     #: ret8=retrieve=8``, ``docs/sample/bench_rank_retrieve8.json``; paired per object against the default, same seeds)
     #: 8 held 56.2 against 46.6 % (+9.6 +- 2.2 points; the 21 wide objects 30.6 against 15.5 %), displacement 1.25
     #: against 1.58 cm (-0.33 +- 0.08), volume inside the hull +0.28 +- 0.10 cm³, about 0.15 s more for 20 grasps.
-    #: 8, the default since December 2026 (README, "Grasps retrieved from the library", for YCB).
-    retrieve: int = 8
+    #: 16 with 12 draws and the hull weight 0.1, the default since 24 December 2026 (``docs/sample/bench_rank_draws_retrieve.json``,
+    #: paired against 8 neighbours and 24 draws): hold 60.1 against 56.2 % (+3.9 +- 1.4 points), displacement 1.06
+    #: against 1.25 cm (-0.19 +- 0.07), volume inside the hull +0.08 +- 0.10 cm³, 0.10 against 0.15 s per grasp; on
+    #: YCB (100 per object, ``docs/sample/bench_ycb_dvqvae2_100_r16d12h10.json``) Q 1.22, hold 67 %, displacement
+    #: 0.98 cm, dvq volume 1.78 cm³ (8 neighbours, 24 draws, 0.05: 1.35, 64.2 %, 1.07 cm, 2.01 cm³; README, "Grasps
+    #: retrieved from the library").
+    retrieve: int = 16
     #: With ``retrieve``: the grasp library, a shipped name or a .safetensors path (``scripts/build_grasp_library.py``).
     library: str = "grasp_library"
     #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
@@ -551,7 +562,10 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
             ok, tested = tester.first_holding(hv, need)  # best ranked first
             drawn += tested
             kept_p.append(g.params[ok])
-            kept_m.append({k: np.asarray(v)[ok] for k, v in g.metrics.items()})
+            m = dict(g.metrics)
+            if r > 0 and "retrieved" in first.grasps.metrics:  # a later round's grasps are all the model's
+                m.setdefault("retrieved", np.zeros(len(g)))
+            kept_m.append({k: np.asarray(v)[ok] for k, v in m.items()})
             r += 1
             if progress:
                 progress(min(sum(len(q) for q in kept_p), cfg.n), cfg.n)
