@@ -111,6 +111,8 @@ def test_retrieve_must_not_be_negative():
 
     with pytest.raises(InputError, match="retrieve"):
         SampleConfig(retrieve=-1)
+    with pytest.raises(InputError, match="retrieve_points"):
+        SampleConfig(retrieve_points=-5)
 
 
 def test_sample_command_takes_retrieve(tmp_path):

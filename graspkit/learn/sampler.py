@@ -156,6 +156,12 @@ class SampleConfig:
     retrieve: int = 16
     #: With ``retrieve``: the grasp library, a shipped name or a .safetensors path (``scripts/build_grasp_library.py``).
     library: str = "grasp_library"
+    #: With ``retrieve``: surface points (seeded, area-weighted) that describe the object and align its neighbours
+    #: (0: the encoders' ``points``, 1,024, as the library's descriptors were made from). Not a default: on the 71
+    #: held-out objects at the default (``docs/sample/bench_rank_retrieve_points2048.json``) 2,048 held 60.9 against
+    #: 60.1 % (paired +0.8 +- 1.7 points), displacement -0.07 +- 0.05 cm, volume inside the hull -0.07 +- 0.07 cm³:
+    #: within the noise, and not run on YCB.
+    retrieve_points: int = 0
     #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
     up: str = "none"
     #: With ``up``: the lowest share of the height a hand centroid must be above.
@@ -184,8 +190,8 @@ class SampleConfig:
             raise InputError(f"side must be right or left, not {self.side!r}")
         if self.up not in ("z", "y", "none"):
             raise InputError(f"up axis must be z, y or none, not {self.up!r}")
-        if self.retrieve < 0:
-            raise InputError(f"retrieve must be 0 or more, not {self.retrieve}")
+        if self.retrieve < 0 or self.retrieve_points < 0:
+            raise InputError(f"retrieve and retrieve_points must be 0 or more, not {self.retrieve} and {self.retrieve_points}")
         if self.n < 1 or self.oversample < 1:
             raise InputError(f"n and oversample must be at least 1, not {self.n} and {self.oversample}")
 
@@ -474,7 +480,10 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
         from graspkit.learn.retrieve import load_library, retrieve
 
         library = load_library(cfg.library)
-        params = np.concatenate([params, retrieve(cloud.points, cfg.retrieve, library, hand)])
+        query = cloud.points  # (P, 3) metres, centred
+        if cfg.retrieve_points > 0:
+            query = trimesh.sample.sample_surface(centred, cfg.retrieve_points, seed=cfg.seed)[0]
+        params = np.concatenate([params, retrieve(query, cfg.retrieve, library, hand)])
     retrieved = np.arange(len(params)) >= draws  # (K,) from the library, not the model
     params[:, 58:61] += centre
     t_sample = time.perf_counter() - t1
