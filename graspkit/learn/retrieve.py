@@ -126,9 +126,9 @@ def align(src: np.ndarray, src_axes: np.ndarray, src_mean: np.ndarray, dst_axes:
 
 def retrieve(points: np.ndarray, k: int, library: GraspLibrary, hand) -> np.ndarray:
     """(C, 61) float64 the validated grasps of the ``k`` library objects nearest an object of (N, 3) surface points
-    (metres, bounding-box-centred; as many as the library's descriptors were made from, its config's
-    ``descriptor_points``, 1024: the sampler's ``SampleConfig.points``), moved onto it (see the module docstring); ``hand``: the hand model whose wrist the
-    global rotation turns about."""
+    (metres, bounding-box-centred; the sampler gives its encoders' cloud, as many points as the library's descriptors
+    were made from, its config's ``descriptor_points``, 1024, unless ``SampleConfig.retrieve_points`` asks for more),
+    moved onto it (see the module docstring); ``hand``: the hand model whose wrist the global rotation turns about."""
     import torch
     from scipy.spatial import cKDTree
 
