@@ -8,7 +8,7 @@ import trimesh
 from graspkit.hand import HandModel
 from graspkit.hand.anatomy import limit_violation, pose_to_angles
 from graspkit.metrics.penetration import Solid
-from graspkit.synth.close import THUMB_CMC, CloseConfig, Closer, PlaceConfig, antipodal_placements, bent_angles, opposed_chords, span_table
+from graspkit.synth.close import THUMB_CMC, CloseConfig, Closer, PlaceConfig, angles_to_hand_pose, antipodal_placements, bent_angles, opposed_chords, span_table
 from graspkit.synth.geometry import SDFGrid
 
 
@@ -55,15 +55,16 @@ def test_opposed_chords_are_opposed_and_end_on_the_surface():
     assert length.min() >= 0.04 - 1e-6 and length.max() <= 0.10 / np.cos(np.radians(15)) + 1e-6
 
 
-@pytest.mark.parametrize("graded", [False, True], ids=["fixed", "graded"])
+@pytest.mark.parametrize("graded", [False, True, "lever"], ids=["fixed", "graded", "lever"])
 def test_closing_stops_each_finger_at_the_surface(model, graded):
     """After approach and closing, touching links press in by about the squeeze, no deeper than the squeeze plus
     one closing step's travel, the thumb touches, and the pose stays inside the joint limits; also with the learned
-    sampler's graded steps, traced approach and banded SDF grid."""
+    sampler's graded steps, traced approach and banded SDF grid, and with steps bounded by the fingers' levers."""
     rng = np.random.default_rng(0)
     cyl = trimesh.creation.cylinder(radius=0.025, height=0.12, sections=48)
     sdf = SDFGrid.from_mesh(cyl.vertices, cyl.faces, 64, 0.05, dtype=torch.float64, band_m=0.02 if graded else None)
-    cfg = CloseConfig(squeeze_mm=1.0, graded=True, fast_factor=16, fast_clearance_mm=24.0) if graded else CloseConfig(squeeze_mm=1.0)
+    cfg = (CloseConfig(squeeze_mm=1.0, graded=True, fast_factor=16, fast_clearance_mm=24.0, lever_steps=graded == "lever") if graded
+           else CloseConfig(squeeze_mm=1.0))
     closer = Closer(model, cfg)
     pre, _ = antipodal_placements(cyl, sdf, closer, 8, rng, ("precision", "medium_wrap", "power_sphere"))
     assert len(pre) >= 4
@@ -83,6 +84,36 @@ def test_closing_stops_each_finger_at_the_surface(model, graded):
     bend_after = pose_to_angles(p[:, 13:58], model.asset.joint_frames)[..., 2].sum(-1)
     bend_pre = (pose_to_angles(torch.as_tensor(pre.params[:, 13:58]), model.asset.joint_frames)[..., 2] * closer.fractions(pre.grasp_type)).sum(-1)
     assert (bend_after > bend_pre + 0.3).all()
+
+
+def test_a_joints_lever_bounds_how_far_its_rotation_moves_its_fingers_points(model):
+    """``Closer.levers``: turning one joint by a small angle, in random poses of random hands, moves no point of its
+    link or a distal link of its finger farther than the angle times the joint's lever, and the bound is not loose by
+    more than the bones' bends can shorten a finger (the farthest point moves at least half of it)."""
+    gen = torch.Generator().manual_seed(0)
+    closer = Closer(model)
+    B = 6
+    betas = torch.randn(B, 10, generator=gen, dtype=torch.float64)
+    lever = closer.levers(model.rest_shapes(betas, closer.ids))  # (B, 15) metres
+    assert (lever > 0.015).all() and (lever < 0.15).all()
+    frames = torch.as_tensor(np.asarray(model.asset.joint_frames)[1:], dtype=torch.float64)
+    span, low = torch.tensor([0.2, 0.2, 1.2], dtype=torch.float64), torch.tensor([0.1, 0.1, 0.0], dtype=torch.float64)
+    ang = torch.rand(B, 15, 3, generator=gen, dtype=torch.float64) * span - low  # (B, 15, 3) radians: bends of 0-1.2
+    da = 0.01  # radians
+
+    def points(a):
+        with torch.no_grad():
+            return model(hand_pose=angles_to_hand_pose(a, frames), betas=betas, vertex_ids=closer.ids).vertices  # (B, P, 3)
+
+    x0 = points(ang)
+    for j in range(15):
+        a = ang.clone()
+        a[:, j, 2] += da
+        move = (points(a) - x0).norm(dim=-1)  # (B, P)
+        distal = closer.stop_links[j][closer.link]  # (P,) points of joint j+1's link and the links distal to it
+        worst = move[:, distal].amax(1)
+        assert (worst <= lever[:, j] * da * (1 + 1e-6)).all(), j
+        assert (worst >= 0.5 * lever[:, j] * da).all(), j
 
 
 def test_surround_is_low_for_a_wrap_and_one_for_a_one_sided_or_distant_hand(model):

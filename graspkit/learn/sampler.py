@@ -71,6 +71,15 @@ class SampleConfig:
     #: at once (at most ``close_fast``), the approach moves by the hand's clearance. False: 4 steps at once past
     #: 6 mm (with ``close_fast=4``), the approach in 2 mm steps, as the synthesizer closes.
     close_graded: bool = True
+    #: With ``close_graded``: the full closing's steps bounded by each finger's own levers
+    #: (``CloseConfig.lever_steps``), not by the fixed 1.5 mm a step: fewer iterations once only a finger's distal
+    #: joints still close (on the sample mug's 40 finalists 108 instead of 166). The prescreen keeps the fixed bound
+    #: (its 40 coarse steps move a finger farther than 1.5 mm, so the lever bound would slow it). On 71 held-out
+    #: training-library objects x 12 grasps (``docs/sample/bench_rank_lever.json``, paired with the fixed bound) hold
+    #: 59.7 against 60.1 % (-0.4 +- 0.9 points), hull volume -0.04 +- 0.02 cm³, 0.083 against 0.100 s a grasp; its
+    #: mean gtta displacement 1.27 against 1.06 cm is one grasp's simulation flinging the object 165 cm (a grasp that
+    #: holds in the strict test; 1.08 cm without it). With 8 or 10 draws instead of 12, no faster (0.082, 0.081 s).
+    close_lever: bool = True
     #: Learned draws per wanted grasp: the grasps kept are those whose thumb and most links touch the object, then
     #: those of the lowest ``surround + rank_effort_weight * ln(effort)`` (``rank_refined``); 1: no ranking. On 50
     #: held-out training-library objects x 12 grasps (``benchmarks/bench_rank.py``, prescreened, 2 finalists per
@@ -248,7 +257,8 @@ def refine_grasps(mesh, params: np.ndarray, model, cfg: SampleConfig, sdf=None, 
         sdf = object_sdf(mesh, cfg, model.v_template.dtype)
     closer = Closer(model, CloseConfig(open_fraction=cfg.refine_open, open_fraction_power=cfg.refine_open, squeeze_mm=cfg.squeeze_mm,
                                        fast_factor=cfg.close_fast, fast_clearance_mm=1.5 * cfg.close_fast, graded=cfg.close_graded,
-                                       stride=stride, **({} if close_steps is None else {"close_steps": close_steps})))
+                                       lever_steps=cfg.close_lever and close_steps is None, stride=stride,
+                                       **({} if close_steps is None else {"close_steps": close_steps})))
     thumb = np.full(len(params), np.radians(cfg.refine_thumb_open_deg))  # (K,) the pre-shape's thumb CMC bend, radians
     return closer.close(sdf, params, ["precision"] * len(params), thumb)
 

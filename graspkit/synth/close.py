@@ -104,6 +104,14 @@ class CloseConfig:
     #: (no point leaves it faster). False: the fixed rule above, with which ``data/grasps`` was synthesized (its
     #: recipe reproduces it).
     graded: bool = False
+    #: With ``graded``: bound a step's motion by each finger's own levers instead of the fixed ``fast_clearance_mm /
+    #: fast_factor`` per step (``Closer.levers``): a joint clear by ``c`` mm takes ``floor(c / d)`` steps at once (at
+    #: most ``fast_factor``), where ``d`` (mm) is how far one step of its finger's joints still closing can move any
+    #: of the finger's points, the sum over those joints of its step (radians) times its lever (the farthest
+    #: point it carries, over every pose). The same guarantee (no point moves farther than its link's clearance,
+    #: and one step at contact), fewer iterations once only a finger's distal joints close (a fingertip's 2.5 cm
+    #: lever: a sixth of the fixed bound's motion). False: the fixed bound.
+    lever_steps: bool = False
     #: A link stops closing once its deepest point is this far inside the object, mm (the squeeze).
     squeeze_mm: float = 1.0
     #: Hand vertices used (every k-th vertex of each link).
@@ -212,6 +220,26 @@ class Closer:
             sd = sdf(torch.cat(xs))
             depth = depth.scatter_reduce(0, torch.cat(slots), -sd * 1000.0, reduce="amax", include_self=True)
         return depth.reshape(b, 16)
+
+    def levers(self, rest: RestShapes) -> torch.Tensor:
+        """(B, 15) metres: per finger joint of hands' ``rest`` shapes on this closer's points, the farthest any of its
+        finger's points on its link or a distal one can be from it in any pose (so one of its rotations by ``a``
+        radians moves none of them farther than ``a`` times this): the bone lengths down the chain to the point's
+        link plus the point's distance from that link's joint, at the rest shape (the triangle inequality: bending
+        the joints between does not lengthen the path)."""
+        J = rest.joints  # (B, 16, 3)
+        out = torch.zeros(J.shape[0], 15, dtype=J.dtype)
+        for f, chain in enumerate(FINGER_JOINTS.values()):
+            x = rest.vertices[:, self.finger_points[f]]  # (B, n, 3)
+            links = self.finger_links[f]  # (n,)
+            far = torch.stack([torch.where(links == j, (x - J[:, j, None]).norm(dim=-1), torch.zeros((), dtype=J.dtype)).amax(1)
+                               for j in chain], 1)  # (B, 3) the farthest point of each link from its joint
+            bone = torch.stack([(J[:, chain[k + 1]] - J[:, chain[k]]).norm(dim=-1) for k in range(len(chain) - 1)], 1)  # (B, 2)
+            for k, j in enumerate(chain):
+                # a point of link chain[m], m >= k: the bones from joint k to joint m, then its distance from joint m
+                reach = [bone[:, k:m].sum(1) + far[:, m] for m in range(k, len(chain))]
+                out[:, j - 1] = torch.stack(reach, 1).amax(1)
+        return out
 
     @torch.no_grad()
     def surround(self, sdf, params: np.ndarray, near_m: float = 0.003, chunk: int = 256) -> np.ndarray:
@@ -351,6 +379,8 @@ class Closer:
         todo = torch.arange(B)
         finger_rest = self.finger_rest(rest) if self._own_skinning else None  # (B, F, n, 3)
         scale = torch.ones(B, 15, dtype=dt)  # fast_factor where a joint's links are clear of the object
+        if cfg.graded and cfg.lever_steps:
+            lever_step = self.levers(rest) * 1000.0 * step  # (B, 15) mm a point can move in one step of each joint
         for _ in range(cfg.close_steps):
             a = ang[todo]
             a[..., 2] = torch.minimum(a[..., 2] + step[todo] * scale[todo] * active[todo], end[todo])
@@ -358,15 +388,19 @@ class Closer:
             depth = self.finger_depth(sdf, self._angles_to_pose(a), go[todo], tr[todo], rest, fingers, todo, finger_rest)
             if cfg.fast_factor > 1:
                 nearest = torch.where(self.stop_links[None], depth[:, None, :], torch.tensor(-float("inf"), dtype=dt)).max(-1).values  # (b, 15)
-                if cfg.graded:
+                if cfg.graded and not cfg.lever_steps:
                     scale[todo] = torch.floor(-nearest * cfg.fast_factor / cfg.fast_clearance_mm).clamp(1, cfg.fast_factor).to(dt)
-                else:
+                elif not cfg.graded:
                     scale[todo] = torch.where(nearest < -cfg.fast_clearance_mm, float(cfg.fast_factor), 1.0).to(dt)
             ang[todo] = a
             pressing = depth > cfg.squeeze_mm  # (b, 16) links pressed in by the squeeze
             stop = (pressing[:, None, :] & self.stop_links[None]).any(-1)  # (b, 15)
             act = active[todo] & ~stop & (a[..., 2] < end[todo] - 1e-6)
             active[todo] = act
+            if cfg.fast_factor > 1 and cfg.graded and cfg.lever_steps:
+                # mm one step of the joints still closing can move a point of each finger, per joint: (b, 15)
+                reach = ((lever_step[todo] * act.to(dt)) @ self.joint_finger_onehot)[:, self.joint_finger]
+                scale[todo] = torch.floor(-nearest / reach.clamp(min=1e-6)).clamp(1, cfg.fast_factor).to(dt)
             todo = todo[act.any(1)]
             if not len(todo):
                 break
