@@ -109,12 +109,16 @@ def load_library(spec: str = "grasp_library") -> GraspLibrary:
     return _LIBRARIES[path]
 
 
+#: The sign choices of ``align``: the principal axes' signs that keep a rotation (before the handedness fix).
+SIGNS = ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1))
+
+
 def align(src: np.ndarray, src_axes: np.ndarray, src_mean: np.ndarray, dst_axes: np.ndarray, dst_mean: np.ndarray,
           tree) -> tuple[np.ndarray, np.ndarray, float]:
     """(R (3, 3), t (3,), mean distance, metres) moving (N, 3) points ``src`` onto the points of the cKDTree ``tree``:
     principal axes onto principal axes, the best of the four sign choices that keep a rotation."""
     best = None
-    for s in ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)):
+    for s in SIGNS:
         R = dst_axes @ np.diag(s) @ src_axes.T
         if np.linalg.det(R) < 0:  # the eigenvector bases differ in handedness: flip the last axis
             R = dst_axes @ np.diag((s[0], s[1], -s[2])) @ src_axes.T
@@ -124,11 +128,33 @@ def align(src: np.ndarray, src_axes: np.ndarray, src_mean: np.ndarray, dst_axes:
     return best
 
 
-def retrieve(points: np.ndarray, k: int, library: GraspLibrary, hand) -> np.ndarray:
+def align_many(srcs: np.ndarray, src_axes: np.ndarray, src_means: np.ndarray, dst_axes: np.ndarray, dst_mean: np.ndarray,
+               tree) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """``align`` of (C, N, 3) point sets with their (C, 3, 3) axes and (C, 3) means at once: the same rotations,
+    translations and distances, from one closest-point query of every set under every sign choice (the loop's
+    queries one at a time were most of the retrieval's time)."""
+    rots = []
+    for a in src_axes:
+        for s in SIGNS:
+            R = dst_axes @ np.diag(s) @ a.T
+            if np.linalg.det(R) < 0:  # the eigenvector bases differ in handedness: flip the last axis
+                R = dst_axes @ np.diag((s[0], s[1], -s[2])) @ a.T
+            rots.append(R)
+    R = np.stack(rots).reshape(len(srcs), len(SIGNS), 3, 3)
+    moved = np.einsum("cpj,ckij->ckpi", srcs - src_means[:, None], R) + dst_mean  # (C, 4, N, 3)
+    d = tree.query(moved.reshape(-1, 3))[0].reshape(moved.shape[:3]).mean(-1)  # (C, 4) metres
+    best = d.argmin(1)  # the first of equals, as align's strict comparison keeps it
+    return [(R[c, b], dst_mean - R[c, b] @ src_means[c], float(d[c, b])) for c, b in enumerate(best)]
+
+
+def retrieve(points: np.ndarray, k: int, library: GraspLibrary, hand, pool: int = 0) -> np.ndarray:
     """(C, 61) float64 the validated grasps of the ``k`` library objects nearest an object of (N, 3) surface points
     (metres, bounding-box-centred; the sampler gives its encoders' cloud, as many points as the library's descriptors
     were made from, its config's ``descriptor_points``, 1024, unless ``SampleConfig.retrieve_points`` asks for more),
-    moved onto it (see the module docstring); ``hand``: the hand model whose wrist the global rotation turns about."""
+    moved onto it (see the module docstring); ``hand``: the hand model whose wrist the global rotation turns about.
+    ``pool`` > ``k``: the ``pool`` nearest by the descriptor are each aligned, and the ``k`` whose aligned points lie
+    nearest the object's, both ways (the mean of the two directions' mean closest-point distances), give their
+    grasps: shape, not the extents alone (``SampleConfig.retrieve_pool``)."""
     import torch
     from scipy.spatial import cKDTree
 
@@ -139,10 +165,16 @@ def retrieve(points: np.ndarray, k: int, library: GraspLibrary, hand) -> np.ndar
     pts = np.asarray(points, dtype=np.float64)
     desc, axes, mean = principal(pts)
     tree = cKDTree(pts)
-    near = np.argsort(np.linalg.norm(library.descriptors - desc, axis=1), kind="stable")[:k]
+    near = np.argsort(np.linalg.norm(library.descriptors - desc, axis=1), kind="stable")[:max(k, pool)]
+    moves = align_many(library.points[near].astype(np.float64), library.frames[near], library.means[near], axes, mean, tree)
+    if pool > k:
+        sub = pts[np.linspace(0, len(pts) - 1, min(len(pts), library.points.shape[1])).astype(np.int64)]  # the object's side
+        fit = [(d + float(cKDTree(library.points[j].astype(np.float64) @ R.T + t).query(sub)[0].mean())) / 2
+               for j, (R, t, d) in zip(near, moves)]
+        best = np.argsort(fit, kind="stable")[:k]
+        near, moves = near[best], [moves[i] for i in best]
     out = []
-    for j in near:
-        R, t, _ = align(library.points[j].astype(np.float64), library.frames[j], library.means[j], axes, mean, tree)
+    for j, (R, t, _) in zip(near, moves):
         g = torch.as_tensor(library.grasps[library.offsets[j]:library.offsets[j + 1]], dtype=hand.v_template.dtype)
         g = rotate_params(g, torch.as_tensor(R, dtype=g.dtype), hand)
         g[:, 58:61] += torch.as_tensor(t, dtype=g.dtype)

@@ -163,6 +163,10 @@ class SampleConfig:
     #: 0.98 cm, dvq volume 1.78 cm³ (8 neighbours, 24 draws, 0.05: 1.35, 64.2 %, 1.07 cm, 2.01 cm³; README, "Grasps
     #: retrieved from the library").
     retrieve: int = 16
+    #: With ``retrieve``: this many nearest training objects by the principal extents are aligned, and the
+    #: ``retrieve`` that fit the object best after the alignment (the mean closest-point distance both ways) give
+    #: their grasps (``graspkit.learn.retrieve.retrieve``'s ``pool``); 0: the ``retrieve`` nearest by the extents.
+    retrieve_pool: int = 0
     #: With ``retrieve``: the grasp library, a shipped name or a .safetensors path (``scripts/build_grasp_library.py``).
     library: str = "grasp_library"
     #: With ``retrieve``: surface points (seeded, area-weighted) that describe the object and align its neighbours
@@ -493,7 +497,7 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
         query = cloud.points  # (P, 3) metres, centred
         if cfg.retrieve_points > 0:
             query = trimesh.sample.sample_surface(centred, cfg.retrieve_points, seed=cfg.seed)[0]
-        params = np.concatenate([params, retrieve(query, cfg.retrieve, library, hand)])
+        params = np.concatenate([params, retrieve(query, cfg.retrieve, library, hand, cfg.retrieve_pool)])
     retrieved = np.arange(len(params)) >= draws  # (K,) from the library, not the model
     params[:, 58:61] += centre
     t_sample = time.perf_counter() - t1
