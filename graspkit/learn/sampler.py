@@ -166,6 +166,14 @@ class SampleConfig:
     #: With ``retrieve``: this many nearest training objects by the principal extents are aligned, and the
     #: ``retrieve`` that fit the object best after the alignment (the mean closest-point distance both ways) give
     #: their grasps (``graspkit.learn.retrieve.retrieve``'s ``pool``); 0: the ``retrieve`` nearest by the extents.
+    #: On 71 held-out training-library objects x 12 grasps at the default (``docs/sample/bench_rank_pool.json``,
+    #: ``bench_rank_pool128.json``; paired per object against the extents alone, ``bench_rank_lever.json``, same
+    #: seeds) 32 held 60.6 %, 64 held 62.6 % and 128 held 63.0 % against 59.7 % (+0.8 +- 1.4, +2.8 +- 1.8 and +3.3 +-
+    #: 1.9 points; the 21 wide objects 30.6, 32.5 and 35.7 against 29.4 %), volume inside the hull -0.04, -0.09 and
+    #: -0.01 cm³; on the sample mug the retrieval took about 0.05 s more with 64, 0.2 s more with 128. On YCB (100
+    #: per object, ``docs/sample/bench_ycb_dvqvae2_100_pool64.json``, against ``bench_ycb_dvqvae2_100_lever.json``)
+    #: 64 held 68.2 against 67.4 %, Q 1.26 against 1.24, dvq volume 1.83 against 1.77 cm³ (the mustard bottle 69
+    #: against 85 %, the gelatin box and the scissors +7 points): no gain there, so off by default.
     retrieve_pool: int = 0
     #: With ``retrieve``: the grasp library, a shipped name or a .safetensors path (``scripts/build_grasp_library.py``).
     library: str = "grasp_library"
