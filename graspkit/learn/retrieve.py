@@ -116,16 +116,9 @@ SIGNS = ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1))
 def align(src: np.ndarray, src_axes: np.ndarray, src_mean: np.ndarray, dst_axes: np.ndarray, dst_mean: np.ndarray,
           tree) -> tuple[np.ndarray, np.ndarray, float]:
     """(R (3, 3), t (3,), mean distance, metres) moving (N, 3) points ``src`` onto the points of the cKDTree ``tree``:
-    principal axes onto principal axes, the best of the four sign choices that keep a rotation."""
-    best = None
-    for s in SIGNS:
-        R = dst_axes @ np.diag(s) @ src_axes.T
-        if np.linalg.det(R) < 0:  # the eigenvector bases differ in handedness: flip the last axis
-            R = dst_axes @ np.diag((s[0], s[1], -s[2])) @ src_axes.T
-        d = float(tree.query((src - src_mean) @ R.T + dst_mean)[0].mean())
-        if best is None or d < best[2]:
-            best = (R, dst_mean - R @ src_mean, d)
-    return best
+    principal axes onto principal axes, the best of the four sign choices that keep a rotation (``align_many`` of
+    one point set)."""
+    return align_many(src[None], src_axes[None], src_mean[None], dst_axes, dst_mean, tree)[0]
 
 
 def align_many(srcs: np.ndarray, src_axes: np.ndarray, src_means: np.ndarray, dst_axes: np.ndarray, dst_mean: np.ndarray,
@@ -166,11 +159,11 @@ def retrieve(points: np.ndarray, k: int, library: GraspLibrary, hand, pool: int 
     desc, axes, mean = principal(pts)
     tree = cKDTree(pts)
     near = np.argsort(np.linalg.norm(library.descriptors - desc, axis=1), kind="stable")[:max(k, pool)]
-    moves = align_many(library.points[near].astype(np.float64), library.frames[near], library.means[near], axes, mean, tree)
+    src = library.points[near].astype(np.float64)  # (C, P, 3) the candidates' points
+    moves = align_many(src, library.frames[near], library.means[near], axes, mean, tree)
     if pool > k:
         sub = pts[np.linspace(0, len(pts) - 1, min(len(pts), library.points.shape[1])).astype(np.int64)]  # the object's side
-        fit = [(d + float(cKDTree(library.points[j].astype(np.float64) @ R.T + t).query(sub)[0].mean())) / 2
-               for j, (R, t, d) in zip(near, moves)]
+        fit = [(d + float(cKDTree(x @ R.T + t).query(sub)[0].mean())) / 2 for x, (R, t, d) in zip(src, moves)]
         best = np.argsort(fit, kind="stable")[:k]
         near, moves = near[best], [moves[i] for i in best]
     out = []
