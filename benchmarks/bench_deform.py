@@ -36,7 +36,7 @@ def main() -> None:
     args = ap.parse_args()
     methods = [m for m in args.methods.split(",") if m]
     if "uformer" in methods:
-        from graspkit.learn.deform import get_deform_model
+        from graspkit.deform.learned.uformer import get_deform_model
 
         get_deform_model(args.model)
 

@@ -79,7 +79,7 @@ def main() -> None:
     for g, agg in by_group.items():
         print(f"{g + ' error mean':<26}" + "".join(f"{agg[n]['gt_error_mean_mm']:>16.3f}" for n in names) + f"   ({agg['pairs']} pairs)")
     if args.card:
-        from graspkit.learn.weights import card_path, models_dir
+        from graspkit.nn.weights import card_path, models_dir
 
         # one entry per test: the dataset (data/deform's and data/deform2's held-back objects differ) and its pairs
         data = args.dataset.resolve()

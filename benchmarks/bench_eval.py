@@ -2,7 +2,7 @@
 
     python benchmarks/bench_eval.py [--object ../shared/objects/ycb/mustardbottle.obj] [--grasps 10] [--seed 0]
 
-The grasps are initial placements (graspkit.synth.init) around the object. Prints one JSON object, then a table.
+The grasps are initial placements (graspkit.grasp.synth.init) around the object. Prints one JSON object, then a table.
 """
 
 from __future__ import annotations
@@ -17,11 +17,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from graspkit.geometry.meshio import load_mesh
+from graspkit.grasp.synth.init import initial_placements
 from graspkit.hand import HandModel
-from graspkit.meshio import load_mesh
 from graspkit.metrics.penetration import contact_flags, penetration
 from graspkit.metrics.simulate import ObjectDecomposition, gtta_displacement, strict_test
-from graspkit.synth.init import initial_placements
 
 ROOT = Path(__file__).resolve().parents[1]
 

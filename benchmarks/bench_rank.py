@@ -42,7 +42,9 @@ def _perturbed(mesh, cfg, sdf, hand, rng, ang_deg: float, sig_mm: float) -> np.n
     import torch
     from scipy.spatial.transform import Rotation
 
-    from graspkit.learn.sampler import rank_refined, refine_grasps, sample_grasps
+    from graspkit.grasp.learned.rank import rank_refined
+    from graspkit.grasp.learned.refine import refine_grasps
+    from graspkit.grasp.learned.sampler import sample_grasps
     from graspkit.metrics.simulate import hand_link_groups
 
     n, m = cfg.n, cfg.rank_oversample
@@ -76,11 +78,14 @@ def run(job: tuple) -> list[dict]:
     import torch
 
     torch.set_num_threads(1)
+    from graspkit.geometry.solid import Solid
+    from graspkit.grasp.learned.config import SampleConfig
+    from graspkit.grasp.learned.refine import object_sdf
+    from graspkit.grasp.learned.sampler import sample_grasps
+    from graspkit.grasp.synth.objects import build_object
     from graspkit.hand import HandModel
-    from graspkit.learn.sampler import SampleConfig, object_sdf, sample_grasps
-    from graspkit.metrics.penetration import Solid, exact_volume
+    from graspkit.metrics.penetration import exact_volume
     from graspkit.metrics.simulate import ObjectDecomposition, gtta_displacement, hand_link_groups, strict_test
-    from graspkit.synth.objects import build_object
 
     label, fields, perturb, recipe, n, seed, cache = job
     mesh = build_object(recipe)
@@ -90,7 +95,7 @@ def run(job: tuple) -> list[dict]:
     if perturb and perturb[0] == "dataset":  # ("dataset", reclose, (k, 61) the object's validated grasps)
         params = np.asarray(perturb[2])[:n]
         if perturb[1]:
-            from graspkit.learn.sampler import refine_grasps
+            from graspkit.grasp.learned.refine import refine_grasps
 
             params = refine_grasps(mesh, params, HandModel(dtype=torch.float32), cfg, sdf)[0]
     elif perturb:
@@ -132,7 +137,7 @@ def main() -> None:
     import multiprocessing
     import tempfile
 
-    from graspkit.learn.data import validation_recipes
+    from graspkit.grasp.learned.data import validation_recipes
 
     cache = args.cache_dir or str(Path(tempfile.gettempdir()) / "graspkit-bench-rank")
     recipes = validation_recipes(args.data, args.objects)
@@ -143,7 +148,7 @@ def main() -> None:
         variants.append((f"perturb {ang:g} deg / {sig:g} mm", config_fields(""), (ang, sig)))
     jobs = [(label, fields, pert, r, args.per_object, 100 + k, cache) for label, fields, pert in variants for k, r in enumerate(recipes)]
     if args.dataset:
-        from graspkit.synth.dataset import read_shards
+        from graspkit.grasp.synth.dataset import read_shards
 
         own: dict = {}  # recipe (sorted JSON) -> its object's validated grasps
         for sh in read_shards(args.data):

@@ -1,5 +1,5 @@
 """The learned sampler's refinement settings on held-out *training-library* objects (the validation split of
-``data/grasps``, never the YCB evaluation objects): what the defaults of ``graspkit.learn.sampler.SampleConfig`` were
+``data/grasps``, never the YCB evaluation objects): what the defaults of ``graspkit.grasp.learned.sampler.SampleConfig`` were
 chosen on. Prints JSON and a table.
 
     python benchmarks/bench_refine.py [--model dvqvae2] [--objects 8] [--per-object 10] [--open 0.3,0.5,0.3r3] [--workers 2]
@@ -8,7 +8,7 @@ A setting is the refinement's pre-shape opening (``refine_open``), optionally wi
 the best kept by ``rank_refined``, ``fN``: the closing's fast-step factor (``close_fast``; f1: every step small), and
 ``tT``: the prior's sampling temperature (``temperature``; "rawt0.5" for unrefined samples at 0.5).
 
-Per setting: the same objects, seeds and draws; the refined grasps measured by ``graspkit.evaluate`` (exact
+Per setting: the same objects, seeds and draws; the refined grasps measured by ``graspkit.metrics.evaluate`` (exact
 penetration, contact [gtta], displacement [gtta], the strict hold test). ``raw`` is the unrefined sample.
 """
 
@@ -29,9 +29,10 @@ def run(job: tuple) -> dict:
     import torch
 
     torch.set_num_threads(1)
-    from graspkit.evaluate import EvalConfig, evaluate_hand, prepare_object
-    from graspkit.learn.sampler import SampleConfig, sample_grasps
-    from graspkit.synth.objects import build_object
+    from graspkit.grasp.learned.config import SampleConfig
+    from graspkit.grasp.learned.sampler import sample_grasps
+    from graspkit.grasp.synth.objects import build_object
+    from graspkit.metrics.evaluate import EvalConfig, evaluate_hand, prepare_object
 
     model, recipe, setting, n, seed = job
     mesh = build_object(recipe)
@@ -82,7 +83,7 @@ def main() -> None:
     import concurrent.futures
     import multiprocessing
 
-    from graspkit.learn.data import validation_recipes
+    from graspkit.grasp.learned.data import validation_recipes
 
     recipes = validation_recipes(args.data, args.objects)
     settings = ["raw"] + args.open.split(",")

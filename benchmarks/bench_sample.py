@@ -5,10 +5,10 @@ table.
         [--methods dvqvae2,dvqvae2-raw,dvqvae,dvqvae-raw,cvae,cvae-raw,close] [--close-per-object 20] [--workers 2]
         [-o OUT.json] [--card]
 
-Protocol (``../shared/notes/paper-code.md`` section 6, DVQ-VAE's HO-3D script, with its bugs left out): per object
+Protocol (the DVQ-VAE code release's HO-3D evaluation script, with its bugs left out; ``docs/metrics.md``): per object
 ``--per-object`` grasps under ``--rotations`` random object rotations (uniform on SO(3), seeded; the same rotations
 for every method), ``--per-object / --rotations`` grasps per rotation. Each grasp is mapped back with its rotation to
-the object's own frame and measured there by ``graspkit.evaluate`` (what ``graspkit eval`` runs): penetration volume
+the object's own frame and measured there by ``graspkit.metrics.evaluate`` (what ``graspkit eval`` runs): penetration volume
 [dvq] and [exact], contact ratio [dvq] (dvq volume > 0) and [gtta] (within 5 mm), displacement [gtta] (35 steps,
 gravity -z of the object's frame: in the rotated scene, gravity is a random direction relative to the object, as in
 the paper), the quality index Q [dvq] = 0.301 vol[dvq] + 0.699 disp[gtta], and the six-direction hold rate [strict].
@@ -66,7 +66,7 @@ PAPER_ROWS = {
 def _rotations(n: int, seed: int) -> np.ndarray:
     import torch
 
-    from graspkit.learn.grasp import random_rotations
+    from graspkit.nn.schedule import random_rotations
 
     return random_rotations(n, torch.Generator().manual_seed(seed), torch.float64).numpy()
 
@@ -87,8 +87,8 @@ def _unrotate(params: np.ndarray, R: np.ndarray) -> np.ndarray:
     """Grasps of the object rotated by R (about the origin) moved back to the object's frame."""
     import torch
 
+    from graspkit.grasp.learned.models import rotate_params
     from graspkit.hand import HandModel
-    from graspkit.learn.grasp import rotate_params
 
     Rt = torch.as_tensor(R.T, dtype=torch.float64).expand(len(params), 3, 3)
     return rotate_params(torch.as_tensor(params, dtype=torch.float64), Rt, HandModel(dtype=torch.float64)).numpy()
@@ -97,7 +97,7 @@ def _unrotate(params: np.ndarray, R: np.ndarray) -> np.ndarray:
 def config_fields(options: str) -> dict:
     """``SampleConfig`` fields from "k=v+k=v" (each value cast to its field's type: true/false for a flag, none for
     an optional field), e.g. "rank_oversample=8+close_graded=false"."""
-    from graspkit.learn.sampler import SampleConfig
+    from graspkit.grasp.learned.config import SampleConfig
 
     def cast(key: str, value: str):
         if not hasattr(SampleConfig, key):
@@ -116,15 +116,16 @@ def config_fields(options: str) -> dict:
 
 def sample_method(method: str, mesh, n: int, seed: int, up: str = "none"):
     """(params (n, 61) in the mesh's frame, seconds) of one method on one (possibly rotated) mesh."""
-    from graspkit.learn.sampler import SampleConfig, sample_grasps
+    from graspkit.grasp.learned.config import SampleConfig
+    from graspkit.grasp.learned.sampler import sample_grasps
 
     t0 = time.perf_counter()
     if method == "close":
-        from graspkit.synth.api import synthesize_rounds
+        from graspkit.grasp.synth.api import synthesize_rounds
 
         res = synthesize_rounds(mesh, n, 24, 40, seed=seed)
         return (res.grasps.params if res.grasps is not None else np.zeros((0, 61))), time.perf_counter() - t0
-    method, _, options = method.partition("@")  # "dvqvae2@rank_oversample=8+rank_effort_weight=0.2": SampleConfig fields
+    method, _, options = method.partition("@")  # "dvqvae2@rank_oversample=8+retrieve=0": SampleConfig fields
     name, raw = method.removesuffix("-raw"), method.endswith("-raw")
     name = name.partition("=")[2] or name  # "new=runs/x/model.safetensors": weights not (yet) shipped, under a label
     res = sample_grasps(mesh, SampleConfig(n=n, model=name, refine=not raw, up=up, seed=seed, **config_fields(options)))
@@ -143,9 +144,9 @@ def run_job(job: tuple) -> dict:
     import trimesh
 
     torch.set_num_threads(int(os.environ.get("GRASPKIT_BENCH_THREADS", "1")))
-    from graspkit.evaluate import EvalConfig, evaluate_hand, prepare_object
-    from graspkit.meshio import load_mesh
+    from graspkit.geometry.meshio import load_mesh
     from graspkit.metrics.diversity import kmeans_diversity
+    from graspkit.metrics.evaluate import EvalConfig, evaluate_hand, prepare_object
 
     method, path, per_object, n_rot, seed, cache, close_n, do_time = job
     mesh = load_mesh(path, units="auto").require_mesh()
@@ -199,8 +200,8 @@ def run_up_job(job: tuple) -> dict:
     import torch
 
     torch.set_num_threads(int(os.environ.get("GRASPKIT_BENCH_THREADS", "1")))
-    from graspkit.meshio import load_mesh
-    from graspkit.synth.types import from_below
+    from graspkit.geometry.meshio import load_mesh
+    from graspkit.grasp.types import from_below
 
     method, path, n, seed = job
     mesh = load_mesh(path, units="auto").require_mesh()
@@ -213,7 +214,7 @@ def run_up_job(job: tuple) -> dict:
 
 
 def upright(path: Path) -> bool:
-    from graspkit.meshio import load_mesh
+    from graspkit.geometry.meshio import load_mesh
 
     ext = load_mesh(path, units="auto").require_mesh().extents
     return bool(ext[2] >= 0.7 * max(ext[0], ext[1]))
@@ -300,7 +301,7 @@ def main() -> None:
         args.output.parent.mkdir(parents=True, exist_ok=True)
         args.output.write_text(text + "\n")
     if args.card:
-        from graspkit.learn.weights import card_path, models_dir
+        from graspkit.nn.weights import card_path, models_dir
 
         for m, s in summary.items():
             if m.endswith("-raw") or m == "close":

@@ -2,7 +2,7 @@
 each subcommand's ``--help``, each run ``--repeat`` times in a fresh interpreter, and of ``python -c pass`` for
 reference. Prints JSON and a table (min and median: this machine's timings are noisy, the minimum is the cost).
 
-    python benchmarks/bench_startup.py [--repeat 7] [--out docs/startup.json]
+    python benchmarks/bench_startup.py [--repeat 7] [--out docs/results/startup.json]
 """
 
 from __future__ import annotations

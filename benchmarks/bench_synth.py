@@ -4,10 +4,10 @@ and throughput, against the synthesis issue's targets. Prints JSON and a table.
     python benchmarks/bench_synth.py [OBJECT_OR_DIR ...] [--per-object 20] [--batch 24] [--max-rounds 6] [--workers 1]
         [-o OUT.json] [--grasps-dir DIR] [--no-reevaluate] [--card DATASET/dataset_card.json]
 
-Per object, ``graspkit.synth.api.synthesize_rounds`` runs rounds of ``--batch`` candidates (seeds seed, seed + 1,
+Per object, ``graspkit.grasp.synth.api.synthesize_rounds`` runs rounds of ``--batch`` candidates (seeds seed, seed + 1,
 ...) until ``--per-object`` grasps are validated or ``--max-rounds`` is spent (``graspkit synth -n BATCH --want
 PER_OBJECT``); the metrics are those of the first ``--per-object`` validated grasps. Those are written to
-``--grasps-dir`` and read back through the evaluator (``graspkit.evaluate``, what ``graspkit eval`` runs: every hand
+``--grasps-dir`` and read back through the evaluator (``graspkit.metrics.evaluate``, what ``graspkit eval`` runs: every hand
 rebuilt from the file, the strict test run in full), which gives the hold rate of the synthesized grasps. "Raw" rates
 are over every candidate made (a candidate turned down before the physics test counts as not holding): the yield.
 The YCB objects are evaluation only: nothing here trains or tunes on them.
@@ -45,9 +45,9 @@ def _objects(args: list[str]) -> list[Path]:
 
 
 def run_object(path: Path, per_object: int, batch: int, max_rounds: int, seed: int, cache_dir: str, grasps_dir: Path | None = None) -> dict:
-    from graspkit.meshio import load_mesh
+    from graspkit.geometry.meshio import load_mesh
+    from graspkit.grasp.synth.api import synthesize_rounds
     from graspkit.metrics.diversity import kmeans_diversity
-    from graspkit.synth.api import synthesize_rounds
 
     mesh = load_mesh(path, units="auto").require_mesh()
     t0 = time.perf_counter()
@@ -81,15 +81,15 @@ def run_object(path: Path, per_object: int, batch: int, max_rounds: int, seed: i
 
 
 def reevaluate(path: Path, grasps_file: Path, cache_dir: str) -> dict:
-    """The evaluator's metrics (``graspkit.evaluate``, what ``graspkit eval`` runs) of the grasps written to
+    """The evaluator's metrics (``graspkit.metrics.evaluate``, what ``graspkit eval`` runs) of the grasps written to
     ``grasps_file`` for the object at ``path``: the written file read back and every hand rebuilt from it, so the
     verdicts are those a user's ``graspkit eval`` gets, not the synthesizer's own. Returns rates in % and means."""
     import torch
 
-    from graspkit.evaluate import EvalConfig, evaluate_hand, prepare_object
+    from graspkit.geometry.meshio import load_mesh
     from graspkit.hand import HandModel
     from graspkit.hand.params import GraspSet
-    from graspkit.meshio import load_mesh
+    from graspkit.metrics.evaluate import EvalConfig, evaluate_hand, prepare_object
 
     t0 = time.perf_counter()
     cfg = EvalConfig(volume_protocols=("exact",), cache_dir=cache_dir)
@@ -125,7 +125,7 @@ def card_evaluation(result: dict, command: str) -> dict:
 
 def write_card_evaluation(card_path: Path, result: dict, command: str) -> None:
     """Put ``card_evaluation`` into an existing dataset card (``graspkit synth-dataset`` keeps it when it rewrites)."""
-    from graspkit.meshio import write_bytes_atomic
+    from graspkit.geometry.meshio import write_bytes_atomic
 
     card = json.loads(card_path.read_text())
     card["evaluation"] = card_evaluation(result, command)

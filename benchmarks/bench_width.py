@@ -1,10 +1,10 @@
 """How the learned sampler's grasps hold as objects get wider: procedural cylinders (14 cm tall) and boxes (12 x 16
-cm faces) of 5-11 cm across, never YCB, the default ``graspkit sample`` output measured by ``graspkit.evaluate``
+cm faces) of 5-11 cm across, never YCB, the default ``graspkit sample`` output measured by ``graspkit.metrics.evaluate``
 (strict hold test, displacement [gtta]). Prints JSON and a table.
 
     python benchmarks/bench_width.py [--model dvqvae2] [--n 30] [--widths 0.05,0.065,0.08,0.095,0.11] [-o OUT.json]
 
-The training library (``graspkit.synth.objects``) scales every object until its thinnest side is at most
+The training library (``graspkit.grasp.synth.objects``) scales every object until its thinnest side is at most
 ``MAX_MINOR_EXTENT_M`` (8 cm); this measures what happens beyond it.
 """
 
@@ -29,9 +29,10 @@ def main() -> None:
     import torch
     import trimesh
 
-    from graspkit.evaluate import EvalConfig, evaluate_hand, prepare_object
+    from graspkit.grasp.learned.config import SampleConfig
+    from graspkit.grasp.learned.sampler import sample_grasps
     from graspkit.hand import HandModel
-    from graspkit.learn.sampler import SampleConfig, sample_grasps
+    from graspkit.metrics.evaluate import EvalConfig, evaluate_hand, prepare_object
 
     hand = HandModel(dtype=torch.float64)
     ec = EvalConfig(volume_protocols=("exact",))

@@ -1,7 +1,7 @@
 """A contact sheet of synthesized grasps: for each object, its first few grasps (one view each, the hand and the
 object), one row per object, written as a PNG. For looking at what ``bench_synth.py --grasps-dir DIR`` made.
 
-    python benchmarks/contact_sheet.py OBJECT_DIR GRASPS_DIR -o docs/synth/ycb_grasps.png [--per-object 3] [--size 256]
+    python benchmarks/contact_sheet.py OBJECT_DIR GRASPS_DIR -o docs/img/synth/ycb_grasps.png [--per-object 3] [--size 256]
 
 GRASPS_DIR holds NAME.grasps.json for each OBJECT_DIR/NAME.obj (objects without one are left out).
 """
@@ -25,10 +25,10 @@ def main() -> None:
     import torch
     import trimesh
 
+    from graspkit.geometry.meshio import load_mesh
     from graspkit.hand import HandModel
     from graspkit.hand.params import GraspSet
-    from graspkit.meshio import load_mesh
-    from graspkit.render import RenderConfig, encode_png, render_views
+    from graspkit.io.render import RenderConfig, encode_png, render_views
 
     model = HandModel(dtype=torch.float64)
     rows = []

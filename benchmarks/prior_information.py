@@ -28,8 +28,8 @@ def code_sets(model, data, cfg, hand, rows, seed: int, rotations: int):
     """(z_t (M, T), z_p (M, P), object index (M,), part codes (M, 6)) of grasp ``rows`` under seeded rotations."""
     import torch
 
-    from graspkit.learn.grasp import random_rotations
-    from graspkit.learn.train import _batches, _chunks, make_batch
+    from graspkit.grasp.learned.train import _batches, _chunks, make_batch
+    from graspkit.nn.schedule import random_rotations
 
     g = torch.Generator().manual_seed(seed)
     out: list[list] = [[], [], [], []]
@@ -83,12 +83,11 @@ def main() -> None:
     import torch
     import torch.nn.functional as F
 
+    from graspkit.grasp.learned.data import load_grasp_data
+    from graspkit.grasp.learned.models import PART_CELLS, load_model
+    from graspkit.grasp.learned.train import TrainConfig
     from graspkit.hand import HandModel
     from graspkit.hand.asset import PART_NAMES
-    from graspkit.learn.data import load_grasp_data
-    from graspkit.learn.grasp import PART_CELLS
-    from graspkit.learn.train import TrainConfig
-    from graspkit.learn.weights import load_model
 
     torch.set_num_threads(args.threads)
     t0 = time.perf_counter()

@@ -25,7 +25,7 @@ def main() -> None:
     ap.add_argument("--gravity", default="0,0,-1", help="Gravity direction (x,y,z).")
     args = ap.parse_args()
     import graspkit.metrics.simulate as S
-    from graspkit.meshio import load_mesh
+    from graspkit.geometry.meshio import load_mesh
 
     obj = load_mesh(args.object, units="auto").require_mesh()
     hand = load_mesh(args.hand, units="auto").require_mesh()

@@ -12,31 +12,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from graspkit.geometry.solid import to_trimesh
+
 if TYPE_CHECKING:
     import trimesh
-    from manifold3d import Manifold
-
-
-def to_manifold(vertices: np.ndarray, faces: np.ndarray) -> "Manifold | None":
-    """A manifold3d solid of a mesh (V, 3) metres / (F, 3), or None when the mesh is not a closed 2-manifold
-    (manifold3d 3.x flags that in ``status()``, 4.x raises ``ManifoldError``: both mean the same here)."""
-    import manifold3d
-    from manifold3d import Error, Manifold, Mesh
-
-    not_manifold = getattr(manifold3d, "ManifoldError", ())  # 4.x only; () catches nothing under 3.x
-    try:
-        man = Manifold(Mesh(vert_properties=np.asarray(vertices, dtype=np.float32), tri_verts=np.asarray(faces, dtype=np.uint32)))
-    except not_manifold:
-        return None
-    return man if man.status() == Error.NoError and man.num_tri() > 0 else None
-
-
-def to_trimesh(man: "Manifold") -> "trimesh.Trimesh":
-    """A manifold3d solid as a trimesh (metres, outward normals)."""
-    import trimesh
-
-    mesh = man.to_mesh()
-    return trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3].astype(np.float64), np.asarray(mesh.tri_verts, dtype=np.int64), process=True)
 
 
 def make_mug(segments: int = 96) -> "trimesh.Trimesh":
@@ -55,8 +34,8 @@ TOY_SCALE = 1.4
 
 
 def toy_parts() -> list:
-    """The toy's parts (graspkit.softshapes), metres, already scaled by TOY_SCALE."""
-    from graspkit.softshapes import capsule, ellipsoid
+    """The toy's parts (graspkit.geometry.softshapes), metres, already scaled by TOY_SCALE."""
+    from graspkit.geometry.softshapes import capsule, ellipsoid
 
     k = TOY_SCALE
 
@@ -85,10 +64,10 @@ TOY_EDGE_M = 0.0055
 def make_toy(edge_length: float = TOY_EDGE_M) -> "trimesh.Trimesh":
     """A plush teddy-like toy about 25 cm tall (body, head, snout, ears, raised arms, legs), closed; Z-up.
 
-    A smooth union meshed from its signed distance (graspkit.softshapes): rounded seams, near-uniform triangles, and a
+    A smooth union meshed from its signed distance (graspkit.geometry.softshapes): rounded seams, near-uniform triangles, and a
     surface a tetrahedralizer accepts (no self-intersections) for ``graspkit deform --method fem``.
     """
-    from graspkit.softshapes import soft_mesh
+    from graspkit.geometry.softshapes import soft_mesh
 
     return soft_mesh(toy_parts(), blend=TOY_BLEND_M, edge_length=edge_length)
 

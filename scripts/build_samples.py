@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from graspkit.meshio import save_mesh
+from graspkit.geometry.meshio import save_mesh
 from graspkit.samples import make_hand_press, make_mug, make_toy
 
 

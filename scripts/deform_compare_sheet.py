@@ -3,7 +3,7 @@ per pair, the hand on the rest object, then the FEM ground truth and each method
 (white 0, red >= 1 cm), all seen from the hand's approach with the hand removed. Pairs are taken round-robin over the
 held-back objects, in stored order (no selection by any metric).
 
-    python scripts/deform_compare_sheet.py data/deform docs/deform/heldout_compare.png [--pairs 6] [--methods uformer,graph]
+    python scripts/deform_compare_sheet.py data/deform docs/img/deform/heldout_compare.png [--pairs 6] [--methods uformer,graph]
         [--methods cond=runs/x/model.safetensors,uformer] [--split all]
 """
 
@@ -21,9 +21,9 @@ from PIL import Image, ImageDraw
 from graspkit.deform.api import deform_object
 from graspkit.deform.dataset import deformed_vertices
 from graspkit.deform.evaluate import heldout_pairs, method_config, pair_config
+from graspkit.geometry.meshio import write_bytes_atomic
 from graspkit.hand import load_hand_model
-from graspkit.meshio import write_bytes_atomic
-from graspkit.render import RenderConfig, encode_png, render_views
+from graspkit.io.render import RenderConfig, encode_png, render_views
 
 
 def _colours(rest: np.ndarray, moved: np.ndarray) -> np.ndarray:

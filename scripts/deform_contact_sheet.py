@@ -1,7 +1,7 @@
 """A contact sheet of synth-deform pairs: per pair, the hand on the rest object and the FEM result coloured by
 displacement (white 0, red >= 1 cm), seen from the hand's approach.
 
-    python scripts/deform_contact_sheet.py data/deform docs/deform/pairs.png [--pairs 8]
+    python scripts/deform_contact_sheet.py data/deform docs/img/deform/pairs.png [--pairs 8]
 """
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ import torch
 import trimesh
 
 from graspkit.deform.dataset import deformed_vertices, read_shards
+from graspkit.geometry.meshio import write_bytes_atomic
 from graspkit.hand import load_hand_model
-from graspkit.meshio import write_bytes_atomic
-from graspkit.render import RenderConfig, encode_png, render_views
+from graspkit.io.render import RenderConfig, encode_png, render_views
 
 
 def main() -> None:

@@ -1,4 +1,4 @@
-"""Write initial hand placements (graspkit.synth.init) for every mesh of a folder: OUT/NAME.init.json.
+"""Write initial hand placements (graspkit.grasp.synth.init) for every mesh of a folder: OUT/NAME.init.json.
 
     python scripts/make_init_grasps.py ../shared/objects/ycb OUT --per-object 20 --seed 0
 
@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from graspkit.geometry.meshio import load_mesh
+from graspkit.grasp.synth.init import InitConfig, initial_placements
 from graspkit.hand import HandModel
-from graspkit.meshio import load_mesh
-from graspkit.provenance import write_sidecar
-from graspkit.synth.init import InitConfig, initial_placements
+from graspkit.io.provenance import write_sidecar
 
 
 def main() -> None:

@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from graspkit.contact import quantify_contact
 from graspkit.deform.api import DeformConfig, deform_object
-from graspkit.meshio import write_bytes_atomic
-from graspkit.render import RenderConfig, encode_png, render_views
-from graspkit.voxel import vertex_normals
+from graspkit.geometry.contact import quantify_contact
+from graspkit.geometry.meshio import write_bytes_atomic
+from graspkit.geometry.solid import vertex_normals
+from graspkit.io.render import RenderConfig, encode_png, render_views
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -13,10 +13,11 @@ import numpy as np
 import torch
 from PIL import Image, ImageDraw
 
+from graspkit.geometry.meshio import load_mesh
+from graspkit.grasp.learned.config import SampleConfig
+from graspkit.grasp.learned.sampler import sample_grasps
 from graspkit.hand import HandModel
-from graspkit.learn.sampler import SampleConfig, sample_grasps
-from graspkit.meshio import load_mesh
-from graspkit.render import RenderConfig, encode_png, render_views
+from graspkit.io.render import RenderConfig, encode_png, render_views
 
 
 def main() -> None:

@@ -1,7 +1,7 @@
 """A sheet of the soft-object library of ``graspkit synth-deform``: the first ``--per-family`` objects of each family
 of a library, as the dataset builds them (one row per family, two views each).
 
-    python scripts/soft_library_sheet.py docs/deform/library2.png [--library 2] [--objects 150] [--per-family 3]
+    python scripts/soft_library_sheet.py docs/img/deform/library2.png [--library 2] [--objects 150] [--per-family 3]
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from graspkit.deform.objects import build_soft_object, recipe_family, soft_recipes
-from graspkit.meshio import write_bytes_atomic
-from graspkit.render import RenderConfig, encode_png, render_views
+from graspkit.geometry.meshio import write_bytes_atomic
+from graspkit.io.render import RenderConfig, encode_png, render_views
 
 
 def main() -> None:

@@ -13,10 +13,10 @@ import numpy as np
 import torch
 from PIL import Image, ImageDraw
 
+from graspkit.geometry.meshio import load_mesh
 from graspkit.hand import HandModel
 from graspkit.hand.params import GraspSet
-from graspkit.meshio import load_mesh
-from graspkit.render import RenderConfig, encode_png, render_views
+from graspkit.io.render import RenderConfig, encode_png, render_views
 
 
 def main() -> None:

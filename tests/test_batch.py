@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from conftest import run_cli, sphere
 
-from graspkit.batch import collect_inputs, output_state
 from graspkit.errors import InputError
+from graspkit.run.inputs import collect_inputs, output_state
 
 
 def _folder(tmp_path, n=3, broken=True):
@@ -95,7 +95,7 @@ def test_temporaries_of_killed_writers_are_never_inputs_and_are_cleaned_on_the_n
     import subprocess
     import sys
 
-    from graspkit.meshio import is_temporary, remove_stale_temporaries, write_bytes_atomic
+    from graspkit.geometry.meshio import is_temporary, remove_stale_temporaries, write_bytes_atomic
 
     d = _folder(tmp_path)
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True).stdout.strip()
@@ -117,8 +117,8 @@ def test_a_shared_folder_keeps_other_machines_temporaries_and_honours_their_lock
     import subprocess
     import sys
 
-    from graspkit.batch import acquire_output_lock, lock_path, release_output_lock
-    from graspkit.meshio import host_tag, is_temporary, remove_stale_temporaries
+    from graspkit.geometry.meshio import host_tag, is_temporary, remove_stale_temporaries
+    from graspkit.run.inputs import acquire_output_lock, lock_path, release_output_lock
 
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True).stdout.strip()
     other = "0123abcd" if host_tag() != "0123abcd" else "fedc3210"
@@ -252,9 +252,9 @@ def test_ctrl_c_at_any_moment_stops_the_batch_with_exit_130(tmp_path, delay):
 def test_an_item_interrupted_between_its_outputs_leaves_none_of_them(tmp_path):
     """Ctrl-C after an item wrote its first output and before its second (the race the subprocess test above hits
     only sometimes): the part is removed, so the folder holds what the summary says; an item finished earlier stays."""
-    from graspkit.batch import BatchInput
     from graspkit.cli import STOP
     from graspkit.cli._batch import run_batch
+    from graspkit.run.inputs import BatchInput
 
     d = tmp_path / "in"
     d.mkdir()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -41,7 +42,7 @@ def test_top_help_imports_no_subcommand_module_and_lists_each_with_its_own_help(
 
     code = ("import sys\nfrom graspkit.cli.main import app\ntry:\n    app(['--help'])\nexcept SystemExit:\n    pass\n"
             "sys.stderr.write('MODS=' + ','.join(m for m in sys.modules if m.startswith('graspkit.cli.') and m not in "
-            "('graspkit.cli.main',)))\n")
+            "('graspkit.cli.main', 'graspkit.cli._signals', 'graspkit.cli._groups')))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.stderr.split("MODS=")[-1].strip() == "", out.stderr
     for name, (_, line) in COMMANDS.items():
@@ -187,7 +188,7 @@ def test_eval_times_a_sampler_command(tmp_path):
     script = tmp_path / "sampler.py"
     script.write_text(
         "import sys, numpy as np, trimesh, torch\n"
-        "from graspkit.hand import HandModel\nfrom graspkit.synth.init import initial_placements\n"
+        "from graspkit.hand import HandModel\nfrom graspkit.grasp.synth.init import initial_placements\n"
         "obj, out, n = sys.argv[1], sys.argv[2], int(sys.argv[3])\n"
         "gs = initial_placements(trimesh.load(obj), HandModel(dtype=torch.float64), n, np.random.default_rng(0))\n"
         "gs.save(out + '/grasps.json')\n"
@@ -307,3 +308,23 @@ def test_train_grasp_writes_weights_and_a_card(tmp_path, monkeypatch):
     assert card["command"].startswith("graspkit train grasp --model cvae")
     assert (tmp_path / "run" / "log.csv").is_file() and (tmp_path / "run" / "checkpoint.pt").is_file()
     assert run_cli(["train", "grasp", "--model", "nope", "-o", tmp_path / "x"]).exit_code == 2
+
+
+def test_top_help_groups_every_command_in_one_panel():
+    from graspkit.cli.main import COMMANDS, PANELS
+
+    listed = [name for names in PANELS.values() for name in names]
+    assert sorted(listed) == sorted(COMMANDS) and len(set(listed)) == len(listed)
+    env = {**os.environ, "COLUMNS": "100", "TERMINAL_WIDTH": "100"}
+    out = subprocess.run([sys.executable, "-m", "graspkit", "--help"], capture_output=True, text=True, env=env, timeout=60).stdout
+    positions = [out.index(f"─ {panel} ") for panel in PANELS]
+    assert positions == sorted(positions)  # in the order of PANELS
+
+
+def test_sample_help_is_short_and_holds_no_benchmark_figures():
+    env = {**os.environ, "COLUMNS": "80", "TERMINAL_WIDTH": "80"}
+    out = subprocess.run([sys.executable, "-m", "graspkit", "sample", "--help"], capture_output=True, text=True, env=env, timeout=60).stdout
+    assert "--retrieve" in out and "dvqvae2|dvqvae|cvae|close" in out and "|optimize>" in out  # the choices of an Enum
+    assert len(out.splitlines()) <= 80, len(out.splitlines())
+    for figure in ("YCB", "held", "cm³ against", " % against", "held-out"):
+        assert figure not in out, figure

@@ -1,4 +1,4 @@
-"""--executor ray (graspkit.cluster) on a local Ray cluster of two workers on this machine: the same outputs as the
+"""--executor ray (graspkit.run.cluster) on a local Ray cluster of two workers on this machine: the same outputs as the
 local executor, and a worker killed mid-task costs nothing (Ray retries the task; no missing, duplicate or
 half-written output)."""
 
@@ -105,7 +105,7 @@ def test_address_needs_the_ray_executor(tmp_path):
 
 
 def test_synth_dataset_on_ray_builds_the_local_shards(tmp_path, ray_cluster):
-    from graspkit.synth.dataset import read_shards
+    from graspkit.grasp.synth.dataset import read_shards
 
     args = ["--objects", "4", "--per-object", "1", "--shard-size", "2", "--iterations", "3", "--no-hold", "-q"]
     assert run_cli(["synth-dataset", tmp_path / "local", *args]).exit_code == 0

@@ -37,7 +37,7 @@ def test_pipeline_recipe_with_a_broken_asset(tmp_path):
     res2 = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=300)
     assert res2.returncode == 1
     assert json.loads((out / "export" / "summary.json").read_text())["counts"]["skipped"] == 2
-    from graspkit.report import collect
+    from graspkit.io.report import collect
 
     rows = {r.name: r for r in collect(out)}  # the recipe ends with graspkit report
     assert (out / "report.html").is_file() and set(rows) == {"broken", "mug", "toy"}
@@ -70,8 +70,8 @@ def test_eval_folder_recipe(tmp_path):
     import numpy as np
     import torch
 
+    from graspkit.grasp.synth.init import initial_placements
     from graspkit.hand import HandModel
-    from graspkit.synth.init import initial_placements
 
     objects, grasps = tmp_path / "objects", tmp_path / "grasps"
     objects.mkdir()
@@ -124,7 +124,7 @@ def test_grasp_library_recipe(tmp_path):
     assert res2.returncode == 1  # the broken asset still fails
     assert json.loads((out / "grasps" / "summary.json").read_text())["counts"]["skipped"] == 1
     assert json.loads((out / "export" / "summary.json").read_text())["counts"]["skipped"] == 1
-    from graspkit.report import collect
+    from graspkit.io.report import collect
 
     rows = {r.name: r for r in collect(out)}  # the recipe ends with graspkit report
     assert (out / "report.html").is_file() and set(rows) == {"box", "broken"}

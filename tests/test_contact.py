@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from conftest import box_top_at_zero, sphere
 
-from graspkit.contact import ContactConfig, depth_colors, quantify_contact
-from graspkit.voxel import vertex_normals
+from graspkit.geometry.contact import ContactConfig, depth_colors, quantify_contact
+from graspkit.geometry.solid import vertex_normals
 
 
 def _run(obj, hand, **cfg):

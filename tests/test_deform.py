@@ -47,7 +47,7 @@ def test_deform_command_each_method(tmp_path, monkeypatch):
         assert 0.004 < moved.max() < 0.03, method
         if method == "fem":
             # the FEM's contact active set: this press used to leave 200 vertices deeper than 0.5 mm, the deepest 5 mm
-            from graspkit.metrics.penetration import Solid
+            from graspkit.geometry.solid import Solid
 
             hand = trimesh.load(SAMPLES / "hand.ply", process=False)
             assert -Solid(hand.vertices, hand.faces).signed_distance(out.vertices).min() < 0.5e-3
@@ -101,7 +101,7 @@ def test_fem_contact_loop_stops_when_a_resolve_gets_no_closer():
     # the active-set loop re-solves unreached targets; once a re-solve leaves them as far as before (an element held
     # at the line search's volume floor), it stops instead of repeating identical solves
     from graspkit.deform.api import DeformConfig, _fem_active_set
-    from graspkit.metrics.penetration import Solid
+    from graspkit.geometry.solid import Solid
 
     obj = trimesh.creation.icosphere(subdivisions=2, radius=0.05)
     hand = trimesh.creation.box((0.04, 0.04, 0.04))  # far from the object: nothing is inside it

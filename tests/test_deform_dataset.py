@@ -7,7 +7,7 @@ from conftest import ROOT, run_cli
 
 from graspkit.deform.dataset import DeformDatasetConfig, deformed_vertices, held_out, read_shards
 from graspkit.deform.objects import FAMILIES, FAMILIES_2, build_soft_object, recipe_id, soft_recipes
-from graspkit.metrics.penetration import Solid
+from graspkit.geometry.solid import Solid
 
 
 def test_library_1_is_the_committed_datasets_recipes():

@@ -6,7 +6,7 @@ import trimesh
 from conftest import sphere
 
 from graspkit.errors import ExportError
-from graspkit.export import ExportScene, export_scene
+from graspkit.io.export import ExportScene, export_scene
 
 
 def _scene():
@@ -55,7 +55,7 @@ def test_usdz_names_its_layer_after_the_output_and_is_reproducible(tmp_path):
         # the zip header's time is fixed, not the export's (two exports a second apart once differed in CI)
         import time
 
-        from graspkit.export import _USDZ_EPOCH
+        from graspkit.io.export import _USDZ_EPOCH
 
         assert z.infolist()[0].date_time == time.localtime(_USDZ_EPOCH)[:6]
 

@@ -9,7 +9,7 @@ from graspkit.deform.api import DeformConfig, deform_object
 from graspkit.deform.fem import FemConfig, NeoHookeanSolver, lame, neo_hookean
 from graspkit.deform.tetmesh import box_tets, tetrahedralize
 from graspkit.errors import InputError, MeshError
-from graspkit.metrics.penetration import Solid
+from graspkit.geometry.solid import Solid
 
 
 def test_neo_hookean_stress_and_tangent_match_finite_differences():

@@ -11,9 +11,9 @@ import torch
 import trimesh
 from conftest import SAMPLES, run_cli
 
+from graspkit.geometry.meshio import load_mesh
 from graspkit.hand import HandModel
 from graspkit.hand.mirror import OBJECT_MIRROR, left_from_right, mirror_mesh
-from graspkit.meshio import load_mesh
 
 
 def _posed(side, params):
@@ -46,8 +46,9 @@ def mug():
 
 
 def test_sample_left_hands_grasp_the_object(mug):
-    from graspkit.learn.sampler import SampleConfig, sample_grasps
-    from graspkit.metrics.penetration import Solid
+    from graspkit.geometry.solid import Solid
+    from graspkit.grasp.learned.config import SampleConfig
+    from graspkit.grasp.learned.sampler import sample_grasps
 
     left = sample_grasps(mug, SampleConfig(n=3, seed=3, side="left"))
     right = sample_grasps(mirror_mesh(mug), SampleConfig(n=3, seed=3))
@@ -60,7 +61,8 @@ def test_sample_left_hands_grasp_the_object(mug):
 
 
 def test_synthesize_left(tmp_path):
-    from graspkit.synth.api import SynthConfig, synthesize
+    from graspkit.grasp.synth.api import synthesize
+    from graspkit.grasp.synth.config import SynthConfig
 
     obj = trimesh.creation.capsule(0.06, 0.02)
     res = synthesize(obj, 3, seed=0, config=SynthConfig(require_hold=False, side="left"), cache_dir=str(tmp_path))
@@ -78,7 +80,7 @@ def test_cli_sample_side_left_is_recorded_and_evaluated_left(tmp_path):
                  "-o", tmp_path / "ev", "-q"])
     assert r.exit_code == 0, r.output
     records = json.loads((tmp_path / "ev" / "mug.grasps.eval.json").read_text())["records"]
-    from graspkit.evaluate import EvalConfig, evaluate_hand, prepare_object
+    from graspkit.metrics.evaluate import EvalConfig, evaluate_hand, prepare_object
 
     mug = load_mesh(SAMPLES / "mug.obj").require_mesh()
     ec = EvalConfig(volume_protocols=("exact",), simulate_gtta=False, simulate_strict=False)

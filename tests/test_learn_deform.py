@@ -1,4 +1,4 @@
-"""The learned deformation (graspkit.learn.deform): batching, invariances, the forward pass's contact rule, training,
+"""The learned deformation (graspkit.deform.learned.uformer): batching, invariances, the forward pass's contact rule, training,
 the shipped weights."""
 
 from __future__ import annotations
@@ -10,8 +10,7 @@ import trimesh
 from conftest import ROOT, SAMPLES, run_cli
 from scipy.spatial.transform import Rotation
 
-from graspkit.errors import InputError
-from graspkit.learn.deform import (
+from graspkit.deform.learned.uformer import (
     C_IN,
     DeformBatch,
     DeformLossWeights,
@@ -19,11 +18,12 @@ from graspkit.learn.deform import (
     DeformNet,
     deform_losses,
     mesh_edges,
-    random_rotations,
     uniform_laplacian,
     vertex_features,
 )
-from graspkit.learn.nn import PointTransformerLayer
+from graspkit.errors import InputError
+from graspkit.nn.layers import PointTransformerLayer
+from graspkit.nn.schedule import random_rotations
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +70,7 @@ def test_object_to_hand_contact_also_holds_near_vertices_outside_the_hand():
     ball.apply_translation([0, 0, 0.04 + 0.015 - 0.003])  # 3 mm into the sphere
     paper = vertex_features(s.vertices, s.faces, ball.vertices, ball.faces, DeformModelConfig())
     o2h = vertex_features(s.vertices, s.faces, ball.vertices, ball.faces, DeformModelConfig(contact="object-to-hand"))
-    from graspkit.metrics.penetration import Solid
+    from graspkit.geometry.solid import Solid
 
     inside = Solid(ball.vertices, ball.faces).signed_distance(s.vertices) < 0
     assert inside.sum() > 3 and (paper.feat[:, 0] == inside).mean() > 0.99
@@ -185,8 +185,8 @@ def test_tail_term_is_the_mean_of_each_pairs_worst_vertices_and_max_is_the_worst
 
 
 def test_tiny_training_lowers_the_loss(tmp_path, monkeypatch):
-    from graspkit.learn.deform_data import load_deform_data
-    from graspkit.learn.train_deform import DeformTrainConfig, train_deform
+    from graspkit.deform.learned.data import load_deform_data
+    from graspkit.deform.learned.train import DeformTrainConfig, train_deform
 
     monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
     cfg = DeformTrainConfig(model=DeformModelConfig(dims=(16, 24, 32), depth=1), epochs=8, batch=2, lr=3e-3, seed=0, threads=1)
@@ -211,8 +211,8 @@ def test_a_training_step_keeps_every_tensor_on_the_models_device(tmp_path, monke
     the losses back-propagated; a tensor made on the CPU on the way raises."""
     from meta_device import HostReads
 
-    from graspkit.learn.deform_data import load_deform_data
-    from graspkit.learn.train_deform import _batch
+    from graspkit.deform.learned.data import load_deform_data
+    from graspkit.deform.learned.train import _batch
 
     monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
     cfg = DeformModelConfig(kind=kind, dims=(16, 24, 32), depth=1)
@@ -229,8 +229,8 @@ def test_a_training_step_keeps_every_tensor_on_the_models_device(tmp_path, monke
 
 
 def test_shipped_weights_load_and_deform_the_sample_with_vertex_order_kept(press):
-    from graspkit.learn.deform import get_deform_model, predict_deformation
-    from graspkit.metrics.penetration import Solid
+    from graspkit.deform.learned.uformer import get_deform_model, predict_deformation
+    from graspkit.geometry.solid import Solid
 
     model, card, path = get_deform_model("uformer")
     assert path.name == "uformer.safetensors" and card["command"].startswith("graspkit train deform")
@@ -266,8 +266,8 @@ def test_push_out_follows_the_fems_rule_ahead_of_the_finger_and_the_closest_poin
     """A vertex left 3 mm inside a 1 cm slab (the "finger") from its top, its rest normal up: the FEM's active set
     (and ``push_out`` given the rest normals) puts it where the ray along its inverted normal leaves the slab, 7 mm
     down, ACTIVE_MARGIN_M beyond; the closest point (no normals) pops it back out on top. Vertices outside stay."""
-    from graspkit.deform.api import ACTIVE_MARGIN_M
-    from graspkit.learn.deform import push_out
+    from graspkit.deform.learned.uformer import push_out
+    from graspkit.deform.targets import ACTIVE_MARGIN_M
 
     slab = trimesh.creation.box(extents=(0.04, 0.04, 0.01))  # z in [-5, 5] mm
     x = np.array([[0.0, 0.0, 0.002], [0.0, 0.0, 0.02], [0.03, 0.0, 0.0]])
@@ -283,7 +283,7 @@ def test_push_out_follows_the_fems_rule_ahead_of_the_finger_and_the_closest_poin
 
 
 def test_harmonic_prior_meets_the_targets_holds_the_far_side_and_stays_between():
-    from graspkit.learn.deform import harmonic_prior
+    from graspkit.deform.learned.uformer import harmonic_prior
 
     s = trimesh.creation.icosphere(3, 0.04)
     v = np.asarray(s.vertices)
@@ -304,7 +304,7 @@ def test_harmonic_prior_meets_the_targets_holds_the_far_side_and_stays_between()
 def test_cli_train_deform_writes_weights_a_card_and_they_load(tmp_path, monkeypatch):
     import json
 
-    from graspkit.learn.weights import load_deform_model
+    from graspkit.deform.learned.uformer import load_deform_model
 
     monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
     out = tmp_path / "run"

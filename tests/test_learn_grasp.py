@@ -1,4 +1,4 @@
-"""graspkit.learn.grasp: rotations, the skeletal gate, the dual-stage decoder's stop-gradient, losses."""
+"""graspkit.grasp.learned.models: rotations, the skeletal gate, the dual-stage decoder's stop-gradient, losses."""
 
 from __future__ import annotations
 
@@ -6,18 +6,9 @@ import numpy as np
 import pytest
 import torch
 
+from graspkit.grasp.learned.models import DVQVAE, GraspModelConfig, ObjectBatch, contact_loss, joint_angles, penetration_loss, rot6d_to_matrix, rotate_params
 from graspkit.hand import HandModel
-from graspkit.learn.grasp import (
-    DVQVAE,
-    GraspModelConfig,
-    ObjectBatch,
-    contact_loss,
-    joint_angles,
-    penetration_loss,
-    random_rotations,
-    rot6d_to_matrix,
-    rotate_params,
-)
+from graspkit.nn.schedule import random_rotations
 
 
 @pytest.fixture(scope="module")
@@ -31,8 +22,8 @@ def _torch_seed():
 
 
 def _object_batch(B=2, N=128, need_hier=True):
-    from graspkit.learn.data import ObjectCloud
-    from graspkit.voxel import point_hierarchy
+    from graspkit.geometry.voxel import point_hierarchy
+    from graspkit.grasp.learned.data import ObjectCloud
 
     clouds = []
     for b in range(B):

@@ -1,4 +1,4 @@
-"""graspkit.learn.nn: quantizer, hierarchy maps, point transformer, PixelCNN masks."""
+"""graspkit.nn.layers: quantizer, hierarchy maps, point transformer, PixelCNN masks."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from graspkit.learn.nn import GatedPixelCNN, Hierarchy, MeshUFormer, PointTransformerLayer, VectorQuantizer, gather, scatter_mean
-from graspkit.voxel import point_hierarchy
+from graspkit.geometry.voxel import point_hierarchy
+from graspkit.nn.layers import GatedPixelCNN, Hierarchy, MeshUFormer, PointTransformerLayer, VectorQuantizer, gather, scatter_mean
 
 
 @pytest.fixture(autouse=True)
@@ -85,7 +85,7 @@ def test_point_hierarchy_levels_nest():
 
 
 def test_position_encoding_invariant_to_rigid_motion():
-    from graspkit.learn.grasp import random_rotations
+    from graspkit.nn.schedule import random_rotations
 
     pts, nrm = _cloud()
     h = point_hierarchy(pts, k=16)
@@ -195,7 +195,7 @@ def test_pixelcnn_sampling_once_per_prefix_draws_as_the_whole_network_does():
 
 
 def test_pointnet_without_gradients_runs_in_chunks_with_the_same_result():
-    from graspkit.learn.nn import PointNet
+    from graspkit.nn.layers import PointNet
 
     torch.manual_seed(0)
     net = PointNet(3, (64, 128), 32)

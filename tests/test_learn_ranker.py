@@ -1,4 +1,4 @@
-"""graspkit.learn.ranker: the hold ranker's features are those of the hand's own frame (unchanged when object and hand
+"""graspkit.grasp.learned.rank: the hold ranker's features are those of the hand's own frame (unchanged when object and hand
 turn together) and say nothing touches a hand clear of the object; a fit's loss falls and it learns a planted rule,
 deterministically; the shipped ranker loads and orders draws; ``graspkit train ranker`` labels, fits and writes
 weights the sampler uses."""
@@ -12,24 +12,15 @@ import pytest
 import torch
 from conftest import ROOT, SAMPLES, run_cli
 
+from graspkit.geometry.meshio import load_mesh
+from graspkit.grasp.closing import CloseConfig, Closer
+from graspkit.grasp.learned.config import SampleConfig
+from graspkit.grasp.learned.labels import auc, fit_ranker, top_hold
+from graspkit.grasp.learned.rank import GTTA_CLIP_CM, LINKS, N_FEATURES, RankerConfig, gtta_label, hold_features, load_ranker, principal_extents, rank_score
+from graspkit.grasp.learned.refine import object_sdf, refine_grasps
+from graspkit.grasp.learned.sampler import sample_grasps
 from graspkit.hand import HandModel
-from graspkit.learn.ranker import (
-    GTTA_CLIP_CM,
-    LINKS,
-    N_FEATURES,
-    RankerConfig,
-    auc,
-    fit_ranker,
-    gtta_label,
-    hold_features,
-    principal_extents,
-    rank_score,
-    top_hold,
-)
-from graspkit.learn.sampler import SampleConfig, object_sdf, refine_grasps, sample_grasps
-from graspkit.learn.weights import load_ranker, models_dir
-from graspkit.meshio import load_mesh
-from graspkit.synth.close import CloseConfig, Closer
+from graspkit.nn.weights import models_dir
 
 
 @pytest.fixture(scope="module")
@@ -120,7 +111,7 @@ def test_fit_learns_a_planted_rule_and_its_loss_falls():
     assert np.array_equal(net.score("full", xt), net2.score("full", xt))
 
 
-def test_gtta_heads_learn_a_planted_displacement_and_rank_by_it():
+def test_gtta_heads_learn_a_planted_displacement():
     rng = np.random.default_rng(1)
     x = rng.normal(size=(3000, N_FEATURES)).astype(np.float32)
     hold = x[:, 5] > 0.8
@@ -138,12 +129,9 @@ def test_gtta_heads_learn_a_planted_displacement_and_rank_by_it():
     xt = rng.normal(size=(400, N_FEATURES)).astype(np.float32)
     truth = np.clip(4.0 + 2.0 * xt[:, 9], 0.0, GTTA_CLIP_CM)
     assert np.corrcoef(net.gtta_cm("full", xt), truth)[0, 1] > 0.9
-    # the blend: with a large gtta weight the order is that of the predicted displacement
-    order = np.argsort(rank_score(net, "full", xt, 0.0, 100.0))
-    assert np.corrcoef(np.arange(400), truth[order])[0, 1] > 0.85
-    assert np.array_equal(rank_score(net, "full", xt), net.score("full", xt))  # no weights: the ranker's score
+    assert np.array_equal(rank_score(net, "full", xt), net.score("full", xt))  # no weight: the ranker's score
     plain, _ = fit_ranker({"coarse": x, "full": x}, hold, RankerConfig(epochs=2))
-    assert plain.gtta_cm("full", xt) is None and np.array_equal(rank_score(plain, "full", xt, 0.0, 1.0), plain.score("full", xt))
+    assert plain.gtta_cm("full", xt) is None
 
 
 def test_top_hold_keeps_each_groups_best():
@@ -175,7 +163,7 @@ def test_shipped_ranker_loads_and_orders_draws(mug, closed):
 def test_labelled_files_closed_otherwise_are_stale(tmp_path):
     """A run folder's labelled file is reused only when its draws were closed as asked: the thumb swing and the
     prescreen's stride and steps (files from before the prescreen was recorded: every 3rd vertex, 60 steps)."""
-    from graspkit.learn.ranker import LEGACY_PRESCREEN, _stale, resolved_closing
+    from graspkit.grasp.learned.labels import LEGACY_PRESCREEN, _stale, resolved_closing
 
     p = tmp_path / "a.npz"
     np.savez(p, thumb_open_deg=np.float64(-20), prescreen_stride=np.int64(6), prescreen_steps=np.int64(40))

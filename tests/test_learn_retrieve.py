@@ -1,4 +1,4 @@
-"""graspkit.learn.retrieve: the descriptor ignores rotations, the alignment finds the rotation that moved an object,
+"""graspkit.grasp.learned.retrieve: the descriptor ignores rotations, the alignment finds the rotation that moved an object,
 retrieved grasps move with their object, a library survives its file, and the shipped one feeds the sampler."""
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ import trimesh
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
+from graspkit.grasp.learned.data import GraspData, ObjectCloud
+from graspkit.grasp.learned.retrieve import align, build_library, load_library, principal, retrieve, save_library
 from graspkit.hand import HandModel
-from graspkit.learn.data import GraspData, ObjectCloud
-from graspkit.learn.retrieve import align, build_library, load_library, principal, retrieve, save_library
-from graspkit.learn.weights import models_dir
+from graspkit.nn.weights import models_dir
 
 
 def _asymmetric_points(seed: int = 0) -> np.ndarray:
@@ -82,30 +82,12 @@ def test_retrieved_grasps_move_with_their_object(tmp_path):
     assert retrieve(new, 0, lib, HandModel(dtype=torch.float32)).shape == (0, 61)
 
 
-def test_a_pool_retrieves_by_shape_where_the_extents_mislead():
-    """``retrieve(pool=)``: of two library objects, the one whose descriptor is the new object's is a sphere, the other
-    (its descriptor farther) the new object itself; by the descriptor alone the sphere's grasps come back, with a pool
-    of both the object's own, whose aligned points fit it."""
-    from graspkit.learn.retrieve import GraspLibrary
-
-    pts = _asymmetric_points(2)
-    sphere = np.asarray(trimesh.creation.icosphere(3, 0.05).sample(512, seed=3), dtype=np.float64)
-    same = _asymmetric_points(4)[:512]
-    d, axes, mean = principal(pts)
-    frames, means = zip(*(principal(c)[1:] for c in (sphere, same)))
-    lib = GraspLibrary(np.stack([sphere, same]).astype(np.float32), np.array([0, 1, 3]), np.concatenate([_grasp(4), _grasp(5), _grasp(6)]),
-                       np.stack([d, d + 0.3]), np.stack(frames), np.stack(means))  # one grasp for the sphere, two for the object
-    hand = HandModel(dtype=torch.float32)
-    assert len(retrieve(pts, 1, lib, hand)) == 1  # the sphere's one grasp
-    assert len(retrieve(pts, 1, lib, hand, pool=2)) == 2  # the object's two
-    assert len(retrieve(pts, 2, lib, hand, pool=2)) == 3  # k = pool: both, as without a pool
-
-
 def test_shipped_library_has_a_card_and_feeds_the_sampler():
     from conftest import SAMPLES
 
-    from graspkit.learn.sampler import SampleConfig, sample_grasps
-    from graspkit.meshio import load_mesh
+    from graspkit.geometry.meshio import load_mesh
+    from graspkit.grasp.learned.config import SampleConfig
+    from graspkit.grasp.learned.sampler import sample_grasps
 
     card = json.loads((models_dir() / "grasp_library.card.json").read_text())
     for key in ("data", "command", "points_per_object"):
@@ -126,12 +108,10 @@ def test_shipped_library_has_a_card_and_feeds_the_sampler():
 
 def test_retrieve_must_not_be_negative():
     from graspkit.errors import InputError
-    from graspkit.learn.sampler import SampleConfig
+    from graspkit.grasp.learned.config import SampleConfig
 
     with pytest.raises(InputError, match="retrieve"):
         SampleConfig(retrieve=-1)
-    with pytest.raises(InputError, match="retrieve_points"):
-        SampleConfig(retrieve_points=-5)
 
 
 def test_sample_command_takes_retrieve(tmp_path):

@@ -1,4 +1,4 @@
-"""graspkit.learn.sampler with the shipped weights: K grasps of the right shape, finite, deterministic with a seed;
+"""graspkit.grasp.learned.sampler with the shipped weights: K grasps of the right shape, finite, deterministic with a seed;
 the refinement touches without sinking in; --up keeps hands off the base; the CLI default is the learned sampler."""
 
 from __future__ import annotations
@@ -11,10 +11,11 @@ import pytest
 import torch
 from conftest import SAMPLES, run_cli
 
+from graspkit.geometry.meshio import load_mesh
+from graspkit.grasp.learned.config import SampleConfig
+from graspkit.grasp.learned.sampler import sample_grasps
 from graspkit.hand import HandModel
-from graspkit.learn.sampler import SampleConfig, sample_grasps
-from graspkit.learn.weights import models_dir
-from graspkit.meshio import load_mesh
+from graspkit.nn.weights import models_dir
 
 SHIPPED = ("dvqvae2", "dvqvae", "cvae")
 
@@ -48,7 +49,7 @@ def test_shipped_weights_have_a_card_and_sample(mug, name):
 
 
 def test_refinement_touches_without_sinking_in(mug):
-    from graspkit.metrics.penetration import Solid
+    from graspkit.geometry.solid import Solid
 
     obj = Solid(np.asarray(mug.vertices), np.asarray(mug.faces))
     res = sample_grasps(mug, SampleConfig(n=8, seed=1))
@@ -61,9 +62,9 @@ def test_refinement_touches_without_sinking_in(mug):
 
 
 def test_refinement_swings_the_thumb_open_before_closing(mug):
-    from graspkit.learn.sampler import refine_grasps
+    from graspkit.grasp.closing import CloseConfig, Closer
+    from graspkit.grasp.learned.refine import refine_grasps
     from graspkit.metrics.simulate import hand_link_groups
-    from graspkit.synth.close import CloseConfig, Closer
 
     raw = sample_grasps(mug, SampleConfig(n=6, seed=3, refine=False, rank_oversample=1)).grasps.params
     hand = HandModel(dtype=torch.float32)
@@ -92,7 +93,9 @@ def test_prescreen_passes_on_the_draws_the_full_closing_ranks_best(mug):
     (``SampleConfig.squeeze_mm``)."""
     from dataclasses import replace
 
-    from graspkit.learn.sampler import object_sdf, prescreen, rank_refined, refine_grasps
+    from graspkit.grasp.learned.rank import rank_refined
+    from graspkit.grasp.learned.refine import object_sdf, refine_grasps
+    from graspkit.grasp.learned.sampler import prescreen
 
     cfg = SampleConfig(n=10, seed=3, squeeze_mm=1.0)
     hand = HandModel(dtype=torch.float32)
@@ -112,9 +115,9 @@ def test_hull_volume_estimates_the_hand_inside_the_convex_hull(mug):
     """The ranking's estimate of the volume that the paper's dvq counts: against manifold3d's exact intersection of
     the hand with the mug's convex hull (its cavity and the handle's hole included), on sampled grasps; 0 far away;
     and a weight on it in the ranking keeps hands with less of it."""
-    from graspkit.learn.sampler import hull_planes, hull_volume_cm3
+    from graspkit.grasp.closing import Closer
+    from graspkit.grasp.learned.rank import hull_planes, hull_volume_cm3
     from graspkit.metrics.penetration import exact_volume
-    from graspkit.synth.close import Closer
 
     params = sample_grasps(mug, SampleConfig(n=12, seed=2, rank_oversample=4)).grasps.params
     planes = hull_planes(mug.vertices)
@@ -136,7 +139,7 @@ def test_hull_volume_estimates_the_hand_inside_the_convex_hull(mug):
     # the gate scales the term by the chance of not holding (< 1): it moves the ranking less than the term alone
     assert vol["weighted"] < vol["gated"] < vol["base"], vol
     # the gate needs the ranker's probability: without a ranker a gated term is left out, an ungated one counts
-    from graspkit.learn.sampler import hull_ranks
+    from graspkit.grasp.learned.rank import hull_ranks
 
     assert hull_ranks(SampleConfig()) and not hull_ranks(SampleConfig(ranker=None)) and hull_ranks(SampleConfig(ranker=None, rank_hull_gate=False))
     plain = SampleConfig(n=6, seed=4, ranker=None)
@@ -144,7 +147,7 @@ def test_hull_volume_estimates_the_hand_inside_the_convex_hull(mug):
 
 
 def test_up_keeps_hands_off_the_base(mug):
-    from graspkit.synth.types import from_below
+    from graspkit.grasp.types import from_below
 
     res = sample_grasps(mug, SampleConfig(n=10, up="z", seed=2))
     hv, _ = _hands(res.grasps.params)
@@ -203,7 +206,7 @@ def test_cli_sample_never_imports_open3d(tmp_path):
 def test_validate_keeps_only_grasps_that_hold_and_stops_testing_once_enough_held(mug, tmp_path):
     """``sample_validated``: every grasp returned holds in the strict test (rerun here from the grasps alone), there
     are exactly n of them, and no grasp is tested after the n-th held (``drawn`` counts the tests)."""
-    from graspkit.learn.sampler import sample_validated
+    from graspkit.grasp.learned.sampler import sample_validated
     from graspkit.metrics.simulate import ObjectDecomposition, strict_test
 
     res, counts = sample_validated(mug, SampleConfig(n=2, seed=3), max_rounds=10, cache_dir=str(tmp_path))
@@ -219,7 +222,7 @@ def test_validate_over_rounds_records_which_grasps_the_library_gave(mug, tmp_pat
     """With the retrieval, ``--validate``'s first round ranks the library's grasps and later rounds the model's draws
     alone: a run of two rounds keeps grasps of both, and its ``retrieved`` metric covers every grasp (it once failed
     with a KeyError when a second round was needed)."""
-    from graspkit.learn.sampler import sample_validated
+    from graspkit.grasp.learned.sampler import sample_validated
 
     res, counts = sample_validated(mug, SampleConfig(n=3, seed=5), max_rounds=10, cache_dir=str(tmp_path), round_depth=1)
     assert counts["rounds"] == 2 and counts["held"] == 3  # the first round's 3 best: 2 held
@@ -230,7 +233,7 @@ def test_validate_over_rounds_records_which_grasps_the_library_gave(mug, tmp_pat
 def test_strict_tests_in_two_processes_keep_the_same_grasps_and_counts(mug, tmp_path):
     """``StrictTester`` with two processes reads the verdicts in the ranking's order: ``sample_validated`` keeps the
     same grasps, bitwise, and counts the same tests as with one; and the tester's verdicts are ``strict_test``'s."""
-    from graspkit.learn.sampler import sample_validated
+    from graspkit.grasp.learned.sampler import sample_validated
     from graspkit.metrics.simulate import ObjectDecomposition, StrictTester, strict_test
 
     cfg = SampleConfig(n=3, seed=5, retrieve=0)  # the learned draws alone: with the library's grasps all three first tested hold

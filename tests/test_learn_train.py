@@ -1,4 +1,4 @@
-"""graspkit.learn.train and weights: a tiny run lowers the loss, resumes bitwise, and its weights load and sample."""
+"""graspkit.grasp.learned.train and weights: a tiny run lowers the loss, resumes bitwise, and its weights load and sample."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import torch
 
-from graspkit.learn.data import load_grasp_data
-from graspkit.learn.grasp import GraspModelConfig
-from graspkit.learn.train import TrainConfig, train_grasp
+from graspkit.grasp.learned.data import load_grasp_data
+from graspkit.grasp.learned.models import GraspModelConfig
+from graspkit.grasp.learned.train import TrainConfig, train_grasp
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "grasps"
 
@@ -86,9 +86,10 @@ def test_resume_gives_the_same_weights(tiny_data, tmp_path):
 def test_weights_round_trip_and_sample(tiny_data, tmp_path):
     import trimesh
 
-    from graspkit.learn.grasp import build_model
-    from graspkit.learn.sampler import SampleConfig, sample_grasps
-    from graspkit.learn.weights import load_model, save_weights
+    from graspkit.grasp.learned.config import SampleConfig
+    from graspkit.grasp.learned.models import FORMAT, build_model, load_model
+    from graspkit.grasp.learned.sampler import sample_grasps
+    from graspkit.nn.weights import save_weights
 
     cfg = _tiny("dvqvae2", epochs=1)
     train_grasp(tiny_data, cfg, tmp_path / "run")
@@ -97,7 +98,7 @@ def test_weights_round_trip_and_sample(tiny_data, tmp_path):
     import json
     from dataclasses import asdict
 
-    path = save_weights(net, json.loads(json.dumps(asdict(cfg))), tmp_path / "m.safetensors", {"model": "tiny"})
+    path = save_weights(net, json.loads(json.dumps(asdict(cfg))), tmp_path / "m.safetensors", {"model": "tiny"}, format=FORMAT)
     back, config, card = load_model(str(path))
     assert card == {"model": "tiny"} and config["model"]["kind"] == "dvqvae2"
     for k, v in net.state_dict().items():
@@ -117,9 +118,10 @@ def test_a_training_step_keeps_every_tensor_on_the_models_device(tiny_data, kind
     raises. ``truth``: the value every data-dependent branch sees (both sides are taken)."""
     from meta_device import HostReads
 
+    from graspkit.grasp.learned.models import LossWeights, build_model, grasp_losses
+    from graspkit.grasp.learned.train import _batches, _chunks, make_batch
     from graspkit.hand import HandModel
-    from graspkit.learn.grasp import LossWeights, build_model, grasp_losses, random_rotations
-    from graspkit.learn.train import _batches, _chunks, make_batch
+    from graspkit.nn.schedule import random_rotations
 
     hand = HandModel(dtype=torch.float32)
     model = build_model(_tiny(kind).model, hand).to("meta")
@@ -141,7 +143,7 @@ def test_a_training_step_keeps_every_tensor_on_the_models_device(tiny_data, kind
 
 def test_check_device_says_what_is_missing():
     from graspkit.errors import InputError
-    from graspkit.learn.train import check_device
+    from graspkit.grasp.learned.train import check_device
 
     assert check_device("cpu") == torch.device("cpu")
     with pytest.raises(InputError, match="not a device"):

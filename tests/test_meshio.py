@@ -6,7 +6,7 @@ import trimesh
 from conftest import MESSY, YCB, requires_shared, sphere
 
 from graspkit.errors import MeshError
-from graspkit.meshio import atomic_path, load_mesh, resolve_scale, save_mesh
+from graspkit.geometry.meshio import atomic_path, load_mesh, resolve_scale, save_mesh
 
 
 @requires_shared()
@@ -160,7 +160,7 @@ def test_atomic_path_leaves_nothing_on_error(tmp_path):
 def test_close_holes_caps_a_cylinder_without_its_lid_and_refuses_a_sheet():
     import trimesh
 
-    from graspkit.meshio import close_holes
+    from graspkit.geometry.meshio import close_holes
 
     cyl = trimesh.creation.cylinder(radius=0.03, height=0.1, sections=32)
     lidless = trimesh.Trimesh(cyl.vertices, cyl.faces[cyl.triangles_center[:, 2] < 0.049], process=False)
@@ -183,7 +183,7 @@ def test_meshes_over_the_face_limit_are_refused_by_name(tmp_path, monkeypatch):
     import trimesh
 
     from graspkit.errors import MeshError
-    from graspkit.meshio import load_mesh
+    from graspkit.geometry.meshio import load_mesh
 
     head = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n" \
            "element face 20000000\nproperty list uchar int vertex_indices\nend_header\n"

@@ -222,7 +222,8 @@ def test_dvq_counts_grid_points_strictly_inside_both():
 
 def test_dvq_follows_the_release_on_a_flat_hand_pressed_into_a_cube():
     """The release's rule on faces aligned with its grid: about half the true volume (docs/metrics.md)."""
-    from graspkit.metrics.penetration import Solid, _grid_volume, penetration
+    from graspkit.geometry.solid import Solid
+    from graspkit.metrics.penetration import _grid_volume, penetration
 
     model = HandModel(dtype=torch.float64)
     out = model(hand_pose=torch.zeros(1, 45))

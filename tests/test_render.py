@@ -7,7 +7,7 @@ import trimesh
 from conftest import sphere
 from PIL import Image
 
-from graspkit.render import RenderConfig, encode_png, render_views
+from graspkit.io.render import RenderConfig, encode_png, render_views
 
 
 def test_render_box_and_sphere_views():

@@ -12,7 +12,7 @@ import pytest
 from conftest import SAMPLES, run_cli
 
 from graspkit.errors import InputError
-from graspkit.report import collect, write_report
+from graspkit.io.report import collect, write_report
 
 #: The viewer panel's background (``#viewer model-viewer`` in the page's style).
 VIEWER_BG = np.array([0xEE, 0xF1, 0xF4])

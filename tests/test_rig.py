@@ -13,9 +13,9 @@ from conftest import ROOT, run_cli
 from gltf_skin import skinned_meshes
 
 from graspkit.errors import ExportError
-from graspkit.export import ExportScene, export_scene
 from graspkit.hand import HandModel
-from graspkit.rig import rig_grasps, rig_joint_names
+from graspkit.io.export import ExportScene, export_scene
+from graspkit.io.rig import rig_grasps, rig_joint_names
 
 #: glTF is Y-up: a Z-up scene is turned by -90 degrees about X (x, y, z) -> (x, z, -y).
 Z_TO_Y = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])

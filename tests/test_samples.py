@@ -35,8 +35,8 @@ def test_toy_is_closed_and_plush_sized():
 
 
 def test_sample_hand_presses_into_the_toy():
-    from graspkit.contact import quantify_contact
-    from graspkit.voxel import vertex_normals
+    from graspkit.geometry.contact import quantify_contact
+    from graspkit.geometry.solid import vertex_normals
 
     grasps, hand = make_hand_press()
     assert np.allclose(GraspSet.load(SAMPLES / "hand_press.json").params, grasps.params)
@@ -51,8 +51,8 @@ def test_sample_hand_presses_into_the_toy():
 
 def test_to_manifold_accepts_closed_solids_and_refuses_open_ones():
     """manifold3d 4.x raises on a non-manifold mesh where 3.x flagged it; graspkit sees None either way."""
+    from graspkit.geometry.solid import to_manifold
     from graspkit.metrics.penetration import exact_volume
-    from graspkit.samples import to_manifold
 
     mug = make_mug()
     man = to_manifold(mug.vertices, mug.faces)

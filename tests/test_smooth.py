@@ -6,7 +6,7 @@ import trimesh
 from conftest import sphere
 
 from graspkit.errors import InputError
-from graspkit.smooth import TaubinConfig, displaced_mask, laplacian_objective, taubin_smooth
+from graspkit.geometry.smooth import TaubinConfig, displaced_mask, laplacian_objective, taubin_smooth
 
 
 def _noisy_sphere(rng, sigma=0.0005):

@@ -8,14 +8,16 @@ import torch
 import trimesh
 
 from graspkit.errors import InputError
+from graspkit.geometry.sdf import SDFGrid
+from graspkit.grasp.closing import angles_to_hand_pose
+from graspkit.grasp.geometry import CapsuleProxy
+from graspkit.grasp.synth.api import synthesize
+from graspkit.grasp.synth.config import SynthConfig
+from graspkit.grasp.synth.init import InitConfig, initial_placements
+from graspkit.grasp.synth.optimize import _Problem, contact_distance, force_closure, inside_depth, optimise, pose_prior, self_penetration
+from graspkit.grasp.types import types_for_object
 from graspkit.hand import HandModel
 from graspkit.hand.anatomy import limit_violation
-from graspkit.synth.api import SynthConfig, synthesize
-from graspkit.synth.close import angles_to_hand_pose
-from graspkit.synth.geometry import CapsuleProxy, SDFGrid
-from graspkit.synth.init import InitConfig, initial_placements
-from graspkit.synth.optimize import _Problem, contact_distance, force_closure, inside_depth, optimise, pose_prior, self_penetration
-from graspkit.synth.types import types_for_object
 
 
 def test_contact_distance_smooth_l1():
@@ -132,7 +134,7 @@ def test_synthesize_by_optimisation_still_runs(tmp_path):
 
 
 def test_type_cap_keeps_the_best_of_a_dominant_type():
-    from graspkit.synth.api import cap_types
+    from graspkit.grasp.synth.api import cap_types
 
     types = ["pinch"] * 6 + ["tripod"] * 2
     keep = np.ones(8, dtype=bool)
@@ -144,7 +146,7 @@ def test_type_cap_keeps_the_best_of_a_dominant_type():
 
 
 def test_synthesize_rounds_stops_once_enough_are_validated(tmp_path):
-    from graspkit.synth.api import synthesize_rounds
+    from graspkit.grasp.synth.api import synthesize_rounds
 
     box = trimesh.creation.box((0.03, 0.05, 0.09))
     cfg = SynthConfig(require_hold=False)
@@ -164,7 +166,7 @@ def test_synthesize_rounds_stops_once_enough_are_validated(tmp_path):
 
 
 def test_synthesize_rounds_gives_up_on_an_object_no_hand_holds(tmp_path):
-    from graspkit.synth.api import synthesize_rounds
+    from graspkit.grasp.synth.api import synthesize_rounds
 
     wall = trimesh.creation.box((0.4, 0.4, 0.3))  # no chord a hand spans: every round validates nothing
     res = synthesize_rounds(wall, 1, 2, 50, config=SynthConfig(require_hold=False), cache_dir=str(tmp_path), patience=3)
@@ -172,7 +174,7 @@ def test_synthesize_rounds_gives_up_on_an_object_no_hand_holds(tmp_path):
 
 
 def test_from_below_marks_hands_under_the_lowest_share_of_the_height():
-    from graspkit.synth.types import from_below
+    from graspkit.grasp.types import from_below
 
     obj = np.array([[0, 0, 0.0], [0.05, 0.05, 0.20]])  # a 20 cm tall object standing on z = 0
     hands = np.zeros((4, 2, 3))
@@ -186,7 +188,7 @@ def test_synthesize_up_turns_down_grasps_from_below():
     box.apply_translation([0, 0, 0.06])  # standing on z = 0
     res = synthesize(box, 6, seed=1, config=SynthConfig(up="z", require_hold=False))
     every = res.all_grasps
-    from graspkit.synth.types import from_below
+    from graspkit.grasp.types import from_below
 
     model = HandModel(dtype=torch.float64)
     p = torch.as_tensor(every.params)

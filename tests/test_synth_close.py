@@ -5,11 +5,12 @@ import pytest
 import torch
 import trimesh
 
+from graspkit.geometry.sdf import SDFGrid
+from graspkit.geometry.solid import Solid
+from graspkit.grasp.closing import THUMB_CMC, CloseConfig, Closer, angles_to_hand_pose, bent_angles
+from graspkit.grasp.synth.placement import PlaceConfig, antipodal_placements, opposed_chords, span_table
 from graspkit.hand import HandModel
 from graspkit.hand.anatomy import limit_violation, pose_to_angles
-from graspkit.metrics.penetration import Solid
-from graspkit.synth.close import THUMB_CMC, CloseConfig, Closer, PlaceConfig, angles_to_hand_pose, antipodal_placements, bent_angles, opposed_chords, span_table
-from graspkit.synth.geometry import SDFGrid
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""graspkit.synth.geometry.SDFGrid: the dense-mesh path (KD-trees and ray parity) and the banded one (libigl) agree with
+"""graspkit.geometry.sdf.SDFGrid: the dense-mesh path (KD-trees and ray parity) and the banded one (libigl) agree with
 open3d's signed distance."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-import graspkit.synth.geometry as geometry
+import graspkit.geometry.sdf as geometry
 
 
 def test_dense_mesh_sdf_matches_the_exact_one(monkeypatch):

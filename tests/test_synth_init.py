@@ -4,8 +4,8 @@ import numpy as np
 import torch
 import trimesh
 
+from graspkit.grasp.synth.init import InitConfig, initial_placements
 from graspkit.hand import HandModel
-from graspkit.synth.init import InitConfig, initial_placements
 
 
 def test_palm_faces_the_surface_at_the_standoff():
@@ -18,7 +18,7 @@ def test_palm_faces_the_surface_at_the_standoff():
     out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
     a = model.asset
     palm = a.contact_prior[a.parts[a.contact_prior] == 0]
-    from graspkit.metrics.penetration import Solid
+    from graspkit.geometry.solid import Solid
 
     solid = Solid(box.vertices, box.faces)
     for i in range(6):

@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from graspkit.synth.objects import MAX_MINOR_EXTENT_M, PROCEDURAL_KINDS, SIZE_RANGE_M, build_object, recipe_id, training_recipes
+from graspkit.grasp.synth.objects import MAX_MINOR_EXTENT_M, PROCEDURAL_KINDS, SIZE_RANGE_M, build_object, recipe_id, training_recipes
 
 
 def test_recipes_are_reproducible_and_mixed():
@@ -37,7 +37,7 @@ def test_random_urdf_bodies_become_one_solid():
     import pybullet_data
     import trimesh
 
-    from graspkit.metrics.penetration import Solid
+    from graspkit.geometry.solid import Solid
 
     recipe = {"kind": "random_urdf", "index": 0, "size_m": 0.12, "seed": 0}
     m = build_object(recipe)
@@ -65,7 +65,7 @@ def test_dataset_resumes_without_duplicates_or_gaps(tmp_path):
 
     from conftest import run_cli
 
-    from graspkit.synth.dataset import read_shards
+    from graspkit.grasp.synth.dataset import read_shards
 
     out = tmp_path / "ds"
     args = ["synth-dataset", out, "--objects", "3", "--per-object", "1", "--shard-size", "2", "--iterations", "3", "--no-hold", "-q"]
@@ -95,7 +95,7 @@ def test_a_killed_dataset_run_resumes_without_duplicates_or_gaps(tmp_path):
 
     from conftest import run_cli
 
-    from graspkit.synth.dataset import read_shards
+    from graspkit.grasp.synth.dataset import read_shards
 
     out = tmp_path / "ds"
     args = ["synth-dataset", str(out), "--objects", "4", "--per-object", "1", "--shard-size", "1", "--iterations", "3", "--no-hold", "-q"]
@@ -124,7 +124,7 @@ def test_dataset_grows_by_objects(tmp_path):
 
     from conftest import run_cli
 
-    from graspkit.synth.dataset import read_shards
+    from graspkit.grasp.synth.dataset import read_shards
 
     assert training_recipes(6, seed=0) == training_recipes(9, seed=0)[:6]  # recipes are a prefix of a longer list
     out = tmp_path / "ds"
@@ -141,9 +141,9 @@ def test_dataset_grows_by_objects(tmp_path):
 def test_a_failing_object_is_recorded_not_fatal(tmp_path, monkeypatch):
     import json
 
-    import graspkit.synth.objects as objects
+    import graspkit.grasp.synth.objects as objects
     from graspkit.errors import InputError
-    from graspkit.synth.dataset import DatasetConfig, build_shard, read_shards, write_card
+    from graspkit.grasp.synth.dataset import DatasetConfig, build_shard, read_shards, write_card
 
     real = objects.build_object
 
@@ -184,10 +184,10 @@ def test_revalidation_keeps_exactly_the_grasps_that_hold_now(tmp_path):
     import torch
     from conftest import run_cli
 
+    from graspkit.geometry.meshio import save_npz_atomic
+    from graspkit.grasp.synth.dataset import read_shards
     from graspkit.hand import HandModel
-    from graspkit.meshio import save_npz_atomic
     from graspkit.metrics.simulate import STRICT_HAND_MODEL, ObjectDecomposition, strict_test
-    from graspkit.synth.dataset import read_shards
 
     out = tmp_path / "ds"
     assert run_cli(["synth-dataset", out, "--objects", "1", "--per-object", "6", "--shard-size", "1", "--no-hold", "-q"]).exit_code == 0
@@ -228,7 +228,7 @@ def test_the_first_1100_recipes_are_data_grasps_and_the_rest_are_wide():
     import json
     from pathlib import Path
 
-    from graspkit.synth.objects import WIDE_FROM, WIDE_KINDS, WIDE_MINOR_RANGE_M
+    from graspkit.grasp.synth.objects import WIDE_FROM, WIDE_KINDS, WIDE_MINOR_RANGE_M
 
     root = Path(__file__).resolve().parents[1]
     stored = [o for p in sorted((root / "data" / "grasps").glob("shard_*.npz"))[::9] for o in json.loads(str(np.load(p)["objects"]))]

@@ -6,7 +6,8 @@ from conftest import sphere
 from scipy.spatial import cKDTree
 
 from graspkit.errors import InputError, SchemaError
-from graspkit.voxel import HierarchyConfig, VoxelHierarchy, build_hierarchy, object_size, vertex_normals
+from graspkit.geometry.solid import vertex_normals
+from graspkit.geometry.voxel import HierarchyConfig, VoxelHierarchy, build_hierarchy, object_size
 
 
 def test_hierarchy_levels_sizes_and_mappings():

@@ -2,16 +2,7 @@
 
 from __future__ import annotations
 
-#: The signal that stopped this command (SIGINT or SIGTERM), None while it runs; "entry": set by ``entry``. A batch
-#: looks at it between items: C code running when the signal came (an extension module's import) may swallow the
-#: KeyboardInterrupt the handler raises ("Exception ignored ..."), and the run must stop all the same.
-STOP: dict = {"sig": None, "entry": False}
-
-
-def on_stop_signal(signum, frame) -> None:
-    """SIGINT/SIGTERM handler of graspkit's commands: remember the signal, then interrupt."""
-    STOP["sig"] = signum
-    raise KeyboardInterrupt
+from graspkit.cli._signals import STOP, on_stop_signal
 
 
 def entry() -> None:

@@ -20,8 +20,8 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from graspkit.batch import BatchInput, ItemResult, collect_inputs, output_state
 from graspkit.errors import BUG_REPORT, GraspkitError
+from graspkit.run.inputs import BatchInput, ItemResult, collect_inputs, output_state
 
 log = logging.getLogger("graspkit")
 # one-line messages stay one line in a log file or a pipe (rich wraps at 80 columns when stderr is not a terminal)
@@ -32,9 +32,9 @@ Worker = Callable[[BatchInput, list[Path], dict], dict]
 
 
 def ray_map(fn: Callable, args: list[tuple], address: str | None, jobs: int):
-    """``fn(*a)`` for each argument tuple as a Ray task (``graspkit.cluster``), the results as they complete; the
+    """``fn(*a)`` for each argument tuple as a Ray task (``graspkit.run.cluster``), the results as they complete; the
     executor is started (a usage error when Ray is missing or unreachable) and stopped around the iteration."""
-    from graspkit.cluster import RayExecutor
+    from graspkit.run.cluster import RayExecutor
 
     try:
         ex = RayExecutor(address, jobs)
@@ -79,11 +79,11 @@ def open_dataset_folder(out_dir: Path, config, n_shards: int, shard_path: Callab
 
     ``growable``: the name of a count field that may grow (the new config is then recorded) when nothing else
     differs, for configs where every finished shard keeps its objects when it grows: ``n_objects`` of
-    ``graspkit.synth.dataset`` when the recorded count fills whole shards (its recipes' first n entries do not depend
+    ``graspkit.grasp.synth.dataset`` when the recorded count fills whole shards (its recipes' first n entries do not depend
     on how many are drawn), ``extra_objects`` of ``graspkit.deform.dataset``."""
     from dataclasses import MISSING, fields
 
-    from graspkit.meshio import write_bytes_atomic
+    from graspkit.geometry.meshio import write_bytes_atomic
 
     out_dir.mkdir(parents=True, exist_ok=True)
     cfg_file = out_dir / "dataset_config.json"
@@ -133,9 +133,9 @@ def setup_logging(quiet: bool, verbose: bool = False) -> None:
 
 
 def _run_one(worker: Worker, item: BatchInput, outputs: list[Path], options: dict) -> ItemResult:
-    """One item under its output lock (``graspkit.batch.acquire_output_lock``); the outputs are checked again once
+    """One item under its output lock (``graspkit.run.inputs.acquire_output_lock``); the outputs are checked again once
     locked, as a concurrent run may have written them since this run started."""
-    from graspkit.batch import acquire_output_lock, output_state, release_output_lock
+    from graspkit.run.inputs import acquire_output_lock, output_state, release_output_lock
 
     if item.error:  # found by a folder scan but not readable: reported, never dropped
         return ItemResult(str(item.path), "failed", message=item.error)
@@ -190,15 +190,13 @@ def run_batch(
     address: str | None = None,
 ) -> int:
     """Run ``worker`` over every input found in ``specs``; print progress and a summary; return the exit code.
-    ``executor``: "local" (this process, or ``jobs`` worker processes) or "ray" (``graspkit.cluster``)."""
+    ``executor``: "local" (this process, or ``jobs`` worker processes) or "ray" (``graspkit.run.cluster``)."""
     try:
         items = collect_inputs(specs, suffixes)
     except GraspkitError as exc:
         raise usage_error(str(exc)) from None
     if jobs < 1:
         raise usage_error(f"--jobs must be at least 1, got {jobs}")
-    if executor not in ("local", "ray"):
-        raise usage_error(f"--executor {executor!r}: use local or ray")
     if address and executor != "ray":
         raise usage_error("--address is the Ray cluster's head: give it with --executor ray")
     options = {**options, "command": [Path(sys.argv[0]).name, *sys.argv[1:]], "_force": force, "_skip_existing": skip_existing}
@@ -226,7 +224,7 @@ def run_batch(
     import signal
     import threading
 
-    from graspkit.cli import STOP, on_stop_signal
+    from graspkit.cli._signals import STOP, on_stop_signal
 
     terminated = STOP
     if not STOP["entry"]:  # called in-process (tests, a notebook), not through the console script
@@ -291,7 +289,7 @@ def run_batch(
         # items whose every output was written before the interrupt (parallel workers finish theirs) count as done;
         # an item is all its outputs or none: the part of one that this run wrote before the interrupt is removed (a
         # grasp file without its meshes, a contact map without its PLY), so the folder holds what the summary says
-        from graspkit.provenance import sidecar_path
+        from graspkit.io.provenance import sidecar_path
 
         finished = {r.input for r in results}
         for item, outs in todo:
@@ -330,7 +328,7 @@ def run_batch(
         "earlier_items": _earlier_items(prev, name, {r.input for r in results if r.status != "skipped"}),
     }
     out_dir.mkdir(parents=True, exist_ok=True)
-    from graspkit.meshio import write_bytes_atomic
+    from graspkit.geometry.meshio import write_bytes_atomic
 
     write_bytes_atomic(out_dir / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
     if as_json:

@@ -14,31 +14,47 @@ GRASP_SUFFIXES = (".json", ".npz")
 BATCH = "Batch"
 
 
-class UnitsChoice(str, Enum):
-    auto = "auto"
-    m = "m"
-    cm = "cm"
-    mm = "mm"
+def choices(name: str, values: tuple[str, ...]) -> type[Enum]:
+    """A str Enum of an option's choices (Typer lists them in --help and refuses anything else); members are named
+    by their values, "-" as "_"."""
+    return Enum(name, {v.replace("-", "_"): v for v in values}, type=str)
 
 
-Inputs = Annotated[list[str], typer.Argument(help="Files, folders (searched recursively) or globs.", show_default=False)]
-OutDir = Annotated[Path, typer.Option("--out-dir", "-o", help="Folder for outputs and summary.json.", rich_help_panel=BATCH)]
+UnitsChoice = choices("UnitsChoice", ("auto", "m", "cm", "mm"))
+UpChoice = choices("UpChoice", ("none", "z", "y"))
+AxisChoice = choices("AxisChoice", ("z", "y"))
+SideChoice = choices("SideChoice", ("right", "left"))
+ExecutorChoice = choices("ExecutorChoice", ("local", "ray"))
+
+
+Inputs = Annotated[list[str], typer.Argument(help="Files, folders (searched recursively) or globs.", show_default=False, metavar="INPUTS...")]
+OutDir = Annotated[Path, typer.Option("--out-dir", "-o", help="Folder for outputs and summary.json.", metavar="DIR", rich_help_panel=BATCH)]
 Force = Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.", rich_help_panel=BATCH)]
 SkipExisting = Annotated[bool, typer.Option("--skip-existing", help="Skip inputs whose outputs all exist (resume).", rich_help_panel=BATCH)]
-Jobs = Annotated[int, typer.Option("--jobs", "-j", help="Worker processes.", min=1, rich_help_panel=BATCH)]
-Executor = Annotated[str, typer.Option("--executor", help="local (processes on this machine, --jobs of them) or ray (one Ray task per "
-                                      "file; needs graspkit[cluster]; a local Ray cluster of --jobs CPUs unless --address).", rich_help_panel=BATCH)]
-Address = Annotated[Optional[str], typer.Option("--address", help="With --executor ray: the cluster's head (e.g. ray://HEAD:10001 or auto).",
-                                                rich_help_panel=BATCH)]
+Jobs = Annotated[int, typer.Option("--jobs", "-j", help="Worker processes.", min=1, metavar="N", rich_help_panel=BATCH)]
+Executor = Annotated[ExecutorChoice, typer.Option("--executor", help="local: --jobs processes here; ray: a Ray task per file (graspkit\\[cluster]; "
+                                                 "a local Ray cluster unless --address).", case_sensitive=False, rich_help_panel=BATCH)]
+Address = Annotated[Optional[str], typer.Option("--address", help="With --executor ray: the cluster's head (ray://HEAD:10001, auto).",
+                                                metavar="HEAD", rich_help_panel=BATCH)]
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar or table.", rich_help_panel=BATCH)]
 AsJson = Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout.", rich_help_panel=BATCH)]
-Units = Annotated[UnitsChoice, typer.Option("--units", help="Units of the input files; auto converts cm/mm-sized assets.", case_sensitive=False)]
+Units = Annotated[UnitsChoice, typer.Option("--units", help="Input units; auto: cm/mm by size.", case_sensitive=False)]
+Up = Annotated[UpChoice, typer.Option("--up", help="Up axis: drop grasps from below.", case_sensitive=False)]
+Side = Annotated[SideChoice, typer.Option("--side", help="Hand: left mirrors right.",
+                                          case_sensitive=False)]
+Axis = Annotated[AxisChoice, typer.Option("--up", help="Up axis of the data.", case_sensitive=False)]
 Verbose = Annotated[bool, typer.Option("--verbose", "-v", help="Debug logging, tracebacks of internal errors.")]
 
 DEFAULT_OUT = Path("graspkit-out")
 
 
+def value(choice) -> str:
+    """The plain string of an option's Enum choice (or of a string), for the library and the provenance."""
+    return choice.value if isinstance(choice, Enum) else choice
+
+
 def batch_kwargs(out_dir: Path, force: bool, skip_existing: bool, jobs: int, quiet: bool, as_json: bool, executor: str = "local",
                  address: str | None = None) -> dict:
     """The batch keyword arguments of ``run_batch`` from the shared options."""
-    return dict(out_dir=out_dir, force=force, skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, executor=executor, address=address)
+    return dict(out_dir=out_dir, force=force, skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, executor=value(executor),
+                address=address)

@@ -9,9 +9,9 @@ from typing import Annotated
 
 import typer
 
-from graspkit.batch import BatchInput
 from graspkit.cli import _common as c
 from graspkit.cli._batch import run_batch, split_objects_and_hand
+from graspkit.run.inputs import BatchInput
 
 
 class MethodChoice(str, Enum):
@@ -36,10 +36,11 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     import numpy as np
     import trimesh
 
-    from graspkit.contact import ContactConfig, depth_colors, quantify_contact
-    from graspkit.meshio import load_mesh, save_mesh, save_npz_atomic
-    from graspkit.provenance import write_sidecar
-    from graspkit.voxel import VoxelHierarchy, vertex_normals
+    from graspkit.geometry.contact import ContactConfig, depth_colors, quantify_contact
+    from graspkit.geometry.meshio import load_mesh, save_mesh, save_npz_atomic
+    from graspkit.geometry.solid import vertex_normals
+    from graspkit.geometry.voxel import VoxelHierarchy
+    from graspkit.io.provenance import write_sidecar
 
     t0 = time.perf_counter()
     hand = load_mesh(opts["hand"], units=opts["units"]).require_mesh()
@@ -83,13 +84,13 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
-    executor: c.Executor = "local",
+    executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
     """Quantify how HAND penetrates each OBJECT: OUT/OBJ.contact.npz (per-vertex depths and masks, every level) and OUT/OBJ.contact.ply (coloured by depth)."""
-    from graspkit.meshio import MESH_SUFFIXES
+    from graspkit.geometry.meshio import MESH_SUFFIXES
 
     objects, hand = split_objects_and_hand(inputs)
     code = run_batch(

@@ -9,9 +9,9 @@ from typing import Annotated, Optional
 
 import typer
 
-from graspkit.batch import BatchInput
 from graspkit.cli import _common as c
 from graspkit.cli._batch import run_batch, split_objects_and_hand, usage_error
+from graspkit.run.inputs import BatchInput
 
 WRITABLE = (".obj", ".ply", ".stl", ".off", ".glb")
 
@@ -38,8 +38,8 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     import trimesh
 
     from graspkit.deform.api import DeformConfig, deform_object
-    from graspkit.meshio import load_mesh, save_mesh
-    from graspkit.provenance import write_sidecar
+    from graspkit.geometry.meshio import load_mesh, save_mesh
+    from graspkit.io.provenance import write_sidecar
 
     t0 = time.perf_counter()
     obj = load_mesh(item.path, units=opts["units"], repair=False).require_mesh()  # vertex order kept
@@ -80,13 +80,13 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
-    executor: c.Executor = "local",
+    executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
     """Deform each OBJECT where HAND presses into it: OUT/NAME.deformed.EXT (same vertex order and faces as the input)."""
-    from graspkit.meshio import MESH_SUFFIXES
+    from graspkit.geometry.meshio import MESH_SUFFIXES
 
     objects, hand = split_objects_and_hand(inputs)
     if material is not None:

@@ -14,7 +14,7 @@ def command(as_json: Annotated[bool, typer.Option("--json", help="Print JSON on 
     from rich.console import Console
     from rich.table import Table
 
-    from graspkit.doctor import run_checks
+    from graspkit.io.doctor import run_checks
 
     facts, checks = run_checks()
     if as_json:

@@ -10,21 +10,20 @@ from typing import Annotated, Optional
 
 import typer
 
-from graspkit.batch import BatchInput
 from graspkit.cache import cache_dir
 from graspkit.cli import _common as c
 from graspkit.cli._batch import err_console, run_batch, usage_error
+from graspkit.run.inputs import BatchInput
 
 SUFFIX = ".eval.json"
 
 
 def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     import numpy as np
-    import torch
 
-    from graspkit.evaluate import EvalConfig, evaluate_hand, prepare_object
-    from graspkit.meshio import MESH_SUFFIXES, load_mesh, write_bytes_atomic
-    from graspkit.provenance import sha256_file, write_sidecar
+    from graspkit.geometry.meshio import MESH_SUFFIXES, load_mesh, write_bytes_atomic
+    from graspkit.io.provenance import sha256_file, write_sidecar
+    from graspkit.metrics.evaluate import EvalConfig, evaluate_hand, posed_hands, prepare_object
 
     t0 = time.perf_counter()
     cfg = EvalConfig(**opts["config"])
@@ -37,17 +36,11 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         hands = [(np.asarray(hand.vertices), np.asarray(hand.faces))]
         types = [""]
     else:
-        from graspkit.hand import load_hand_model
         from graspkit.hand.params import GraspSet
 
         gs = GraspSet.load(item.path)
-        model = load_hand_model(opts["hand"], side=gs.hand_model.get("side", "right"), dtype=torch.float64)
-        p = torch.as_tensor(gs.params, dtype=torch.float64)
-        with torch.no_grad():
-            out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
-        faces = out.faces.numpy()
-        hands = [(out.vertices[i].numpy(), faces) for i in range(len(gs))]
-        params, keypoints, types = gs.params.tolist(), out.keypoints.numpy().tolist(), gs.grasp_type
+        hands, kp = posed_hands(gs, opts["hand"])
+        params, keypoints, types = gs.params.tolist(), kp.tolist(), gs.grasp_type
     records = [evaluate_hand(v, f, obj, cfg) for v, f in hands]
     doc = {"schema": "graspkit.eval", "schema_version": 1, "source": str(item.path), "object": str(opts["object"]),
            "object_sha256": sha256_file(opts["object"]), "grasp_type": types, "records": records, "params": params, "keypoints": keypoints}
@@ -113,13 +106,13 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
-    executor: c.Executor = "local",
+    executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
     """Evaluate grasps on --object: OUT/NAME.eval.json per input, OUT/eval_grasps.csv and OUT/eval_summary.json for the run."""
-    from graspkit.meshio import MESH_SUFFIXES
+    from graspkit.geometry.meshio import MESH_SUFFIXES
     from graspkit.metrics.penetration import PROTOCOLS
 
     if not Path(obj).is_file():
@@ -154,10 +147,10 @@ def _aggregate(inputs, suffixes, out_dir: Path, obj: str, seed: int, timing: dic
 
     import numpy as np
 
-    from graspkit.batch import collect_inputs
-    from graspkit.evaluate import aggregate
-    from graspkit.meshio import atomic_path, write_bytes_atomic
-    from graspkit.provenance import sha256_file
+    from graspkit.geometry.meshio import atomic_path, write_bytes_atomic
+    from graspkit.io.provenance import sha256_file
+    from graspkit.metrics.evaluate import aggregate
+    from graspkit.run.inputs import collect_inputs
 
     obj_hash = sha256_file(obj)
     records, rows, params, keypoints = [], [], [], []

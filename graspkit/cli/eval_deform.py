@@ -27,7 +27,7 @@ def command(
     from rich.table import Table
 
     from graspkit.errors import GraspkitError
-    from graspkit.meshio import load_mesh, write_bytes_atomic
+    from graspkit.geometry.meshio import load_mesh, write_bytes_atomic
     from graspkit.metrics.deformation import deformation_metrics
 
     if dataset is not None:
@@ -73,7 +73,7 @@ def _dataset_table(dataset: Path, pairs: int, methods: tuple, out: Optional[Path
 
     from graspkit.deform.evaluate import evaluate_dataset, result_json
     from graspkit.errors import GraspkitError
-    from graspkit.meshio import write_bytes_atomic
+    from graspkit.geometry.meshio import write_bytes_atomic
 
     try:
         with Progress(console=err_console, disable=as_json) as progress:

@@ -9,17 +9,17 @@ from typing import Annotated, Optional
 
 import typer
 
-from graspkit.batch import BatchInput
 from graspkit.cli import _common as c
 from graspkit.cli._batch import run_batch, usage_error
+from graspkit.run.inputs import BatchInput
 
 FORMATS = ("usda", "usdc", "usdz", "glb")
 
 
 def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
-    from graspkit.export import ExportScene, export_scene
-    from graspkit.meshio import load_mesh
-    from graspkit.provenance import write_sidecar
+    from graspkit.geometry.meshio import load_mesh
+    from graspkit.io.export import ExportScene, export_scene
+    from graspkit.io.provenance import write_sidecar
 
     t0 = time.perf_counter()
     obj = load_mesh(item.path, units=opts["units"]).require_mesh()
@@ -56,7 +56,7 @@ def _grasp_hands(path: str, rig: bool) -> tuple[list, list, list[str]]:
     model = load_hand_model("bundled", side=gs.hand_model.get("side", "right"), dtype=torch.float64)
     names = [f"grasp_{i:03d}" for i in range(len(gs))]
     if rig:
-        from graspkit.rig import rig_grasps
+        from graspkit.io.rig import rig_grasps
 
         return [], rig_grasps(model, gs.params, names), names
     with torch.no_grad():
@@ -72,26 +72,25 @@ def command(
                                       "rotations; glTF skin, UsdSkel).")] = False,
     deformed: Annotated[Optional[str], typer.Option("--deformed", help="Deformed object mesh to include as /World/ObjectDeformed.")] = None,
     formats: Annotated[Optional[list[str]], typer.Option("--format", "-f", help="usda, usdc, usdz or glb; repeat. Default usda and glb.")] = None,
-    up: Annotated[str, typer.Option("--up", help="Up axis of the data: z (default) or y. USD records it; GLB is rotated to glTF's Y-up.")] = "z",
+    up: Annotated[c.AxisChoice, typer.Option("--up", help="Up axis of the data. USD records it; GLB is rotated to glTF's Y-up.", case_sensitive=False)] = c.AxisChoice.z,
     units: c.Units = c.UnitsChoice.auto,
     out_dir: c.OutDir = c.DEFAULT_OUT,
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
-    executor: c.Executor = "local",
+    executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
     """Export each OBJECT with the --hand meshes: OUT/OBJECT.usda, OUT/OBJECT.glb, ... (metres)."""
-    from graspkit.meshio import MESH_SUFFIXES
+    from graspkit.geometry.meshio import MESH_SUFFIXES
 
     fmts = [f.lower().lstrip(".") for f in (formats or ["usda", "glb"])]
     bad = [f for f in fmts if f not in FORMATS]
     if bad:
         raise usage_error(f"unknown --format {', '.join(bad)}; use {', '.join(FORMATS)}")
-    if up not in ("z", "y"):
-        raise usage_error(f"--up must be z or y, got {up!r}")
+    up = c.value(up)
     if rig and not grasps:
         raise usage_error("--rig needs --grasps FILE: a rig is posed by grasp parameters, which a hand mesh does not carry")
     if grasps and hands:

@@ -9,9 +9,9 @@ from typing import Annotated, Optional
 
 import typer
 
-from graspkit.batch import BatchInput
 from graspkit.cli import _common as c
 from graspkit.cli._batch import err_console, run_batch, usage_error
+from graspkit.run.inputs import BatchInput
 
 FORMATS = ("ply", "obj", "glb", "usda")
 #: The formats a rig can be written in.
@@ -41,12 +41,12 @@ def _mesh(model, out, i: int, parts: bool, prior: bool = False):
 
 def _save(model, out, params, i: int, path: Path, opts: dict, name: str) -> None:
     """Hand ``i`` of a posed batch to ``path``: a mesh (PLY/OBJ/GLB, part or prior colours), or through
-    ``graspkit.export`` a USD stage / a rig (``opts["rig"]``)."""
-    from graspkit.export import ExportScene, export_scene
-    from graspkit.meshio import save_mesh
+    ``graspkit.io.export`` a USD stage / a rig (``opts["rig"]``)."""
+    from graspkit.geometry.meshio import save_mesh
+    from graspkit.io.export import ExportScene, export_scene
 
     if opts["rig"]:
-        from graspkit.rig import rig_grasps
+        from graspkit.io.rig import rig_grasps
 
         export_scene(ExportScene(object=None, rigs=rig_grasps(model, params[i:i + 1], [name]), up="z"), path)
     elif path.suffix == ".usda":
@@ -78,7 +78,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
 
     from graspkit.errors import InputError
     from graspkit.hand.params import GraspSet
-    from graspkit.provenance import write_sidecar
+    from graspkit.io.provenance import write_sidecar
 
     t0 = time.perf_counter()
     gs = GraspSet.load(item.path)
@@ -86,7 +86,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         raise InputError(f"{item.path}: changed while running ({len(gs)} grasps)")
     model = _hand({**opts, "side": gs.hand_model.get("side", opts["side"])})  # a grasp file's hands are of the side it records
     p = torch.as_tensor(gs.params, dtype=torch.float32)
-    out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+    out = model.pose_grasps(p)
     for i, o in enumerate(outputs):
         _save(model, out, gs.params, i, o, opts, f"grasp_{i:03d}")
         write_sidecar(o, [item.path], config={"hand": opts["hand"], "side": model.side, "grasp": i, "rig": opts["rig"]},
@@ -104,13 +104,13 @@ def command(
     rig: Annotated[bool, typer.Option("--rig", help="A rigged hand (glb or usda): the mesh skinned to its 16 joints + 5 tips, the grasp as "
                                       "joint rotations.")] = False,
     hand: Annotated[str, typer.Option("--hand", help="'bundled' or 'mano:PATH' to your own MANO_RIGHT.pkl.")] = "bundled",
-    side: Annotated[str, typer.Option("--side", help="right or left (mirrored), for --grasp hands; a grasp file's hands are of the side it records.")] = "right",
+    side: Annotated[c.SideChoice, typer.Option("--side", help="Of --grasp hands (left: mirrored); a grasp file's hands are of the side it records.", case_sensitive=False)] = c.SideChoice.right,
     list_grasps: Annotated[bool, typer.Option("--list", help="List the canonical grasp names and exit.")] = False,
     out_dir: c.OutDir = c.DEFAULT_OUT,
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
-    executor: c.Executor = "local",
+    executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
@@ -121,8 +121,7 @@ def command(
     fmt = fmt.lower().lstrip(".")
     if fmt not in FORMATS:
         raise usage_error(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
-    if side not in ("right", "left"):
-        raise usage_error(f"--side must be right or left, got {side!r}")
+    side = c.value(side)
     if rig and fmt not in RIG_FORMATS:
         raise usage_error(f"--rig writes {' or '.join(RIG_FORMATS)}, not {fmt!r}")
     opts = {"hand": hand, "side": side, "parts": parts, "prior": prior, "rig": rig}
@@ -151,7 +150,7 @@ def _write_canonical(model, names: list[str], betas: str | None, opts: dict, out
 
     from graspkit.errors import GraspkitError
     from graspkit.hand.params import GraspSet
-    from graspkit.provenance import write_sidecar
+    from graspkit.io.provenance import write_sidecar
 
     b = torch.zeros(1, 10)
     if betas:

@@ -18,10 +18,10 @@ def command(
     """Describe any graspkit file: schema and arrays of an .npz, geometry of a mesh, the record of a .prov.json."""
     from rich.table import Table
 
-    from graspkit.batch import collect_inputs
     from graspkit.errors import GraspkitError
-    from graspkit.info import describe
-    from graspkit.meshio import MESH_SUFFIXES
+    from graspkit.geometry.meshio import MESH_SUFFIXES
+    from graspkit.io.info import describe
+    from graspkit.run.inputs import collect_inputs
 
     results, failed = [], 0
     paths = []

@@ -7,9 +7,9 @@ from typing import Annotated
 
 import click
 import typer
-from typer.core import TyperGroup
 
 from graspkit import __version__
+from graspkit.cli._groups import FlagGroup
 
 #: The subcommands: name -> (module under ``graspkit.cli``, the first line of its help). A command's module is
 #: imported when the command runs or shows its own help, so ``graspkit --help`` imports none of them (a test keeps
@@ -40,6 +40,17 @@ COMMANDS = {
 }
 
 
+#: ``graspkit --help``'s panels, in this order, and the subcommands each groups.
+PANELS = {
+    "Grasps": ("sample", "synth", "hand", "eval"),
+    "Deformation": ("deform", "eval-deform"),
+    "Geometry": ("voxelize", "contact", "smooth"),
+    "Output": ("export", "render", "report", "info", "doctor"),
+    "Data and training": ("synth-dataset", "synth-deform", "train"),
+}
+PANEL_OF = {name: panel for panel, names in PANELS.items() for name in names}
+
+
 def load_command(name: str) -> click.Command:
     """The click command of subcommand ``name`` (its module imported now)."""
     import importlib
@@ -55,33 +66,21 @@ def load_command(name: str) -> click.Command:
     return cmd
 
 
-class FlagGroup(TyperGroup):
-    """A Typer group whose unset flags are False. Why: Typer 0.29 coerces every parameter value that is not already
-    a bool with a pydantic TypeAdapter, and the flags it adds itself (--help, --install-completion,
-    --show-completion) are None when not given, so their first processing imports pydantic (0.13 s of CPU, a third
-    of `graspkit CMD --help`). An unset flag is False, as in click, and needs no coercing."""
-
-    def get_params(self, ctx: click.Context) -> list[click.Parameter]:
-        params = super().get_params(ctx)
-        for p in params:
-            if getattr(p, "is_flag", False) and p.default is None and getattr(p.type_descriptor, "annotation", None) is bool:
-                p.default = False
-        return params
-
-
 class LazyGroup(FlagGroup):
     """The top-level group: lists the subcommands from ``COMMANDS`` and imports one only to run it (or show its
     help). Why not Typer's registration: registering a command imports its module, and importing all of them made
     ``graspkit --help`` take 0.5 s of CPU (their rich and concurrency imports), not the 0.2 s of Typer itself."""
 
     def list_commands(self, ctx: click.Context) -> list[str]:
-        return list(COMMANDS)
+        return [name for names in PANELS.values() for name in names]
 
     def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
         if name not in COMMANDS:
             return None
         help_line = COMMANDS[name][1]
-        return click.Command(name, help=help_line, short_help=help_line)  # a listing entry; resolve_command runs the real one
+        cmd = click.Command(name, help=help_line, short_help=help_line)  # a listing entry; resolve_command runs the real one
+        cmd.rich_help_panel = PANEL_OF[name]  # the panel Typer's help lists it in
+        return cmd
 
     def resolve_command(self, ctx: click.Context, args: list[str]):
         if args and args[0] in COMMANDS:

@@ -8,9 +8,9 @@ from typing import Annotated, Optional
 
 import typer
 
-from graspkit.batch import BatchInput
 from graspkit.cli import _common as c
 from graspkit.cli._batch import run_batch, usage_error
+from graspkit.run.inputs import BatchInput
 
 
 def _vertex_colors(path: Path, n_vertices: int):
@@ -25,9 +25,9 @@ def _vertex_colors(path: Path, n_vertices: int):
 
 def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     from graspkit.errors import ResultError
-    from graspkit.meshio import load_mesh, write_bytes_atomic
-    from graspkit.provenance import write_sidecar
-    from graspkit.render import RenderConfig, encode_png, render_views
+    from graspkit.geometry.meshio import load_mesh, write_bytes_atomic
+    from graspkit.io.provenance import write_sidecar
+    from graspkit.io.render import RenderConfig, encode_png, render_views
 
     t0 = time.perf_counter()
     mesh = load_mesh(item.path, units=opts["units"], repair=False).require_mesh()
@@ -49,22 +49,21 @@ def command(
     size: Annotated[int, typer.Option("--size", help="Pixels per view.", min=32, max=4096)] = 384,
     azimuths: Annotated[Optional[list[float]], typer.Option("--azimuth", help="View azimuths in degrees; repeat. Default 30, 150, 270.")] = None,
     elevation: Annotated[float, typer.Option("--elevation", help="Camera elevation in degrees (negative: from below).")] = 25.0,
-    up: Annotated[str, typer.Option("--up", help="Up axis of the data: z or y.")] = "z",
+    up: Annotated[c.AxisChoice, typer.Option("--up", help="Up axis of the data.", case_sensitive=False)] = c.AxisChoice.z,
     units: c.Units = c.UnitsChoice.auto,
     out_dir: c.OutDir = c.DEFAULT_OUT,
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
-    executor: c.Executor = "local",
+    executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
     """Render each mesh (with --hand meshes) to OUT/MESH.png, views tiled left to right; works without a display (OSMesa)."""
-    from graspkit.meshio import MESH_SUFFIXES
+    from graspkit.geometry.meshio import MESH_SUFFIXES
 
-    if up not in ("z", "y"):
-        raise usage_error(f"--up must be z or y, got {up!r}")
+    up = c.value(up)
     for h in hands or []:
         if not Path(h).is_file():
             raise usage_error(f"{h}: no such file")

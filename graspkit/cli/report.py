@@ -17,7 +17,7 @@ def command(
     """Write OUT_DIR/report.html: every asset with its status, metrics, preview and a 3D view; failures first.
     Open it from the folder in any browser (no network, no server)."""
     from graspkit.errors import GraspkitError
-    from graspkit.report import write_report
+    from graspkit.io.report import write_report
 
     try:
         page = write_report(out_dir, title)

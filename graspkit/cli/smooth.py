@@ -8,9 +8,9 @@ from typing import Annotated, Optional
 
 import typer
 
-from graspkit.batch import BatchInput
 from graspkit.cli import _common as c
 from graspkit.cli._batch import run_batch, usage_error
+from graspkit.run.inputs import BatchInput
 
 WRITABLE = (".obj", ".ply", ".stl", ".off", ".glb")
 
@@ -30,9 +30,9 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     import trimesh
 
     from graspkit.errors import InputError
-    from graspkit.meshio import load_mesh, save_mesh
-    from graspkit.provenance import write_sidecar
-    from graspkit.smooth import TaubinConfig, displaced_mask, grow_mask, taubin_smooth
+    from graspkit.geometry.meshio import load_mesh, save_mesh
+    from graspkit.geometry.smooth import TaubinConfig, displaced_mask, grow_mask, taubin_smooth
+    from graspkit.io.provenance import write_sidecar
 
     t0 = time.perf_counter()
     # Vertex order must survive (UVs, masks): no repair that merges or drops vertices.
@@ -85,13 +85,13 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
-    executor: c.Executor = "local",
+    executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
     """Taubin-smooth each mesh (vertex order kept): MESH -> OUT/MESH.smooth.EXT; reports the Laplacian objective and volume before/after."""
-    from graspkit.meshio import MESH_SUFFIXES
+    from graspkit.geometry.meshio import MESH_SUFFIXES
 
     if sum(x is not None for x in (reference, mask, mask_dir)) > 1:
         raise usage_error("give one of --reference, --mask, --mask-dir")

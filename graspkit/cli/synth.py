@@ -9,55 +9,25 @@ from typing import Annotated, Optional
 
 import typer
 
-from graspkit.batch import BatchInput
 from graspkit.cache import cache_dir
 from graspkit.cli import _common as c
 from graspkit.cli._batch import run_batch, usage_error
+from graspkit.run.inputs import BatchInput
 
 SUFFIX = ".grasps.json"
 log = logging.getLogger("graspkit")
 
 
-def closed_mesh(item: BatchInput, units: str):
-    """(mesh, repairs) of an input for grasping: loaded, and simple holes closed (grasping needs the object's signed
-    distance field); a mesh whose holes are not simple loops is refused by name."""
-    from graspkit.errors import MeshError
-    from graspkit.meshio import close_holes, load_mesh
-
-    lm = load_mesh(item.path, units=units)
-    mesh = lm.require_mesh()
-    repairs = list(lm.repairs)
-    if not lm.watertight:  # synthesis needs a closed object (its signed distance field): close simple holes first
-        mesh, holes = close_holes(mesh)
-        if not holes:
-            raise MeshError(f"{item.path}: not watertight, and its holes are not simple loops graspkit can close; synthesis needs a "
-                            "closed object (its signed distance field): close it in your modelling tool")
-        repairs.append(f"closed {holes} hole(s) with a fan each")
-        log.warning("%s: closed %d hole(s) for synthesis", item.path, holes)
-    return mesh, repairs
-
-
-def write_hand_meshes(grasps, output: Path) -> None:
-    """A PLY hand mesh per grasp of ``grasps`` beside the grasp file ``output`` (NAME.hand_000.ply, ...)."""
-    import torch
-
-    from graspkit.hand import HandModel
-    from graspkit.meshio import save_mesh
-
-    model = HandModel(side=grasps.hand_model.get("side", "right"), dtype=torch.float64)
-    with torch.no_grad():
-        posed = model.pose_grasps(grasps.params)
-    for i in range(len(grasps)):
-        save_mesh(model.to_trimesh(posed, i), output.with_name(output.name.replace(SUFFIX, f".hand_{i:03d}.ply")))
-
-
 def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     from graspkit.errors import ResultError
-    from graspkit.provenance import write_sidecar
-    from graspkit.synth.api import SynthConfig, synthesize, synthesize_rounds
+    from graspkit.geometry.meshio import load_closed_mesh
+    from graspkit.grasp.synth.api import synthesize, synthesize_rounds
+    from graspkit.grasp.synth.config import SynthConfig
+    from graspkit.io.export import write_hand_meshes
+    from graspkit.io.provenance import write_sidecar
 
     t0 = time.perf_counter()
-    mesh, repairs = closed_mesh(item, opts["units"])
+    mesh, repairs = load_closed_mesh(item.path, opts["units"])
     cfg = SynthConfig(**opts["config"])
     if opts["want"]:  # rounds of -n candidates until --want are validated
         res = synthesize_rounds(mesh, opts["want"], opts["n"], opts["max_rounds"], seed=opts["seed"], config=cfg, cache_dir=opts["cache_dir"])
@@ -80,33 +50,29 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
             "s_per_candidate": (res.seconds_optimise + res.seconds_validate) / max(res.n_candidates, 1)}
 
 
+SynthMethod = c.choices("SynthMethod", ('close', 'optimize'))
+
+
 #: Options ``synth`` and ``sample`` share.
-Method = Annotated[str, typer.Option("--method", help="close: opposed placement, approach and closing (fast); optimize: the energy optimiser.")]
-Iterations = Annotated[int, typer.Option("--iterations", help="Optimiser iterations (--method optimize).", min=1)]
-GraspTypes = Annotated[Optional[list[str]], typer.Option("--type", help="Grasp types to draw (default: chosen from the object's size); repeat.")]
-NoHold = Annotated[bool, typer.Option("--no-hold", help="Accept without the six-direction strict hold test.")]
-Meshes = Annotated[bool, typer.Option("--meshes", help="Also write a PLY hand mesh per written grasp.")]
-Side = Annotated[str, typer.Option("--side", help="right or left: left-hand grasps (a right hand's grasps of the mirrored object, mirrored).")]
-Up = Annotated[str, typer.Option("--up", help="The asset's up axis (z or y): drop grasps that cup it from below (hand centroid in the lowest 15 %% of the height); none: any.")]
+SYNTH = "Synthesis"
+Method = Annotated[SynthMethod, typer.Option("--method", help="close: opposed placement, approach and closing; optimize: the energy optimiser.", case_sensitive=False)]
+Iterations = Annotated[int, typer.Option("--iterations", help="Optimiser iterations (--method optimize).", min=1, rich_help_panel=SYNTH)]
+GraspTypes = Annotated[Optional[list[str]], typer.Option("--type", help="Grasp types to draw (default: from the object's size); repeat.", rich_help_panel=SYNTH)]
+NoHold = Annotated[bool, typer.Option("--no-hold", help="Accept without the six-direction strict hold test.", rich_help_panel=SYNTH)]
+Meshes = Annotated[bool, typer.Option("--meshes", help="Also a PLY hand per grasp.")]
 
 
 def run(name: str, inputs, *, n: int, want: int | None, max_rounds: int, seed: int, method: str, iterations: int, grasp_types, no_hold: bool,
         keep_failed: bool, meshes: bool, units, out_dir: Path, force: bool, skip_existing: bool, jobs: int, quiet: bool, as_json: bool,
         up: str = "none", side: str = "right", executor: str = "local", address: str | None = None) -> int:
     """Check the options and run ``_worker`` over the inputs as the batch ``name``; returns the exit code."""
-    from graspkit.meshio import MESH_SUFFIXES
-    from graspkit.synth import METHODS
-    from graspkit.synth.types import TYPE_CONTACTS
+    from graspkit.geometry.meshio import MESH_SUFFIXES
+    from graspkit.grasp.types import TYPE_CONTACTS
 
     bad = [t for t in grasp_types or [] if t not in TYPE_CONTACTS]
     if bad:
         raise usage_error(f"unknown --type {', '.join(bad)}; use {', '.join(TYPE_CONTACTS)}")
-    if method not in METHODS:
-        raise usage_error(f"--method {method!r}: use {' or '.join(METHODS)}")
-    if up not in ("z", "y", "none"):
-        raise usage_error(f"--up {up!r}: use z, y or none")
-    if side not in ("right", "left"):
-        raise usage_error(f"--side {side!r}: use right or left")
+    method, up, side = c.value(method), c.value(up), c.value(side)
     config = {"method": method, "iterations": iterations, "require_hold": not no_hold, "grasp_types": tuple(grasp_types) if grasp_types else None,
               "up": up, "side": side}
     return run_batch(name, inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _worker,
@@ -121,20 +87,20 @@ def command(
     want: Annotated[Optional[int], typer.Option("--want", help="Make rounds of -n candidates (seeds --seed, --seed + 1, ...) until this many are validated; writes that many.", min=1)] = None,
     max_rounds: Annotated[int, typer.Option("--max-rounds", help="With --want: the most rounds per object (a 10 cm can validates 2 % of its candidates); an object with nothing validated after 10 rounds is given up.", min=1)] = 50,
     seed: Annotated[int, typer.Option("--seed", help="Seed of placements, contacts and noise.")] = 0,
-    method: Method = "close",
+    method: Method = SynthMethod.close,
     iterations: Iterations = 300,
     grasp_types: GraspTypes = None,
     no_hold: NoHold = False,
     keep_failed: Annotated[bool, typer.Option("--keep-failed", help="Write every candidate, with an 'accepted' metric.")] = False,
     meshes: Meshes = False,
-    up: Up = "none",
-    side: Side = "right",
+    up: c.Up = c.UpChoice.none,
+    side: c.Side = c.SideChoice.right,
     units: c.Units = c.UnitsChoice.auto,
     out_dir: c.OutDir = c.DEFAULT_OUT,
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
-    executor: c.Executor = "local",
+    executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,

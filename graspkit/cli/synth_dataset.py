@@ -27,7 +27,7 @@ def command(
     worker: Annotated[str, typer.Option("--worker", help="I/N: this process builds the shards s with s % N == I (run N of them side by side).")] = "0/1",
     revalidate: Annotated[bool, typer.Option("--revalidate", help="Instead of building: rerun the current strict test on the grasps of shards "
                                              "validated with an older strict hand, drop those that no longer hold (resumable, --worker applies).")] = False,
-    executor: c.Executor = "local",
+    executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="With --executor ray and no --address: the local Ray cluster's workers.", min=1)] = 2,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
@@ -37,8 +37,8 @@ def command(
     A larger --objects extends a finished or running dataset (its recipes are a prefix of the longer list)."""
     from rich.progress import Progress
 
-    from graspkit.synth import METHODS
-    from graspkit.synth.dataset import DatasetConfig, build_shard, n_shards, shard_path, write_card
+    from graspkit.grasp.synth import METHODS
+    from graspkit.grasp.synth.dataset import DatasetConfig, build_shard, n_shards, shard_path, write_card
 
     if method not in METHODS:
         raise usage_error(f"--method {method!r}: use {' or '.join(METHODS)}")
@@ -49,8 +49,7 @@ def command(
     if revalidate:
         _revalidate(out_dir, worker_spec(worker), quiet or as_json)
         raise typer.Exit(0)
-    if executor not in ("local", "ray"):
-        raise usage_error(f"--executor {executor!r}: use local or ray")
+    executor = c.value(executor)
     todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, worker_spec(worker), max_shards=max_shards, growable="n_objects")
     with Progress(console=err_console, disable=quiet or as_json) as progress:
         task = progress.add_task("synth-dataset", total=len(todo) * cfg.shard_size)
@@ -74,7 +73,7 @@ def _revalidate(out_dir: Path, worker: tuple[int, int], quiet: bool) -> None:
     """Revalidate the folder's shards of this worker, then rewrite the card with the folder's recorded config."""
     from rich.progress import Progress
 
-    from graspkit.synth.dataset import DatasetConfig, revalidate_shard, write_card
+    from graspkit.grasp.synth.dataset import DatasetConfig, revalidate_shard, write_card
 
     cfg_file = out_dir / "dataset_config.json"
     if not cfg_file.is_file():

@@ -24,7 +24,7 @@ def command(
     edge_length: Annotated[float, typer.Option("--edge-length", help="Surface edge length of the soft objects, metres (0.006: 2-7k vertices).", min=0.001)] = 0.006,
     worker: Annotated[str, typer.Option("--worker", help="I/N: this process builds the shards s with s % N == I (run N of them side by side).")] = "0/1",
     max_shards: Annotated[Optional[int], typer.Option("--max-shards", help="Stop after this many new shards.")] = None,
-    executor: c.Executor = "local",
+    executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="With --executor ray and no --address: the local Ray cluster's workers.", min=1)] = 2,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
@@ -43,8 +43,7 @@ def command(
         validate(cfg)
     except GraspkitError as exc:
         raise usage_error(str(exc)) from None
-    if executor not in ("local", "ray"):
-        raise usage_error(f"--executor {executor!r}: use local or ray")
+    executor = c.value(executor)
     todo = open_dataset_folder(out_dir, cfg, n_shards(cfg), shard_path, (wi, wn), max_shards, growable="extra_objects")
     ctx: dict = {}
     with Progress(console=err_console, disable=quiet or as_json) as progress:

@@ -3,7 +3,6 @@ samplers' hold ranker; ``train deform``: the learned deformation)."""
 
 from __future__ import annotations
 
-import json
 import shlex
 import time
 from dataclasses import asdict
@@ -12,40 +11,23 @@ from typing import Annotated, Optional
 
 import typer
 
+from graspkit.cli import _common as c
 from graspkit.cli._batch import err_console, usage_error
-from graspkit.cli.main import FlagGroup
+from graspkit.cli._groups import FlagGroup
 
 app = typer.Typer(cls=FlagGroup, add_completion=False, help="Train the learned models on graspkit's datasets (seeded, resumable: rerun the same command to resume).",
                   no_args_is_help=True, context_settings={"help_option_names": ["-h", "--help"]})
-
-KINDS = ("dvqvae2", "dvqvae", "cvae")
 DEVICE_HELP = ("cpu, cuda or cuda:N (a CUDA build of torch and a GPU). The data are drawn on the CPU either way; only a CPU "
                "run is bitwise reproducible, and a run may resume on another device.")
-
-
-def _machine(dev, threads: int) -> str:
-    """What trained a model, for its card."""
-    import os
-
-    import torch
-
-    if dev.type == "cuda":
-        return f"{torch.cuda.get_device_name(dev)} ({dev})"
-    return "%d-core CPU (torch threads %d)" % (os.cpu_count() or 1, threads or torch.get_num_threads())
-
-
-def _trained(out: Path, net, cfg):
-    """(``net`` with the run's final weights from ``out/checkpoint.pt``, the training config as plain JSON: tuples as
-    lists, as the checkpoint has it)."""
-    import torch
-
-    net.load_state_dict(torch.load(out / "checkpoint.pt", weights_only=True, map_location="cpu")["model"])
-    return net, json.loads(json.dumps(asdict(cfg)))
+GraspKind = c.choices("GraspKind", ("dvqvae2", "dvqvae", "cvae"))
+DeformKind = c.choices("DeformKind", ("uformer", "pointnet"))
+PositionEncoding = c.choices("PositionEncoding", ("normal", "xyz"))
+ContactKind = c.choices("ContactKind", ("paper", "object-to-hand"))
 
 
 @app.command("grasp")
 def grasp(
-    model: Annotated[str, typer.Option("--model", help="dvqvae2 (Mesh UFormer object encoders), dvqvae (PointNet) or cvae (GraspCVAE).")] = "dvqvae2",
+    model: Annotated[GraspKind, typer.Option("--model", help="dvqvae2 (Mesh UFormer object encoders), dvqvae (PointNet) or cvae (GraspCVAE).", case_sensitive=False)] = GraspKind.dvqvae2,
     data: Annotated[Path, typer.Option("--data", help="A graspkit synth-dataset folder.")] = Path("data/grasps"),
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Run folder (checkpoint.pt, log.csv, model.safetensors, model.card.json); default graspkit-out/train/MODEL.")] = None,
     epochs: Annotated[int, typer.Option("--epochs", help="Epochs of the VQ-VAE / CVAE (each training grasp once per epoch).", min=1)] = 14,
@@ -62,17 +44,16 @@ def grasp(
 ) -> None:
     """Train a grasp sampler on a grasp dataset, split by object (validation objects are never trained on); writes the
     weights (safetensors) and a model card. Load them with graspkit sample --model RUN/model.safetensors."""
-    if model not in KINDS:
-        raise usage_error(f"--model {model!r}: use {', '.join(KINDS)}")
+    model = c.value(model)
     if not data.is_dir():
         raise usage_error(f"--data {data}: no such folder; make one with graspkit synth-dataset {data}")
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from graspkit.errors import GraspkitError
-    from graspkit.learn.data import load_grasp_data
-    from graspkit.learn.grasp import GraspModelConfig
-    from graspkit.learn.train import TrainConfig, check_device, train_grasp
-    from graspkit.learn.weights import models_dir, save_weights
+    from graspkit.grasp.learned.data import load_grasp_data
+    from graspkit.grasp.learned.models import FORMAT, GraspModelConfig
+    from graspkit.grasp.learned.train import TrainConfig, check_device, train_grasp
+    from graspkit.nn.weights import models_dir, save_weights
 
     try:
         dev = check_device(device)
@@ -104,28 +85,15 @@ def grasp(
         err_console.print(f"[bold red]error:[/] {exc}")
         raise typer.Exit(1) from exc
 
-    from graspkit import __version__
-    from graspkit.learn.grasp import build_model
+    from graspkit.grasp.learned.models import build_model
+    from graspkit.grasp.learned.train import grasp_model_card
+    from graspkit.nn.training import plain_config, trained_model
 
-    net, config = _trained(out, build_model(cfg.model), cfg)
-    hist = state["history"]
-    val = [r for r in hist if r["split"] == "val" and r["stage"] == "vae"]
-    pval = [r for r in hist if r["split"] == "val" and r["stage"] == "prior"]
-    card = {
-        "model": model, "graspkit_version": __version__, "parameters": int(sum(p.numel() for p in net.parameters())),
-        "data": {"folder": str(data), "sha256": ds.data_hash, "grasps": int(len(ds.params)), "objects": len(ds.objects),
-                 "train_grasps": int(len(ds.grasp_rows("train"))), "val_grasps": int(len(ds.grasp_rows("val"))),
-                 "val_objects": int((ds.split == "val").sum()), "split": "by object: sha256('split:' + recipe_id) < 10 %",
-                 "recipe": "graspkit synth-dataset (graspkit.synth.objects.training_recipes); YCB objects never used"},
-        "command": command,
-        "seed": seed, "epochs": epochs, "prior_epochs": cfg.prior_epochs, "training_seconds": round(state["seconds"], 1),
-        "machine": _machine(dev, threads),
-        "validation": {"final": val[-1] if val else None, "prior_final": pval[-1] if pval else None},
-        "config": config,
-    }
-    path = save_weights(net, config, out / "model.safetensors", card)
+    net, config = trained_model(out, build_model(cfg.model)), plain_config(cfg)
+    card = grasp_model_card(net, cfg, ds, data, state, command, dev)
+    path = save_weights(net, config, out / "model.safetensors", card, format=FORMAT)
     if ship:
-        save_weights(net, card["config"], models_dir() / f"{ship}.safetensors", card)
+        save_weights(net, card["config"], models_dir() / f"{ship}.safetensors", card, format=FORMAT)
     if not quiet:
         v = card["validation"]["final"] or {}
         err_console.print(f"{path}: {card['parameters']:,} parameters, {card['training_seconds']:.0f} s, validation loss {v.get('loss', float('nan')):.3f}")
@@ -156,7 +124,6 @@ def ranker(
     prescreen_steps: Annotated[Optional[int], typer.Option("--prescreen-steps", help="The prescreen's closing steps (default: the sampler's, SampleConfig.prescreen_steps).", min=1)] = None,
     epochs: Annotated[int, typer.Option("--epochs", min=1)] = 100,
     hidden: Annotated[int, typer.Option("--hidden", help="Hidden units per layer.", min=1)] = 32,
-    gtta_weight: Annotated[float, typer.Option("--gtta-weight", help="The sampler's weight of the predicted gtta displacement (per cm) that the validation measures (SampleConfig.rank_gtta_weight).", min=0.0)] = 0.0,
     seed: Annotated[int, typer.Option("--seed")] = 0,
     workers: Annotated[int, typer.Option("--workers", help="Processes labelling objects.", min=1)] = 2,
     ship: Annotated[Optional[str], typer.Option("--ship", help="Also copy the weights and card to graspkit/assets/models/NAME.safetensors.")] = None,
@@ -169,20 +136,19 @@ def ranker(
         raise usage_error(f"--data {data}: no such folder; make one with graspkit synth-dataset {data}")
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from graspkit import __version__
     from graspkit.cache import cache_dir
     from graspkit.errors import GraspkitError
-    from graspkit.learn.data import shards_hash, split_recipes
-    from graspkit.learn.ranker import N_FEATURES, RankerConfig, evaluate_ranker, fit_ranker, gtta_label, label_objects, load_labelled, resolved_closing
-    from graspkit.learn.weights import RANKER_FORMAT, models_dir, save_weights
+    from graspkit.grasp.learned.data import split_recipes
+    from graspkit.grasp.learned.labels import evaluate_ranker, fit_ranker, label_objects, load_labelled, ranker_card, resolved_closing
+    from graspkit.grasp.learned.rank import N_FEATURES, RANKER_FORMAT, RankerConfig, gtta_label
+    from graspkit.nn.weights import models_dir, save_weights
 
     out = out or Path("graspkit-out") / "train" / "hold_ranker"
     thumb_open_deg, prescreen_stride, prescreen_steps = resolved_closing(thumb_open_deg, prescreen_stride, prescreen_steps)
     command = shlex.join(["graspkit", "train", "ranker", "--data", str(data), "--sampler", sampler, "--objects", str(objects), "--val-objects",
                           str(val_objects), "--wide-objects", str(wide_objects), "--val-wide-objects", str(val_wide_objects), "--draws", str(draws),
                           "--gtta-dirs", str(gtta_dirs), "--thumb-open-deg", f"{thumb_open_deg:g}",
-                          "--prescreen-stride", str(prescreen_stride), "--prescreen-steps", str(prescreen_steps), "--epochs", str(epochs), "--hidden", str(hidden),
-                          "--gtta-weight", str(gtta_weight), "--seed", str(seed)])
+                          "--prescreen-stride", str(prescreen_stride), "--prescreen-steps", str(prescreen_steps), "--epochs", str(epochs), "--hidden", str(hidden), "--seed", str(seed)])
     cfg = RankerConfig(hidden=hidden, epochs=epochs, seed=seed, gtta=gtta_dirs > 0)
     t0 = time.perf_counter()
     try:
@@ -213,25 +179,11 @@ def ranker(
     except GraspkitError as exc:
         err_console.print(f"[bold red]error:[/] {exc}")
         raise typer.Exit(1) from exc
-    measured = evaluate_ranker(net, vdata, gtta_weight=gtta_weight)
-    measured_wide = evaluate_ranker(net, load_labelled(va[val_objects:]), gtta_weight=gtta_weight) if len(va) > val_objects else None
+    measured = evaluate_ranker(net, vdata)
+    measured_wide = evaluate_ranker(net, load_labelled(va[val_objects:])) if len(va) > val_objects else None
     config = {"ranker": asdict(cfg), "features": N_FEATURES}
-    card = {
-        "model": "hold_ranker", "graspkit_version": __version__, "parameters": int(sum(p.numel() for p in net.parameters())),
-        "data": {"folder": str(data), "sha256": shards_hash(data), "sampler": sampler, "training_objects": len(train), "validation_objects": len(val),
-                 "draws_per_object": draws, "training_draws": int(len(tdata["hold"])), "training_hold_pct": float(100 * tdata["hold"].mean()),
-                 "split": f"by object: sha256('split:' + recipe_id) < 10 % is validation; the training objects every {step} of the training split's, in shard order",
-                 "wide_training_objects": sum("minor_m" in r for r in train), "wide_validation_objects": sum("minor_m" in r for r in val),
-                 "labels": "the strict six-direction hold test of each draw's full closing (graspkit.metrics.simulate.strict_test)"
-                           + (f"; its gtta displacement with gravity from {gtta_dirs} random directions (graspkit.metrics.simulate.gtta_displacement),"
-                              " mean over them, clipped at 10 cm" if cfg.gtta else ""),
-                 "recipe": "graspkit synth-dataset (graspkit.synth.objects.training_recipes); YCB objects never used"},
-        "command": command, "seed": seed, "epochs": epochs, "training_seconds": round(time.perf_counter() - t0, 1),
-        "labelling": {"strict_test_cpu_seconds": round(float(tdata["seconds"].sum() + vdata["seconds"].sum()), 1),
-                      "note": "training_seconds counts this invocation only; labelled objects found in the run folder are not relabelled"},
-        "machine": "2-core CPU", "final_loss": {s: [h["loss"] for h in history if h["stage"] == s][-1] for s in net.heads},
-        "validation": measured, "validation_wide": measured_wide, "config": config,
-    }
+    card = ranker_card(net, cfg, history, config, data, sampler, train, val, step, draws, tdata, vdata, measured, measured_wide, command,
+                       time.perf_counter() - t0, gtta_dirs)
     path = save_weights(net, config, out / "model.safetensors", card, format=RANKER_FORMAT)
     if ship:
         save_weights(net, config, models_dir() / f"{ship}.safetensors", card, format=RANKER_FORMAT)
@@ -247,13 +199,13 @@ def ranker(
 def deform(
     data: Annotated[Optional[list[Path]], typer.Option("--data", help="A graspkit synth-deform folder; repeat to train on several (each keeps its own held-back split). Default data/deform.")] = None,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Run folder (checkpoint.pt, log.csv, model.safetensors, model.card.json); default graspkit-out/train/uformer.")] = None,
-    model: Annotated[str, typer.Option("--model", help="uformer (the Mesh UFormer) or pointnet (the per-point regressor baseline).")] = "uformer",
+    model: Annotated[DeformKind, typer.Option("--model", help="uformer (the Mesh UFormer) or pointnet (the per-point regressor baseline).", case_sensitive=False)] = DeformKind.uformer,
     epochs: Annotated[int, typer.Option("--epochs", help="Epochs (each training pair once per epoch).", min=1)] = 8,
     batch: Annotated[int, typer.Option("--batch", help="Pairs per step.", min=1)] = 4,
     lr: Annotated[float, typer.Option("--lr", help="Adam learning rate (cosine decay to 2 %).")] = 1e-3,
     depth: Annotated[int, typer.Option("--depth", help="Point-transformer layers per level, encoder and decoder each.", min=1)] = 2,
-    pe: Annotated[str, typer.Option("--pe", help="Position encoding: normal (distance and angle to the normal) or xyz.")] = "normal",
-    contact: Annotated[str, typer.Option("--contact", help="Contact quantification: paper (hand-to-object) or object-to-hand (Table 2's ablation).")] = "paper",
+    pe: Annotated[PositionEncoding, typer.Option("--pe", help="Position encoding: normal (distance and angle to the normal) or xyz.", case_sensitive=False)] = PositionEncoding.normal,
+    contact: Annotated[ContactKind, typer.Option("--contact", help="Contact quantification: paper (hand-to-object) or object-to-hand (Table 2's ablation).", case_sensitive=False)] = ContactKind.paper,
     condition: Annotated[bool, typer.Option("--condition", help="Tell the model each press's material (Poisson ratio, the FEM's held share); graspkit deform --poisson then sets it.")] = False,
     tail_weight: Annotated[float, typer.Option("--tail-weight", help="Weight of a loss on each pair's worst 1 % of vertices (mm), for the per-pair maximum error; 0: the paper's losses only.", min=0.0)] = 0.0,
     seed: Annotated[int, typer.Option("--seed")] = 0,
@@ -265,14 +217,9 @@ def deform(
 ) -> None:
     """Train the learned deformation on FEM pairs; the dataset's held-back objects are the validation set and are never
     trained on. Writes the weights (safetensors) and a model card; use them with graspkit deform --model RUN/model.safetensors."""
-    if model not in ("uformer", "pointnet"):
-        raise usage_error(f"--model {model!r}: use uformer or pointnet")
-    if pe not in ("normal", "xyz"):
-        raise usage_error(f"--pe {pe!r}: use normal or xyz")
-    if contact not in ("paper", "object-to-hand"):
-        raise usage_error(f"--contact {contact!r}: use paper or object-to-hand")
+    model, pe, contact = c.value(model), c.value(pe), c.value(contact)
     from graspkit.errors import GraspkitError
-    from graspkit.learn.train import check_device
+    from graspkit.grasp.learned.train import check_device
 
     try:
         dev = check_device(device)
@@ -284,10 +231,10 @@ def deform(
             raise usage_error(f"--data {d}: no such folder; make one with graspkit synth-deform {d}")
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from graspkit.learn.deform import DeformLossWeights, DeformModelConfig, DeformNet, n_parameters
-    from graspkit.learn.deform_data import data_summary, load_deform_data, merge_deform_data
-    from graspkit.learn.train_deform import DeformTrainConfig, train_deform
-    from graspkit.learn.weights import DEFORM_FORMAT, models_dir, save_weights
+    from graspkit.deform.learned.data import load_deform_data, merge_deform_data
+    from graspkit.deform.learned.train import DeformTrainConfig, train_deform
+    from graspkit.deform.learned.uformer import DEFORM_FORMAT, DeformLossWeights, DeformModelConfig, DeformNet
+    from graspkit.nn.weights import models_dir, save_weights
 
     out = out or Path("graspkit-out") / "train" / model
     command = shlex.join(["graspkit", "train", "deform", "--model", model, *[a for d in folders for a in ("--data", str(d))], "--epochs", str(epochs), "--batch", str(batch),
@@ -316,24 +263,11 @@ def deform(
     except GraspkitError as exc:
         err_console.print(f"[bold red]error:[/] {exc}")
         raise typer.Exit(1) from exc
-    import numpy as np
+    from graspkit.deform.learned.train import deform_model_card
+    from graspkit.nn.training import plain_config, trained_model
 
-    from graspkit import __version__
-
-    net, config = _trained(out, DeformNet(cfg.model), cfg)
-    val = [r for r in state["history"] if r["split"] == "val"]
-    card = {
-        "model": model, "graspkit_version": __version__, "parameters": n_parameters(net),
-        "data": {"folder": str(folders[0]) if len(folders) == 1 else [str(d) for d in folders], "sha256": ds.data_hash, **data_summary(ds),
-                 # a dataset folder may grow after training (synth-deform resumes): which of its shards these weights saw
-                 "shards_with_pairs": {str(d): int(len(np.unique(part.pair_ids[:, 0]))) for d, part in zip(folders, parts)},
-                 "last_shard": {str(d): int(part.pair_ids[:, 0].max()) for d, part in zip(folders, parts)},
-                 "split": "the dataset's held-back objects (dataset_card.json heldout_objects) are the validation set",
-                 "recipe": "graspkit synth-deform (graspkit.deform.objects.soft_recipes, Neo-Hookean FEM); YCB objects never used"},
-        "command": command, "seed": seed, "epochs": epochs, "training_seconds": round(state["seconds"], 1),
-        "machine": _machine(dev, threads),
-        "validation": {"final": val[-1] if val else None}, "config": config,
-    }
+    net, config = trained_model(out, DeformNet(cfg.model)), plain_config(cfg)
+    card = deform_model_card(net, cfg, ds, parts, folders, state, command, dev)
     path = save_weights(net, config, out / "model.safetensors", card, format=DEFORM_FORMAT)
     if ship:
         save_weights(net, config, models_dir() / f"{ship}.safetensors", card, format=DEFORM_FORMAT)

@@ -8,17 +8,17 @@ from typing import Annotated
 
 import typer
 
-from graspkit.batch import BatchInput
 from graspkit.cli import _common as c
 from graspkit.cli._batch import run_batch
+from graspkit.run.inputs import BatchInput
 
 SUFFIX = ".voxels.npz"
 
 
 def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
-    from graspkit.meshio import load_mesh
-    from graspkit.provenance import write_sidecar
-    from graspkit.voxel import HierarchyConfig, build_hierarchy
+    from graspkit.geometry.meshio import load_mesh
+    from graspkit.geometry.voxel import HierarchyConfig, build_hierarchy
+    from graspkit.io.provenance import write_sidecar
 
     t0 = time.perf_counter()
     mesh = load_mesh(item.path, units=opts["units"]).require_mesh()
@@ -37,13 +37,13 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
-    executor: c.Executor = "local",
+    executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
     """Build the voxel hierarchy of each mesh (Mesh UFormer input): MESH -> OUT/MESH.voxels.npz."""
-    from graspkit.meshio import MESH_SUFFIXES
+    from graspkit.geometry.meshio import MESH_SUFFIXES
 
     code = run_batch(
         "voxelize", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _worker,

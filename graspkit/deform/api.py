@@ -29,7 +29,7 @@ RECHECK_TOL_M = 1e-4
 
 @dataclass
 class DeformConfig:
-    #: "uformer" (the learned Mesh UFormer, graspkit.learn.deform), "fem", "graph" (Deformation Graph) or "arap".
+    #: "uformer" (the learned Mesh UFormer, graspkit.deform.learned.uformer), "fem", "graph" (Deformation Graph) or "arap".
     method: str = "uformer"
     #: uformer: a shipped model's name or a .safetensors path (graspkit train deform).
     model: str = "uformer"
@@ -127,7 +127,7 @@ def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = No
 
     out = solve(idx, tgt)
     if cfg.method == "fem" or cfg.recheck:
-        from graspkit.metrics.penetration import Solid
+        from graspkit.geometry.solid import Solid
 
         hand = Solid(hand_v, hand_f)
     if cfg.method == "fem":
@@ -153,17 +153,17 @@ def _smooth_displaced(v: np.ndarray, f: np.ndarray, out: np.ndarray) -> np.ndarr
     """``DeformConfig.smooth``: Taubin smoothing of the vertices displaced from ``v`` by more than 0.1 mm, grown 2 rings."""
     import trimesh
 
-    from graspkit.smooth import displaced_mask, taubin_smooth
+    from graspkit.geometry.smooth import displaced_mask, taubin_smooth
 
     mesh = trimesh.Trimesh(out, f, process=False)
     return taubin_smooth(mesh, mask=displaced_mask(v, out, 1e-4, 2, mesh)).vertices
 
 
 def _deform_learned(v, f, hand_v, hand_f, cfg: DeformConfig, t0: float) -> DeformResult:
-    """The learned deformation (graspkit.learn.deform.predict_deformation), then the optional extra smoothing."""
+    """The learned deformation (graspkit.deform.learned.uformer.predict_deformation), then the optional extra smoothing."""
     import time
 
-    from graspkit.learn.deform import get_deform_model, predict_deformation
+    from graspkit.deform.learned.uformer import get_deform_model, predict_deformation
 
     model, _, path = get_deform_model(cfg.model)
     opts = cfg.method_options  # a conditioned model is told the material (DeformModelConfig.condition); others ignore it
@@ -173,9 +173,6 @@ def _deform_learned(v, f, hand_v, hand_f, cfg: DeformConfig, t0: float) -> Defor
     return DeformResult(out, p.n_constraints, p.contact_residual_mm, float(np.linalg.norm(out - v, axis=1).max() * 1000), time.perf_counter() - t0, info)
 
 
-#: FEM active set: a newly constrained vertex aims this far beyond the hand's surface, metres (the float32 distance
-#: queries and the next solve's small moves then leave it outside).
-ACTIVE_MARGIN_M = 2e-4
 #: FEM active set: a solve has reached its targets when none is further than this, mm.
 REACHED_MM = 0.01
 #: FEM active set: a re-solve of unreached targets that leaves more than this share of the distance is stalled, and
@@ -183,20 +180,11 @@ REACHED_MM = 0.01
 STALL_FRACTION = 0.99
 
 
-def active_set_targets(points: np.ndarray, normals: np.ndarray, depth: np.ndarray, hand, scene) -> np.ndarray:
-    """(P, 3) metres: where the FEM's active set constrains points (P, 3) found ``depth`` (P,) metres inside the hand
-    (a Solid; ``scene`` its ``HandScene``): the exit of a ray from each along its inverted rest normal (P, 3),
-    ``ACTIVE_MARGIN_M`` beyond (``ray_exit_targets``). Also the learned model's push-out rule
-    (``graspkit.learn.deform.push_out``)."""
-    from graspkit.deform.targets import ray_exit_targets
-
-    return ray_exit_targets(points, normals, scene.first_hit(points, -normals), depth, hand, ACTIVE_MARGIN_M)
-
-
 def _fem_active_set(v, f, out, idx, tgt, hand, hand_v, hand_f, solve, info: dict, cfg: DeformConfig):
     """The FEM's contact loop (module docstring): returns (vertices, constrained indices, their targets)."""
-    from graspkit.contact import HandScene
-    from graspkit.voxel import vertex_normals
+    from graspkit.deform.targets import active_set_targets
+    from graspkit.geometry.contact import HandScene
+    from graspkit.geometry.solid import vertex_normals
 
     normals = vertex_normals(v, f)
     scene = HandScene(hand_v, hand_f)

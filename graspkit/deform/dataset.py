@@ -28,7 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from graspkit.errors import GraspkitError, InputError
-from graspkit.meshio import save_npz_atomic, write_bytes_atomic
+from graspkit.geometry.meshio import save_npz_atomic, write_bytes_atomic
+from graspkit.hand.params import BETAS, GLOBAL_ORIENT, HAND_POSE, TRANSL
 
 log = logging.getLogger(__name__)
 
@@ -141,7 +142,7 @@ class _ObjectContext:
         from graspkit.deform.fem import FemConfig, NeoHookeanSolver
         from graspkit.deform.objects import build_soft_object
         from graspkit.deform.tetmesh import tetrahedralize
-        from graspkit.metrics.penetration import Solid
+        from graspkit.geometry.solid import Solid
 
         self.index, self.recipe = index, recipe
         self.mesh = build_soft_object(recipe, cfg.edge_length)
@@ -155,20 +156,20 @@ def _place(ctx: _ObjectContext, model, rng: np.random.Generator, cfg: DeformData
     """A hand (GraspSet of one, hand vertices (H, 3), faces) sunk ``depth`` into the object, or None."""
     import torch
 
-    from graspkit.synth.init import InitConfig, initial_placements
+    from graspkit.grasp.synth.init import InitConfig, initial_placements
 
     gtype = PRESS_TYPES[int(rng.integers(len(PRESS_TYPES)))]
     betas = tuple(rng.normal(0.0, cfg.betas_sigma, size=10))
     gs = initial_placements(ctx.mesh, model, 1, rng, InitConfig(grasp_types=(gtype,), betas=betas, standoff_m=0.04))
     p = gs.params.copy()
-    p[0, 13:58] += rng.normal(0.0, cfg.pose_jitter, size=45)
+    p[0, HAND_POSE] += rng.normal(0.0, cfg.pose_jitter, size=45)
     from scipy.spatial.transform import Rotation
 
-    approach = Rotation.from_rotvec(p[0, 10:13]).apply([0.0, 0.0, -1.0])  # the palm normal, towards the object
+    approach = Rotation.from_rotvec(p[0, GLOBAL_ORIENT]).apply([0.0, 0.0, -1.0])  # the palm normal, towards the object
     dt = model.v_template.dtype
     with torch.no_grad():
-        out = model(hand_pose=torch.as_tensor(p[:, 13:58], dtype=dt), betas=torch.as_tensor(p[:, :10], dtype=dt),
-                    global_orient=torch.as_tensor(p[:, 10:13], dtype=dt), transl=torch.as_tensor(p[:, 58:61], dtype=dt))
+        out = model(hand_pose=torch.as_tensor(p[:, HAND_POSE], dtype=dt), betas=torch.as_tensor(p[:, BETAS], dtype=dt),
+                    global_orient=torch.as_tensor(p[:, GLOBAL_ORIENT], dtype=dt), transl=torch.as_tensor(p[:, TRANSL], dtype=dt))
     hv = out.vertices[0].numpy().astype(np.float64)
 
     def sink(t):  # deepest hand vertex inside the object after moving t along the approach
@@ -188,7 +189,7 @@ def _place(ctx: _ObjectContext, model, rng: np.random.Generator, cfg: DeformData
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if sink(mid) < depth else (lo, mid)
     t = hi
-    p[0, 58:61] += t * approach
+    p[0, TRANSL] += t * approach
     gs.params[:] = p
     gs.grasp_type[0] = gtype
     return gs, hv + t * approach, out.faces.numpy().astype(np.int64), gtype
@@ -231,7 +232,7 @@ def build_pair(ctx: _ObjectContext, model, seed: int, cfg: DeformDatasetConfig, 
 
 def ctx_penetration(vertices: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray) -> float:
     """Deepest object vertex still inside the hand, mm."""
-    from graspkit.metrics.penetration import Solid
+    from graspkit.geometry.solid import Solid
 
     return float(max(0.0, -Solid(hand_v, hand_f).signed_distance(vertices).min()) * 1000.0)
 

@@ -97,7 +97,7 @@ def evaluate_dataset(dataset_dir: Path, n_pairs: int = 20, methods: tuple = DEFA
     configs = dict(method_config(m) for m in methods)
     for c in configs.values():
         if c.method == "uformer":
-            from graspkit.learn.deform import get_deform_model
+            from graspkit.deform.learned.uformer import get_deform_model
 
             get_deform_model(c.model)
     methods = tuple(configs)

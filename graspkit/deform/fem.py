@@ -3,8 +3,8 @@
 
 Quasi-static compressible Neo-Hookean FEM on linear tetrahedra (P1), graspkit's physically grounded deformation and
 the ground truth of ``graspkit synth-deform``. Written here on numpy/scipy/pyamg because no maintained Python FEM
-package offers a CPU projected-Newton solver with Dirichlet contact targets at this speed (../shared/notes/deformation.md
-measured warp, newton, libigl tet-ARAP: slower, or inverting elements).
+package offers a CPU projected-Newton solver with Dirichlet contact targets at this speed (NVIDIA Warp's FEM, Newton
+and libigl's tetrahedral ARAP were slower or inverted elements on these presses).
 
 Energy density (Bonet and Wood; Smith et al. 2019 call it the "stable" form's ancestor), F the deformation gradient,
 J = det F, Lamé parameters (mu, lam) from Young's modulus E and Poisson's ratio nu::

@@ -9,7 +9,7 @@ an affine map (A_j, t_j); a vertex moves by the blend of its k nearest nodes,
 (1, 10, 100), minimised by Gauss-Newton on the sparse Jacobian (written out below; scipy sparse solve).
 
 ``w_anchor``, our addition: with contacts on one side only, a rigid translation satisfies every term; a weak pull of
-the node translations towards rest pins the rigid modes (see ../shared/notes/deformation.md, test setup).
+the node translations towards rest pins the rigid modes (``tests/test_deform.py`` presses one side of a sphere).
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 =======
 
 The soft-object library of ``graspkit synth-deform``: plush-like closed shapes made as smooth unions of ellipsoids,
-capsules and rounded boxes (graspkit.softshapes) in ten families (teddy, bunny, duck, blob, caterpillar, cushion,
+capsules and rounded boxes (graspkit.geometry.softshapes) in ten families (teddy, bunny, duck, blob, caterpillar, cushion,
 star, pear, bone, fish; library 2 adds ball, fruit, seal and roundbox), and meshes pybullet ships (the soccer ball;
 library 2 also its random objects, softened), re-meshed watertight (and smooth) from a signed distance whose sign is
 the generalized winding number (libigl), since the originals are not closed manifolds. Every
@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from graspkit.softshapes import Part, box, capsule, ellipsoid, soft_mesh
+from graspkit.geometry.softshapes import Part, box, capsule, ellipsoid, soft_mesh
 
 #: Library 1 (``data/deform`` of 2026-12): ten procedural families and pybullet's soccer ball.
 FAMILIES = ("teddy", "bunny", "duck", "blob", "caterpillar", "cushion", "star", "pear", "bone", "fish")
@@ -214,7 +214,7 @@ def _winding_remesh(v: np.ndarray, f: np.ndarray, edge: float, grid: float, offs
     lo, hi = v.min(0) - 3 * grid - offset, v.max(0) + 3 * grid + offset
     axes = [np.arange(lo[k], hi[k] + grid, grid) for k in range(3)]
     pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
-    from graspkit.metrics.penetration import Solid
+    from graspkit.geometry.solid import Solid
 
     dist = Solid(v, f).distance(pts)
     inside = igl.fast_winding_number(np.asarray(v, np.float64), np.asarray(f, np.int64), pts) > 0.5
@@ -269,7 +269,7 @@ def build_soft_object(recipe: dict, edge_length: float = 0.006):
     else:
         rng = np.random.default_rng(recipe["seed"])
         parts = _family_parts(recipe["family"], rng)
-        from graspkit.softshapes import bounds
+        from graspkit.geometry.softshapes import bounds
 
         b = np.reshape(bounds(parts, 0.0), (2, 3))
         s = recipe["size"] / (b[1] - b[0]).max()

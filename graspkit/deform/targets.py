@@ -1,7 +1,7 @@
 """targets
 =======
 
-Where the hand pushes the object: the penetrated object vertices of the contact quantification (graspkit.contact,
+Where the hand pushes the object: the penetrated object vertices of the contact quantification (graspkit.geometry.contact,
 DVQ-VAE-2 section IV.B) and their targets on the hand surface, ``q_i = p_i - D_i n_i`` (the hit of the ray along the
 inverted object normal). Deformation methods move each penetrated vertex onto its target.
 
@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from graspkit.contact import ContactConfig, quantify_contact
-from graspkit.voxel import vertex_normals
+from graspkit.geometry.contact import ContactConfig, quantify_contact
+from graspkit.geometry.solid import vertex_normals
 
 
 @dataclass
@@ -40,7 +40,7 @@ def contact_targets(obj_v: np.ndarray, obj_f: np.ndarray, hand_v: np.ndarray, ha
     """Penetrated vertices of the object (V, 3) under the hand and their targets on the hand surface. ``contact`` (the
     ContactResult of ``quantify_contact`` with the default config), ``normals`` (V, 3) and ``hand_solid`` (a Solid of
     the hand) may be given when already computed."""
-    from graspkit.metrics.penetration import Solid
+    from graspkit.geometry.solid import Solid
 
     n = vertex_normals(obj_v, obj_f) if normals is None else normals
     res = contact if contact is not None else quantify_contact(obj_v, n, hand_v, hand_f, vertex_normals(hand_v, hand_f), ContactConfig())
@@ -62,6 +62,19 @@ def ray_exit_targets(points: np.ndarray, normals: np.ndarray, t_hit: np.ndarray,
     if (~ok).any():
         q[~ok] = hand.closest_points(points[~ok])
     return q
+
+
+#: FEM active set: a newly constrained vertex aims this far beyond the hand's surface, metres (the float32 distance
+#: queries and the next solve's small moves then leave it outside).
+ACTIVE_MARGIN_M = 2e-4
+
+
+def active_set_targets(points: np.ndarray, normals: np.ndarray, depth: np.ndarray, hand, scene) -> np.ndarray:
+    """(P, 3) metres: where the FEM's active set constrains points (P, 3) found ``depth`` (P,) metres inside the hand
+    (a Solid; ``scene`` its ``HandScene``): the exit of a ray from each along its inverted rest normal (P, 3),
+    ``ACTIVE_MARGIN_M`` beyond (``ray_exit_targets``). Also the learned model's push-out rule
+    (``graspkit.deform.learned.uformer.push_out``)."""
+    return ray_exit_targets(points, normals, scene.first_hit(points, -normals), depth, hand, ACTIVE_MARGIN_M)
 
 
 #: untangle_targets releases the vertices of faces whose normal turns by more than this (cosine below) ...

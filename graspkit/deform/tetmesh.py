@@ -96,7 +96,7 @@ def tetrahedralize(vertices: np.ndarray, faces: np.ndarray, min_ratio: float = 1
 
     Raises DependencyError without ``graspkit[datagen]`` and MeshError when TetGen rejects the surface (open, or
     self-intersecting: repair it, e.g. with a manifold3d round trip)."""
-    from graspkit.meshio import save_npz_atomic
+    from graspkit.geometry.meshio import save_npz_atomic
 
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     f = np.ascontiguousarray(faces, dtype=np.int32)

@@ -38,5 +38,5 @@ def grasp_hand_mesh(path, index: int = 0, spec: str = "bundled"):
     model = load_hand_model(spec, side=side, dtype=torch.float64)
     p = torch.as_tensor(gs.params[index : index + 1], dtype=torch.float64)
     with torch.no_grad():
-        out = model(betas=p[:, :10], global_orient=p[:, 10:13], hand_pose=p[:, 13:58], transl=p[:, 58:61])
+        out = model.pose_grasps(p)
     return out.vertices[0].numpy().astype(np.float64), out.faces.numpy().astype(np.int64)

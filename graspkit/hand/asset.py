@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from graspkit.errors import ModelAssetError, SchemaError
-from graspkit.meshio import save_npz_atomic
+from graspkit.geometry.meshio import save_npz_atomic
 
 SCHEMA = "graspkit.hand_asset"
 SCHEMA_VERSION = 1

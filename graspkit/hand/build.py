@@ -45,7 +45,7 @@ PHENOTYPE_RANGES = {"gender": (0.0, 1.0), "age": (0.45, 0.95), "muscle": (0.25, 
 TARGET_RANGE = (-0.3, 0.3)
 
 #: Canonical grasp poses of the Feix taxonomy, degrees of (twist, spread, bend) per joint; joints not listed stay at 0.
-#: Authored for this hand and checked by eye in docs/hand/; they seed synthesis and are named in the CLI.
+#: Authored for this hand and checked by eye in docs/img/hand/; they seed synthesis and are named in the CLI.
 def _fingers(mcp, pip, dip, spread=(0, 0, 0, 0), names=("index", "middle", "ring", "little")):
     out = {}
     for n, s in zip(names, spread):

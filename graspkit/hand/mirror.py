@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from graspkit.hand.params import GLOBAL_ORIENT, HAND_POSE, TRANSL
+
 #: The object's mirror (across its x = 0 plane).
 OBJECT_MIRROR = np.diag([-1.0, 1.0, 1.0])
 
@@ -42,9 +44,9 @@ def left_from_right(params: np.ndarray, model) -> np.ndarray:
     turn = torch.as_tensor(MIRROR @ OBJECT_MIRROR, dtype=model.v_template.dtype)  # S M: half a turn about z
     p = rotate_params(torch.as_tensor(p, dtype=model.v_template.dtype), turn, model).double().numpy()
     # then in the left model's parameters: axis-angles mirrored, translation mirrored (S S = I)
-    p[:, 10:13] *= AA_MIRROR
-    p[:, 13:58] = (p[:, 13:58].reshape(-1, 15, 3) * AA_MIRROR).reshape(-1, 45)
-    p[:, 58:61] *= np.diag(MIRROR)
+    p[:, GLOBAL_ORIENT] *= AA_MIRROR
+    p[:, HAND_POSE] = (p[:, HAND_POSE].reshape(-1, 15, 3) * AA_MIRROR).reshape(-1, 45)
+    p[:, TRANSL] *= np.diag(MIRROR)
     return p
 
 

@@ -28,6 +28,7 @@ import torch
 from graspkit.errors import InputError
 from graspkit.hand import lbs
 from graspkit.hand.asset import KEYPOINT_ORDER, NUM_BETAS, NUM_JOINTS, PARENTS, HandAsset, load_bundled_asset
+from graspkit.hand.params import BETAS, GLOBAL_ORIENT, HAND_POSE, TRANSL
 
 Side = Literal["right", "left"]
 #: Mirror of the canonical frame for left hands (flip the thumb-side axis y).
@@ -279,11 +280,11 @@ class HandModel(torch.nn.Module):
         keypoints = torch.cat([joints, verts[:, self.tips]], dim=1)[:, self.keypoint_order]  # (B, 21, 3)
         return HandOutput(verts, joints, keypoints, self.faces)
 
-    def pose_grasps(self, params) -> HandOutput:
+    def pose_grasps(self, params, vertex_ids: torch.Tensor | None = None) -> HandOutput:
         """Hands of grasps in the 61-D layout (``graspkit.hand.params``): params (B, 61) -> ``forward`` of its betas,
-        global_orient, hand_pose and transl (a shape per hand)."""
+        global_orient, hand_pose and transl (a shape per hand); ``vertex_ids``: pose only these vertices."""
         p = torch.as_tensor(params, dtype=self.v_template.dtype, device=self.v_template.device)
-        return self(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+        return self(hand_pose=p[:, HAND_POSE], betas=p[:, BETAS], global_orient=p[:, GLOBAL_ORIENT], transl=p[:, TRANSL], vertex_ids=vertex_ids)
 
     def canonical_pose(self, name: str) -> torch.Tensor:
         """(45,) hand_pose of a named canonical grasp (see ``canonical_pose_names``)."""

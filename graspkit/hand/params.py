@@ -18,12 +18,14 @@ from pathlib import Path
 import numpy as np
 
 from graspkit.errors import InputError, SchemaError
-from graspkit.meshio import save_npz_atomic, write_bytes_atomic
+from graspkit.geometry.meshio import save_npz_atomic, write_bytes_atomic
 
 SCHEMA = "graspkit.grasps"
 SCHEMA_VERSION = 1
 LAYOUT = {"betas": (0, 10), "global_orient": (10, 13), "hand_pose": (13, 58), "transl": (58, 61)}
 DIM = 61
+#: The layout's groups as slices of the last axis: ``params[..., HAND_POSE]``.
+BETAS, GLOBAL_ORIENT, HAND_POSE, TRANSL = (slice(*LAYOUT[k]) for k in ("betas", "global_orient", "hand_pose", "transl"))
 
 
 @dataclass
@@ -126,7 +128,7 @@ def rotate_params(params, R, hand):
     from graspkit.hand.lbs import axis_angle_to_matrix, matrix_to_axis_angle
 
     out = params.clone()
-    j0 = wrist_rest(hand, params[:, :10])
-    out[:, 10:13] = matrix_to_axis_angle(R @ axis_angle_to_matrix(params[:, 10:13]))
-    out[:, 58:61] = (R @ (j0 + params[:, 58:61])[..., None])[..., 0] - j0
+    j0 = wrist_rest(hand, params[:, BETAS])
+    out[:, GLOBAL_ORIENT] = matrix_to_axis_angle(R @ axis_angle_to_matrix(params[:, GLOBAL_ORIENT]))
+    out[:, TRANSL] = (R @ (j0 + params[:, TRANSL])[..., None])[..., 0] - j0
     return out

@@ -3,7 +3,7 @@
 
 The deformation metrics of DVQ-VAE-2's Table 2, with graspkit's definitions (the paper names them without formulas;
 docs/metrics.md). All distances in mm. The *contact region* is the ground-truth contact map: the rest-mesh vertices the
-hand penetrates (graspkit.contact, paper method).
+hand penetrates (graspkit.geometry.contact, paper method).
 """
 
 from __future__ import annotations
@@ -29,10 +29,9 @@ def deformation_metrics(rest_v, faces, deformed_v, hand_v, hand_f, gt_v=None) ->
     """
     import trimesh
 
-    from graspkit.contact import quantify_contact
-    from graspkit.metrics.penetration import Solid
-    from graspkit.smooth import laplacian_objective
-    from graspkit.voxel import vertex_normals
+    from graspkit.geometry.contact import quantify_contact
+    from graspkit.geometry.smooth import laplacian_objective
+    from graspkit.geometry.solid import Solid, vertex_normals
 
     rest_v, deformed_v = np.asarray(rest_v, np.float64), np.asarray(deformed_v, np.float64)
     if rest_v.shape != deformed_v.shape:

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from graspkit.errors import InputError
+from graspkit.geometry.solid import Solid
 
 #: dvq grid step, metres: 1 mm (DVQ ``gen_diverse_grasp_ho3d.py:272``; HALO ``evaluate.py:60``).
 DVQ_GRID_RES_M = 0.001
@@ -47,45 +48,6 @@ class PenetrationResult:
     volume_cm3: float
     depth_cm: float
     protocol: str
-
-
-class Solid:
-    """A closed triangle mesh with fast inside / signed-distance queries (open3d RaycastingScene). Metres."""
-
-    def __init__(self, vertices: np.ndarray, faces: np.ndarray):
-        from graspkit._deps import import_open3d
-
-        self._o3d = o3d = import_open3d()
-        self.vertices = np.asarray(vertices, dtype=np.float64)
-        self.faces = np.asarray(faces, dtype=np.int64)
-        self.scene = o3d.t.geometry.RaycastingScene()
-        self.scene.add_triangles(o3d.core.Tensor(self.vertices.astype(np.float32)), o3d.core.Tensor(self.faces.astype(np.uint32)))
-
-    def inside(self, points: np.ndarray) -> np.ndarray:
-        """(P,) bool by ray parity (majority of 3 rays)."""
-        if len(points) == 0:
-            return np.zeros(0, dtype=bool)
-        t = self._o3d.core.Tensor(np.asarray(points, dtype=np.float32))
-        return self.scene.compute_occupancy(t, nsamples=3).numpy().astype(bool)
-
-    def signed_distance(self, points: np.ndarray) -> np.ndarray:
-        """(P,) metres, negative inside."""
-        t = self._o3d.core.Tensor(np.asarray(points, dtype=np.float32))
-        return self.scene.compute_signed_distance(t, nsamples=3).numpy().astype(np.float64)
-
-    def distance(self, points: np.ndarray) -> np.ndarray:
-        """(P,) unsigned distance to the surface, metres (valid for open meshes and soups too)."""
-        t = self._o3d.core.Tensor(np.asarray(points, dtype=np.float32))
-        return self.scene.compute_distance(t).numpy().astype(np.float64)
-
-    def closest_points(self, points: np.ndarray) -> np.ndarray:
-        """(P, 3) metres: the closest point of the surface to each of ``points`` (P, 3)."""
-        t = self._o3d.core.Tensor(np.asarray(points, dtype=np.float32))
-        return self.scene.compute_closest_points(t)["points"].numpy().astype(np.float64)
-
-    @property
-    def bounds(self) -> np.ndarray:
-        return np.stack([self.vertices.min(0), self.vertices.max(0)])
 
 
 def _grid_volume(hand: Solid, obj: Solid, res: float) -> float:
@@ -166,7 +128,7 @@ def _depth_cm(hand_vertices: np.ndarray, obj: Solid) -> float:
 
 def exact_volume(hand_v, hand_f, obj_v, obj_f) -> float | None:
     """cm^3 of the boolean intersection (manifold3d), or None when either mesh is not a valid manifold."""
-    from graspkit.samples import to_manifold
+    from graspkit.geometry.solid import to_manifold
 
     a, b = to_manifold(hand_v, hand_f), to_manifold(obj_v, obj_f)
     if a is None or b is None:

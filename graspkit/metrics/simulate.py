@@ -357,7 +357,7 @@ class StrictTester:
     ahead per process left them idle), and those past the deciding hand are cancelled or run on unread.
     ``workers`` 1: no processes, the tests run here.
 
-    Processes by the ``spawn`` method (as ``graspkit.learn.data`` and ``graspkit.deform.tetmesh``): the caller has
+    Processes by the ``spawn`` method (as ``graspkit.grasp.learned.data`` and ``graspkit.deform.tetmesh``): the caller has
     torch's thread pool running, which a forked child must not inherit. They start at ``__enter__``, so they are
     ready by the time the caller has its first hands, and are given the hand's link groups, so they import neither
     the hand asset nor torch (2 s of a fresh process's first test). Use as a context manager."""

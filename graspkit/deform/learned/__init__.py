@@ -1,0 +1,1 @@
+"""The learned deformation (Mesh UFormer): the network and its loader, data and training."""

@@ -1,0 +1,1 @@
+"""Meshes and the geometry every product uses: I/O, voxels, contact, smoothing, signed distance."""

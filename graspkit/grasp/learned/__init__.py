@@ -1,0 +1,1 @@
+"""The learned grasp sampler: models, the sampling pipeline, refinement, ranking, retrieval, data and training."""

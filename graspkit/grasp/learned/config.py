@@ -1,0 +1,91 @@
+"""config
+======
+
+How the learned sampler samples (``SampleConfig``) and what it returns (``SampleResult``). Why each default is what
+it is, with the measurements, is in ``docs/sample.md``; what was tried and not adopted in ``docs/experiments.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from graspkit.errors import InputError
+from graspkit.grasp.types import check_side, check_up
+
+
+@dataclass
+class SampleConfig:
+    """How ``sample_grasps`` samples."""
+
+    #: Grasps wanted.
+    n: int = 20
+    #: Shipped model name (dvqvae2, dvqvae, cvae) or a .safetensors path.
+    model: str = "dvqvae2"
+    #: Refine each draw by approach and closing on the object's SDF (no physics).
+    refine: bool = True
+    #: The refinement's pre-shape: the learned bend scaled by this (0 flat, 1 the learned pose).
+    refine_open: float = 0.15
+    #: The thumb CMC's bend in the pre-shape, degrees (negative: swung open, away from the fingers; the limit is -20).
+    refine_thumb_open_deg: float = -20.0
+    #: The refinement's squeeze, mm: a link stops closing this far inside the object.
+    squeeze_mm: float = 0.75
+    #: The closing's fast steps for fingers clear of the object, at most (``CloseConfig.fast_factor``; 1: all small).
+    close_fast: int = 16
+    #: Graded fast steps and a traced approach (``CloseConfig.graded``); False: the synthesizer's fixed steps.
+    close_graded: bool = True
+    #: With ``close_graded``: the full closing's steps bounded by each finger's levers (``CloseConfig.lever_steps``).
+    close_lever: bool = True
+    #: Learned draws refined and ranked per wanted grasp (1: no ranking).
+    rank_oversample: int = 12
+    #: Draws per wanted grasp that the prescreen passes on to the full closing.
+    finalists: int = 2
+    #: The prescreen closes on every k-th hand vertex (1: no prescreen, every draw closed on the full hand).
+    prescreen_stride: int = 6
+    #: Closing steps of the prescreen from the pre-shape to the bend limits (the full closing takes 180).
+    prescreen_steps: int = 40
+    #: The learned hold ranker (a shipped name or a .safetensors path); None: the contacts' evenness alone.
+    ranker: str | None = "hold_ranker"
+    #: With ``ranker``: weight of the contacts' evenness (0 best, 1 one-sided) beside minus the chance of holding.
+    rank_evenness_weight: float = 1.0
+    #: Weight per cm³ of the hand's volume inside the object's convex hull in the ranking (0: not used).
+    rank_hull_weight: float = 0.1
+    #: With ``rank_hull_weight``: the hull term scaled by the ranker's chance that the draw does not hold (needs a ranker).
+    rank_hull_gate: bool = True
+    #: Validated grasps of this many nearest training objects ranked beside the learned draws (0: none; needs ``refine``).
+    retrieve: int = 16
+    #: With ``retrieve``: the grasp library, a shipped name or a .safetensors path.
+    library: str = "grasp_library"
+    #: "z" or "y": the asset's up axis (grasps from below are dropped); "none": any grasp.
+    up: str = "none"
+    #: With ``up``: the lowest share of the height a hand centroid must be above.
+    low_fraction: float = 0.15
+    #: With ``up``: draws per wanted grasp.
+    oversample: int = 2
+    #: Sampling temperature of the prior (DVQ-VAE) or scale of the latent (CVAE).
+    temperature: float = 1.0
+    #: SDF grid resolution of the refinement, nodes a side.
+    sdf_resolution: int = 64
+    #: The SDF grid is exact within this distance of the surface, metres, a lower bound beyond (None: exact everywhere).
+    sdf_band_m: float | None = 0.02
+    #: Surface points of the object the models see (they were trained on 1024).
+    points: int = 1024
+    #: Seed of the point sampling and of the draws.
+    seed: int = 0
+    #: "right" or "left" (``graspkit.grasp.types.SIDES``).
+    side: str = "right"
+
+    def __post_init__(self):
+        self.side, self.up = check_side(self.side), check_up(self.up)
+        if self.retrieve < 0:
+            raise InputError(f"retrieve must be 0 or more, not {self.retrieve}")
+        if self.n < 1 or self.oversample < 1:
+            raise InputError(f"n and oversample must be at least 1, not {self.n} and {self.oversample}")
+
+
+@dataclass
+class SampleResult:
+    """grasps : GraspSet (K, 61) in the asset's frame; seconds : per stage; model : name, kind and card of the model."""
+
+    grasps: object
+    seconds: dict = field(default_factory=dict)
+    model: dict = field(default_factory=dict)

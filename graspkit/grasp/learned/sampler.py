@@ -1,0 +1,196 @@
+"""sampler
+=======
+
+``sample_grasps``: K grasps of an object from a learned sampler in one batched forward pass, then (by default) a
+cheap, physics-free refinement and, for assets that stand upright, a filter that keeps grasps a person would lift the
+object with.
+
+* The object is centred on its bounding box (the frame the models were trained in), sampled into ``points`` surface
+  points with normals (seeded) and its voxel hierarchy; the grasps are moved back to the asset's own frame.
+* Refinement (``refine``): the synthesizer's approach and closing (``graspkit.grasp.closing.Closer``) started from the
+  learned hand: its bend opened to ``refine_open`` of itself (twist, spread and the thumb's opposition kept; the thumb
+  swung open, ``refine_thumb_open_deg``, for the span of a wide object), backed off along the palm normal until
+  nothing is inside the object, moved in until it touches, then every joint closed until its link presses
+  ``squeeze_mm`` into the object. The object's signed distance grid is the only geometry it
+  queries: no physics.
+* Ranking (``rank_oversample``): that many learned draws per wanted grasp, the kept ones those whose thumb and at
+  least three links touch the object, then those the learned hold ranker (``ranker``, ``graspkit.grasp.learned.rank``: a
+  small MLP on physics-free features of the closed hand, trained on the strict test's verdicts of this sampler's
+  draws on training-library objects) scores most likely to hold; with ``ranker=None``, those whose contacts surround
+  it most evenly (the synthesizer's checks before its physics test). No physics at sampling time. With more draws
+  than ``finalists`` per grasp, a prescreen first closes every draw coarsely (every ``prescreen_stride``-th vertex,
+  ``prescreen_steps`` steps) and ranks them (the ranker's "coarse" head); only the best ``finalists`` per grasp are
+  closed on the full hand and ranked again (its "full" head). Whether a draw can hold is a property of
+  where the model put it: ranking more fresh draws per grasp (24 by default) holds more often, and ranking 4 holds
+  more often than ranking 4 rigid perturbations of one draw (``benchmarks/bench_rank.py``, README "Ranking").
+* Upright assets (``up`` "z" or "y"): grasps whose hand centroid lies in the lowest ``low_fraction`` of the object's
+  height (or below it) cup the base from below; a person lifts a carton by its side or top. ``oversample`` times as many
+  grasps are drawn and the first K that pass are kept (the rest, if too few pass, are the highest ones).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import torch
+
+from graspkit.grasp.learned.config import SampleConfig, SampleResult
+from graspkit.grasp.learned.models import get_model
+from graspkit.grasp.learned.rank import get_ranker, hull_planes, hull_ranks, rank_refined
+from graspkit.grasp.learned.refine import object_sdf, refine_grasps
+from graspkit.grasp.types import UP_AXES, from_below
+from graspkit.hand.params import TRANSL
+
+__all__ = ["SampleConfig", "SampleResult", "prescreen", "sample_grasps", "sample_validated"]
+
+
+def prescreen(mesh, params: np.ndarray, hand, cfg: SampleConfig, sdf, hull=None, keep: int | None = None) -> np.ndarray:
+    """(F,) sorted indices of the finalists among learned draws (K, 61): every draw closed coarsely (every
+    ``prescreen_stride``-th vertex, ``prescreen_steps`` steps) and ranked by ``rank_refined``; the best
+    ``finalists`` of every ``rank_oversample`` draws (F = K * finalists / rank_oversample) go on to the full closing."""
+    coarse, facts = refine_grasps(mesh, params, hand, cfg, sdf, stride=cfg.prescreen_stride, close_steps=cfg.prescreen_steps)
+    order = rank_refined(mesh, coarse, facts, hand, cfg, sdf, stride=cfg.prescreen_stride, hull=hull)
+    return np.sort(order[:len(params) * cfg.finalists // cfg.rank_oversample if keep is None else keep])
+
+
+def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None) -> SampleResult:
+    """K grasps of a closed mesh (metres) from a learned sampler; see the module docstring. ``sdf``: the object's
+    ``object_sdf`` when the caller has it (it does not depend on the seed)."""
+    from graspkit.grasp.learned.data import DataConfig, object_cloud
+    from graspkit.grasp.learned.models import ObjectBatch
+    from graspkit.hand import HandModel, hand_model_info
+    from graspkit.hand.params import GraspSet
+    cfg = cfg or SampleConfig()
+    if cfg.side == "left":
+        from dataclasses import replace
+
+        from graspkit.hand.mirror import left_grasp_set, mirror_mesh
+
+        res = sample_grasps(mirror_mesh(mesh), replace(cfg, side="right"), progress)  # the mirrored mesh's own SDF
+        res.grasps = left_grasp_set(res.grasps)
+        return res
+    t0 = time.perf_counter()
+    net, tcfg, card, path = get_model(cfg.model)
+    kind = tcfg["model"]["kind"]
+    t_load = time.perf_counter() - t0
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    centre = (v.min(0) + v.max(0)) / 2
+    import trimesh
+
+    centred = trimesh.Trimesh(v - centre, np.asarray(mesh.faces), process=False)
+    cloud = object_cloud(centred, DataConfig(points=cfg.points), cfg.seed)
+    ob = ObjectBatch.from_clouds([cloud], need_hier=kind == "dvqvae2")
+    draws = cfg.n * (cfg.oversample if cfg.up != "none" else 1) * (cfg.rank_oversample if cfg.refine else 1)
+    g = torch.Generator().manual_seed(cfg.seed)
+    t1 = time.perf_counter()
+    with torch.no_grad():
+        out = net.sample(ob, draws, generator=g, temperature=cfg.temperature)
+    params = out.params.double().numpy()
+    hand = HandModel(dtype=torch.float32)
+    library = None
+    if cfg.refine and cfg.retrieve > 0:  # the library's grasps of the nearest training objects, beside the draws
+        from graspkit.grasp.learned.retrieve import load_library, retrieve
+
+        library = load_library(cfg.library)
+        params = np.concatenate([params, retrieve(cloud.points, cfg.retrieve, library, hand)])  # cloud: (P, 3) metres, centred
+    retrieved = np.arange(len(params)) >= draws  # (K,) from the library, not the model
+    params[:, TRANSL] += centre
+    t_sample = time.perf_counter() - t1
+    facts = None
+    t2 = time.perf_counter()
+    if cfg.refine and sdf is None:
+        sdf = object_sdf(mesh, cfg, hand.v_template.dtype)
+    hull = hull_planes(v) if cfg.refine and hull_ranks(cfg) else None
+    if cfg.refine and cfg.prescreen_stride > 1 and cfg.rank_oversample > cfg.finalists:
+        finalists = prescreen(mesh, params, hand, cfg, sdf, hull, keep=draws * cfg.finalists // cfg.rank_oversample)
+        params, retrieved = params[finalists], retrieved[finalists]
+    if cfg.refine:
+        params, facts = refine_grasps(mesh, params, hand, cfg, sdf)
+    t_refine = time.perf_counter() - t2
+    keep = np.arange(len(params))
+    if facts is not None and len(params) > cfg.n * (cfg.oversample if cfg.up != "none" else 1):
+        keep = rank_refined(mesh, params, facts, hand, cfg, sdf, hull=hull)
+    low = np.zeros(len(params), dtype=bool)
+    if cfg.up != "none":
+        p = torch.as_tensor(params, dtype=torch.float32)
+        with torch.no_grad():
+            hv = hand.pose_grasps(p).vertices.numpy()
+        low = from_below(hv, v, cfg.up, cfg.low_fraction)
+        height = hv.mean(1)[:, UP_AXES[cfg.up]]
+        ok, bad = keep[~low[keep]], keep[low[keep]]  # the ranking's order kept within each group
+        keep = np.concatenate([ok, bad[np.argsort(-height[bad], kind="stable")]])
+    keep = keep[:cfg.n]
+    metrics = {"from_below": low[keep].astype(np.float64)}
+    if library is not None:
+        metrics["retrieved"] = retrieved[keep].astype(np.float64)
+    if facts is not None:
+        metrics["touching_links"] = facts["touching"][keep].sum(1).astype(np.float64)
+        metrics["approach_m"] = np.asarray(facts["approach_m"], dtype=np.float64)[keep]
+    grasps = GraspSet(params[keep], hand_model_info(hand), [""] * len(keep), metrics)
+    info = {"name": cfg.model, "kind": kind, "weights": str(path), "card": card and {k: card.get(k) for k in ("model", "command", "seed", "epochs", "data")}}
+    if cfg.refine and cfg.ranker and facts is not None:
+        _, rcard, rpath = get_ranker(cfg.ranker)
+        info["ranker"] = {"name": cfg.ranker, "weights": str(rpath),
+                          "card": rcard and {k: rcard.get(k) for k in ("model", "command", "seed", "epochs", "data")}}
+    if library is not None:
+        info["library"] = {"name": cfg.library, "weights": str(library.path), "neighbours": cfg.retrieve,
+                           "card": library.card and {k: library.card.get(k) for k in ("model", "command", "data")}}
+    return SampleResult(grasps, {"load": t_load, "sample": t_sample, "refine": t_refine, "total": time.perf_counter() - t0}, info)
+
+
+def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: str | None = None, progress=None,
+                     rank_oversample: int = 8, round_depth: int = 2, test_workers: int = 1) -> tuple[SampleResult, dict]:
+    """``sample_grasps`` in rounds (seeds seed, seed + 1, ...) keeping only grasps that hold in the ``strict``
+    six-direction test (``graspkit.metrics.simulate.strict_test``), until ``cfg.n`` hold or ``max_rounds`` are
+    spent; a round's grasps are tested in the ranking's order and the testing stops once n have held. Each round
+    ranks ``rank_oversample`` refined draws per grasp (at least ``cfg.rank_oversample``): physics is the cost here,
+    and the best eighth holds more often than the best quarter (26 against 20 % on YCB, README). A round returns
+    ``round_depth`` times n of its ranked grasps (the best ``round_depth`` of every ``rank_oversample`` draws), so
+    the next-best of a round, already refined, are tested before a new round is drawn and refined: on the sample
+    mug (20 grasps, seeds 0 and 1) 35-39 s with depth 1, 29-31 s with 2, 28-31 s with 4. The object's SDF is built
+    once for all rounds. ``test_workers``: processes running the strict tests (``StrictTester``: the same grasps
+    kept as with one, in the same order). Returns the result (at most n grasps, ``holds[strict]`` in its metrics) and
+    counts {"rounds", "drawn", "held"}."""
+    from dataclasses import replace
+
+    from graspkit.cache import cache_dir as default_cache
+    from graspkit.hand import HandModel
+    from graspkit.hand.params import GraspSet
+    from graspkit.metrics.simulate import ObjectDecomposition, StrictTester
+
+    t0 = time.perf_counter()
+    dec = ObjectDecomposition(np.asarray(mesh.vertices), np.asarray(mesh.faces), cache_dir or str(default_cache("vhacd")))
+    hand = HandModel(side=cfg.side, dtype=torch.float64)
+    faces = hand.faces.numpy()
+    sdf = object_sdf(mesh, cfg, torch.float32) if cfg.refine and cfg.side == "right" else None  # once, not per round
+    per_round = max(1, min(round_depth, rank_oversample))
+    kept_p, kept_m, drawn, r, first = [], [], 0, 0, None
+    with StrictTester(faces, dec, test_workers) as tester:
+        while r < max_rounds and sum(len(p) for p in kept_p) < cfg.n:
+            # the library's grasps in the first round only: they do not change with the seed, so later rounds would
+            # rank the same ones again and keep duplicates
+            res = sample_grasps(mesh, replace(cfg, n=cfg.n * per_round, seed=cfg.seed + r, retrieve=cfg.retrieve if r == 0 else 0,
+                                              rank_oversample=max(cfg.rank_oversample, rank_oversample) // per_round), sdf=sdf)
+            first = first or res
+            g = res.grasps
+            p = torch.as_tensor(g.params)
+            with torch.no_grad():
+                hv = hand.pose_grasps(p).vertices.numpy()
+            need = cfg.n - sum(len(q) for q in kept_p)
+            ok, tested = tester.first_holding(hv, need)  # best ranked first
+            drawn += tested
+            kept_p.append(g.params[ok])
+            m = dict(g.metrics)
+            if r > 0 and "retrieved" in first.grasps.metrics:  # a later round's grasps are all the model's
+                m.setdefault("retrieved", np.zeros(len(g)))
+            kept_m.append({k: np.asarray(v)[ok] for k, v in m.items()})
+            r += 1
+            if progress:
+                progress(min(sum(len(q) for q in kept_p), cfg.n), cfg.n)
+    params = np.concatenate(kept_p)[:cfg.n]
+    metrics = {k: np.concatenate([m[k] for m in kept_m])[:cfg.n] for k in kept_m[0]}
+    metrics["holds[strict]"] = np.ones(len(params))
+    out = GraspSet(params, first.grasps.hand_model, [""] * len(params), metrics)
+    seconds = {"total": time.perf_counter() - t0}
+    return SampleResult(out, seconds, first.model), {"rounds": r, "drawn": drawn, "held": int(sum(len(q) for q in kept_p))}

@@ -1,0 +1,65 @@
+"""info
+====
+
+A summary of any file graspkit reads or writes: meshes, graspkit ``.npz`` files (by their schema) and provenance
+sidecars, as plain dictionaries the CLI prints.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from graspkit.errors import InputError, SchemaError
+from graspkit.geometry.meshio import MESH_SUFFIXES, load_mesh
+
+
+def describe(path: str | os.PathLike) -> dict:
+    """Summarise a file: kind, schema and arrays (npz), geometry facts (mesh), or the sidecar's record (json)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    name = path.name.lower()
+    if name.endswith(".npz"):
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+        except (OSError, ValueError) as exc:
+            raise SchemaError(f"{path}: not a readable .npz file ({exc})") from exc
+        out = {
+            "file": str(path), "kind": "npz", "schema": str(arrays.get("schema", "unknown")),
+            "schema_version": int(arrays["schema_version"]) if "schema_version" in arrays else None,
+            "arrays": {k: f"{tuple(v.shape)} {v.dtype}" for k, v in arrays.items() if v.ndim > 0},
+        }
+        if out["schema"] == "graspkit.voxel_hierarchy":
+            out["object_size_m"] = float(arrays["object_size"])
+            out["voxel_sizes_m"] = [float(x) for x in arrays["voxel_sizes"]]
+            out["level_vertices"] = [int(arrays[f"level{i}_vertices"].shape[0]) for i in range(len(arrays["voxel_sizes"]))]
+        if out["schema"] == "graspkit.contact":
+            n = int(arrays["n_levels"])
+            out["method"] = str(arrays["method"])
+            out["penetrated_per_level"] = [int(arrays[f"level{i}_penetrated"].sum()) for i in range(n)]
+            out["max_depth_mm"] = [float(arrays[f"level{i}_depth"].max(initial=0.0)) * 1000 for i in range(n)]
+        return out
+    if name.endswith(".json"):
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise SchemaError(f"{path}: not valid JSON ({exc})") from exc
+        return {"file": str(path), "kind": "json", **({k: record[k] for k in list(record)[:12]} if isinstance(record, dict) else {"value": record})}
+    if path.suffix.lower() in MESH_SUFFIXES:
+        lm = load_mesh(path, units="m", repair=False, allow_points=True)
+        out = {"file": str(path), "kind": "point cloud" if lm.is_point_cloud else "mesh", "vertices": int(len(lm.points))}
+        lo, hi = lm.points.min(axis=0), lm.points.max(axis=0)
+        out["extent_m"] = [round(float(x), 6) for x in hi - lo]
+        if lm.mesh is not None:
+            m = lm.mesh
+            out.update(faces=int(len(m.faces)), watertight=bool(m.is_watertight), winding_consistent=bool(m.is_winding_consistent),
+                       volume_cm3=round(float(m.volume) * 1e6, 4) if m.is_watertight else None, area_cm2=round(float(m.area) * 1e4, 4))
+            repaired = load_mesh(path, units="m", repair=True)
+            out.update(watertight_after_repair=repaired.watertight, repairs=repaired.repairs)
+        return out
+    raise InputError(f"{path}: graspkit does not know this kind of file (meshes, .npz and .json)")

@@ -1,0 +1,1 @@
+"""Batch runs over asset folders: input discovery, output state, the Ray executor."""
