@@ -11,52 +11,21 @@ import logging
 import sys
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict
 from pathlib import Path
 
-import typer
-from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-from rich.table import Table
 
+from graspkit.cli._console import err_console, usage_error
+from graspkit.cli._executors import execute
+from graspkit.cli._summary import earlier_items, keep_finished, merge_concurrent, print_summary
 from graspkit.errors import BUG_REPORT, GraspkitError
 from graspkit.run.inputs import BatchInput, ItemResult, collect_inputs, output_state
 
 log = logging.getLogger("graspkit")
-# one-line messages stay one line in a log file or a pipe (rich wraps at 80 columns when stderr is not a terminal)
-err_console = Console(stderr=True, soft_wrap=not sys.stderr.isatty())
 
 #: worker(input, outputs, options) -> metrics dict; writes every path in outputs (atomically, with sidecars).
 Worker = Callable[[BatchInput, list[Path], dict], dict]
-
-
-def ray_map(fn: Callable, args: list[tuple], address: str | None, jobs: int):
-    """``fn(*a)`` for each argument tuple as a Ray task (``graspkit.run.cluster``), the results as they complete; the
-    executor is started (a usage error when Ray is missing or unreachable) and stopped around the iteration."""
-    from graspkit.run.cluster import RayExecutor
-
-    try:
-        ex = RayExecutor(address, jobs)
-    except GraspkitError as exc:
-        raise usage_error(str(exc)) from None
-    try:
-        yield from ex.map_unordered(fn, args)
-    finally:
-        ex.shutdown()
-
-
-def ray_shards(build: Callable, args: list[tuple], address: str | None, jobs: int, on_done: Callable[[], None]) -> None:
-    """``build(*a)`` for each shard's argument tuple as a Ray task, ``on_done()`` after each (the dataset commands'
-    ``--executor ray``: one task per shard; shards are written atomically, so a retried task leaves no partial one)."""
-    for _ in ray_map(build, args, address, jobs):
-        on_done()
-
-
-def usage_error(message: str) -> typer.Exit:
-    """Print a one-line usage error and return the Exit(2) to raise."""
-    err_console.print(f"[bold red]error:[/] {message}")
-    return typer.Exit(code=2)
 
 
 def worker_spec(spec: str) -> tuple[int, int]:
@@ -116,23 +85,7 @@ def split_objects_and_hand(inputs: list[str]) -> tuple[list[str], str]:
     return objects, hand
 
 
-def setup_logging(quiet: bool, verbose: bool = False) -> None:
-    from rich.logging import RichHandler
-
-    level = logging.DEBUG if verbose else (logging.ERROR if quiet else logging.WARNING)
-    root = logging.getLogger("graspkit")
-    root.handlers[:] = [RichHandler(console=err_console, show_time=False, show_path=False)]
-    root.setLevel(level)
-    root.propagate = False
-    # trimesh logs what it skips (a texture image it cannot find: "unable to load image!" with a traceback) while the
-    # geometry, all graspkit reads, loads fine; shown with --verbose only
-    tm = logging.getLogger("trimesh")
-    tm.handlers[:] = [RichHandler(console=err_console, show_time=False, show_path=False)] if verbose else [logging.NullHandler()]
-    tm.setLevel(logging.DEBUG if verbose else logging.CRITICAL)
-    tm.propagate = False
-
-
-def _run_one(worker: Worker, item: BatchInput, outputs: list[Path], options: dict) -> ItemResult:
+def run_one(worker: Worker, item: BatchInput, outputs: list[Path], options: dict) -> ItemResult:
     """One item under its output lock (``graspkit.run.inputs.acquire_output_lock``); the outputs are checked again once
     locked, as a concurrent run may have written them since this run started."""
     from graspkit.run.inputs import acquire_output_lock, output_state, release_output_lock
@@ -246,39 +199,8 @@ def run_batch(
             progress.advance(task)
 
         try:
-            if executor == "ray" and todo:
-                # absolute paths for the cluster's workers (another cwd, another node); the results name the inputs
-                # and outputs as this run was given them, as the local executor's do
-                from dataclasses import replace
-
-                given = {str(item.path.absolute()): (str(item.path), [str(o) for o in outs]) for item, outs in todo}
-                tasks = [(worker, replace(item, path=item.path.absolute()), [o.absolute() for o in outs], options) for item, outs in todo]
-                for res in ray_map(_run_one, tasks, address, jobs):
-                    name, outs = given.get(res.input, (res.input, None))
-                    res.input = name
-                    if outs is not None and res.outputs:
-                        res.outputs = outs
-                    record(res)
-                    if terminated["sig"] is not None:
-                        raise KeyboardInterrupt
-            elif jobs == 1 or len(todo) <= 1:
-                for item, outs in todo:
-                    if terminated["sig"] is not None:
-                        raise KeyboardInterrupt
-                    progress.update(task, description=item.rel.as_posix())
-                    res = _run_one(worker, item, outs, options)
-                    if terminated["sig"] is not None:  # interrupted inside the item: its answer is not trusted
-                        raise KeyboardInterrupt
-                    record(res)
-            else:
-                with ProcessPoolExecutor(max_workers=jobs) as pool:
-                    futures = [pool.submit(_run_one, worker, item, outs, options) for item, outs in todo]
-                    try:
-                        for fut in as_completed(futures):
-                            record(fut.result())
-                    except KeyboardInterrupt:
-                        pool.shutdown(wait=True, cancel_futures=True)  # items not started are dropped, running ones end
-                        raise
+            execute(todo, run_one, worker, options, executor, jobs, address, record, lambda item: progress.update(task, description=item.rel.as_posix()),
+                    lambda: terminated["sig"] is not None)
         except KeyboardInterrupt:
             interrupted = True
     if old_term is not None:
@@ -286,37 +208,9 @@ def run_batch(
         signal.signal(signal.SIGINT, old_int)
     interrupted = interrupted or terminated["sig"] is not None
     if interrupted:
-        # items whose every output was written before the interrupt (parallel workers finish theirs) count as done;
-        # an item is all its outputs or none: the part of one that this run wrote before the interrupt is removed (a
-        # grasp file without its meshes, a contact map without its PLY), so the folder holds what the summary says
-        from graspkit.io.provenance import sidecar_path
-
-        finished = {r.input for r in results}
-        for item, outs in todo:
-            if str(item.path) in finished or not outs:
-                continue
-            if all(o.exists() for o in outs):
-                results.append(ItemResult(str(item.path), "ok", outputs=[str(o) for o in outs], message="finished before the interrupt"))
-                continue
-            for o in [*outs, sidecar_path(outs[0])]:
-                try:
-                    if o.stat().st_mtime >= t_wall:
-                        o.unlink()
-                except FileNotFoundError:
-                    pass
-
-    # another run into the same folder may have finished items this one found taken or written: its word counts
+        keep_finished(todo, results, t_wall)
     prev = out_dir / "summary.json"
-    if prev.is_file() and prev.stat().st_mtime >= t_wall:
-        try:
-            theirs = {it["input"]: it for it in json.loads(prev.read_text()).get("items", []) if it.get("status") == "ok"}
-        except (OSError, ValueError):
-            theirs = {}
-        for k, r in enumerate(results):
-            t = theirs.get(r.input)
-            if r.status != "ok" and t and t.get("outputs") and all(Path(o).exists() for o in t["outputs"]):
-                results[k] = ItemResult(r.input, "ok", outputs=t["outputs"], message="written by a concurrent run", seconds=t.get("seconds", 0.0),
-                                        metrics=t.get("metrics", {}))
+    merge_concurrent(results, prev, t_wall)
 
     summary = {
         "command": name,
@@ -325,7 +219,7 @@ def run_batch(
         "counts": {s: sum(r.status == s for r in results) for s in ("ok", "failed", "skipped")},
         "interrupted": interrupted,
         "items": [asdict(r) for r in sorted(results, key=lambda r: r.input)],
-        "earlier_items": _earlier_items(prev, name, {r.input for r in results if r.status != "skipped"}),
+        "earlier_items": earlier_items(prev, name, {r.input for r in results if r.status != "skipped"}),
     }
     out_dir.mkdir(parents=True, exist_ok=True)
     from graspkit.geometry.meshio import write_bytes_atomic
@@ -334,48 +228,10 @@ def run_batch(
     if as_json:
         sys.stdout.write(json.dumps(summary, indent=2) + "\n")
     elif not quiet:
-        _print_summary(name, results, summary)
+        print_summary(name, results, summary)
     if interrupted:
         err_console.print("[yellow]interrupted[/]: finished outputs are kept; rerun with --skip-existing to resume")
         return 143 if terminated["sig"] == signal.SIGTERM else 130
     return 1 if summary["counts"]["failed"] else 0
 
 
-def _earlier_items(prev: Path, name: str, inputs: set[str]) -> list[dict]:
-    """Items of earlier runs of the same command into this folder that this run did not touch (a script that runs
-    ``graspkit export OBJ ...`` once per object), or skipped because their outputs exist: kept, so the folder's
-    summary describes every output in it (``graspkit report`` reads them). Successful ones only while their outputs
-    still exist."""
-    try:
-        old = json.loads(prev.read_text()) if prev.is_file() else {}
-    except (OSError, ValueError):
-        return []
-    if old.get("command") != name:
-        return []
-    keep = {}
-    for it in [*old.get("earlier_items", []), *old.get("items", [])]:  # the newer record of an input wins
-        if it.get("input") in inputs or it.get("status") == "skipped":
-            continue
-        if it.get("status") == "ok" and not all(Path(o).exists() for o in it.get("outputs", [])):
-            continue
-        keep[it["input"]] = it
-    return [keep[k] for k in sorted(keep)]
-
-
-def _print_summary(name: str, results: list[ItemResult], summary: dict) -> None:
-    table = Table(title=f"graspkit {name}: {summary['counts']['ok']} ok, {summary['counts']['failed']} failed, "
-                  f"{summary['counts']['skipped']} skipped in {summary['wall_time_s']:.1f} s")
-    table.add_column("input", overflow="fold")
-    table.add_column("status")
-    table.add_column("s", justify="right")
-    table.add_column("details", overflow="fold")
-    style = {"ok": "green", "failed": "red", "skipped": "yellow"}
-    for r in sorted(results, key=lambda r: r.input):
-        detail = r.message or ", ".join(f"{k}={_fmt(v)}" for k, v in list(r.metrics.items())[:4])
-        table.add_row(r.input, f"[{style[r.status]}]{r.status}[/]", f"{r.seconds:.2f}", detail)
-    err_console.print(table)
-    err_console.print(f"summary: {Path(summary['out_dir']) / 'summary.json'}")
-
-
-def _fmt(v: object) -> str:
-    return f"{v:.4g}" if isinstance(v, float) else str(v)

@@ -10,7 +10,8 @@ from typing import Annotated, Optional
 import typer
 
 from graspkit.cli import _common as c
-from graspkit.cli._batch import run_batch, split_objects_and_hand, usage_error
+from graspkit.cli._batch import run_batch, split_objects_and_hand
+from graspkit.cli._console import usage_error
 from graspkit.run.inputs import BatchInput
 
 WRITABLE = (".obj", ".ply", ".stl", ".off", ".glb")

@@ -12,7 +12,8 @@ import typer
 
 from graspkit.cache import cache_dir
 from graspkit.cli import _common as c
-from graspkit.cli._batch import err_console, run_batch, usage_error
+from graspkit.cli._batch import run_batch
+from graspkit.cli._console import err_console, usage_error
 from graspkit.run.inputs import BatchInput
 
 SUFFIX = ".eval.json"

@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from graspkit.cli._batch import err_console, usage_error
+from graspkit.cli._console import err_console, usage_error
 
 
 def command(

@@ -10,7 +10,8 @@ from typing import Annotated, Optional
 import typer
 
 from graspkit.cli import _common as c
-from graspkit.cli._batch import run_batch, usage_error
+from graspkit.cli._batch import run_batch
+from graspkit.cli._console import usage_error
 from graspkit.run.inputs import BatchInput
 
 FORMATS = ("usda", "usdc", "usdz", "glb")

@@ -111,7 +111,7 @@ def main(
     quiet: Annotated[bool, typer.Option("--quiet-log", help="Only errors in the log.")] = False,
 ) -> None:
     """graspkit: run `graspkit COMMAND --help` for each pipeline."""
-    from graspkit.cli._batch import setup_logging
+    from graspkit.cli._console import setup_logging
 
     setup_logging(quiet=quiet, verbose=verbose)
 

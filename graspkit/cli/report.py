@@ -7,7 +7,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from graspkit.cli._batch import err_console
+from graspkit.cli._console import err_console
 
 
 def command(

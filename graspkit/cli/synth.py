@@ -11,7 +11,8 @@ import typer
 
 from graspkit.cache import cache_dir
 from graspkit.cli import _common as c
-from graspkit.cli._batch import run_batch, usage_error
+from graspkit.cli._batch import run_batch
+from graspkit.cli._console import usage_error
 from graspkit.run.inputs import BatchInput
 
 SUFFIX = ".grasps.json"

@@ -11,7 +11,9 @@ import typer
 
 from graspkit.cache import cache_dir
 from graspkit.cli import _common as c
-from graspkit.cli._batch import err_console, open_dataset_folder, ray_shards, usage_error, worker_spec
+from graspkit.cli._batch import open_dataset_folder, worker_spec
+from graspkit.cli._console import err_console, usage_error
+from graspkit.cli._executors import ray_shards
 
 
 def command(

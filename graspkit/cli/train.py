@@ -12,7 +12,7 @@ from typing import Annotated, Optional
 import typer
 
 from graspkit.cli import _common as c
-from graspkit.cli._batch import err_console, usage_error
+from graspkit.cli._console import err_console, usage_error
 from graspkit.cli._groups import FlagGroup
 
 app = typer.Typer(cls=FlagGroup, add_completion=False, help="Train the learned models on graspkit's datasets (seeded, resumable: rerun the same command to resume).",

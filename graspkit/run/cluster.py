@@ -7,7 +7,7 @@ machine. Optional: ``pip install graspkit[cluster]``.
 * Without an address, a local Ray cluster of ``num_cpus`` workers is started for the run and stopped after it;
   with one (``ray://HEAD:10001``, ``auto`` on a node of a running cluster), the tasks go to that cluster, whose nodes
   must have graspkit installed and see the input and output folders at the same paths (a shared file system).
-* Each task runs the batch runner's own item function (``graspkit.cli._batch._run_one``: the output lock, the
+* Each task runs the batch runner's own item function (``graspkit.cli._batch.run_one``: the output lock, the
   resume check, the worker, atomic writes), so results are those of the local executor. A task whose worker
   process dies (a node lost, an OOM kill) is retried by Ray (``max_retries``); since every output is written
   atomically, a retried item leaves no half-written or duplicate file, and its lock, left by the dead attempt, is

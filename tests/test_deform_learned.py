@@ -207,7 +207,7 @@ def test_tiny_training_lowers_the_loss(tmp_path, monkeypatch):
 @pytest.mark.parametrize("truth", [False, True])
 @pytest.mark.parametrize("kind", ["uformer", "pointnet"])
 def test_a_training_step_keeps_every_tensor_on_the_models_device(tmp_path, monkeypatch, kind, truth):
-    """As tests/test_learn_train.py's for the grasp samplers: model and batch on torch's meta device (tests/meta_device.py),
+    """As tests/test_grasp_train.py's for the grasp samplers: model and batch on torch's meta device (tests/meta_device.py),
     the losses back-propagated; a tensor made on the CPU on the way raises."""
     from meta_device import HostReads
 
