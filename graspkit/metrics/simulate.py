@@ -62,8 +62,8 @@ STRICT_HOLD_M = 0.02
 #: bodies, so a hand that is one concave mesh touches each convex piece of the object at 4 points at most, whatever
 #: the grasp; a wrap with contacts on several sides then squirts out (on 62 closed grasps of 8 training objects: 5
 #: held as one body, 24 as 20 pieces). A hand of the hand model's topology is 16 convex solids, one per link: the
-#: convex hull of the vertices each joint carries most (the collision model of a simulated robot hand, and the
-#: research notes' recipe, ``grasp-synthesis.md`` 3.6). Solids, not open shells: a contact's depth and normal are
+#: convex hull of the vertices each joint carries most (the collision model of a simulated robot hand: one convex
+#: solid per link). Solids, not open shells: a contact's depth and normal are
 #: those of a solid, and convex-convex contacts are cheap; on 78 closed candidates of 6 training objects a held
 #: grasp's test took 0.6 s instead of about 5 s with 20 open triangle-mesh pieces, and the verdicts agreed on 66
 #: (33 held in both, 8 only as pieces, 4 only as solids). Hands of another topology (no skinning to split by) are

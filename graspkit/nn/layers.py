@@ -95,7 +95,7 @@ class VectorQuantizer(nn.Module):
 
     The codebook term of the paper's L_h / L_o (||sg(z) - e||^2) is replaced by the EMA update, which moves each code
     to the mean of the vectors assigned to it; the commitment term beta ||z - sg(e)||^2 stays (beta 0.25, the original
-    VQ-VAE's weight on it; the release swaps the two weights, ``paper-code.md`` section 4.1). On the first training
+    VQ-VAE's weight on it; the paper's code release, florasion/D-VQVAE, swaps the two weights). On the first training
     batch the codebook is initialised by k-means on the batch (``kmeans_iters`` Lloyd steps from K rows drawn with
     replacement); a code whose EMA count (its mean uses per batch) falls below ``dead_threshold`` is restarted at a
     jittered vector of the current batch. The counts are shares of a batch: a uniform use of 128 codes is 0.008 per

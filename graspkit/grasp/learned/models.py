@@ -45,8 +45,8 @@ Where this departs from the paper, and why:
   betas and hand_pose at the identity), so the articulation is learnt from vertices whatever the placement's error.
 * The contact and penetration terms are ramped in over the first ``contact_warmup`` of the steps (GraspTTA switches
   its contact term on at epoch 5): early reconstructions lie anywhere, and these terms then fold the fingers away.
-* L_m (the contact-map consistency term) is left out: built from booleans it has zero gradient (``paper-code.md``
-  section 7.5), and L_c already pulls the hand's contact prior to the ground-truth contact points.
+* L_m (the contact-map consistency term) is left out: built from booleans it has zero gradient (as in the
+  paper's code release, florasion/D-VQVAE), and L_c already pulls the hand's contact prior to the ground-truth contact points.
 * L_p penalises hand points inside the object (the paper's direction; the release penalises object points inside the
   hand), tested against the nearest object point's normal on the encoder's point cloud.
 

@@ -34,6 +34,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from graspkit.geometry.frames import principal_axes
 from graspkit.grasp.learned.config import SampleConfig
 from graspkit.hand.params import GLOBAL_ORIENT, HAND_POSE
 
@@ -91,10 +92,8 @@ def evenness(features: np.ndarray) -> np.ndarray:
 def principal_extents(vertices: np.ndarray) -> np.ndarray:
     """(3,) the extents of (V, 3) vertices along their principal axes, metres, smallest first: the object's size,
     whichever way it is turned (an axis-aligned box's extents change with the object's rotation)."""
-    v = np.asarray(vertices, dtype=np.float64)
-    v = v - v.mean(0)
-    _, vecs = np.linalg.eigh(v.T @ v)
-    return np.sort(np.ptp(v @ vecs, axis=0))
+    axes, mean = principal_axes(vertices)
+    return np.sort(np.ptp((np.asarray(vertices, dtype=np.float64) - mean) @ axes, axis=0))
 
 
 @torch.no_grad()

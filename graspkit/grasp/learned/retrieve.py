@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from graspkit.errors import ModelAssetError
+from graspkit.geometry.frames import principal_axes
 from graspkit.hand.params import TRANSL
 
 LIBRARY_FORMAT = "graspkit.grasp_library"
@@ -58,11 +59,8 @@ class GraspLibrary:
 def principal(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(3,) log extents (metres) along the principal axes of (N, 3) points, largest first; (3, 3) the axes as columns;
     (3,) the mean."""
-    mean = points.mean(0)
-    c = points - mean
-    _, axes = np.linalg.eigh(np.cov(c.T))
-    axes = axes[:, ::-1]
-    proj = c @ axes
+    axes, mean = principal_axes(points)
+    proj = (points - mean) @ axes
     return np.log(proj.max(0) - proj.min(0) + 1e-4), axes, mean
 
 
