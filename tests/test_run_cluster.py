@@ -43,7 +43,7 @@ def _task_pids() -> list[int]:
     for p in Path("/proc").iterdir():
         if p.name.isdigit():
             try:
-                if b"ray::run_one" in (p / "cmdline").read_bytes():
+                if b"ray::_with_threads" in (p / "cmdline").read_bytes():
                     pids.append(int(p.name))
             except OSError:
                 continue

@@ -141,9 +141,12 @@ def run_batch(
     as_json: bool = False,
     executor: str = "local",
     address: str | None = None,
+    threads: int = 0,
 ) -> int:
     """Run ``worker`` over every input found in ``specs``; print progress and a summary; return the exit code.
-    ``executor``: "local" (this process, or ``jobs`` worker processes) or "ray" (``graspkit.run.cluster``)."""
+    ``executor``: "local" (this process, or ``jobs`` worker processes) or "ray" (``graspkit.run.cluster``).
+    ``threads``: threads per process (0: the cores split between the workers, ``graspkit.run.threads``); given, this
+    process uses that many too."""
     try:
         items = collect_inputs(specs, suffixes)
     except GraspkitError as exc:
@@ -152,6 +155,12 @@ def run_batch(
         raise usage_error(f"--jobs must be at least 1, got {jobs}")
     if address and executor != "ray":
         raise usage_error("--address is the Ray cluster's head: give it with --executor ray")
+    if threads < 0:
+        raise usage_error(f"--threads must be 0 (the cores split between the workers) or more, got {threads}")
+    if threads:
+        from graspkit.run.threads import use_threads
+
+        use_threads(threads)
     options = {**options, "command": [Path(sys.argv[0]).name, *sys.argv[1:]], "_force": force, "_skip_existing": skip_existing}
     if executor == "ray":  # the run's id in its output locks: a retried task takes over its dead attempt's lock
         import uuid
@@ -200,7 +209,7 @@ def run_batch(
 
         try:
             execute(todo, run_one, worker, options, executor, jobs, address, record, lambda item: progress.update(task, description=item.rel.as_posix()),
-                    lambda: terminated["sig"] is not None)
+                    lambda: terminated["sig"] is not None, threads)
         except KeyboardInterrupt:
             interrupted = True
     if old_term is not None:

@@ -32,6 +32,8 @@ OutDir = Annotated[Path, typer.Option("--out-dir", "-o", help="Folder for output
 Force = Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.", rich_help_panel=BATCH)]
 SkipExisting = Annotated[bool, typer.Option("--skip-existing", help="Skip inputs whose outputs all exist (resume).", rich_help_panel=BATCH)]
 Jobs = Annotated[int, typer.Option("--jobs", "-j", help="Worker processes.", min=1, metavar="N", rich_help_panel=BATCH)]
+Threads = Annotated[int, typer.Option("--threads", help="Threads per worker (0: the cores split between --jobs).", min=0, metavar="N",
+                                      rich_help_panel=BATCH)]
 Executor = Annotated[ExecutorChoice, typer.Option("--executor", help="local: --jobs processes here; ray: a Ray task per file (graspkit\\[cluster]; "
                                                  "a local Ray cluster unless --address).", case_sensitive=False, rich_help_panel=BATCH)]
 Address = Annotated[Optional[str], typer.Option("--address", help="With --executor ray: the cluster's head (ray://HEAD:10001, auto).",
@@ -54,7 +56,7 @@ def value(choice) -> str:
 
 
 def batch_kwargs(out_dir: Path, force: bool, skip_existing: bool, jobs: int, quiet: bool, as_json: bool, executor: str = "local",
-                 address: str | None = None) -> dict:
+                 address: str | None = None, threads: int = 0) -> dict:
     """The batch keyword arguments of ``run_batch`` from the shared options."""
     return dict(out_dir=out_dir, force=force, skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, executor=value(executor),
-                address=address)
+                address=address, threads=threads)

@@ -9,7 +9,7 @@ from graspkit.cli._console import usage_error
 from graspkit.errors import GraspkitError
 
 
-def ray_map(fn: Callable, args: list[tuple], address: str | None, jobs: int):
+def ray_map(fn: Callable, args: list[tuple], address: str | None, jobs: int, threads: int = 1):
     """``fn(*a)`` for each argument tuple as a Ray task (``graspkit.run.cluster``), the results as they complete; the
     executor is started (a usage error when Ray is missing or unreachable) and stopped around the iteration."""
     from graspkit.run.cluster import RayExecutor
@@ -19,7 +19,7 @@ def ray_map(fn: Callable, args: list[tuple], address: str | None, jobs: int):
     except GraspkitError as exc:
         raise usage_error(str(exc)) from None
     try:
-        yield from ex.map_unordered(fn, args)
+        yield from ex.map_unordered(fn, args, threads)
     finally:
         ex.shutdown()
 
@@ -32,10 +32,14 @@ def ray_shards(build: Callable, args: list[tuple], address: str | None, jobs: in
 
 
 def execute(todo: list, run_one: Callable, worker, options: dict, executor: str, jobs: int, address: str | None, record: Callable,
-            started: Callable, stopped: Callable[[], bool]) -> None:
+            started: Callable, stopped: Callable[[], bool], threads: int = 0) -> None:
     """Run ``run_one(worker, item, outputs, options)`` (``graspkit.cli._batch``'s, a picklable function) for each
     (item, outputs) of ``todo`` on the ``executor``, ``record(result)`` as each ends; ``started(item)`` before an item
-    runs in this process; ``stopped()``: a stop signal came (raises KeyboardInterrupt between items)."""
+    runs in this process; ``stopped()``: a stop signal came (raises KeyboardInterrupt between items). ``threads``:
+    each worker process's or Ray task's threads (0: the cores split between the ``jobs`` workers; a Ray task 1, as
+    it declares one CPU to the scheduler)."""
+    from graspkit.run.threads import thread_share, use_threads
+
     if executor == "ray" and todo:
         # absolute paths for the cluster's workers (another cwd, another node); the results name the inputs
         # and outputs as this run was given them, as the local executor's do
@@ -43,7 +47,7 @@ def execute(todo: list, run_one: Callable, worker, options: dict, executor: str,
 
         given = {str(item.path.absolute()): (str(item.path), [str(o) for o in outs]) for item, outs in todo}
         tasks = [(worker, replace(item, path=item.path.absolute()), [o.absolute() for o in outs], options) for item, outs in todo]
-        for res in ray_map(run_one, tasks, address, jobs):
+        for res in ray_map(run_one, tasks, address, jobs, threads or 1):
             name, outs = given.get(res.input, (res.input, None))
             res.input = name
             if outs is not None and res.outputs:
@@ -61,7 +65,8 @@ def execute(todo: list, run_one: Callable, worker, options: dict, executor: str,
                 raise KeyboardInterrupt
             record(res)
     else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        # each worker its share of the cores, set in the worker before it imports torch, open3d or a BLAS
+        with ProcessPoolExecutor(max_workers=jobs, initializer=use_threads, initargs=(thread_share(jobs, threads),)) as pool:
             futures = [pool.submit(run_one, worker, item, outs, options) for item, outs in todo]
             try:
                 for fut in as_completed(futures):

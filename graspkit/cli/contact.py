@@ -84,6 +84,7 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    threads: c.Threads = 0,
     executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
@@ -96,6 +97,6 @@ def command(
     code = run_batch(
         "contact", objects, (*MESH_SUFFIXES, ".npz"), lambda it: _outputs(it, out_dir), _worker,
         {"units": units.value, "hand": hand, "method": method.value, "threshold": threshold},
-        **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address),
+        **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address, threads=threads),
     )
     raise typer.Exit(code)

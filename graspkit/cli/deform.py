@@ -81,6 +81,7 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    threads: c.Threads = 0,
     executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
@@ -100,5 +101,5 @@ def command(
     code = run_batch("deform", objects, MESH_SUFFIXES, lambda it: _outputs(it, out_dir), _worker,
                      {"units": units.value, "hand": hand, "method": method.value, "model": model, "smooth": smooth, "young": young, "poisson": poisson, "grasp": grasp, "hand_model": hand_model,
                       "anchor": AnchorChoice(anchor).value, "held": held},
-                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address))
+                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address, threads=threads))
     raise typer.Exit(code)

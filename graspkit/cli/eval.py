@@ -107,6 +107,7 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    threads: c.Threads = 0,
     executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
@@ -134,7 +135,7 @@ def command(
         raise usage_error("give grasp files or --sampler")
     code = run_batch("eval", inputs, suffixes, lambda it: [it.output(out_dir, SUFFIX)], _worker,
                      {"object": obj, "units": units.value, "hand": hand, "config": config},
-                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet or as_json, False, executor, address))
+                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet or as_json, False, executor, address, threads=threads))
     summary = _aggregate(inputs, suffixes, out_dir, obj, seed, timing)
     if as_json:
         sys.stdout.write(json.dumps(summary, indent=2) + "\n")

@@ -79,6 +79,7 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    threads: c.Threads = 0,
     executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
@@ -102,6 +103,6 @@ def command(
     code = run_batch(
         "export", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, "." + f) for f in fmts], _worker,
         {"units": units.value, "hands": list(hands or []), "grasps": grasps, "rig": rig, "deformed": deformed, "formats": fmts, "up": up},
-        **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address),
+        **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address, threads=threads),
     )
     raise typer.Exit(code)

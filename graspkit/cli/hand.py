@@ -111,6 +111,7 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    threads: c.Threads = 0,
     executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
@@ -140,7 +141,7 @@ def command(
     if not params:
         raise usage_error("give grasp files, or --grasp NAME (see --list)")
     code = run_batch("hand", params, c.GRASP_SUFFIXES, lambda it: _outputs(it, out_dir, fmt), _worker, opts,
-                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address))
+                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address, threads=threads))
     raise typer.Exit(code)
 
 

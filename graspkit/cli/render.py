@@ -56,6 +56,7 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    threads: c.Threads = 0,
     executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
@@ -71,6 +72,6 @@ def command(
     code = run_batch(
         "render", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, ".png")], _worker,
         {"units": units.value, "hands": list(hands or []), "size": size, "up": up, "elevation": elevation, "azimuths": list(azimuths or (30.0, 150.0, 270.0))},
-        **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address),
+        **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address, threads=threads),
     )
     raise typer.Exit(code)

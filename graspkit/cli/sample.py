@@ -90,6 +90,7 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    threads: c.Threads = 0,
     executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
@@ -97,7 +98,7 @@ def command(
 ) -> None:
     """Sample -n grasps on each object, write OUT/NAME.grasps.json.
 
-    The learned DVQ-VAE-2 draws them, the validated grasps of the most similar training objects join them, and all are refined by approach and closing and ranked, in seconds per object (docs/sample.md). --method close|optimize synthesizes validated grasps instead, in minutes (its options: graspkit synth --help)."""
+    Learned draws and retrieved grasps, refined and ranked, in seconds (docs/sample.md); --method close|optimize: synthesis, every grasp validated, in minutes (options: graspkit synth --help)."""
     method, up, side = c.value(method), c.value(up), c.value(side)
     if method not in LEARNED:
         if model or validate or ranker != "hold_ranker" or hull_weight is not None or hull_gate is not None or draws or retrieve is not None:
@@ -105,7 +106,7 @@ def command(
         raise typer.Exit(run("sample", inputs, n=batch, want=n, max_rounds=max_rounds, seed=seed, method=method, iterations=iterations,
                              grasp_types=grasp_types, no_hold=no_hold, keep_failed=False, meshes=meshes, units=units, out_dir=out_dir, force=force,
                              skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, up=up, side=side,
-                             executor=executor, address=address))
+                             executor=executor, address=address, threads=threads))
     from graspkit.geometry.meshio import MESH_SUFFIXES
 
     # --validate's strict tests in processes of their own when the objects are not already run in parallel
@@ -115,4 +116,4 @@ def command(
                                 "temperature": temperature, "max_rounds": max_rounds, "seed": seed, "meshes": meshes, "side": side,
                                 "test_workers": test_workers, "ranker": None if ranker.lower() == "none" else ranker, "hull_weight": hull_weight,
                                 "hull_gate": hull_gate, "draws": draws, "retrieve": retrieve},
-                               **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address)))
+                               **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address, threads=threads)))

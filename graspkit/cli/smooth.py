@@ -86,6 +86,7 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    threads: c.Threads = 0,
     executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
@@ -105,6 +106,6 @@ def command(
         "smooth", inputs, MESH_SUFFIXES, lambda it: _outputs(it, out_dir), _worker,
         {"units": units.value, "lamb": lamb, "mu": mu, "iterations": iterations, "reference": reference, "mask": mask, "mask_dir": mask_dir,
          "min_displacement": min_displacement, "rings": rings},
-        **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address),
+        **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address, threads=threads),
     )
     raise typer.Exit(code)

@@ -65,7 +65,7 @@ Meshes = Annotated[bool, typer.Option("--meshes", help="Also a PLY hand per gras
 
 def run(name: str, inputs, *, n: int, want: int | None, max_rounds: int, seed: int, method: str, iterations: int, grasp_types, no_hold: bool,
         keep_failed: bool, meshes: bool, units, out_dir: Path, force: bool, skip_existing: bool, jobs: int, quiet: bool, as_json: bool,
-        up: str = "none", side: str = "right", executor: str = "local", address: str | None = None) -> int:
+        up: str = "none", side: str = "right", executor: str = "local", address: str | None = None, threads: int = 0) -> int:
     """Check the options and run ``_worker`` over the inputs as the batch ``name``; returns the exit code."""
     from graspkit.geometry.meshio import MESH_SUFFIXES
     from graspkit.grasp.types import TYPE_CONTACTS
@@ -79,7 +79,7 @@ def run(name: str, inputs, *, n: int, want: int | None, max_rounds: int, seed: i
     return run_batch(name, inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _worker,
                      {"units": units.value, "n": n, "want": want, "max_rounds": max_rounds, "seed": seed, "config": config, "keep_failed": keep_failed,
                       "meshes": meshes, "cache_dir": str(cache_dir("vhacd"))},
-                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address))
+                     **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address, threads=threads))
 
 
 def command(
@@ -101,6 +101,7 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    threads: c.Threads = 0,
     executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
@@ -112,4 +113,4 @@ def command(
     raise typer.Exit(run("synth", inputs, n=n, want=want, max_rounds=max_rounds, seed=seed, method=method, iterations=iterations, grasp_types=grasp_types,
                          no_hold=no_hold, keep_failed=keep_failed, meshes=meshes, units=units, out_dir=out_dir, force=force,
                          skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, up=up, side=side,
-                         executor=executor, address=address))
+                         executor=executor, address=address, threads=threads))

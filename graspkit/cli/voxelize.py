@@ -37,6 +37,7 @@ def command(
     force: c.Force = False,
     skip_existing: c.SkipExisting = False,
     jobs: c.Jobs = 1,
+    threads: c.Threads = 0,
     executor: c.Executor = c.ExecutorChoice.local,
     address: c.Address = None,
     quiet: c.Quiet = False,
@@ -47,6 +48,6 @@ def command(
 
     code = run_batch(
         "voxelize", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, SUFFIX)], _worker,
-        {"units": units.value, "fractions": list(fractions)}, **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address),
+        {"units": units.value, "fractions": list(fractions)}, **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address, threads=threads),
     )
     raise typer.Exit(code)

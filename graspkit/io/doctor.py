@@ -101,6 +101,16 @@ def _fem() -> str:
     return f"TetGen {len(tm.tets)} tets, Neo-Hookean press in {res.newton_steps} Newton steps (deform --method fem)"
 
 
+def threads_per_run() -> str:
+    """What a batch run on this machine would use (``graspkit.run.threads``): the cores, and each worker's threads
+    for a few ``--jobs``."""
+    from graspkit.run.threads import available_cores, thread_share
+
+    cores = available_cores()
+    jobs = sorted({1, 2, max(1, cores // 2), cores})
+    return f"{cores} cores; --jobs " + ", ".join(f"{j}: {thread_share(j)} thread{'s' if thread_share(j) > 1 else ''} a worker" for j in jobs)
+
+
 def run_checks() -> tuple[dict, list[Check]]:
     """Return (facts, checks): facts are versions and paths; checks try each optional part for real."""
     facts = {
@@ -109,6 +119,7 @@ def run_checks() -> tuple[dict, list[Check]]:
         "platform": platform.platform(),
         **{p: _version(p) or "not installed" for p in PACKAGES},
         MANO_DIR_ENV: os.environ.get(MANO_DIR_ENV, "(unset: pass --hand mano:PATH to use your own MANO_RIGHT.pkl)"),
+        "threads": threads_per_run(),
     }
     checks = [_try("open3d", _open3d), _try("pybullet", _pybullet), _try("usd", _usd), _try("render", _render), _try("fem", _fem)]
     return facts, checks

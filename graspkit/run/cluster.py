@@ -50,9 +50,10 @@ class RayExecutor:
                 raise ClusterError(f"could not start or reach a Ray cluster{f' at {address}' if address else ''}: {exc}") from None
             self.started = True
 
-    def map_unordered(self, fn: Callable, args: Iterable[tuple]) -> Iterator:
-        remote = self.ray.remote(num_cpus=1, max_retries=self.max_retries)(fn)
-        pending = [remote.remote(*a) for a in args]
+    def map_unordered(self, fn: Callable, args: Iterable[tuple], threads: int = 1) -> Iterator:
+        """``fn(*a)`` as tasks that each declare ``threads`` CPUs to Ray's scheduler and run that many threads."""
+        remote = self.ray.remote(num_cpus=threads, max_retries=self.max_retries)(_with_threads)
+        pending = [remote.remote(threads, fn, *a) for a in args]
         try:
             while pending:
                 done, pending = self.ray.wait(pending, num_returns=1)
@@ -65,3 +66,12 @@ class RayExecutor:
         if self.started:
             self.ray.shutdown()
             self.started = False
+
+
+def _with_threads(threads: int, fn: Callable, *args):
+    """A Ray task: this worker process limited to the task's ``threads`` (``graspkit.run.threads.use_threads``), then
+    ``fn(*args)``."""
+    from graspkit.run.threads import use_threads
+
+    use_threads(threads)
+    return fn(*args)
