@@ -328,3 +328,26 @@ def test_sample_help_is_short_and_holds_no_benchmark_figures():
     assert len(out.splitlines()) <= 80, len(out.splitlines())
     for figure in ("YCB", "held", "cm³ against", " % against", "held-out"):
         assert figure not in out, figure
+
+
+def test_a_bad_grasp_file_fails_its_item_alone(tmp_path):
+    """hand over a folder of one good grasp file and files that are no grasp records (a list, null, grasps as a dict,
+    deep nesting, NaN, 1e300): the good one is posed, each bad one fails with its one line, summary.json is written."""
+    from graspkit.hand.params import GraspSet
+
+    src = tmp_path / "in"
+    src.mkdir()
+    GraspSet(np.zeros((1, 61)), {"name": "graspkit_hand", "version": "1", "side": "right"}).save(src / "good.json")
+    rec = json.loads((src / "good.json").read_text())
+    bad = {"list.json": "[1, 2, 3]", "null.json": "null", "dict.json": json.dumps({**rec, "grasps": {"params": [0] * 61}}),
+           "deep.json": "[" * 100_000 + "]" * 100_000, "nan.json": json.dumps(rec).replace("0.0", "NaN", 1),
+           "far.json": json.dumps({**rec, "grasps": [{"params": [0.0] * 58 + [1e300, 0.0, 0.0]}]})}
+    for name, text in bad.items():
+        (src / name).write_text(text)
+    res = run_cli(["hand", src, "-o", tmp_path / "out", "--json", "-q"])
+    assert res.exit_code == 1
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    status = {Path(it["input"]).name: it for it in summary["items"]}
+    assert status["good.json"]["status"] == "ok" and (tmp_path / "out" / "good.hand.ply").is_file()
+    for name in bad:
+        assert status[name]["status"] == "failed" and "internal error" not in status[name]["message"], status[name]

@@ -41,3 +41,86 @@ def test_errors(tmp_path):
     p.write_text(json.dumps({"schema": "other"}))
     with pytest.raises(SchemaError):
         GraspSet.load(p)
+
+
+def _file(tmp_path, **changes):
+    """A valid one-grasp JSON grasp file with ``changes`` applied to its record (``grasps=...`` replaces the list)."""
+    good = GraspSet(np.zeros((1, 61)), {"name": "graspkit_hand", "version": "1", "side": "right"})
+    path = good.save(tmp_path / "g.json")
+    rec = json.loads(path.read_text())
+    rec.update(changes)
+    path.write_text(json.dumps(rec))
+    return path
+
+
+def _params(**at) -> list:
+    p = [0.0] * 61
+    for i, v in at.items():
+        p[int(i[1:])] = v
+    return p
+
+
+@pytest.mark.parametrize("params, says", [
+    (_params(p58=float("nan")), "grasp 0: transl[0] is nan"),
+    (_params(p13=float("inf")), "grasp 0: hand_pose[0] is inf"),
+    (_params(p60=1e300), "transl of 1e+300 m is beyond"),
+    (_params(p0=1e6), "betas of 1e+06 is beyond"),
+    (_params(p10=100.0), "axis-angle of 100 rad is beyond"),
+    ([True] * 61, "must be 61 numbers"),
+    ([0.0] * 60, "must be 61 numbers"),
+])
+def test_a_grasp_no_hand_can_take_is_refused_by_its_index(tmp_path, params, says):
+    path = _file(tmp_path, grasps=[{"params": [0.0] * 61}, {"params": params}] if "grasp 0" not in says else [{"params": params}])
+    with pytest.raises(SchemaError, match="grasp [01]") as exc:
+        GraspSet.load(path)
+    assert says.split(": ", 1)[-1] in str(exc.value) and str(path) in str(exc.value)
+
+
+@pytest.mark.parametrize("record, says", [
+    ([1, 2, 3], "not a graspkit grasp file"),
+    (None, "not a graspkit grasp file"),
+    ("deep", "nested too deep"),
+])
+def test_a_file_that_is_not_a_grasp_record_is_refused(tmp_path, record, says):
+    path = tmp_path / "g.json"
+    path.write_text("[" * 100_000 + "]" * 100_000 if record == "deep" else json.dumps(record))
+    with pytest.raises(SchemaError, match=says):
+        GraspSet.load(path)
+
+
+@pytest.mark.parametrize("changes, says", [
+    ({"grasps": []}, "has no grasps"),
+    ({"grasps": {"params": [0.0] * 61}}, "'grasps' must be a list"),
+    ({"layout": {"bogus": [0, 61]}}, "declares the layout"),
+    ({"units": {"transl": "furlong"}}, "units.transl 'furlong'"),
+    ({"units": {"hand_pose": "deg"}}, "units.hand_pose 'deg'"),
+    ({"hand_model": "mano"}, "'hand_model' must be an object"),
+    ({"hand_model": {"name": "x", "side": "up"}}, "hand_model.side"),
+    ({"schema_version": "abc"}, "schema_version 'abc'"),
+])
+def test_declarations_graspkit_cannot_honour_are_refused(tmp_path, changes, says):
+    with pytest.raises(SchemaError, match=says):
+        GraspSet.load(_file(tmp_path, **changes))
+
+
+def test_a_translation_in_millimetres_is_read_in_metres(tmp_path):
+    g = GraspSet.load(_file(tmp_path, units={"transl": "mm"}, grasps=[{"params": _params(p58=120.0, p60=-5.0)}]))
+    np.testing.assert_allclose(g.params[0, 58:61], [0.12, 0.0, -0.005])
+
+
+def test_an_npz_grasp_file_is_checked_too(tmp_path):
+    good = GraspSet(np.zeros((2, 61)), {"name": "graspkit_hand", "version": "1", "side": "right"})
+    path = good.save(tmp_path / "g.npz")
+    assert len(GraspSet.load(path)) == 2
+    with np.load(path) as z:
+        arrays = dict(z)
+    arrays["params"] = np.full((2, 61), np.nan)
+    np.savez(path, **arrays)
+    with pytest.raises(SchemaError, match="grasp 0: betas\\[0\\] is nan"):
+        GraspSet.load(path)
+
+
+def test_an_empty_grasp_set_says_so():
+    g = GraspSet(np.zeros((0, 61)), {"name": "x"})
+    assert len(g) == 0 and g.params.shape == (0, 61)
+    assert GraspSet([], {"name": "x"}).params.shape == (0, 61)

@@ -24,6 +24,14 @@ SCHEMA = "graspkit.grasps"
 SCHEMA_VERSION = 1
 LAYOUT = {"betas": (0, 10), "global_orient": (10, 13), "hand_pose": (13, 58), "transl": (58, 61)}
 DIM = 61
+#: The units a grasp file may declare, and the factor to graspkit's (metres, radians): ``units.transl`` in m, cm or
+#: mm is converted on load; anything else is refused.
+TRANSL_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+ANGLE_UNITS = ("rad", "rad (axis-angle)")
+BETA_UNITS = ("unit variance",)
+#: The range a hand can take: |betas| (unit variances), a rotation's axis-angle norm (radians; one turn is 2 pi), a
+#: translation component (metres from the object's origin). Parameters beyond it are refused on load, not posed.
+LIMITS = {"betas": 10.0, "rotation_rad": 4 * np.pi, "transl_m": 1000.0}
 #: The layout's groups as slices of the last axis: ``params[..., HAND_POSE]``.
 BETAS, GLOBAL_ORIENT, HAND_POSE, TRANSL = (slice(*LAYOUT[k]) for k in ("betas", "global_orient", "hand_pose", "transl"))
 
@@ -45,6 +53,8 @@ class GraspSet:
 
     def __post_init__(self):
         self.params = np.atleast_2d(np.asarray(self.params, dtype=np.float64))
+        if self.params.size == 0:
+            self.params = self.params.reshape(0, DIM)
         if self.params.shape[1] != DIM:
             raise InputError(f"grasp parameters must be (N, {DIM}), got {self.params.shape}")
         if not self.grasp_type:
@@ -92,28 +102,123 @@ class GraspSet:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "GraspSet":
+        """A grasp file (.json or .npz), checked: the schema, the layout and units it declares (``units.transl`` in
+        cm or mm converted to metres), and every grasp's parameters finite and in the range a hand can take
+        (``LIMITS``); a file that breaks any of these is refused naming the file, the grasp's index and the field."""
         path = Path(path)
         suffix = path.suffix.lower()
+        if suffix not in (".json", ".npz"):
+            raise InputError(f"{path}: grasp files are .json or .npz")
         try:
             if suffix == ".json":
-                rec = json.loads(path.read_text())
-                if rec.get("schema") != SCHEMA:
-                    raise SchemaError(f"{path}: not a graspkit grasp file (schema {rec.get('schema')!r})")
-                if int(rec["schema_version"]) > SCHEMA_VERSION:
-                    raise SchemaError(f"{path}: grasp schema {rec['schema_version']} is newer than this graspkit reads; upgrade graspkit")
-                g = rec["grasps"]
-                keys = sorted({k for r in g for k in r.get("metrics", {})})
-                return cls(np.array([r["params"] for r in g], dtype=np.float64), rec["hand_model"], [r.get("grasp_type", "") for r in g],
-                           {k: np.array([r.get("metrics", {}).get(k, np.nan) for r in g]) for k in keys})
-            if suffix == ".npz":
-                with np.load(path, allow_pickle=False) as z:
-                    if str(z["schema"]) != SCHEMA:
-                        raise SchemaError(f"{path}: not a graspkit grasp file")
-                    return cls(z["params"], json.loads(str(z["hand_model"])), [str(s) for s in z["grasp_type"]],
-                               {k[7:]: z[k] for k in z.files if k.startswith("metric_")})
-        except (OSError, ValueError, KeyError) as exc:
+                return _from_json(path, json.loads(path.read_text()))
+            with np.load(path, allow_pickle=False) as z:
+                if "schema" not in z.files or str(z["schema"]) != SCHEMA:
+                    raise SchemaError(f"{path}: not a graspkit grasp file")
+                if "params" not in z.files or "hand_model" not in z.files:
+                    raise SchemaError(f"{path}: a grasp file needs 'params' and 'hand_model'")
+                params = _checked_params(path, np.asarray(z["params"]))
+                hand_model = _hand_model(path, json.loads(str(z["hand_model"])))
+                types = [str(s) for s in z["grasp_type"]] if "grasp_type" in z.files else []
+                return cls(params, hand_model, types, {k[7:]: np.asarray(z[k], dtype=np.float64) for k in z.files if k.startswith("metric_")})
+        except RecursionError:
+            raise SchemaError(f"{path}: unreadable grasp file (nested too deep)") from None
+        except (OSError, ValueError, KeyError, TypeError) as exc:
             raise SchemaError(f"{path}: unreadable grasp file ({type(exc).__name__}: {exc})") from exc
-        raise InputError(f"{path}: grasp files are .json or .npz")
+
+
+def _hand_model(path: Path, hand_model) -> dict:
+    if not isinstance(hand_model, dict) or not isinstance(hand_model.get("name", ""), str):
+        raise SchemaError(f"{path}: 'hand_model' must be an object with the hand model's name, version and side")
+    if hand_model.get("side", "right") not in ("right", "left"):
+        raise SchemaError(f"{path}: hand_model.side {hand_model.get('side')!r}: use right or left")
+    return hand_model
+
+
+def _from_json(path: Path, rec) -> GraspSet:
+    """A ``GraspSet`` of a parsed JSON grasp file, checked (see ``GraspSet.load``)."""
+    if not isinstance(rec, dict) or rec.get("schema") != SCHEMA:
+        schema = rec.get("schema") if isinstance(rec, dict) else type(rec).__name__
+        raise SchemaError(f"{path}: not a graspkit grasp file (schema {schema!r})")
+    version = rec.get("schema_version")
+    if not isinstance(version, int) or isinstance(version, bool):
+        raise SchemaError(f"{path}: schema_version {version!r} is not a whole number")
+    if version > SCHEMA_VERSION:
+        raise SchemaError(f"{path}: grasp schema {version} is newer than this graspkit reads; upgrade graspkit")
+    layout = rec.get("layout")
+    if layout is not None and layout != {k: list(v) for k, v in LAYOUT.items()}:
+        raise SchemaError(f"{path}: declares the layout {layout!r}; graspkit reads the 61-D MANO layout {LAYOUT}")
+    scale = _units(path, rec.get("units"))
+    grasps = rec.get("grasps")
+    if not isinstance(grasps, list):
+        raise SchemaError(f"{path}: 'grasps' must be a list of grasps, not {type(grasps).__name__}")
+    rows, types, metrics = [], [], []
+    for i, g in enumerate(grasps):
+        if not isinstance(g, dict) or not isinstance(g.get("params"), list):
+            raise SchemaError(f"{path}: grasp {i} is not an object with a 'params' list")
+        if len(g["params"]) != DIM or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in g["params"]):
+            raise SchemaError(f"{path}: grasp {i}: 'params' must be {DIM} numbers ({LAYOUT})")
+        gt, m = g.get("grasp_type", ""), g.get("metrics", {})
+        if not isinstance(gt, str) or not isinstance(m, dict) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in m.values()):
+            raise SchemaError(f"{path}: grasp {i}: 'grasp_type' must be a name and 'metrics' numbers by name")
+        rows.append(g["params"])
+        types.append(gt)
+        metrics.append(m)
+    params = np.array(rows, dtype=np.float64).reshape(-1, DIM)
+    params[:, TRANSL] *= scale
+    params = _checked_params(path, params)
+    keys = sorted({k for m in metrics for k in m})
+    return GraspSet(params, _hand_model(path, rec.get("hand_model")), types, {k: np.array([m.get(k, np.nan) for m in metrics], dtype=np.float64) for k in keys})
+
+
+def _units(path: Path, units) -> float:
+    """The factor taking a file's declared translation unit to metres; other units than graspkit's are refused."""
+    if units is None:
+        return 1.0
+    if not isinstance(units, dict):
+        raise SchemaError(f"{path}: 'units' must be an object of the layout's groups")
+    transl = units.get("transl", "m")
+    if transl not in TRANSL_UNITS:
+        raise SchemaError(f"{path}: units.transl {transl!r}: use m, cm or mm")
+    for group in ("global_orient", "hand_pose"):
+        if units.get(group, "rad") not in ANGLE_UNITS:
+            raise SchemaError(f"{path}: units.{group} {units.get(group)!r}: graspkit reads axis-angle in radians")
+    if units.get("betas", "unit variance") not in BETA_UNITS:
+        raise SchemaError(f"{path}: units.betas {units.get('betas')!r}: graspkit reads unit-variance shape coefficients")
+    return TRANSL_UNITS[transl]
+
+
+def _checked_params(path: Path, params: np.ndarray) -> np.ndarray:
+    """(N, 61) float64 ``params`` of a grasp file, or a ``SchemaError`` naming the first grasp that is not a hand."""
+    if params.dtype == bool or not np.issubdtype(params.dtype, np.number):
+        raise SchemaError(f"{path}: grasp parameters must be numbers, not {params.dtype}")
+    params = np.asarray(params, dtype=np.float64)
+    if params.size == 0:
+        raise SchemaError(f"{path}: the file has no grasps")
+    if params.ndim != 2 or params.shape[1] != DIM:
+        raise SchemaError(f"{path}: grasp parameters must be (N, {DIM}) in the 61-D MANO layout, got {params.shape}")
+    bad = ~np.isfinite(params)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise SchemaError(f"{path}: grasp {i}: {_field(j)} is {params[i, j]}; every parameter must be finite")
+    with np.errstate(over="ignore"):  # a norm of 1e300 overflows to inf, and is refused as such
+        rot = np.linalg.norm(params[:, GLOBAL_ORIENT.start:HAND_POSE.stop].reshape(len(params), -1, 3), axis=-1)  # (N, 16) radians
+    checks = [(np.abs(params[:, BETAS]).max(1), LIMITS["betas"], "betas", ""), (rot.max(1), LIMITS["rotation_rad"], "a joint's axis-angle", " rad"),
+              (np.abs(params[:, TRANSL]).max(1), LIMITS["transl_m"], "transl", " m")]
+    for value, limit, name, unit in checks:
+        over = np.flatnonzero(value > limit)
+        if len(over):
+            i = int(over[0])
+            raise SchemaError(f"{path}: grasp {i}: {name} of {value[i]:.4g}{unit} is beyond what a hand can take (at most {limit:g}{unit}); "
+                              "check the file's units and layout")
+    return params
+
+
+def _field(j: int) -> str:
+    for name, (a, b) in LAYOUT.items():
+        if a <= j < b:
+            return f"{name}[{j - a}]"
+    return f"params[{j}]"
 
 
 def wrist_rest(hand, betas):
