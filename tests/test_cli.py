@@ -351,3 +351,63 @@ def test_a_bad_grasp_file_fails_its_item_alone(tmp_path):
     assert status["good.json"]["status"] == "ok" and (tmp_path / "out" / "good.hand.ply").is_file()
     for name in bad:
         assert status[name]["status"] == "failed" and "internal error" not in status[name]["message"], status[name]
+
+
+def test_output_and_cache_folders_that_cannot_be_used_are_user_errors(tmp_path, monkeypatch):
+    """-o naming a file, an -o that cannot be made, and a cache under a file: one line each, not an internal error."""
+    from typer.testing import CliRunner
+
+    from graspkit.cli.main import app
+
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("x")
+    runner = CliRunner()
+    for out in (a_file, a_file / "below"):
+        res = runner.invoke(app, ["voxelize", str(SAMPLES / "mug.obj"), "-o", str(out), "-q"])
+        assert res.exit_code == 2 and "internal error" not in res.output, res.output
+        assert str(out) in res.output
+    from graspkit.cache import cache_dir
+    from graspkit.errors import InputError
+
+    monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(a_file / "cache"))
+    with pytest.raises(InputError, match="GRASPKIT_CACHE_DIR"):
+        cache_dir("vhacd")
+
+
+def test_a_long_run_lists_its_failures_not_every_item(tmp_path, monkeypatch):
+    import io
+
+    from rich.console import Console
+
+    import graspkit.cli._summary as summary
+    from graspkit.run.inputs import ItemResult
+
+    buf = io.StringIO()
+    monkeypatch.setattr(summary, "err_console", Console(file=buf, width=120))
+    results = [ItemResult(f"a{i:03d}.obj", "failed" if i % 25 == 0 else "ok") for i in range(100)]
+    summary.print_summary("x", results, {"counts": {"ok": 96, "failed": 4, "skipped": 0}, "wall_time_s": 1.0, "out_dir": str(tmp_path)})
+    text = buf.getvalue()
+    assert "a025.obj" in text and "a001.obj" not in text and "100 items" in text
+
+
+@pytest.mark.parametrize("method", ["uformer", "graph"])
+def test_deform_without_contact_fails_the_item_or_writes_the_rest_mesh(tmp_path, method):
+    """A hand 5 m away fails its item with the reason (or, with --allow-no-contact, writes the object unchanged and
+    says so); a hand wholly inside the object is refused."""
+    hand = trimesh.load(SAMPLES / "hand.ply", process=False)
+    far = tmp_path / "far.ply"
+    trimesh.Trimesh(np.asarray(hand.vertices) + [5.0, 0.0, 0.0], hand.faces, process=False).export(far)
+    res = run_cli(["deform", SAMPLES / "toy.obj", far, "--method", method, "-o", tmp_path / "a", "--json", "-q"])
+    assert res.exit_code == 1
+    item = json.loads((tmp_path / "a" / "summary.json").read_text())["items"][0]
+    assert item["status"] == "failed" and "does not press into it" in item["message"] and not (tmp_path / "a" / "toy.deformed.obj").exists()
+    res = run_cli(["deform", SAMPLES / "toy.obj", far, "--method", method, "--allow-no-contact", "-o", tmp_path / "b", "-q"])
+    assert res.exit_code == 0
+    rest, out = trimesh.load(SAMPLES / "toy.obj", process=False), trimesh.load(tmp_path / "b" / "toy.deformed.obj", process=False)
+    np.testing.assert_allclose(out.vertices, rest.vertices, atol=1e-9)
+    inside = tmp_path / "inside.ply"
+    centre = trimesh.load(SAMPLES / "toy.obj").centroid
+    trimesh.creation.icosphere(2, 0.01).apply_translation(centre).export(inside)
+    res = run_cli(["deform", SAMPLES / "toy.obj", inside, "--method", method, "-o", tmp_path / "c", "--json", "-q"])
+    item = json.loads((tmp_path / "c" / "summary.json").read_text())["items"][0]
+    assert item["status"] == "failed" and "wholly inside" in item["message"]

@@ -20,7 +20,7 @@ COMMANDS = {
     "contact": [str(SAMPLES / "hand.ply")],
     "smooth": [],
     "render": [],
-    "deform": [str(SAMPLES / "hand.ply"), "--method", "arap"],
+    "deform": [str(SAMPLES / "hand.ply"), "--method", "arap", "--allow-no-contact"],  # the corpus tests reading; the hand touches few files
     "sample": ["-n", "2", "--no-refine"],
 }
 #: A command over the corpus that takes longer than this has hung, seconds.

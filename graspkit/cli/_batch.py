@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -153,6 +154,14 @@ def run_batch(
         raise usage_error(str(exc)) from None
     if jobs < 1:
         raise usage_error(f"--jobs must be at least 1, got {jobs}")
+    if out_dir.exists() and not out_dir.is_dir():
+        raise usage_error(f"-o {out_dir}: is a file, not a folder; give a folder for the outputs")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise usage_error(f"-o {out_dir}: cannot make the output folder ({exc.strerror or exc}); give a writable folder") from None
+    if not os.access(out_dir, os.W_OK):
+        raise usage_error(f"-o {out_dir}: the output folder is not writable; give a writable folder")
     if address and executor != "ray":
         raise usage_error("--address is the Ray cluster's head: give it with --executor ray")
     if threads < 0:

@@ -32,6 +32,11 @@ def earlier_items(prev: Path, name: str, inputs: set[str]) -> list[dict]:
     return [keep[k] for k in sorted(keep)]
 
 
+#: Above this many items the table lists the failed ones only (the counts are in its title; every item is in
+#: summary.json).
+FULL_TABLE_ROWS = 40
+
+
 def print_summary(name: str, results: list[ItemResult], summary: dict) -> None:
     table = Table(title=f"graspkit {name}: {summary['counts']['ok']} ok, {summary['counts']['failed']} failed, "
                   f"{summary['counts']['skipped']} skipped in {summary['wall_time_s']:.1f} s")
@@ -40,7 +45,11 @@ def print_summary(name: str, results: list[ItemResult], summary: dict) -> None:
     table.add_column("s", justify="right")
     table.add_column("details", overflow="fold")
     style = {"ok": "green", "failed": "red", "skipped": "yellow"}
-    for r in sorted(results, key=lambda r: r.input):
+    rows = sorted(results, key=lambda r: r.input)
+    if len(rows) > FULL_TABLE_ROWS:
+        rows = [r for r in rows if r.status == "failed"]
+        table.caption = f"{len(results)} items: the failed ones listed, every item in summary.json"
+    for r in rows:
         detail = r.message or ", ".join(f"{k}={_fmt(v)}" for k, v in list(r.metrics.items())[:4])
         table.add_row(r.input, f"[{style[r.status]}]{r.status}[/]", f"{r.seconds:.2f}", detail)
     err_console.print(table)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import time
 from enum import Enum
 from pathlib import Path
@@ -15,6 +16,7 @@ from graspkit.cli._console import usage_error
 from graspkit.run.inputs import BatchInput
 
 WRITABLE = (".obj", ".ply", ".stl", ".off", ".glb")
+log = logging.getLogger("graspkit")
 
 
 class MethodChoice(str, Enum):
@@ -38,7 +40,8 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     import numpy as np
     import trimesh
 
-    from graspkit.deform.api import DeformConfig, deform_object
+    from graspkit.deform.api import DeformConfig, check_press, deform_object
+    from graspkit.errors import InputError, ResultError
     from graspkit.geometry.meshio import load_mesh, save_mesh
     from graspkit.io.provenance import write_sidecar
 
@@ -55,10 +58,23 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     options = ({"young": opts["young"], "anchor": opts["anchor"], **material} if opts["method"] == "fem"
                else material if opts["method"] == "uformer" else {})
     cfg = DeformConfig(method=opts["method"], model=opts["model"], smooth=opts["smooth"], method_options=options)
+    try:
+        check_press(np.asarray(obj.vertices), np.asarray(obj.faces), np.asarray(hand.vertices), np.asarray(hand.faces))
+    except InputError as exc:
+        raise InputError(f"{item.path}: {exc}") from None
     res = deform_object(np.asarray(obj.vertices), np.asarray(obj.faces), np.asarray(hand.vertices), np.asarray(hand.faces), cfg)
-    save_mesh(trimesh.Trimesh(res.vertices, obj.faces, process=False), outputs[0])
-    metrics = {"n_constraints": res.n_constraints, "contact_residual_mm": res.contact_residual_mm, "max_displacement_mm": res.max_displacement_mm,
-               "solve_s": res.seconds, **res.solver}
+    vertices = res.vertices
+    if res.n_constraints == 0:  # the hand does not reach the object
+        if not opts["allow_no_contact"]:
+            raise ResultError(f"{item.path}: the hand {opts['hand']} does not press into it (no vertex of the object is inside the hand); "
+                              "move the hand onto the object, or pass --allow-no-contact to write the object as it is")
+        vertices = np.asarray(obj.vertices, dtype=np.float64)
+        log.warning("%s: the hand does not press into it; written as it is (--allow-no-contact)", item.path)
+    save_mesh(trimesh.Trimesh(vertices, obj.faces, process=False), outputs[0])
+    metrics = {"n_constraints": res.n_constraints, "contact_residual_mm": res.contact_residual_mm,
+               "max_displacement_mm": res.max_displacement_mm if res.n_constraints else 0.0, "solve_s": res.seconds, **res.solver}
+    if res.n_constraints == 0:
+        metrics["no_contact"] = True
     write_sidecar(outputs[0], [item.path, opts["hand"]], config=cfg, wall_time_s=time.perf_counter() - t0, command=opts["command"],
                   extra={"metrics": metrics})
     return metrics
@@ -76,6 +92,7 @@ def command(
     grasp: Annotated[int, typer.Option("--grasp", help="HAND is a grasp file: which grasp.", min=0)] = 0,
     hand_model: Annotated[str, typer.Option("--hand-model", help="HAND is a grasp file: 'bundled' or 'mano:PATH'.")] = "bundled",
     smooth: Annotated[bool, typer.Option("--smooth", help="Taubin-smooth the displaced region afterwards.")] = False,
+    allow_no_contact: Annotated[bool, typer.Option("--allow-no-contact", help="A hand that does not reach an object writes the object as it is (said so in its metrics), instead of failing the item.")] = False,
     units: c.Units = c.UnitsChoice.auto,
     out_dir: c.OutDir = c.DEFAULT_OUT,
     force: c.Force = False,
@@ -100,6 +117,6 @@ def command(
             raise usage_error(f"--material {material!r}: need E > 0 and 0 <= NU < 0.5")
     code = run_batch("deform", objects, MESH_SUFFIXES, lambda it: _outputs(it, out_dir), _worker,
                      {"units": units.value, "hand": hand, "method": method.value, "model": model, "smooth": smooth, "young": young, "poisson": poisson, "grasp": grasp, "hand_model": hand_model,
-                      "anchor": AnchorChoice(anchor).value, "held": held},
+                      "anchor": AnchorChoice(anchor).value, "held": held, "allow_no_contact": allow_no_contact},
                      **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address, threads=threads))
     raise typer.Exit(code)

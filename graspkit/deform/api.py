@@ -211,3 +211,13 @@ def _fem_active_set(v, f, out, idx, tgt, hand, hand_v, hand_f, solve, info: dict
     info.update(contact_rounds=rounds, contact_stalled=stalled, n_active=int(len(idx)),
                 penetration_max_mm=float(max(0.0, depth.max()) * 1000.0))
     return out, idx, tgt
+
+
+def check_press(obj_v: np.ndarray, obj_f: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray) -> None:
+    """Refuse a press that is none: a hand (H, 3) lying wholly inside the object (V, 3)/(F, 3), metres, presses no
+    surface (``InputError``). Whether the hand reaches the object at all is known after ``deform_object``: no
+    constrained vertex (``DeformResult.n_constraints`` 0)."""
+    from graspkit.geometry.solid import Solid
+
+    if len(hand_v) and Solid(obj_v, obj_f).inside(np.asarray(hand_v, dtype=np.float64)).all():
+        raise InputError("the hand lies wholly inside the object, so it presses no surface; place it against the object's surface")
