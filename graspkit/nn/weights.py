@@ -53,9 +53,31 @@ def save_tensors(tensors: dict, config: dict, path: str | Path, card: dict | Non
     return path
 
 
+#: The largest whole number a weights file's config may hold (counts, lengths), and the largest a model's own
+#: section (``model``, ``ranker``: widths, depths, neighbours) may: a config beyond them is refused before anything
+#: is built (a 1 kB file asking for ``hidden=100000`` would allocate tens of GB).
+MAX_SIZE = 65_536
+MAX_WIDTH = 4_096
+#: The largest model card graspkit reads, bytes.
+MAX_CARD_BYTES = 10_000_000
+
+
 def read_card(weights: str | Path) -> dict | None:
+    """The model card beside ``weights`` (None: no card); a card that is not a JSON object is refused."""
     p = card_path(weights)
-    return json.loads(p.read_text()) if p.is_file() else None
+    if not p.is_file():
+        return None
+    try:
+        if p.stat().st_size > MAX_CARD_BYTES:
+            raise ModelAssetError(f"{p}: a model card of {p.stat().st_size:,} bytes is not one graspkit wrote (at most {MAX_CARD_BYTES:,})")
+        card = json.loads(p.read_text())
+    except RecursionError:
+        raise ModelAssetError(f"{p}: the model card is not readable JSON (nested too deep)") from None
+    except (OSError, ValueError) as exc:
+        raise ModelAssetError(f"{p}: the model card is not readable JSON ({exc})") from None
+    if not isinstance(card, dict):
+        raise ModelAssetError(f"{p}: the model card must be a JSON object, not {type(card).__name__}")
+    return card
 
 
 def resolve(spec: str) -> Path:
@@ -87,15 +109,67 @@ def read_tensors(spec: str, format: str, what: str) -> tuple[Path, dict, dict]:
         raise ModelAssetError(f"{path}: not a readable safetensors file ({exc})") from exc
     if meta.get("format") != format:
         raise ModelAssetError(f"{path}: not a graspkit {what} (format {meta.get('format')!r})")
-    if int(meta.get("format_version", "0")) > FORMAT_VERSION:
-        raise ModelAssetError(f"{path}: written by a newer graspkit (format {meta['format_version']}); upgrade graspkit")
-    return path, tensors, json.loads(meta["config"])
+    version = meta.get("format_version", "0")
+    if not version.isdigit():
+        raise ModelAssetError(f"{path}: format_version {version!r} is not a whole number; not a file graspkit wrote")
+    if int(version) > FORMAT_VERSION:
+        raise ModelAssetError(f"{path}: written by a newer graspkit (format {version}); upgrade graspkit")
+    try:
+        config = json.loads(meta["config"])
+    except KeyError:
+        raise ModelAssetError(f"{path}: no 'config' in its metadata; not a file graspkit wrote") from None
+    except RecursionError:
+        raise ModelAssetError(f"{path}: its 'config' is not readable JSON (nested too deep)") from None
+    except ValueError as exc:
+        raise ModelAssetError(f"{path}: its 'config' is not readable JSON ({exc})") from None
+    if not isinstance(config, dict):
+        raise ModelAssetError(f"{path}: its 'config' must be a JSON object, not {type(config).__name__}")
+    _check_sizes(path, config)
+    return path, tensors, config
+
+
+def _check_sizes(path: Path, value, field: str = "config", limit: int = MAX_SIZE) -> None:
+    """Refuse a config any of whose whole numbers (not seeds) exceeds its limit (``MAX_WIDTH`` in the model's own
+    section, ``MAX_SIZE`` elsewhere), before a model is built."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            if "seed" not in str(k):
+                _check_sizes(path, v, f"{field}.{k}", MAX_WIDTH if field == "config" and k in ("model", "ranker") else limit)
+    elif isinstance(value, list):
+        if len(value) > limit:
+            raise ModelAssetError(f"{path}: {field} has {len(value)} entries (at most {limit})")
+        for i, v in enumerate(value):
+            _check_sizes(path, v, f"{field}[{i}]", limit)
+    elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > limit:
+        raise ModelAssetError(f"{path}: {field} = {value} is beyond the sizes graspkit builds (at most {limit}); not a file graspkit wrote")
+
+
+def build_model_of(path: Path, factory):
+    """``factory()``, the model a file's config describes; an unknown or malformed config field is a
+    ``ModelAssetError`` naming the file."""
+    from graspkit.errors import GraspkitError
+
+    try:
+        return factory()
+    except (TypeError, KeyError, ValueError, AttributeError, GraspkitError) as exc:
+        raise ModelAssetError(f"{path}: its config does not describe a model this graspkit builds ({type(exc).__name__}: {exc})") from None
 
 
 def fill_model(model, tensors: dict, path: Path):
-    """``model`` with ``tensors`` loaded (every key its own), in eval mode."""
-    missing, unexpected = model.load_state_dict(tensors, strict=False)
+    """``model`` with ``tensors`` loaded, in eval mode: every tensor of the model in the file with its shape and
+    dtype, no other, all finite; anything else is refused naming the file and the tensor."""
+    import torch
+
+    want = model.state_dict()
+    missing, unexpected = sorted(set(want) - set(tensors)), sorted(set(tensors) - set(want))
     if missing or unexpected:
         raise ModelAssetError(f"{path}: weights do not fit the model of its config (missing {missing[:3]}, unexpected {unexpected[:3]})")
+    for k, w in want.items():
+        t = tensors[k]
+        if tuple(t.shape) != tuple(w.shape) or t.dtype != w.dtype:
+            raise ModelAssetError(f"{path}: tensor {k} is {tuple(t.shape)} {t.dtype}, the model of its config needs {tuple(w.shape)} {w.dtype}")
+        if t.is_floating_point() and not bool(torch.isfinite(t).all()):
+            raise ModelAssetError(f"{path}: tensor {k} holds NaN or infinite values")
+    model.load_state_dict(tensors, strict=True)
     model.eval()
     return model

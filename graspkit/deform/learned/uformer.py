@@ -600,10 +600,10 @@ DEFORM_FORMAT = "graspkit.deform_model"
 
 def load_deform_model(spec: str):
     """(DeformNet in eval mode, DeformTrainConfig dict, card or None) of a shipped name (``uformer``) or a weights path."""
-    from graspkit.nn.weights import fill_model, read_card, read_tensors
+    from graspkit.nn.weights import build_model_of, fill_model, read_card, read_tensors
 
     path, tensors, config = read_tensors(spec, DEFORM_FORMAT, "deformation model")
-    model = fill_model(DeformNet(DeformModelConfig.from_dict(config["model"])), tensors, path)
+    model = fill_model(build_model_of(path, lambda: DeformNet(DeformModelConfig.from_dict(config["model"]))), tensors, path)
     return model, config, read_card(path)
 
 

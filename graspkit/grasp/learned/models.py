@@ -465,10 +465,10 @@ FORMAT = "graspkit.grasp_sampler"
 
 def load_model(spec: str, hand=None):
     """(model in eval mode, TrainConfig dict, card or None) of a shipped name or a weights path."""
-    from graspkit.nn.weights import fill_model, read_card, read_tensors
+    from graspkit.nn.weights import build_model_of, fill_model, read_card, read_tensors
 
     path, tensors, config = read_tensors(spec, FORMAT, "grasp sampler")
-    model = build_model(GraspModelConfig(**config["model"]), hand)
+    model = build_model_of(path, lambda: build_model(GraspModelConfig(**config["model"]), hand))
     return fill_model(model, tensors, path), config, read_card(path)
 
 

@@ -219,10 +219,10 @@ RANKER_FORMAT = "graspkit.hold_ranker"
 def load_ranker(spec: str):
     """(HoldRanker in eval mode, its training config dict, card or None) of a shipped name (``hold_ranker``) or a
     weights path."""
-    from graspkit.nn.weights import fill_model, read_card, read_tensors
+    from graspkit.nn.weights import build_model_of, fill_model, read_card, read_tensors
 
     path, tensors, config = read_tensors(spec, RANKER_FORMAT, "hold ranker")
-    model = fill_model(HoldRanker(RankerConfig(**config["ranker"]), int(config["features"])), tensors, path)
+    model = fill_model(build_model_of(path, lambda: HoldRanker(RankerConfig(**config["ranker"]), int(config["features"]))), tensors, path)
     return model, config, read_card(path)
 
 
