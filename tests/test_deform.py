@@ -1,6 +1,9 @@
 from __future__ import annotations
 
+import json
+
 import numpy as np
+import pytest
 import trimesh
 from conftest import SAMPLES, run_cli
 from scipy.spatial.transform import Rotation
@@ -124,3 +127,35 @@ def test_fem_contact_loop_stops_when_a_resolve_gets_no_closer():
     _fem_active_set(v, f, v.copy(), idx, tgt, Solid(hand.vertices, hand.faces), hand.vertices, hand.faces, solve, info,
                     DeformConfig(method="fem"))
     assert len(calls) == 1 and not info["contact_stalled"]
+
+
+def test_an_unconverged_fem_press_names_each_failed_criterion():
+    """fem_unconverged: a vertex left 2 mm inside the hand, targets missed by 2 mm and an inverted element are each
+    named; a converged press gives none."""
+    from graspkit.deform.api import DeformResult, fem_unconverged
+
+    hand = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
+    inside = np.array([[0.0, 0.0, 0.008], [0.05, 0.0, 0.0]])  # 2 mm below the box's top face, and far outside
+    bad = DeformResult(inside, 10, 2.0, 5.0, 0.1, {"min_j": -0.2})
+    why = fem_unconverged(bad, hand.vertices, hand.faces)
+    assert len(why) == 3 and "2.00 mm inside the hand" in why[0] and "missed by 2.00 mm" in why[1] and "inverted" in why[2]
+    good = DeformResult(np.array([[0.05, 0.0, 0.0]]), 10, 0.1, 5.0, 0.1, {"min_j": 0.3})
+    assert fem_unconverged(good, hand.vertices, hand.faces) == []
+
+
+def test_deform_fails_an_unconverged_fem_press_unless_asked_to_write_it(tmp_path, monkeypatch):
+    """The FEM's verdict decides the item: a press it did not converge (made so here) fails with the reason, or is
+    written marked with --accept-unconverged. A 3 cm ball pressed 3 mm by a box, to keep the FEM small."""
+    pytest.importorskip("tetgen")
+    import graspkit.deform.api as api
+
+    ball, box = tmp_path / "ball.obj", tmp_path / "box.ply"
+    trimesh.creation.icosphere(2, 0.03).export(ball)
+    trimesh.creation.box(extents=(0.02, 0.02, 0.02)).apply_translation([0, 0, 0.037]).export(box)
+    monkeypatch.setattr(api, "fem_unconverged", lambda res, hv, hf: ["contact targets missed by 2.00 mm (at most 0.5)"])
+    res = run_cli(["deform", ball, box, "--method", "fem", "-o", tmp_path / "a", "--json", "-q"])
+    item = json.loads((tmp_path / "a" / "summary.json").read_text())["items"][0]
+    assert res.exit_code == 1 and item["status"] == "failed" and "did not converge: contact targets missed" in item["message"], item
+    res = run_cli(["deform", ball, box, "--method", "fem", "--accept-unconverged", "-o", tmp_path / "b", "-q"])
+    item = json.loads((tmp_path / "b" / "summary.json").read_text())["items"][0]
+    assert res.exit_code == 0 and "missed" in item["metrics"]["unconverged"] and (tmp_path / "b" / "ball.deformed.obj").is_file()

@@ -40,7 +40,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     import numpy as np
     import trimesh
 
-    from graspkit.deform.api import DeformConfig, check_press, deform_object
+    from graspkit.deform.api import DeformConfig, check_press, deform_object, fem_unconverged
     from graspkit.errors import InputError, ResultError
     from graspkit.geometry.meshio import load_mesh, save_mesh
     from graspkit.io.provenance import write_sidecar
@@ -64,6 +64,12 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         raise InputError(f"{item.path}: {exc}") from None
     res = deform_object(np.asarray(obj.vertices), np.asarray(obj.faces), np.asarray(hand.vertices), np.asarray(hand.faces), cfg)
     vertices = res.vertices
+    unconverged = fem_unconverged(res, np.asarray(hand.vertices), np.asarray(hand.faces)) if opts["method"] == "fem" and res.n_constraints else []
+    if unconverged and not opts["accept_unconverged"]:
+        raise ResultError(f"{item.path}: the FEM did not converge: {'; '.join(unconverged)}; try a shallower press, a finer mesh, or "
+                          "--accept-unconverged to write it marked as such")
+    if unconverged:
+        log.warning("%s: the FEM did not converge (%s); written as --accept-unconverged asks", item.path, "; ".join(unconverged))
     if res.n_constraints == 0:  # the hand does not reach the object
         if not opts["allow_no_contact"]:
             raise ResultError(f"{item.path}: the hand {opts['hand']} does not press into it (no vertex of the object is inside the hand); "
@@ -75,6 +81,8 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
                "max_displacement_mm": res.max_displacement_mm if res.n_constraints else 0.0, "solve_s": res.seconds, **res.solver}
     if res.n_constraints == 0:
         metrics["no_contact"] = True
+    if unconverged:
+        metrics["unconverged"] = "; ".join(unconverged)
     write_sidecar(outputs[0], [item.path, opts["hand"]], config=cfg, wall_time_s=time.perf_counter() - t0, command=opts["command"],
                   extra={"metrics": metrics})
     return metrics
@@ -92,6 +100,7 @@ def command(
     grasp: Annotated[int, typer.Option("--grasp", help="HAND is a grasp file: which grasp.", min=0)] = 0,
     hand_model: Annotated[str, typer.Option("--hand-model", help="HAND is a grasp file: 'bundled' or 'mano:PATH'.")] = "bundled",
     smooth: Annotated[bool, typer.Option("--smooth", help="Taubin-smooth the displaced region afterwards.")] = False,
+    accept_unconverged: Annotated[bool, typer.Option("--accept-unconverged", help="fem: write a press whose solve did not converge (marked in its metrics, with a warning) instead of failing the item.")] = False,
     allow_no_contact: Annotated[bool, typer.Option("--allow-no-contact", help="A hand that does not reach an object writes the object as it is (said so in its metrics), instead of failing the item.")] = False,
     units: c.Units = c.UnitsChoice.auto,
     out_dir: c.OutDir = c.DEFAULT_OUT,
@@ -117,6 +126,6 @@ def command(
             raise usage_error(f"--material {material!r}: need E > 0 and 0 <= NU < 0.5")
     code = run_batch("deform", objects, MESH_SUFFIXES, lambda it: _outputs(it, out_dir), _worker,
                      {"units": units.value, "hand": hand, "method": method.value, "model": model, "smooth": smooth, "young": young, "poisson": poisson, "grasp": grasp, "hand_model": hand_model,
-                      "anchor": AnchorChoice(anchor).value, "held": held, "allow_no_contact": allow_no_contact},
+                      "anchor": AnchorChoice(anchor).value, "held": held, "allow_no_contact": allow_no_contact, "accept_unconverged": accept_unconverged},
                      **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address, threads=threads))
     raise typer.Exit(code)

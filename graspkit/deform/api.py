@@ -221,3 +221,24 @@ def check_press(obj_v: np.ndarray, obj_f: np.ndarray, hand_v: np.ndarray, hand_f
 
     if len(hand_v) and Solid(obj_v, obj_f).inside(np.asarray(hand_v, dtype=np.float64)).all():
         raise InputError("the hand lies wholly inside the object, so it presses no surface; place it against the object's surface")
+
+
+#: A FEM press is converged when no object vertex is deeper than this inside the hand and every constrained vertex is
+#: within it of its target, mm (``synth-deform`` keeps only such pairs as ground truth), and no element inverted.
+FEM_TOL_MM = 0.5
+
+
+def fem_unconverged(res: DeformResult, hand_v: np.ndarray, hand_f: np.ndarray, tol_mm: float = FEM_TOL_MM) -> list[str]:
+    """Why a FEM press (``deform_object`` with method "fem") did not converge, one reason per criterion that failed
+    (empty: converged): vertices left inside the hand, constrained vertices short of their targets, inverted elements."""
+    from graspkit.geometry.solid import Solid
+
+    why = []
+    inside_mm = float(max(0.0, -Solid(hand_v, hand_f).signed_distance(res.vertices).min()) * 1000.0)
+    if inside_mm > tol_mm:
+        why.append(f"vertices {inside_mm:.2f} mm inside the hand (at most {tol_mm:g})")
+    if res.contact_residual_mm > tol_mm:
+        why.append(f"contact targets missed by {res.contact_residual_mm:.2f} mm (at most {tol_mm:g})")
+    if res.solver.get("min_j", 1.0) <= 0:
+        why.append(f"inverted elements (smallest volume ratio {res.solver['min_j']:.3g})")
+    return why
