@@ -14,7 +14,31 @@ from pathlib import Path
 import numpy as np
 
 from graspkit.errors import InputError, SchemaError
-from graspkit.geometry.meshio import MESH_SUFFIXES, load_mesh
+from graspkit.geometry.meshio import MESH_SUFFIXES, load_mesh, resolve_scale
+
+#: The schema of grasp files (``graspkit.hand.params``): summarised, never printed raw.
+GRASP_SCHEMA = "graspkit.grasps"
+
+
+def describe_grasps(path: Path) -> dict:
+    """A grasp file's summary: the count, the hand model and side, the layout, the ranges of its parameters (betas,
+    the wrist's rotation angle, the translation's box in metres), the grasp types and the metrics it carries; checked
+    as graspkit reads it (``GraspSet.load``)."""
+    from graspkit.hand.params import GLOBAL_ORIENT, LAYOUT, TRANSL, GraspSet
+
+    g = GraspSet.load(path)
+    p = g.params
+    types, counts = np.unique(np.asarray(g.grasp_type, dtype=str), return_counts=True)
+    angle = np.degrees(np.linalg.norm(p[:, GLOBAL_ORIENT], axis=1))
+    return {
+        "file": str(path), "kind": "grasps", "schema": GRASP_SCHEMA, "grasps": len(g), "hand_model": g.hand_model,
+        "layout": {k: list(v) for k, v in LAYOUT.items()},
+        "betas_range": [round(float(p[:, :10].min()), 4), round(float(p[:, :10].max()), 4)],
+        "wrist_rotation_deg_range": [round(float(angle.min()), 2), round(float(angle.max()), 2)],
+        "transl_box_m": [[round(float(x), 4) for x in p[:, TRANSL].min(0)], [round(float(x), 4) for x in p[:, TRANSL].max(0)]],
+        "grasp_types": {str(t) or "(none)": int(n) for t, n in zip(types, counts)},
+        "metrics": sorted(g.metrics),
+    }
 
 
 def describe(path: str | os.PathLike) -> dict:
@@ -24,6 +48,12 @@ def describe(path: str | os.PathLike) -> dict:
         raise InputError(f"{path}: no such file")
     name = path.name.lower()
     if name.endswith(".npz"):
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                if "schema" in z.files and str(z["schema"]) == GRASP_SCHEMA:
+                    return describe_grasps(path)
+        except (OSError, ValueError) as exc:
+            raise SchemaError(f"{path}: not a readable .npz file ({exc})") from exc
         try:
             with np.load(path, allow_pickle=False) as z:
                 arrays = {k: z[k] for k in z.files}
@@ -46,15 +76,26 @@ def describe(path: str | os.PathLike) -> dict:
         return out
     if name.endswith(".json"):
         try:
+            with open(path, "rb") as fh:  # a grasp file is summarised, never printed raw: its schema is on its first lines
+                head = fh.read(4096)
+            if f'"schema": "{GRASP_SCHEMA}"'.encode() in head:
+                return describe_grasps(path)
             record = json.loads(path.read_text())
+        except RecursionError:
+            raise SchemaError(f"{path}: not valid JSON (nested too deep)") from None
         except (OSError, ValueError) as exc:
             raise SchemaError(f"{path}: not valid JSON ({exc})") from exc
+        if isinstance(record, dict) and record.get("schema") == GRASP_SCHEMA:
+            return describe_grasps(path)
         return {"file": str(path), "kind": "json", **({k: record[k] for k in list(record)[:12]} if isinstance(record, dict) else {"value": record})}
     if path.suffix.lower() in MESH_SUFFIXES:
         lm = load_mesh(path, units="m", repair=False, allow_points=True)
         out = {"file": str(path), "kind": "point cloud" if lm.is_point_cloud else "mesh", "vertices": int(len(lm.points))}
         lo, hi = lm.points.min(axis=0), lm.points.max(axis=0)
         out["extent_m"] = [round(float(x), 6) for x in hi - lo]
+        scale, note = resolve_scale(float((hi - lo).max()), "auto", path)
+        if note:  # what the other commands' --units auto would read it as, said here too
+            out["units_auto"] = f"read as {dict((v, k) for k, v in {'m': 1.0, 'cm': 0.01, 'mm': 0.001}.items()).get(scale, scale)} by --units auto: {note}"
         if lm.mesh is not None:
             m = lm.mesh
             out.update(faces=int(len(m.faces)), watertight=bool(m.is_watertight), winding_consistent=bool(m.is_winding_consistent),
