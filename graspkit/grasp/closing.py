@@ -319,7 +319,7 @@ class Closer:
         if B == 0:
             return np.zeros((0, 61)), {"touching": np.zeros((0, 16), dtype=bool), "depth_mm": np.zeros((0, 16)), "approach_m": np.zeros(0)}
         go, tr = p[:, GLOBAL_ORIENT], p[:, TRANSL].clone()
-        rest = self.model.rest_shapes(p[:, :10], self.ids)  # the hands' shapes, blended once for the loops below
+        rest = self.model.rest_shapes(p[:, BETAS], self.ids)  # the hands' shapes, blended once for the loops below
         ang = bent_angles(p[:, HAND_POSE], self.fractions(types), self.frames, torch.as_tensor(thumb_open, dtype=dt))  # (B, 15, 3) the pre-shape
         # palm normal in the world: the hand's -z column of its global rotation
         approach = -axis_angle_to_matrix(go)[:, :, 2]  # (B, 3) the direction the palm faces

@@ -18,15 +18,14 @@ from pathlib import Path
 import numpy as np
 
 from graspkit.errors import InputError, SchemaError
-from graspkit.geometry.meshio import save_npz_atomic, write_bytes_atomic
+from graspkit.geometry.meshio import UNIT_SCALE, save_npz_atomic, write_bytes_atomic
 
 SCHEMA = "graspkit.grasps"
 SCHEMA_VERSION = 1
 LAYOUT = {"betas": (0, 10), "global_orient": (10, 13), "hand_pose": (13, 58), "transl": (58, 61)}
 DIM = 61
-#: The units a grasp file may declare, and the factor to graspkit's (metres, radians): ``units.transl`` in m, cm or
-#: mm is converted on load; anything else is refused.
-TRANSL_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+#: The units a grasp file may declare: ``units.transl`` in m, cm or mm (``UNIT_SCALE``, the mesh loader's) is
+#: converted to metres on load; angles must be radians and betas unit variances; anything else is refused.
 ANGLE_UNITS = ("rad", "rad (axis-angle)")
 BETA_UNITS = ("unit variance",)
 #: The range a hand can take: |betas| (unit variances), a rotation's axis-angle norm (radians; one turn is 2 pi), a
@@ -178,14 +177,14 @@ def _units(path: Path, units) -> float:
     if not isinstance(units, dict):
         raise SchemaError(f"{path}: 'units' must be an object of the layout's groups")
     transl = units.get("transl", "m")
-    if transl not in TRANSL_UNITS:
+    if transl not in UNIT_SCALE:
         raise SchemaError(f"{path}: units.transl {transl!r}: use m, cm or mm")
     for group in ("global_orient", "hand_pose"):
         if units.get(group, "rad") not in ANGLE_UNITS:
             raise SchemaError(f"{path}: units.{group} {units.get(group)!r}: graspkit reads axis-angle in radians")
     if units.get("betas", "unit variance") not in BETA_UNITS:
         raise SchemaError(f"{path}: units.betas {units.get('betas')!r}: graspkit reads unit-variance shape coefficients")
-    return TRANSL_UNITS[transl]
+    return UNIT_SCALE[transl]
 
 
 def _checked_params(path: Path, params: np.ndarray) -> np.ndarray:

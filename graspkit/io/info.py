@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from graspkit.errors import InputError, SchemaError
-from graspkit.geometry.meshio import MESH_SUFFIXES, load_mesh, resolve_scale
+from graspkit.geometry.meshio import MESH_SUFFIXES, UNIT_SCALE, load_mesh, resolve_scale
 
 #: The schema of grasp files (``graspkit.hand.params``): summarised, never printed raw.
 GRASP_SCHEMA = "graspkit.grasps"
@@ -24,7 +24,7 @@ def describe_grasps(path: Path) -> dict:
     """A grasp file's summary: the count, the hand model and side, the layout, the ranges of its parameters (betas,
     the wrist's rotation angle, the translation's box in metres), the grasp types and the metrics it carries; checked
     as graspkit reads it (``GraspSet.load``)."""
-    from graspkit.hand.params import GLOBAL_ORIENT, LAYOUT, TRANSL, GraspSet
+    from graspkit.hand.params import BETAS, GLOBAL_ORIENT, LAYOUT, TRANSL, GraspSet
 
     g = GraspSet.load(path)
     p = g.params
@@ -33,7 +33,7 @@ def describe_grasps(path: Path) -> dict:
     return {
         "file": str(path), "kind": "grasps", "schema": GRASP_SCHEMA, "grasps": len(g), "hand_model": g.hand_model,
         "layout": {k: list(v) for k, v in LAYOUT.items()},
-        "betas_range": [round(float(p[:, :10].min()), 4), round(float(p[:, :10].max()), 4)],
+        "betas_range": [round(float(p[:, BETAS].min()), 4), round(float(p[:, BETAS].max()), 4)],
         "wrist_rotation_deg_range": [round(float(angle.min()), 2), round(float(angle.max()), 2)],
         "transl_box_m": [[round(float(x), 4) for x in p[:, TRANSL].min(0)], [round(float(x), 4) for x in p[:, TRANSL].max(0)]],
         "grasp_types": {str(t) or "(none)": int(n) for t, n in zip(types, counts)},
@@ -95,7 +95,8 @@ def describe(path: str | os.PathLike) -> dict:
         out["extent_m"] = [round(float(x), 6) for x in hi - lo]
         scale, note = resolve_scale(float((hi - lo).max()), "auto", path)
         if note:  # what the other commands' --units auto would read it as, said here too
-            out["units_auto"] = f"read as {dict((v, k) for k, v in {'m': 1.0, 'cm': 0.01, 'mm': 0.001}.items()).get(scale, scale)} by --units auto: {note}"
+            unit = next(u for u, f in UNIT_SCALE.items() if f == scale)
+            out["units_auto"] = f"read as {unit} by --units auto: {note}"
         if lm.mesh is not None:
             m = lm.mesh
             out.update(faces=int(len(m.faces)), watertight=bool(m.is_watertight), winding_consistent=bool(m.is_winding_consistent),

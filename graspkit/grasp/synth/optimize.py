@@ -28,7 +28,7 @@ import torch
 from graspkit.grasp.geometry import finger_pads
 from graspkit.grasp.types import TYPE_CONTACTS
 from graspkit.hand.anatomy import limit_violation, pose_to_angles
-from graspkit.hand.params import GLOBAL_ORIENT, HAND_POSE, TRANSL
+from graspkit.hand.params import BETAS, GLOBAL_ORIENT, HAND_POSE, TRANSL
 from graspkit.nn.schedule import lr_at
 
 if TYPE_CHECKING:
@@ -154,5 +154,5 @@ def optimise(problem: _Problem, grasps, rng: np.random.Generator, log_every: int
                 hp.add_(torch.randn(hp.shape, generator=gen, dtype=dt) * scale)
     with torch.no_grad():
         terms = problem.energy(hp, go, tr_dm / 10, cids, cmask, type_pose)
-    params = torch.cat([p[:, :10], go.detach(), hp.detach(), tr_dm.detach() / 10], dim=1).numpy().astype(np.float64)
+    params = torch.cat([p[:, BETAS], go.detach(), hp.detach(), tr_dm.detach() / 10], dim=1).numpy().astype(np.float64)
     return params, {k: v.numpy() for k, v in terms.items()}
