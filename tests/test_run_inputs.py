@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 
 import numpy as np
 import pytest
@@ -188,22 +189,123 @@ def test_sigterm_ends_a_batch_with_a_summary_and_the_rerun_resumes(tmp_path):
     assert json.loads((out / "summary.json").read_text())["counts"] == {"ok": 40 - len(done), "failed": 0, "skipped": len(done)}
 
 
-def test_two_runs_into_one_folder_never_write_the_same_item_and_the_summary_says_all_ok(tmp_path):
+def _two_runs_into_one_folder(cmd: list[str], out, n: int) -> None:
+    """Two runs of ``cmd`` at once into ``out`` over ``n`` inputs: each item written by exactly one (ok in its summary,
+    skipped in the other's as written by a concurrent run or being written), none failed, both exit 0, the folder's
+    summary names every item ok once, no lock or temporary left."""
     import subprocess
+
+    runs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outs = [r.communicate(timeout=300) for r in runs]
+    assert [r.returncode for r in runs] == [0, 0], [e[-1500:] for _, e in outs]
+    res = [json.loads(o) for o, _ in outs]
+    ok = [{it["input"] for it in s["items"] if it["status"] == "ok"} for s in res]
+    assert not ok[0] & ok[1] and len(ok[0] | ok[1]) == n  # each item written by exactly one of the two runs
+    for s in res:
+        assert s["counts"]["failed"] == 0
+        assert all("concurrent run" in it["message"] or "another graspkit run" in it["message"] for it in s["items"] if it["status"] == "skipped")
+    final = json.loads((out / "summary.json").read_text())
+    oks = [it["input"] for it in final["items"] + final["earlier_items"] if it["status"] == "ok"]
+    assert len(oks) == len(set(oks)) == n
+    assert not list(out.glob(".*"))
+
+
+def test_two_runs_into_one_folder_never_write_the_same_item_and_both_summaries_are_true(tmp_path):
     import sys
 
     d = _toy_copies(tmp_path, 10)
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "graspkit", "voxelize", str(d), "-o", str(out), "--json"]
-    runs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
-    res = [json.loads(r.communicate(timeout=300)[0]) for r in runs]
-    written = [sum(1 for it in s["items"] if it["status"] == "ok" and it["message"] != "written by a concurrent run") for s in res]
-    assert sum(written) == 10  # each item written by exactly one of the two runs
-    for s in res:
-        assert all(it["status"] in ("ok", "skipped", "failed") for it in s["items"])
-        assert not [it for it in s["items"] if it["status"] == "failed" and "exists" not in it["message"]]
-    final = json.loads((out / "summary.json").read_text())
-    assert final["counts"]["ok"] == 10 and not list(out.glob(".*"))
+    _two_runs_into_one_folder([sys.executable, "-m", "graspkit", "voxelize", str(d), "-o", str(out), "--json"], out, 10)
+
+
+def test_two_parallel_smooth_runs_over_300_files_five_times(tmp_path):
+    """The issue's protocol: two ``smooth -j 2`` runs over 300 small files into one folder, five times."""
+    import shutil
+    import sys
+
+    import trimesh
+
+    d = tmp_path / "in"
+    d.mkdir()
+    for i in range(300):
+        trimesh.creation.icosphere(subdivisions=1, radius=0.03 + 1e-4 * i).export(d / f"s{i:03d}.obj")
+    for k in range(5):
+        out = tmp_path / f"out{k}"
+        _two_runs_into_one_folder([sys.executable, "-m", "graspkit", "smooth", str(d), "-o", str(out), "-j", "2", "--json", "-q"], out, 300)
+        shutil.rmtree(out)
+
+
+def test_an_output_written_after_the_run_started_is_never_overwritten_even_with_force(tmp_path):
+    """An item whose output appears once the run has begun was written by a concurrent run: skipped, not
+    overwritten (--force is for outputs from before the run), and the run exits 0."""
+    import time
+
+    from graspkit.cli._batch import run_batch
+
+    d = tmp_path / "in"
+    d.mkdir()
+    for name in ("a", "b"):
+        (d / f"{name}.obj").write_text("v 0 0 0\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "a.one").write_text("old")  # there from before: --force overwrites it
+    past = time.time() - 60
+    import os
+
+    os.utime(out / "a.one", (past, past))
+
+    def worker(item, outputs, opts):
+        if item.path.stem == "a":
+            (out / "b.one").write_text("theirs")  # a concurrent run writes b while this run works on a
+        outputs[0].write_text("mine")
+
+    code = run_batch("fake", [str(d)], (".obj",), lambda it: [out / f"{it.path.stem}.one"], worker, {}, out_dir=out, quiet=True, force=True)
+    summary = json.loads((out / "summary.json").read_text())
+    status = {it["input"].split("/")[-1]: (it["status"], it["message"]) for it in summary["items"]}
+    assert code == 0 and status["a.obj"][0] == "ok" and status["b.obj"][0] == "skipped" and "concurrent" in status["b.obj"][1]
+    assert (out / "a.one").read_text() == "mine" and (out / "b.one").read_text() == "theirs"
+
+
+def test_a_rerun_into_its_input_folder_never_takes_its_own_outputs_for_inputs(tmp_path):
+    from conftest import SAMPLES, run_cli
+
+    d = tmp_path / "assets"
+    d.mkdir()
+    import shutil
+
+    shutil.copy(SAMPLES / "toy.obj", d / "toy.obj")
+    for extra in ([], ["--force"], ["--skip-existing"]):
+        res = run_cli(["smooth", d, "-o", d, "--json", *extra])
+        summary = json.loads(res.stdout[res.stdout.index("{"):])
+        assert res.exit_code == 0 and [it["input"].split("/")[-1] for it in summary["items"]] == ["toy.obj"], (extra, summary["items"])
+    assert sorted(p.name for p in d.iterdir()) == ["summary.json", "toy.obj", "toy.smooth.obj", "toy.smooth.obj.prov.json"]
+    named = run_cli(["smooth", d / "toy.smooth.obj", "-o", tmp_path / "again", "--json"])  # named one by one: an input
+    assert named.exit_code == 0 and (tmp_path / "again" / "toy.smooth.smooth.obj").is_file()
+
+
+def test_an_output_that_is_its_input_fails_that_item(tmp_path):
+    from graspkit.cli._batch import run_batch
+
+    d = tmp_path / "in"
+    d.mkdir()
+    (d / "a.obj").write_text("v 0 0 0\n")
+    code = run_batch("fake", [str(d / "a.obj")], (".obj",), lambda it: [d / "a.obj"], lambda *a: {}, {}, out_dir=d, quiet=True, force=True)
+    item = json.loads((d / "summary.json").read_text())["items"][0]
+    assert code == 1 and item["status"] == "failed" and "overwrite its input" in item["message"]
+    assert (d / "a.obj").read_text() == "v 0 0 0\n"
+
+
+def test_own_outputs_knows_a_commands_output_names_and_its_sidecars(tmp_path):
+    from graspkit.run.inputs import own_outputs
+
+    own = own_outputs("smooth", (".obj", ".ply"), lambda it: [it.output(tmp_path, ".smooth" + it.path.suffix)])
+    assert own(tmp_path / "a.smooth.obj") and own(tmp_path / "A.SMOOTH.PLY") and not own(tmp_path / "a.obj")
+    assert not own(tmp_path / ".smooth.obj")  # a name that is only the suffix is nobody's output
+    plain = own_outputs("export", (".obj",), lambda it: [it.output(tmp_path, ".glb")])
+    (tmp_path / "b.glb").write_bytes(b"")
+    assert not plain(tmp_path / "b.glb")  # a plain .glb is an asset unless its sidecar says export made it
+    (tmp_path / "b.glb.prov.json").write_text(json.dumps({"command": ["graspkit", "export", "b.obj"]}))
+    assert plain(tmp_path / "b.glb") and not own_outputs("render", (".obj",), lambda it: [])(tmp_path / "b.glb")
 
 
 def test_folder_scans_report_links_to_nothing_and_fifos_instead_of_dropping_them(tmp_path):
@@ -277,3 +379,71 @@ def test_an_item_interrupted_between_its_outputs_leaves_none_of_them(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert code == 130 and summary["interrupted"] and summary["counts"]["ok"] == 1
     assert sorted(p.name for p in out.iterdir()) == ["a.one", "a.two", "summary.json"]
+
+
+def _stop_at_random_moments(tmp_path, cmd: list[str], outputs: str, runs: int, longest_s: float, seed: int) -> None:
+    """``runs`` runs of ``cmd`` (a ``--jobs 2`` batch writing ``-o OUT``), each stopped at a random moment by SIGTERM to
+    the process (as ``timeout`` sends it) or by two SIGINTs 0.1-0.5 s apart to its process group (two Ctrl-Cs): exit
+    143 / 130 (or 0/1 when it ended first), no traceback, no process of the run left, no lock or temporary left, and
+    the summary (when the batch got to start) equal to the disk."""
+    import os
+    import random
+    import signal
+    import subprocess
+    import time
+
+    rng = random.Random(seed)
+    for k in range(runs):
+        out = tmp_path / f"out{k}"
+        mode = rng.choice(["term", "int2"])
+        p = subprocess.Popen([*cmd, "-o", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        time.sleep(rng.uniform(0.2, longest_s))
+        try:
+            if mode == "term":
+                p.send_signal(signal.SIGTERM)
+            else:
+                os.killpg(p.pid, signal.SIGINT)
+                time.sleep(rng.uniform(0.1, 0.5))
+                os.killpg(p.pid, signal.SIGINT)
+        except ProcessLookupError:  # it had ended
+            pass
+        try:
+            _, err = p.communicate(timeout=120)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            raise AssertionError(f"run {k} ({mode}) hung") from None
+        time.sleep(0.3)
+        left = subprocess.run(["pgrep", "-s", str(p.pid)], capture_output=True, text=True).stdout.split()
+        for pid in left:
+            os.kill(int(pid), signal.SIGKILL)
+        assert not left, (k, mode, "processes left", left)
+        assert p.returncode in ((143 if mode == "term" else 130), 0, 1), (k, mode, p.returncode, err[-1500:])
+        assert "Traceback" not in err, (k, mode, err[-3000:])
+        if out.exists():
+            assert not [q.name for q in out.iterdir() if q.name.startswith(".")], (k, mode, sorted(q.name for q in out.iterdir()))
+        if (out / "summary.json").exists():
+            summary = json.loads((out / "summary.json").read_text())
+            ok = {os.path.basename(it["input"]).rsplit(".", 1)[0] for it in summary["items"] if it["status"] == "ok"}
+            disk = {q.name[: -len(outputs)] for q in out.glob("*" + outputs)}
+            assert ok == disk, (k, mode, sorted(ok ^ disk))
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="process groups and pgrep -s: Linux")
+def test_sigterm_and_double_ctrl_c_at_random_moments_leave_no_process_and_a_true_summary(tmp_path):
+    d = _toy_copies(tmp_path, 40)
+    _stop_at_random_moments(tmp_path, [sys.executable, "-m", "graspkit", "voxelize", str(d), "-j", "2", "-q"], ".voxels.npz", 20, 3.0, seed=0)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(sys.platform != "linux", reason="process groups and pgrep -s: Linux")
+def test_stopping_parallel_sample_runs_at_random_moments(tmp_path):
+    import shutil
+
+    from conftest import SAMPLES
+
+    d = tmp_path / "in"
+    d.mkdir()
+    for i in range(12):
+        shutil.copy(SAMPLES / "mug.obj", d / f"m{i:02d}.obj")
+    _stop_at_random_moments(tmp_path, [sys.executable, "-m", "graspkit", "sample", str(d), "-n", "20", "-j", "2", "-q"], ".grasps.json", 20, 7.0,
+                            seed=1)

@@ -12,7 +12,7 @@ def entry() -> None:
     import signal
     import sys
 
-    STOP.update(sig=None, entry=True)
+    STOP.update(sig=None, entry=True, count=0, reported=False)
     signal.signal(signal.SIGINT, on_stop_signal)
     signal.signal(signal.SIGTERM, on_stop_signal)
     code = 0
@@ -26,9 +26,9 @@ def entry() -> None:
     except KeyboardInterrupt:
         code = -1
     if STOP["sig"] is not None or code == -1:
-        if code not in (130, 143):
+        if not STOP.get("reported"):  # a batch says it itself, with what it kept; Typer turns an interrupt into a silent 130
             sys.stderr.write("interrupted\n")
-            code = 143 if STOP["sig"] == signal.SIGTERM else 130
+        code = 143 if STOP["sig"] == signal.SIGTERM else 130
         # an interrupt that C code swallowed ("Exception ignored ...") leaves CPython's unhandled-interrupt flag set,
         # and its normal exit would then kill the process with SIGINT (exit -2) whatever the code: leave directly
         import os

@@ -19,7 +19,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from graspkit.cli._console import err_console, usage_error
 from graspkit.cli._executors import execute
-from graspkit.cli._summary import earlier_items, keep_finished, merge_concurrent, print_summary
+from graspkit.cli._summary import keep_finished, print_summary, write_summary
 from graspkit.errors import BUG_REPORT, GraspkitError
 from graspkit.run.inputs import BatchInput, ItemResult, collect_inputs, output_state
 
@@ -86,10 +86,38 @@ def split_objects_and_hand(inputs: list[str]) -> tuple[list[str], str]:
     return objects, hand
 
 
+def existing_outputs(item: BatchInput, outputs: list[Path], options: dict) -> ItemResult | None:
+    """What an item's outputs on disk mean before it runs: None (run it), or its result: skipped (``--skip-existing``
+    and all there; or written by a concurrent run since this run started at ``options["_t_wall"]``, whatever
+    ``--force`` says: a run never overwrites another's fresh work), or failed (there from before, without ``--force``;
+    or an output that is the input itself)."""
+    src = item.path.resolve()
+    for o in outputs:
+        if o.resolve() == src:
+            return ItemResult(str(item.path), "failed", message=f"{o}: the output would overwrite its input; give another -o folder")
+    t_wall = options.get("_t_wall")
+    if t_wall is not None:
+        for o in outputs:
+            try:
+                fresh = o.stat().st_mtime >= t_wall
+            except OSError:
+                continue
+            if fresh:
+                return ItemResult(str(item.path), "skipped", outputs=[str(x) for x in outputs if x.exists()],
+                                  message=f"{o}: written by a concurrent run since this one started")
+    state = output_state(outputs, options.get("_force", False), options.get("_skip_existing", False))
+    if state == "skip":
+        return ItemResult(str(item.path), "skipped", outputs=[str(o) for o in outputs], message="outputs exist")
+    if state == "exists":
+        existing = next(o for o in outputs if o.exists())
+        return ItemResult(str(item.path), "failed", message=f"{existing}: exists; pass --force to overwrite or --skip-existing to resume")
+    return None
+
+
 def run_one(worker: Worker, item: BatchInput, outputs: list[Path], options: dict) -> ItemResult:
     """One item under its output lock (``graspkit.run.inputs.acquire_output_lock``); the outputs are checked again once
     locked, as a concurrent run may have written them since this run started."""
-    from graspkit.run.inputs import acquire_output_lock, output_state, release_output_lock
+    from graspkit.run.inputs import acquire_output_lock, release_output_lock
 
     if item.error:  # found by a folder scan but not readable: reported, never dropped
         return ItemResult(str(item.path), "failed", message=item.error)
@@ -99,13 +127,8 @@ def run_one(worker: Worker, item: BatchInput, outputs: list[Path], options: dict
     if owner is not None:
         return ItemResult(str(item.path), "skipped", message=f"{outputs[0]}: being written by another graspkit run ({owner})")
     try:
-        state = output_state(outputs, options.get("_force", False), options.get("_skip_existing", False))
-        if state == "skip":
-            return ItemResult(str(item.path), "skipped", outputs=[str(o) for o in outputs], message="outputs exist")
-        if state == "exists":
-            existing = next(o for o in outputs if o.exists())
-            return ItemResult(str(item.path), "failed", message=f"{existing}: exists; pass --force to overwrite or --skip-existing to resume")
-        return _run_unlocked(worker, item, outputs, options)
+        done = existing_outputs(item, outputs, options)
+        return done if done is not None else _run_unlocked(worker, item, outputs, options)
     finally:
         release_output_lock(outputs)
 
@@ -148,8 +171,10 @@ def run_batch(
     ``executor``: "local" (this process, or ``jobs`` worker processes) or "ray" (``graspkit.run.cluster``).
     ``threads``: threads per process (0: the cores split between the workers, ``graspkit.run.threads``); given, this
     process uses that many too."""
+    from graspkit.run.inputs import own_outputs
+
     try:
-        items = collect_inputs(specs, suffixes)
+        items = collect_inputs(specs, suffixes, own_outputs(name, suffixes, outputs_for))
     except GraspkitError as exc:
         raise usage_error(str(exc)) from None
     if jobs < 1:
@@ -170,22 +195,20 @@ def run_batch(
         from graspkit.run.threads import use_threads
 
         use_threads(threads)
-    options = {**options, "command": [Path(sys.argv[0]).name, *sys.argv[1:]], "_force": force, "_skip_existing": skip_existing}
+    t_wall = time.time()
+    options = {**options, "command": [Path(sys.argv[0]).name, *sys.argv[1:]], "_force": force, "_skip_existing": skip_existing,
+               "_t_wall": t_wall}
     if executor == "ray":  # the run's id in its output locks: a retried task takes over its dead attempt's lock
         import uuid
 
         options["_run"] = uuid.uuid4().hex
-    t_wall = time.time()
     results: list[ItemResult] = []
     todo: list[tuple[BatchInput, list[Path]]] = []
     for item in items:
         outs = outputs_for(item)
-        state = output_state(outs, force, skip_existing)
-        if state == "skip":
-            results.append(ItemResult(str(item.path), "skipped", outputs=[str(o) for o in outs], message="outputs exist"))
-        elif state == "exists":
-            existing = next(o for o in outs if o.exists())
-            results.append(ItemResult(str(item.path), "failed", message=f"{existing}: exists; pass --force to overwrite or --skip-existing to resume"))
+        done = existing_outputs(item, outs, options) if not item.error else None
+        if done is not None:
+            results.append(done)
         else:
             todo.append((item, outs))
 
@@ -199,7 +222,7 @@ def run_batch(
 
     terminated = STOP
     if not STOP["entry"]:  # called in-process (tests, a notebook), not through the console script
-        STOP["sig"] = None
+        STOP.update(sig=None, count=0)
     main = threading.current_thread() is threading.main_thread()
     old_term = signal.signal(signal.SIGTERM, on_stop_signal) if main else None
     old_int = signal.signal(signal.SIGINT, on_stop_signal) if main else None
@@ -221,15 +244,14 @@ def run_batch(
                     lambda: terminated["sig"] is not None, threads)
         except KeyboardInterrupt:
             interrupted = True
-    if old_term is not None:
-        signal.signal(signal.SIGTERM, old_term)
-        signal.signal(signal.SIGINT, old_int)
+    if main:  # from here on a stop signal cannot break the clean-up and the summary
+        from graspkit.cli._signals import on_late_signal
+
+        signal.signal(signal.SIGTERM, on_late_signal)
+        signal.signal(signal.SIGINT, on_late_signal)
     interrupted = interrupted or terminated["sig"] is not None
     if interrupted:
         keep_finished(todo, results, t_wall)
-    prev = out_dir / "summary.json"
-    merge_concurrent(results, prev, t_wall)
-
     summary = {
         "command": name,
         "out_dir": str(out_dir),
@@ -237,19 +259,17 @@ def run_batch(
         "counts": {s: sum(r.status == s for r in results) for s in ("ok", "failed", "skipped")},
         "interrupted": interrupted,
         "items": [asdict(r) for r in sorted(results, key=lambda r: r.input)],
-        "earlier_items": earlier_items(prev, name, {r.input for r in results if r.status != "skipped"}),
     }
-    out_dir.mkdir(parents=True, exist_ok=True)
-    from graspkit.geometry.meshio import write_bytes_atomic
-
-    write_bytes_atomic(out_dir / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
+    write_summary(out_dir, summary, {r.input for r in results if r.status != "skipped"})
     if as_json:
         sys.stdout.write(json.dumps(summary, indent=2) + "\n")
     elif not quiet:
         print_summary(name, results, summary)
+    if old_term is not None:  # the batch's handlers stay until its clean-up and summary are done
+        signal.signal(signal.SIGTERM, old_term)
+        signal.signal(signal.SIGINT, old_int)
     if interrupted:
         err_console.print("[yellow]interrupted[/]: finished outputs are kept; rerun with --skip-existing to resume")
+        STOP["reported"] = True
         return 143 if terminated["sig"] == signal.SIGTERM else 130
     return 1 if summary["counts"]["failed"] else 0
-
-

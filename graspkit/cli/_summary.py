@@ -63,17 +63,26 @@ def _fmt(v: object) -> str:
 def keep_finished(todo: list, results: list[ItemResult], t_wall: float) -> None:
     """After an interrupt: items of ``todo`` whose every output was written (parallel workers finish theirs) join
     ``results`` as done; an item is all its outputs or none, so the part of one that this run (started at ``t_wall``,
-    epoch seconds) wrote is removed (a grasp file without its meshes), and the folder holds what the summary says."""
+    epoch seconds) wrote is removed (a grasp file without its meshes), with the temporaries and output locks its
+    stopped workers left, and the folder holds what the summary says."""
+    from graspkit.geometry.meshio import remove_stale_temporaries
     from graspkit.io.provenance import sidecar_path
+    from graspkit.run.inputs import release_stale_lock
 
     finished = {r.input for r in results}
     for item, outs in todo:
-        if str(item.path) in finished or not outs:
+        if not outs:
+            continue
+        for o in outs:
+            remove_stale_temporaries(o)
+            remove_stale_temporaries(sidecar_path(o))
+        release_stale_lock(outs)
+        if str(item.path) in finished:
             continue
         if all(o.exists() for o in outs):
             results.append(ItemResult(str(item.path), "ok", outputs=[str(o) for o in outs], message="finished before the interrupt"))
             continue
-        for o in [*outs, sidecar_path(outs[0])]:
+        for o in [*outs, *(sidecar_path(o) for o in outs)]:
             try:
                 if o.stat().st_mtime >= t_wall:
                     o.unlink()
@@ -81,17 +90,26 @@ def keep_finished(todo: list, results: list[ItemResult], t_wall: float) -> None:
                 pass
 
 
-def merge_concurrent(results: list[ItemResult], prev: Path, t_wall: float) -> None:
-    """Another run into the same folder may have finished items this one found taken or written: where its summary
-    (``prev``, written since ``t_wall``) says an item is ok and its outputs exist, its word counts."""
-    if not (prev.is_file() and prev.stat().st_mtime >= t_wall):
-        return
+def write_summary(out_dir: Path, summary: dict, touched: set[str]) -> None:
+    """Write the folder's ``summary.json``: this run's ``summary`` with the ``earlier_items`` of the summary there
+    (``touched``: the inputs this run ran, whose older records it replaces). Read and written under a lock beside it,
+    so two runs that end together into one folder both land in it."""
+    import time
+
+    from graspkit.geometry.meshio import write_bytes_atomic
+    from graspkit.run.inputs import acquire_output_lock, release_output_lock
+
+    path = out_dir / "summary.json"
+    out_dir.mkdir(parents=True, exist_ok=True)  # a folder removed while the run went on
+    locked = False
+    for _ in range(600):  # a holder writes one JSON file: waits are milliseconds; a 30 s one means a stuck run
+        if acquire_output_lock([path]) is None:
+            locked = True
+            break
+        time.sleep(0.05)
     try:
-        theirs = {it["input"]: it for it in json.loads(prev.read_text()).get("items", []) if it.get("status") == "ok"}
-    except (OSError, ValueError):
-        theirs = {}
-    for k, r in enumerate(results):
-        t = theirs.get(r.input)
-        if r.status != "ok" and t and t.get("outputs") and all(Path(o).exists() for o in t["outputs"]):
-            results[k] = ItemResult(r.input, "ok", outputs=t["outputs"], message="written by a concurrent run", seconds=t.get("seconds", 0.0),
-                                    metrics=t.get("metrics", {}))
+        summary["earlier_items"] = earlier_items(path, summary["command"], touched)
+        write_bytes_atomic(path, (json.dumps(summary, indent=2) + "\n").encode())
+    finally:
+        if locked:
+            release_output_lock([path])

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import glob
 import os
-from collections.abc import Iterable, Sequence
+import time
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -55,12 +56,14 @@ def _has_glob(s: str) -> bool:
     return any(c in s for c in "*?[")
 
 
-def collect_inputs(specs: Sequence[str | os.PathLike], suffixes: Iterable[str]) -> list[BatchInput]:
+def collect_inputs(specs: Sequence[str | os.PathLike], suffixes: Iterable[str], own: Callable[[Path], bool] | None = None) -> list[BatchInput]:
     """Expand files, folders (recursive) and globs into inputs whose suffix is in ``suffixes``.
 
     A file named explicitly is kept whatever its suffix (so that the loader reports an unsupported format as a
-    per-file failure); files found in folders or by globs are filtered by suffix. Order is stable (sorted within
-    each spec) and duplicates are dropped.
+    per-file failure); files found in folders or by globs are filtered by suffix, and never include graspkit's own
+    files (provenance sidecars, summaries, temporaries) or, with ``own``, the outputs of the command itself
+    (``own(path)`` true: ``own_outputs``), so a rerun into its input folder does not take its outputs for inputs.
+    Order is stable (sorted within each spec) and duplicates are dropped.
 
     Raises
     ------
@@ -74,7 +77,7 @@ def collect_inputs(specs: Sequence[str | os.PathLike], suffixes: Iterable[str]) 
         # provenance sidecars, batch summaries and half-written temporaries are graspkit's own, never inputs
         name = q.name.lower()
         return (q.is_file() and q.suffix.lower() in suffixes and not name.endswith(".prov.json") and name != "summary.json"
-                and not is_temporary(q))
+                and not is_temporary(q) and not (own is not None and own(q)))
 
     out: list[BatchInput] = []
     seen: set[Path] = set()
@@ -91,7 +94,8 @@ def collect_inputs(specs: Sequence[str | os.PathLike], suffixes: Iterable[str]) 
         if p.is_dir():
             found, problems = _scan_folder(p, wanted, suffixes)
             if not found and not problems:
-                raise InputError(f"{p}: folder holds no {'/'.join(suffixes)} files")
+                mine = " other than this command's own outputs" if own is not None and _any_own(p, own, suffixes) else ""
+                raise InputError(f"{p}: folder holds no {'/'.join(suffixes)} files{mine}")
             for q in found:
                 add(q, q.relative_to(p))
             for q, why in problems:
@@ -102,12 +106,46 @@ def collect_inputs(specs: Sequence[str | os.PathLike], suffixes: Iterable[str]) 
             matches = sorted(Path(m) for m in glob.glob(s, recursive=True))
             files = [m for m in matches if wanted(m)]
             if not files:
-                raise InputError(f"{s}: the pattern matches no {'/'.join(suffixes)} files")
+                mine = " other than this command's own outputs" if own is not None and any(m.is_file() and own(m) for m in matches) else ""
+                raise InputError(f"{s}: the pattern matches no {'/'.join(suffixes)} files{mine}")
             for m in files:
                 add(m, Path(m.name))
         else:
             raise InputError(f"{s}: no such file or folder")
     return out
+
+
+def _any_own(root: Path, own: Callable[[Path], bool], suffixes: tuple) -> bool:
+    return any(q.suffix.lower() in suffixes and q.is_file() and own(q) for q in root.rglob("*"))
+
+
+def own_outputs(command: str, suffixes: Iterable[str], outputs_for: Callable[[BatchInput], list[Path]]) -> Callable[[Path], bool]:
+    """Whether a file is an output of ``command``: its name ends as the command names its outputs (the compound part
+    of the suffixes ``outputs_for`` gives an input of each of ``suffixes``: ``.smooth.obj``, ``.deformed.ply``, not a
+    plain ``.glb``), or its provenance sidecar says ``command`` made it."""
+    tails = set()
+    for suf in suffixes:
+        for o in outputs_for(BatchInput(path=Path("x" + suf), rel=Path("x" + suf))):
+            tail = o.name[1:].lower()
+            if tail.count(".") >= 2:
+                tails.add(tail)
+
+    def own(q: Path) -> bool:
+        name = q.name.lower()
+        if any(name.endswith(t) and len(name) > len(t) for t in tails):
+            return True
+        side = q.with_name(q.name + ".prov.json")
+        if not side.is_file():
+            return False
+        try:
+            import json
+
+            made = json.loads(side.read_text()).get("command")
+        except (OSError, ValueError, AttributeError):
+            return False
+        return isinstance(made, list) and len(made) > 1 and made[1] == command
+
+    return own
 
 
 def _scan_folder(root: Path, wanted, suffixes: tuple) -> tuple[list[Path], list[tuple[Path, str]]]:
@@ -155,6 +193,11 @@ def output_state(outputs: Sequence[Path], force: bool, skip_existing: bool) -> s
     return "run"
 
 
+#: A lock file with no pid in it yet younger than this, seconds, is being created by its holder (O_EXCL makes the
+#: file, the pid follows): it is honoured; an older empty one is a crashed writer's and is taken over.
+LOCK_BIRTH_S = 30.0
+
+
 def acquire_output_lock(outputs: Sequence[Path], run: str = "") -> str | None:
     """Claim an item's outputs for this process with a lock file beside the first (``.NAME.lock``, holding
     ``PID HOSTTAG RUN``; created with O_EXCL, so two runs into one folder never write the same item at once).
@@ -175,8 +218,11 @@ def acquire_output_lock(outputs: Sequence[Path], run: str = "") -> str | None:
             try:  # "PID HOSTTAG RUN"; an older graspkit wrote "PID" alone, on this machine
                 fields = lock.read_text().split()
                 pid = int(fields[0]) if fields else 0
+                age = time.time() - lock.stat().st_mtime
             except (OSError, ValueError):
-                fields, pid = [], 0
+                fields, pid, age = [], 0, LOCK_BIRTH_S
+            if not pid and age < LOCK_BIRTH_S:  # its holder created it and has not yet written its pid
+                return "a run starting on it"
             tag = fields[1] if len(fields) > 1 else here
             same_run = bool(run) and len(fields) > 2 and fields[2] == run
             if pid and not same_run:
@@ -205,3 +251,25 @@ def release_output_lock(outputs: Sequence[Path]) -> None:
         lock_path(outputs).unlink()
     except FileNotFoundError:
         pass
+
+
+def release_stale_lock(outputs: Sequence[Path]) -> None:
+    """Remove an item's output lock when its holder is this process or a dead process of this machine (a stopped
+    worker's); a live holder's, or another machine's, is left."""
+    from graspkit.geometry.meshio import _pid_alive, host_tag
+
+    lock = lock_path(outputs)
+    try:
+        fields = lock.read_text().split()
+    except OSError:  # no lock (the item ended and released it), or an unreadable one: left as it is
+        return
+    try:
+        pid = int(fields[0]) if fields else 0
+    except ValueError:
+        pid = 0
+    tag = fields[1] if len(fields) > 1 else host_tag()
+    if tag == host_tag() and (pid == os.getpid() or not pid or not _pid_alive(pid)):
+        try:
+            lock.unlink()
+        except FileNotFoundError:
+            pass
