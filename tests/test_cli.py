@@ -337,7 +337,7 @@ def test_a_bad_grasp_file_fails_its_item_alone(tmp_path):
 
     src = tmp_path / "in"
     src.mkdir()
-    GraspSet(np.zeros((1, 61)), {"name": "graspkit_hand", "version": "1", "side": "right"}).save(src / "good.json")
+    GraspSet(np.zeros((1, 61)), {"name": "graspkit-hand", "version": "1", "side": "right"}).save(src / "good.json")
     rec = json.loads((src / "good.json").read_text())
     bad = {"list.json": "[1, 2, 3]", "null.json": "null", "dict.json": json.dumps({**rec, "grasps": {"params": [0] * 61}}),
            "deep.json": "[" * 100_000 + "]" * 100_000, "nan.json": json.dumps(rec).replace("0.0", "NaN", 1),
@@ -411,3 +411,38 @@ def test_deform_without_contact_fails_the_item_or_writes_the_rest_mesh(tmp_path,
     res = run_cli(["deform", SAMPLES / "toy.obj", inside, "--method", method, "-o", tmp_path / "c", "--json", "-q"])
     item = json.loads((tmp_path / "c" / "summary.json").read_text())["items"][0]
     assert item["status"] == "failed" and "wholly inside" in item["message"]
+
+
+def test_a_millimetre_mesh_is_sampled_in_metres_and_the_outputs_say_so(tmp_path):
+    import trimesh
+
+    from graspkit.hand.params import GraspSet
+
+    m = trimesh.load(SAMPLES / "mug.obj")
+    m.apply_scale(1000.0)
+    m.export(tmp_path / "mug_mm.obj")
+    res = run_cli(["sample", tmp_path / "mug_mm.obj", "-n", "2", "--no-refine", "-o", tmp_path / "out", "-q"])
+    assert res.exit_code == 0
+    g = GraspSet.load(tmp_path / "out" / "mug_mm.grasps.json")
+    assert g.source == {"file": "mug_mm.obj", "units": "mm", "scale_to_m": 0.001}
+    assert abs(g.part("transl")).max() < 0.5  # metres, not millimetres
+    side = json.loads((tmp_path / "out" / "mug_mm.grasps.json.prov.json").read_text())
+    assert side["input_units"] == [g.source]
+
+
+def test_eval_warns_when_the_object_is_not_the_one_the_grasps_were_made_for(tmp_path):
+    import subprocess
+    import sys
+
+    run_cli(["sample", SAMPLES / "mug.obj", "-n", "2", "--no-refine", "-o", tmp_path / "s", "-q"])
+
+    def evaluate(obj, out):
+        return subprocess.run([sys.executable, "-m", "graspkit", "eval", str(tmp_path / "s" / "mug.grasps.json"), "--object", str(obj), "--no-strict",
+                               "-o", str(tmp_path / out), "-q"], capture_output=True, text=True, timeout=300)
+
+    other = evaluate(SAMPLES / "toy.obj", "e")
+    assert other.returncode == 0 and "made for mug.obj" in " ".join(other.stderr.split())
+    item = json.loads((tmp_path / "e" / "summary.json").read_text())["items"][0]
+    assert item["metrics"]["made_for"] == "mug.obj"
+    same = evaluate(SAMPLES / "mug.obj", "e2")
+    assert same.returncode == 0 and "made for" not in same.stderr

@@ -204,3 +204,29 @@ def test_meshes_over_the_face_limit_are_refused_by_name(tmp_path, monkeypatch):
         load_mesh(tmp_path / "box.obj")  # refused once parsed
     monkeypatch.setenv("GRASPKIT_MAX_FACES", "12")
     assert len(load_mesh(tmp_path / "box.obj").mesh.faces) == 12
+
+
+def test_an_object_too_small_to_grasp_is_told_so_before_its_holes(tmp_path):
+    import trimesh
+
+    from graspkit.errors import MeshError
+    from graspkit.geometry.meshio import load_closed_mesh
+
+    m = trimesh.creation.icosphere(subdivisions=2, radius=1e-6)  # 2 micrometres, and open
+    m.faces = m.faces[:-3]
+    m.export(tmp_path / "dust.obj")
+    with pytest.raises(MeshError, match="too small for a hand to grasp"):
+        load_closed_mesh(tmp_path / "dust.obj")
+    trimesh.creation.icosphere(subdivisions=2, radius=0.02).export(tmp_path / "ball.obj")
+    lm = load_closed_mesh(tmp_path / "ball.obj")
+    assert lm.mesh.is_watertight and lm.units_record() == {"file": "ball.obj", "units": "m", "scale_to_m": 1.0}
+
+
+def test_the_units_record_names_the_factor_applied(tmp_path):
+    import trimesh
+
+    from graspkit.geometry.meshio import load_mesh
+
+    trimesh.creation.icosphere(subdivisions=2, radius=30.0).export(tmp_path / "ball_mm.obj")  # 60 mm across
+    assert load_mesh(tmp_path / "ball_mm.obj").units_record() == {"file": "ball_mm.obj", "units": "mm", "scale_to_m": 0.001}
+    assert load_mesh(tmp_path / "ball_mm.obj", units="cm").units_record()["units"] == "cm"

@@ -76,3 +76,18 @@ def test_glb_read_back_with_trimesh_y_up(tmp_path):
 def test_unknown_format(tmp_path):
     with pytest.raises(ExportError, match="available"):
         export_scene(_scene(), tmp_path / "scene.fbx")
+
+
+def test_exports_record_the_inputs_units(tmp_path):
+    import json
+
+    import pygltflib
+    from pxr import Usd
+
+    units = [{"file": "mug_mm.obj", "units": "mm", "scale_to_m": 0.001}]
+    scene = ExportScene(object=sphere(0.03), hands=[sphere(0.01)], source_units=units)
+    usd = Usd.Stage.Open(str(export_scene(scene, tmp_path / "a.usda")))
+    record = json.loads(usd.GetRootLayer().customLayerData["graspkit"])
+    assert record["source_units"] == units and record["units"] == "m"
+    glb = pygltflib.GLTF2().load(str(export_scene(scene, tmp_path / "a.glb")))
+    assert glb.asset.extras["graspkit"]["source_units"] == units

@@ -13,7 +13,7 @@ def test_a_grasp_file_is_summarised(tmp_path):
     rng = np.random.default_rng(0)
     p = np.zeros((5000, 61))
     p[:, 58:61] = rng.uniform(-0.1, 0.1, (5000, 3))
-    g = GraspSet(p, {"name": "graspkit_hand", "version": "1", "side": "left"}, ["pinch"] * 4000 + ["disk"] * 1000, {"holds[strict]": np.ones(5000)})
+    g = GraspSet(p, {"name": "graspkit-hand", "version": "1", "side": "left"}, ["pinch"] * 4000 + ["disk"] * 1000, {"holds[strict]": np.ones(5000)})
     for suffix in (".json", ".npz"):
         d = describe(g.save(tmp_path / f"g{suffix}"))
         assert d["kind"] == "grasps" and d["grasps"] == 5000 and d["hand_model"]["side"] == "left"

@@ -45,7 +45,7 @@ def test_errors(tmp_path):
 
 def _file(tmp_path, **changes):
     """A valid one-grasp JSON grasp file with ``changes`` applied to its record (``grasps=...`` replaces the list)."""
-    good = GraspSet(np.zeros((1, 61)), {"name": "graspkit_hand", "version": "1", "side": "right"})
+    good = GraspSet(np.zeros((1, 61)), {"name": "graspkit-hand", "version": "1", "side": "right"})
     path = good.save(tmp_path / "g.json")
     rec = json.loads(path.read_text())
     rec.update(changes)
@@ -109,7 +109,7 @@ def test_a_translation_in_millimetres_is_read_in_metres(tmp_path):
 
 
 def test_an_npz_grasp_file_is_checked_too(tmp_path):
-    good = GraspSet(np.zeros((2, 61)), {"name": "graspkit_hand", "version": "1", "side": "right"})
+    good = GraspSet(np.zeros((2, 61)), {"name": "graspkit-hand", "version": "1", "side": "right"})
     path = good.save(tmp_path / "g.npz")
     assert len(GraspSet.load(path)) == 2
     with np.load(path) as z:
@@ -124,3 +124,23 @@ def test_an_empty_grasp_set_says_so():
     g = GraspSet(np.zeros((0, 61)), {"name": "x"})
     assert len(g) == 0 and g.params.shape == (0, 61)
     assert GraspSet([], {"name": "x"}).params.shape == (0, 61)
+
+
+@pytest.mark.parametrize("suffix", [".json", ".npz"])
+def test_the_source_units_travel_with_the_grasps(tmp_path, suffix, rng):
+    g = GraspSet(rng.normal(size=(2, 61)) * 0.1, {"name": "graspkit-hand", "version": "1.0", "side": "right"},
+                 source={"file": "mug_mm.obj", "units": "mm", "scale_to_m": 0.001})
+    back = GraspSet.load(g.save(tmp_path / f"g{suffix}"))
+    assert back.source == {"file": "mug_mm.obj", "units": "mm", "scale_to_m": 0.001}
+    assert GraspSet.load(GraspSet(g.params, g.hand_model).save(tmp_path / f"plain{suffix}")).source == {}
+
+
+def test_grasps_of_another_hand_model_are_refused_when_posed(tmp_path):
+    from graspkit.errors import InputError as Refused
+    from graspkit.hand import hand_for_grasps
+
+    assert hand_for_grasps({"name": "graspkit-hand", "side": "left"}).side == "left"
+    with pytest.raises(Refused, match="'mano'.*--hand mano:PATH"):
+        hand_for_grasps({"name": "mano", "side": "right"}, source="g.json")
+    with pytest.raises(Refused, match="robot-gripper"):
+        hand_for_grasps({"name": "robot-gripper"})

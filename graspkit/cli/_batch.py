@@ -204,13 +204,19 @@ def run_batch(
         options["_run"] = uuid.uuid4().hex
     results: list[ItemResult] = []
     todo: list[tuple[BatchInput, list[Path]]] = []
+    claimed: dict[Path, BatchInput] = {}  # output -> the input that writes it (mug.json and mug.npz both name mug.eval.json)
     for item in items:
         outs = outputs_for(item)
+        clash = next((o for o in outs if o.absolute() in claimed), None)
         done = existing_outputs(item, outs, options) if not item.error else None
-        if done is not None:
+        if clash is not None and not item.error:
+            results.append(ItemResult(str(item.path), "failed", message=f"{clash}: is also the output of {claimed[clash.absolute()].path}; "
+                                      "rename one of the two inputs or run them into separate folders"))
+        elif done is not None:
             results.append(done)
         else:
             todo.append((item, outs))
+        claimed.update({o.absolute(): item for o in outs})
 
     t_start = time.perf_counter()
     interrupted = False

@@ -46,14 +46,18 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     from graspkit.io.provenance import write_sidecar
 
     t0 = time.perf_counter()
-    obj = load_mesh(item.path, units=opts["units"], repair=False).require_mesh()  # vertex order kept
+    loaded = load_mesh(item.path, units=opts["units"], repair=False)  # vertex order kept
+    obj = loaded.require_mesh()
+    units = [loaded.units_record()]
     if Path(opts["hand"]).suffix.lower() in c.GRASP_SUFFIXES:  # a grasp file: pose the hand model
         from graspkit.hand import grasp_hand_mesh
 
         hv, hf = grasp_hand_mesh(opts["hand"], opts["grasp"], opts["hand_model"])
         hand = trimesh.Trimesh(hv, hf, process=False)
     else:
-        hand = load_mesh(opts["hand"], units=opts["units"]).require_mesh()
+        loaded_hand = load_mesh(opts["hand"], units=opts["units"])
+        hand = loaded_hand.require_mesh()
+        units.append(loaded_hand.units_record())
     material = {"poisson": opts["poisson"], "anchor_fraction": opts["held"]}  # the FEM's, and what a conditioned learned model is told
     options = ({"young": opts["young"], "anchor": opts["anchor"], **material} if opts["method"] == "fem"
                else material if opts["method"] == "uformer" else {})
@@ -84,7 +88,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     if unconverged:
         metrics["unconverged"] = "; ".join(unconverged)
     write_sidecar(outputs[0], [item.path, opts["hand"]], config=cfg, wall_time_s=time.perf_counter() - t0, command=opts["command"],
-                  extra={"metrics": metrics})
+                  extra={"metrics": metrics, "input_units": units, "output_units": "m"})
     return metrics
 
 

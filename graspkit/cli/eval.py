@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import sys
 import time
 from pathlib import Path
@@ -17,13 +18,14 @@ from graspkit.cli._console import err_console, usage_error
 from graspkit.run.inputs import BatchInput
 
 SUFFIX = ".eval.json"
+log = logging.getLogger("graspkit")
 
 
 def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     import numpy as np
 
     from graspkit.geometry.meshio import MESH_SUFFIXES, load_mesh, write_bytes_atomic
-    from graspkit.io.provenance import sha256_file, write_sidecar
+    from graspkit.io.provenance import recorded_inputs, sha256_file, write_sidecar
     from graspkit.metrics.evaluate import EvalConfig, evaluate_hand, posed_hands, prepare_object
 
     t0 = time.perf_counter()
@@ -31,6 +33,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     obj_mesh = load_mesh(opts["object"], units=opts["units"]).require_mesh()
     obj = prepare_object(obj_mesh, cfg)
     params = keypoints = None
+    mismatch = ""
     types: list[str] = []
     if item.path.suffix.lower() in MESH_SUFFIXES:
         hand = load_mesh(item.path, units=opts["units"]).require_mesh()
@@ -40,7 +43,13 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         from graspkit.hand.params import GraspSet
 
         gs = GraspSet.load(item.path)
-        hands, kp = posed_hands(gs, opts["hand"])
+        made = recorded_inputs(item.path)  # the object the grasps were sampled for, by its sha256
+        if made and sha256_file(opts["object"]) not in {m["sha256"] for m in made}:
+            names = ", ".join(Path(m.get("path", "?")).name for m in made)
+            log.warning("%s: made for %s, evaluated on --object %s, another file; the metrics are of these grasps on that object", item.path,
+                        names, opts["object"])
+            mismatch = names
+        hands, kp = posed_hands(gs, opts["hand"], item.path)
         params, keypoints, types = gs.params.tolist(), kp.tolist(), gs.grasp_type
     records = [evaluate_hand(v, f, obj, cfg) for v, f in hands]
     doc = {"schema": "graspkit.eval", "schema_version": 1, "source": str(item.path), "object": str(opts["object"]),
@@ -48,7 +57,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     write_bytes_atomic(outputs[0], (json.dumps(doc, indent=1, default=float) + "\n").encode())
     write_sidecar(outputs[0], [item.path, opts["object"]], config=cfg, seed=cfg.seed, wall_time_s=time.perf_counter() - t0,
                   command=opts["command"])
-    return {"grasps": len(records)}
+    return {"grasps": len(records), **({"made_for": mismatch} if mismatch else {})}
 
 
 def _run_sampler(template: str, obj: str, n: int, out_dir: Path) -> tuple[list[Path], dict]:

@@ -23,20 +23,24 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     from graspkit.io.provenance import write_sidecar
 
     t0 = time.perf_counter()
-    obj = load_mesh(item.path, units=opts["units"]).require_mesh()
-    hands = [load_mesh(h, units=opts["units"]).require_mesh() for h in opts["hands"]]
-    deformed = load_mesh(opts["deformed"], units=opts["units"], repair=False).require_mesh() if opts["deformed"] else None
+    loaded = [load_mesh(item.path, units=opts["units"]), *(load_mesh(h, units=opts["units"]) for h in opts["hands"]),
+              *([load_mesh(opts["deformed"], units=opts["units"], repair=False)] if opts["deformed"] else [])]
+    obj = loaded[0].require_mesh()
+    hands = [lm.require_mesh() for lm in loaded[1:1 + len(opts["hands"])]]
+    deformed = loaded[-1].require_mesh() if opts["deformed"] else None
+    units = [lm.units_record() for lm in loaded]
     names = [Path(h).stem for h in opts["hands"]] if len({Path(h).stem for h in opts["hands"]}) == len(opts["hands"]) else []
     rigs = []
     if opts["grasps"]:
         hands, rigs, names = _grasp_hands(opts["grasps"], opts["rig"])
-    scene = ExportScene(object=obj, hands=hands, deformed=deformed, up=opts["up"], hand_names=names, rigs=rigs)
+    scene = ExportScene(object=obj, hands=hands, deformed=deformed, up=opts["up"], hand_names=names, rigs=rigs, source_units=units)
     for out in outputs:
         export_scene(scene, out)
     wall = time.perf_counter() - t0
     inputs = [item.path, *opts["hands"], *([opts["grasps"]] if opts["grasps"] else []), *([opts["deformed"]] if opts["deformed"] else [])]
     for out in outputs:
-        write_sidecar(out, inputs, config={"up": opts["up"], "formats": opts["formats"], "rig": opts["rig"]}, wall_time_s=wall, command=opts["command"])
+        write_sidecar(out, inputs, config={"up": opts["up"], "formats": opts["formats"], "rig": opts["rig"]}, wall_time_s=wall, command=opts["command"],
+                      extra={"input_units": units})
     return {"hands": scene.n_hands, "rigged": bool(rigs), "formats": ",".join(opts["formats"])}
 
 
@@ -44,17 +48,11 @@ def _grasp_hands(path: str, rig: bool) -> tuple[list, list, list[str]]:
     """(hand meshes, rigs, names) of a grasp file's grasps on its own hand model (its recorded side)."""
     import torch
 
-    from graspkit.errors import InputError
-    from graspkit.hand import load_hand_model
-    from graspkit.hand.asset import load_bundled_asset
+    from graspkit.hand import hand_for_grasps
     from graspkit.hand.params import GraspSet
 
     gs = GraspSet.load(path)
-    bundled = load_bundled_asset().name
-    if gs.hand_model.get("name", bundled) != bundled:
-        raise InputError(f"{path}: grasps of the hand {gs.hand_model.get('name')!r}; export poses graspkit's bundled hand ({bundled!r}); "
-                         "write that hand's meshes with graspkit hand --hand and pass them as --hand")
-    model = load_hand_model("bundled", side=gs.hand_model.get("side", "right"), dtype=torch.float64)
+    model = hand_for_grasps(gs.hand_model, "bundled", path, dtype=torch.float64)  # export poses the bundled hand
     names = [f"grasp_{i:03d}" for i in range(len(gs))]
     if rig:
         from graspkit.io.rig import rig_grasps

@@ -85,7 +85,9 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     gs = GraspSet.load(item.path)
     if len(gs) != len(outputs):
         raise InputError(f"{item.path}: changed while running ({len(gs)} grasps)")
-    model = _hand({**opts, "side": gs.hand_model.get("side", opts["side"])})  # a grasp file's hands are of the side it records
+    from graspkit.hand import hand_for_grasps
+
+    model = hand_for_grasps({"side": opts["side"], **gs.hand_model}, opts["hand"], item.path)  # the side the file records
     p = torch.as_tensor(gs.params, dtype=torch.float32)
     out = model.pose_grasps(p)
     for i, o in enumerate(outputs):

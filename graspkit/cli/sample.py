@@ -36,7 +36,8 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     from graspkit.io.provenance import write_sidecar
 
     t0 = time.perf_counter()
-    mesh, repairs = load_closed_mesh(item.path, opts["units"])
+    loaded = load_closed_mesh(item.path, opts["units"])
+    mesh, repairs = loaded.mesh, loaded.repairs
     cfg = SampleConfig(n=opts["n"], model=opts["model"], refine=opts["refine"], up=opts["up"], temperature=opts["temperature"], seed=opts["seed"],
                        side=opts["side"], ranker=opts["ranker"],
                        **{k: opts[o] for k, o in (("rank_oversample", "draws"), ("rank_hull_weight", "hull_weight"), ("rank_hull_gate", "hull_gate"),
@@ -52,11 +53,12 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         raise ResultError(f"{item.path}: none of {counts.get('drawn', 0)} refined grasps in {counts.get('rounds', 0)} round(s) held in the "
                           "strict six-direction test; try a larger --max-rounds, sampling without --validate, or check the object's "
                           "size and units with graspkit info")
+    g.source = loaded.units_record()
     g.save(outputs[0])
     if opts["meshes"]:
         write_hand_meshes(g, outputs[0], SUFFIX)
     write_sidecar(outputs[0], [item.path], config=cfg, seed=opts["seed"], wall_time_s=time.perf_counter() - t0, command=opts["command"],
-                  extra={"mesh_repairs": repairs, "model": res.model, "seconds": res.seconds, **counts})
+                  extra={"mesh_repairs": repairs, "input_units": [loaded.units_record()], "model": res.model, "seconds": res.seconds, **counts})
     out = {"grasps": len(g), "from_below": int(np.sum(g.metrics.get("from_below", 0))), "s": round(res.seconds["total"], 2)}
     if counts:
         out.update(counts)
@@ -107,6 +109,8 @@ def command(
                              grasp_types=grasp_types, no_hold=no_hold, keep_failed=False, meshes=meshes, units=units, out_dir=out_dir, force=force,
                              skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, up=up, side=side,
                              executor=executor, address=address, threads=threads))
+    if not refine and ranker != "hold_ranker":
+        raise usage_error("--ranker ranks refined grasps: it has no effect with --no-refine")
     from graspkit.geometry.meshio import MESH_SUFFIXES
 
     # --validate's strict tests in processes of their own when the objects are not already run in parallel

@@ -37,7 +37,8 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
 
     t0 = time.perf_counter()
     # Vertex order must survive (UVs, masks): no repair that merges or drops vertices.
-    mesh = load_mesh(item.path, units=opts["units"], repair=False).require_mesh()
+    loaded = load_mesh(item.path, units=opts["units"], repair=False)
+    mesh = loaded.require_mesh()
     mask = None
     inputs = [item.path]
     if opts["reference"]:
@@ -67,7 +68,8 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         "volume_before_cm3": None if res.volume_before is None else res.volume_before * 1e6,
         "volume_after_cm3": None if res.volume_after is None else res.volume_after * 1e6, "n_smoothed": res.n_smoothed,
     }
-    write_sidecar(outputs[0], inputs, config=cfg, wall_time_s=time.perf_counter() - t0, command=opts["command"], extra={"metrics": metrics})
+    write_sidecar(outputs[0], inputs, config=cfg, wall_time_s=time.perf_counter() - t0, command=opts["command"],
+                 extra={"metrics": metrics, "input_units": [loaded.units_record()], "output_units": "m"})
     return metrics
 
 

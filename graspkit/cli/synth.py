@@ -28,7 +28,8 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     from graspkit.io.provenance import write_sidecar
 
     t0 = time.perf_counter()
-    mesh, repairs = load_closed_mesh(item.path, opts["units"])
+    loaded = load_closed_mesh(item.path, opts["units"])
+    mesh, repairs = loaded.mesh, loaded.repairs
     cfg = SynthConfig(**opts["config"])
     if opts["want"]:  # rounds of -n candidates until --want are validated
         res = synthesize_rounds(mesh, opts["want"], opts["n"], opts["max_rounds"], seed=opts["seed"], config=cfg, cache_dir=opts["cache_dir"])
@@ -39,10 +40,11 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         reasons = ", ".join(f"{k} {v}" for k, v in sorted(res.reject_reasons.items(), key=lambda kv: -kv[1]) if v) or "none"
         raise ResultError(f"{item.path}: no grasp passed in {res.rounds} round{'s' if res.rounds > 1 else ''} of -n {opts['n']} (turned down: {reasons}); "
                           "try a larger -n or --max-rounds, --no-hold, or check the object's size and units with graspkit info")
+    out.source = loaded.units_record()
     out.save(outputs[0])
     if opts["meshes"]:
         write_hand_meshes(out, outputs[0])
-    extra = {"mesh_repairs": repairs, "n_candidates": res.n_candidates, "n_accepted": res.n_accepted, "rounds": res.rounds, "reject_reasons": res.reject_reasons,
+    extra = {"mesh_repairs": repairs, "input_units": [loaded.units_record()], "n_candidates": res.n_candidates, "n_accepted": res.n_accepted, "rounds": res.rounds, "reject_reasons": res.reject_reasons,
              "seconds_optimise": res.seconds_optimise, "seconds_validate": res.seconds_validate}
     write_sidecar(outputs[0], [item.path], config=cfg, seed=opts["seed"], wall_time_s=time.perf_counter() - t0, command=opts["command"],
                   extra=extra)

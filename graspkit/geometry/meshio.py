@@ -75,6 +75,12 @@ class LoadedMesh:
     def is_point_cloud(self) -> bool:
         return self.mesh is None
 
+    def units_record(self) -> dict:
+        """What outputs record of this input's units: {"file", "units" (m, cm, mm, or "x SCALE" for another
+        factor), "scale_to_m" (metres per file unit that was applied)}."""
+        unit = next((u for u, k in UNIT_SCALE.items() if abs(k - self.scale) <= 1e-12 * k), f"x {self.scale:g}")
+        return {"file": self.path.name, "units": unit, "scale_to_m": self.scale}
+
     def require_mesh(self) -> "trimesh.Trimesh":
         """Return the surface, or raise MeshError naming the file when this is a point cloud."""
         if self.mesh is None:
@@ -510,11 +516,23 @@ def save_mesh(mesh: "trimesh.Trimesh", path: str | os.PathLike) -> Path:
     return write_bytes_atomic(path, data)
 
 
-def load_closed_mesh(path: str | os.PathLike, units: Units = "auto") -> tuple["trimesh.Trimesh", list[str]]:
-    """(mesh, repairs) of an object to grasp, metres: loaded, and simple holes closed with a fan each (grasping needs
-    the object's signed distance field); a mesh whose holes are not simple loops is refused by name."""
+#: The smallest object a hand can take, largest extent in metres (a bead between two fingertips); grasping commands
+#: refuse smaller ones by their size, before anything else is said of them.
+MIN_GRASP_EXTENT_M = 0.003
+
+
+def load_closed_mesh(path: str | os.PathLike, units: Units = "auto") -> LoadedMesh:
+    """An object to grasp, metres: loaded (``load_mesh``), at least ``MIN_GRASP_EXTENT_M`` across, and simple holes
+    closed with a fan each (grasping needs the object's signed distance field); a mesh whose holes are not simple
+    loops is refused by name. The result's ``mesh`` is the closed surface, its ``repairs`` say what was done."""
+    from dataclasses import replace
+
     lm = load_mesh(path, units=units)
     mesh = lm.require_mesh()
+    extent = float(np.ptp(np.asarray(mesh.vertices), axis=0).max())
+    if extent < MIN_GRASP_EXTENT_M:
+        raise MeshError(f"{path}: the object is {extent:.3g} m across, too small for a hand to grasp (at least {MIN_GRASP_EXTENT_M * 1000:g} mm); "
+                        f"check its units ({lm.units_record()['units']} were read; --units says which)")
     repairs = list(lm.repairs)
     if not lm.watertight:
         mesh, holes = close_holes(mesh)
@@ -523,4 +541,4 @@ def load_closed_mesh(path: str | os.PathLike, units: Units = "auto") -> tuple["t
                             "closed object (its signed distance field): close it in your modelling tool")
         repairs.append(f"closed {holes} hole(s) with a fan each")
         log.warning("%s: closed %d hole(s) for grasping", path, holes)
-    return mesh, repairs
+    return replace(lm, mesh=mesh, points=np.asarray(mesh.vertices), repairs=repairs)

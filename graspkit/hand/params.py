@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -43,12 +45,15 @@ class GraspSet:
     hand_model : {"name", "version", "side"}
     grasp_type : N names (canonical grasp types) or empty strings
     metrics : {name: (N,) float64} per-grasp measurements, units in the name (e.g. "penetration_volume_cm3")
+    source : the object the grasps were made for, as read: {"file", "units", "scale_to_m"}
+        (``graspkit.geometry.meshio.LoadedMesh.units_record``); empty when unknown
     """
 
     params: np.ndarray
     hand_model: dict
     grasp_type: list[str] = field(default_factory=list)
     metrics: dict[str, np.ndarray] = field(default_factory=dict)
+    source: dict = field(default_factory=dict)
 
     def __post_init__(self):
         self.params = np.atleast_2d(np.asarray(self.params, dtype=np.float64))
@@ -90,12 +95,15 @@ class GraspSet:
                      "metrics": {k: float(v[i]) for k, v in self.metrics.items()}}
                     for i in range(len(self))
                 ],
+                **({"source": self.source} if self.source else {}),
             }
             return write_bytes_atomic(path, (json.dumps(rec, indent=1) + "\n").encode())
         if path.suffix.lower() == ".npz":
             arrays = {"schema": np.array(SCHEMA), "schema_version": np.array(SCHEMA_VERSION), "params": self.params,
                       "hand_model": np.array(json.dumps(self.hand_model)), "grasp_type": np.array(self.grasp_type)}
             arrays.update({f"metric_{k}": np.asarray(v, dtype=np.float64) for k, v in self.metrics.items()})
+            if self.source:
+                arrays["source"] = np.array(json.dumps(self.source))
             return save_npz_atomic(path, arrays)
         raise InputError(f"{path}: grasp files are .json or .npz")
 
@@ -119,10 +127,12 @@ class GraspSet:
                 params = _checked_params(path, np.asarray(z["params"]))
                 hand_model = _hand_model(path, json.loads(str(z["hand_model"])))
                 types = [str(s) for s in z["grasp_type"]] if "grasp_type" in z.files else []
-                return cls(params, hand_model, types, {k[7:]: np.asarray(z[k], dtype=np.float64) for k in z.files if k.startswith("metric_")})
+                source = _source(json.loads(str(z["source"]))) if "source" in z.files else {}
+                return cls(params, hand_model, types, {k[7:]: np.asarray(z[k], dtype=np.float64) for k in z.files if k.startswith("metric_")},
+                           source)
         except RecursionError:
             raise SchemaError(f"{path}: unreadable grasp file (nested too deep)") from None
-        except (OSError, ValueError, KeyError, TypeError) as exc:
+        except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile, zlib.error) as exc:  # a broken or truncated file
             raise SchemaError(f"{path}: unreadable grasp file ({type(exc).__name__}: {exc})") from exc
 
 
@@ -167,7 +177,16 @@ def _from_json(path: Path, rec) -> GraspSet:
     params[:, TRANSL] *= scale
     params = _checked_params(path, params)
     keys = sorted({k for m in metrics for k in m})
-    return GraspSet(params, _hand_model(path, rec.get("hand_model")), types, {k: np.array([m.get(k, np.nan) for m in metrics], dtype=np.float64) for k in keys})
+    return GraspSet(params, _hand_model(path, rec.get("hand_model")), types, {k: np.array([m.get(k, np.nan) for m in metrics], dtype=np.float64) for k in keys},
+                    _source(rec.get("source")))
+
+
+def _source(source) -> dict:
+    """A file's ``source`` record as it is when it is an object of short fields, else nothing (it informs, never
+    changes, how the grasps are read)."""
+    if not isinstance(source, dict):
+        return {}
+    return {str(k): v for k, v in list(source.items())[:16] if isinstance(v, (str, int, float)) and not isinstance(v, bool) and len(str(v)) < 4096}
 
 
 def _units(path: Path, units) -> float:
@@ -196,19 +215,23 @@ def _checked_params(path: Path, params: np.ndarray) -> np.ndarray:
         raise SchemaError(f"{path}: the file has no grasps")
     if params.ndim != 2 or params.shape[1] != DIM:
         raise SchemaError(f"{path}: grasp parameters must be (N, {DIM}) in the 61-D MANO layout, got {params.shape}")
-    bad = ~np.isfinite(params)
-    if bad.any():
-        i, j = np.argwhere(bad)[0]
-        raise SchemaError(f"{path}: grasp {i}: {_field(j)} is {params[i, j]}; every parameter must be finite")
-    with np.errstate(over="ignore"):  # a norm of 1e300 overflows to inf, and is refused as such
-        rot = np.linalg.norm(params[:, GLOBAL_ORIENT.start:HAND_POSE.stop].reshape(len(params), -1, 3), axis=-1)  # (N, 16) radians
-    checks = [(np.abs(params[:, BETAS]).max(1), LIMITS["betas"], "betas", ""), (rot.max(1), LIMITS["rotation_rad"], "a joint's axis-angle", " rad"),
-              (np.abs(params[:, TRANSL]).max(1), LIMITS["transl_m"], "transl", " m")]
-    for value, limit, name, unit in checks:
+    if not np.isfinite(params.sum()):  # one pass; the element-wise search only when something is off (or overflows)
+        bad = ~np.isfinite(params)
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise SchemaError(f"{path}: grasp {i}: {_field(j)} is {params[i, j]}; every parameter must be finite")
+    with np.errstate(over="ignore"):  # a square of 1e300 overflows to inf, and is refused as such
+        rot = params[:, GLOBAL_ORIENT.start:HAND_POSE.stop].reshape(len(params), -1, 3)
+        rot2 = np.einsum("nij,nij->ni", rot, rot).max(1)  # (N,) the largest squared axis-angle, radians squared
+    checks = [(np.abs(params[:, BETAS]).max(1), LIMITS["betas"], "betas", "", False),
+              (rot2, LIMITS["rotation_rad"] ** 2, "a joint's axis-angle", " rad", True),
+              (np.abs(params[:, TRANSL]).max(1), LIMITS["transl_m"], "transl", " m", False)]
+    for value, limit, name, unit, squared in checks:
         over = np.flatnonzero(value > limit)
         if len(over):
             i = int(over[0])
-            raise SchemaError(f"{path}: grasp {i}: {name} of {value[i]:.4g}{unit} is beyond what a hand can take (at most {limit:g}{unit}); "
+            v, lim = (np.sqrt(value[i]), np.sqrt(limit)) if squared else (value[i], limit)
+            raise SchemaError(f"{path}: grasp {i}: {name} of {v:.4g}{unit} is beyond what a hand can take (at most {lim:g}{unit}); "
                               "check the file's units and layout")
     return params
 

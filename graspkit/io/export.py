@@ -26,6 +26,7 @@ pygltflib (trimesh writes no skins).
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -61,6 +62,15 @@ class ExportScene:
     hand_names: list[str] = field(default_factory=list)
     #: The hands as rigs (``graspkit.io.rig.rig_grasps``), written skinned instead of ``hands``' baked meshes.
     rigs: list["HandRig"] = field(default_factory=list)
+    #: The inputs' units as read ({"file", "units", "scale_to_m"}: ``LoadedMesh.units_record``), recorded in the file
+    #: (USD: the layer's customLayerData["graspkit"], a JSON string; glTF: asset.extras["graspkit"]).
+    source_units: list[dict] = field(default_factory=list)
+
+    def record(self) -> dict:
+        """What the file says of graspkit: its version and the inputs' units."""
+        from graspkit import __version__
+
+        return {"version": __version__, "units": "m", "source_units": self.source_units}
 
     def __post_init__(self):
         if self.rigs and self.hands:
@@ -180,6 +190,7 @@ def export_usd(scene: ExportScene, path: str | os.PathLike) -> Path:
         layer_path = tmp if suffix != ".usdz" else Path(tmp_dir) / f"{path.stem}.usdc"
         stage = Usd.Stage.CreateNew(str(layer_path))
         UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+        stage.GetRootLayer().customLayerData = {"graspkit": json.dumps(scene.record())}
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if scene.up == "z" else UsdGeom.Tokens.y)
         world = UsdGeom.Xform.Define(stage, "/World")
         stage.SetDefaultPrim(world.GetPrim())
@@ -300,6 +311,7 @@ def _export_glb_rigged(scene: ExportScene, path: Path) -> Path:
         # a skinned mesh's node transform is ignored (its joints place it), so it is a root node of its own
         skinned = b.node(name=f"{name}_mesh", mesh=hand_mesh, skin=len(b.doc.skins) - 1)
         b.doc.scenes.append(g.Scene(name=name, nodes=[root, skinned]))
+    b.doc.asset.extras = {"graspkit": scene.record()}
     b.doc.scene = 0
     return write_bytes_atomic(path, b.to_bytes())
 
@@ -327,7 +339,12 @@ def export_glb(scene: ExportScene, path: str | os.PathLike) -> Path:
         add(scene.deformed, "ObjectDeformed", DEFORMED_COLOR)
     for name, hand in zip(scene.names(), scene.hands):
         add(hand, name, HAND_COLOR)
-    return write_bytes_atomic(path, sc.export(file_type="glb"))
+    record = scene.record()
+
+    def tag(tree: dict) -> None:  # the record in the asset's extras, where the rigged writer puts it too
+        tree.setdefault("asset", {}).setdefault("extras", {})["graspkit"] = record
+
+    return write_bytes_atomic(path, sc.export(file_type="glb", tree_postprocessor=tag))
 
 
 EXPORTERS: dict[str, Callable[[ExportScene, str | os.PathLike], Path]] = {

@@ -39,6 +39,18 @@ def sidecar_path(output: str | os.PathLike) -> Path:
     return output.with_name(output.name + SIDECAR_SUFFIX)
 
 
+def recorded_inputs(output: str | os.PathLike) -> list[dict] | None:
+    """The inputs ({"path", "sha256"}) the sidecar of ``output`` records, or None without a readable sidecar."""
+    try:
+        record = json.loads(sidecar_path(output).read_text())
+    except (OSError, ValueError, RecursionError):
+        return None
+    inputs = record.get("inputs") if isinstance(record, dict) else None
+    if not isinstance(inputs, list):
+        return None
+    return [i for i in inputs if isinstance(i, dict) and isinstance(i.get("sha256"), str)]
+
+
 def _jsonable(value: Any) -> Any:
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {k: _jsonable(v) for k, v in dataclasses.asdict(value).items()}

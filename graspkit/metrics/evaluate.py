@@ -124,14 +124,15 @@ class GraspEvaluation:
     keypoints: np.ndarray
 
 
-def posed_hands(grasps, hand: str = "bundled") -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray]:
+def posed_hands(grasps, hand: str = "bundled", source: object = "the grasps") -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray]:
     """The hands of a ``GraspSet`` in float64: [(vertices (V, 3), faces (F, 3))] per grasp, metres, and (N, 21, 3)
-    keypoints; ``hand``: "bundled" or "mano:PATH" (``graspkit.hand.load_hand_model``), on the grasps' side."""
+    keypoints; ``hand``: "bundled" or "mano:PATH" (``graspkit.hand.hand_for_grasps``: the grasps' side, their hand
+    model checked), ``source`` naming them in its errors."""
     import torch
 
-    from graspkit.hand import load_hand_model
+    from graspkit.hand import hand_for_grasps
 
-    model = load_hand_model(hand, side=grasps.hand_model.get("side", "right"), dtype=torch.float64)
+    model = hand_for_grasps(grasps.hand_model, hand, source, dtype=torch.float64)
     with torch.no_grad():
         out = model.pose_grasps(torch.as_tensor(grasps.params, dtype=torch.float64))
     faces = out.faces.numpy()

@@ -85,7 +85,8 @@ def resolve(spec: str) -> Path:
     p = Path(spec)
     if p.suffix == ".safetensors" or p.exists():
         if not p.is_file():
-            raise ModelAssetError(f"{p}: no such weights file; give a .safetensors file written by graspkit train grasp")
+            what = "a folder, not a weights file" if p.is_dir() else "no such weights file"
+            raise ModelAssetError(f"{p}: {what}; give a .safetensors file written by graspkit train, or a shipped model's name")
         return p
     shipped = models_dir() / f"{spec}.safetensors"
     if not shipped.is_file():
@@ -130,7 +131,7 @@ def read_tensors(spec: str, format: str, what: str) -> tuple[Path, dict, dict]:
 
 def _check_sizes(path: Path, value, field: str = "config", limit: int = MAX_SIZE) -> None:
     """Refuse a config any of whose whole numbers (not seeds) exceeds its limit (``MAX_WIDTH`` in the model's own
-    section, ``MAX_SIZE`` elsewhere), before a model is built."""
+    section, ``MAX_SIZE`` elsewhere), or is below 1 in the model's own section, before a model is built."""
     if isinstance(value, dict):
         for k, v in value.items():
             if "seed" not in str(k):
@@ -142,6 +143,8 @@ def _check_sizes(path: Path, value, field: str = "config", limit: int = MAX_SIZE
             _check_sizes(path, v, f"{field}[{i}]", limit)
     elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > limit:
         raise ModelAssetError(f"{path}: {field} = {value} is beyond the sizes graspkit builds (at most {limit}); not a file graspkit wrote")
+    elif isinstance(value, int) and not isinstance(value, bool) and limit == MAX_WIDTH and value < 1:
+        raise ModelAssetError(f"{path}: {field} = {value}: a model's sizes and counts are at least 1; not a file graspkit wrote")
 
 
 def build_model_of(path: Path, factory):
@@ -151,7 +154,7 @@ def build_model_of(path: Path, factory):
 
     try:
         return factory()
-    except (TypeError, KeyError, ValueError, AttributeError, GraspkitError) as exc:
+    except (TypeError, KeyError, ValueError, AttributeError, RuntimeError, GraspkitError) as exc:  # RuntimeError: torch's shapes
         raise ModelAssetError(f"{path}: its config does not describe a model this graspkit builds ({type(exc).__name__}: {exc})") from None
 
 

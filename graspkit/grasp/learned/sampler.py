@@ -73,6 +73,8 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
     t0 = time.perf_counter()
     net, tcfg, card, path = get_model(cfg.model)
     kind = tcfg["model"]["kind"]
+    if cfg.refine and cfg.ranker:  # read (and checked) before any work; cached for the ranking
+        get_ranker(cfg.ranker)
     t_load = time.perf_counter() - t0
     v = np.asarray(mesh.vertices, dtype=np.float64)
     centre = (v.min(0) + v.max(0)) / 2
