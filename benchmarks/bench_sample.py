@@ -144,12 +144,12 @@ def run_job(job: tuple) -> dict:
     import trimesh
 
     torch.set_num_threads(int(os.environ.get("GRASPKIT_BENCH_THREADS", "1")))
-    from graspkit.geometry.meshio import load_mesh
+    from graspkit.geometry.meshio import load_closed_mesh
     from graspkit.metrics.diversity import kmeans_diversity
     from graspkit.metrics.evaluate import EvalConfig, evaluate_hand, prepare_object
 
     method, path, per_object, n_rot, seed, cache, close_n, do_time = job
-    mesh = load_mesh(path, units="auto").require_mesh()
+    mesh = load_closed_mesh(path, units="auto").mesh  # as graspkit sample reads it: a scan's holes closed
     t0 = time.perf_counter()
     rows_params, rotated_params = [], []
     if method == "close":
@@ -223,6 +223,8 @@ def upright(path: Path) -> bool:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("objects", nargs="*")
+    ap.add_argument("--set", default="", help="ycb, broad or ycb,broad: the YCB objects and/or the broad held-out set of unseen kinds "
+                    "(graspkit.metrics.heldout, built into the cache folder), summarised per class beside the whole.")
     ap.add_argument("--per-object", type=int, default=100)
     ap.add_argument("--rotations", type=int, default=10)
     ap.add_argument("--methods", default=DEFAULT_METHODS)
@@ -247,7 +249,29 @@ def main() -> None:
     if args.per_object % args.rotations:
         ap.error("--per-object must be a multiple of --rotations")
     cache = args.cache_dir or str(Path(tempfile.gettempdir()) / "graspkit-bench-sample")
-    objects = _objects(args.objects)
+    classes: dict[Path, str] = {}
+    if args.set:
+        from bench_synth import DEFAULT as YCB
+
+        from graspkit.metrics.heldout import write_broad_set
+
+        objects = []
+        for name in args.set.split(","):
+            if name == "ycb":
+                found = sorted(Path(YCB).glob("*.obj"))
+                classes.update({q: "ycb" for q in found})
+            elif name == "broad":
+                found = [q for cls, paths in write_broad_set(Path(cache) / "broad_set").items() for q in paths]
+                classes.update({q: q.parent.name for q in found})
+                messy = Path(YCB).parent / "messy" / "mustard_textured_seams.obj"  # the real scan joins the scans
+                if messy.is_file():
+                    found.append(messy)
+                    classes[messy] = "scans"
+            else:
+                ap.error(f"--set {name!r}: use ycb, broad or both")
+            objects += found
+    else:
+        objects = _objects(args.objects)
     methods = [m for m in args.methods.split(",") if m]
     timed = {p for p in objects[: args.time_objects]}
     jobs = [(m, p, args.per_object, args.rotations, args.seed, cache, args.close_per_object, not args.no_time and p in timed) for m in methods for p in objects]
@@ -267,11 +291,9 @@ def main() -> None:
             up_rows = list(pool.map(run_up_job, todo))
     keys = ["penetration_volume_cm3[dvq]", "penetration_volume_cm3[exact]", "penetration_depth_mm[exact]", "sim_displacement_cm[gtta]",
             "quality_index[dvq]", "contact_ratio_pct[dvq]", "contact_ratio_pct[gtta]", "hold_rate_pct[strict]", "entropy_object", "cluster_size_object"]
-    summary = {}
-    for m in methods:
-        rs = [r for r in rows if r["method"] == m]
+    def summarise(m: str, rs: list[dict], up_rows: list[dict]) -> dict:
         n = sum(r["n"] for r in rs)
-        s = {"n": n}
+        s = {"n": n, "objects": len(rs)}
         for k in keys:  # grasp-weighted means (per-object diversity: the mean over objects)
             vals = [(r[k], r["n"]) for r in rs if r.get(k) is not None]
             if vals:
@@ -287,13 +309,26 @@ def main() -> None:
             s["from_below_pct[up=z]"] = float(np.mean([r["from_below_pct[up=z]"] for r in ur]))
             s["from_below_pct[up=none]"] = float(np.mean([r["from_below_pct[up=none]"] for r in ur]))
             s["upright_objects"] = [r["object"] for r in ur]
-        summary[m] = s
+        return s
+
+    for r in rows:
+        r["class"] = classes.get(next((p for p in objects if p.stem == r["object"]), Path()), "")
+    summary = {m: summarise(m, [r for r in rows if r["method"] == m], up_rows) for m in methods}
+    per_class = {}
+    for cls in sorted(set(classes.values())):
+        stems = {p.stem for p, c in classes.items() if c == cls}
+        per_class[cls] = {m: summarise(m, [r for r in rows if r["method"] == m and r["object"] in stems],
+                                       [u for u in up_rows if u["object"] in stems]) for m in methods}
+    if "broad" in args.set.split(","):  # the broad set as a whole, beside YCB
+        broad = {p.stem for p, c in classes.items() if c != "ycb"}
+        per_class["broad (all)"] = {m: summarise(m, [r for r in rows if r["method"] == m and r["object"] in broad],
+                                                 [u for u in up_rows if u["object"] in broad]) for m in methods}
     for r in rows:
         r.pop("rotated_params")
     result = {"benchmark": "sample", "command": " ".join(["python", "benchmarks/bench_sample.py", *sys.argv[1:]]),
               "inputs": args.objects or ["../shared/objects/ycb"], "per_object": args.per_object, "rotations": args.rotations, "seed": args.seed,
               "threads": int(os.environ["GRASPKIT_BENCH_THREADS"]), "workers": args.workers, "wall_seconds": time.perf_counter() - wall0,
-              "summary": summary, "targets": TARGETS,
+              "set": args.set or None, "summary": summary, "per_class": per_class, "targets": TARGETS,
               "paper": PAPER_ROWS, "objects": rows, "upright": up_rows}
     text = json.dumps(result, indent=2, default=float)
     print(text)
@@ -330,6 +365,15 @@ def main() -> None:
               f"{f(s, 'hold_rate_pct[strict]', '%.0f')} | {f(s, 'entropy_pooled', '%.2f')} / {f(s, 'entropy_object', '%.2f')} | "
               f"{f(s, 'cluster_size_pooled', '%.2f')} | {f(s, 'seconds_per_20', '%.2f')} | "
               f"{f(s, 'from_below_pct[up=z]', '%.0f')} / {f(s, 'from_below_pct[up=none]', '%.0f')} |", file=sys.stderr)
+    if per_class:
+        print("\n| class | method | objects | grasps | hold % [strict] | disp cm [gtta] | Q [dvq] | vol cm³ [exact] | contact % [dvq] | entropy |",
+              file=sys.stderr)
+        print("|---|---|---|---|---|---|---|---|---|---|", file=sys.stderr)
+        for cls, by in per_class.items():
+            for m, s in by.items():
+                print(f"| {cls} | {m} | {s['objects']} | {s['n']} | {f(s, 'hold_rate_pct[strict]', '%.0f')} | {f(s, 'sim_displacement_cm[gtta]', '%.2f')} | "
+                      f"{f(s, 'quality_index[dvq]', '%.2f')} | {f(s, 'penetration_volume_cm3[exact]', '%.2f')} | {f(s, 'contact_ratio_pct[dvq]', '%.1f')} | "
+                      f"{f(s, 'entropy_pooled', '%.2f')} |", file=sys.stderr)
     for name, s in PAPER_ROWS.items():
         print(f"| {name} | - | {f(s, 'contact_ratio_pct[dvq]', '%.1f')} | {f(s, 'penetration_volume_cm3[dvq]', '%.2f')} | - | "
               f"{f(s, 'sim_displacement_cm[gtta]', '%.2f')} | {f(s, 'quality_index[dvq]', '%.2f')} | - | {f(s, 'entropy_pooled', '%.2f')} / - | "
