@@ -170,9 +170,16 @@ def run_job(job: tuple) -> dict:
     params = np.concatenate(rows_params)
     cfg = EvalConfig(volume_protocols=("dvq", "exact"), cache_dir=cache)
     obj = prepare_object(mesh, cfg)
-    hv, hf, _ = _params_to_vertices(params)
+    hv, hf, kp = _params_to_vertices(params)
     recs = [evaluate_hand(hv[i], hf, obj, cfg) for i in range(len(params))]
     out = {"method": method, "object": path.stem, "n": len(recs), "sample_seconds": sample_secs, "eval_seconds": time.perf_counter() - t0 - sample_secs}
+    from graspkit.metrics.heldout import BROAD_CLASSES, broad_annotations
+
+    if len(params) and any(path.stem in names for names in BROAD_CLASSES.values()):  # grasps a person would not make
+        from graspkit.metrics.patterns import unnatural_patterns
+
+        found = unnatural_patterns(hv, kp, mesh, broad_annotations(path.stem))
+        out["patterns_pct"] = {k: 100.0 * float(v.mean()) for k, v in found.items()}
 
     def mean(key, scale=1.0):
         a = np.array([r[key] for r in recs if key in r], dtype=np.float64)
@@ -298,6 +305,9 @@ def main() -> None:
             vals = [(r[k], r["n"]) for r in rs if r.get(k) is not None]
             if vals:
                 s[k] = sum(v * w for v, w in vals) / sum(w for _, w in vals) if not k.endswith("_object") else float(np.mean([v for v, _ in vals]))
+        for pattern in sorted({k for r in rs for k in r.get("patterns_pct", {})}):  # over the objects that can show it
+            vals = [(r["patterns_pct"][pattern], r["n"]) for r in rs if pattern in r.get("patterns_pct", {})]
+            s[f"{pattern}_pct"] = sum(v * w for v, w in vals) / sum(w for _, w in vals)
         pooled = np.concatenate([np.asarray(r["rotated_params"]) for r in rs if r["rotated_params"]]) if any(r["rotated_params"] for r in rs) else None
         d = kmeans_diversity(pooled, "params61", seed=0) if pooled is not None else None
         s["entropy_pooled"], s["cluster_size_pooled"] = (d.entropy, d.cluster_size) if d else (None, None)
@@ -366,14 +376,15 @@ def main() -> None:
               f"{f(s, 'cluster_size_pooled', '%.2f')} | {f(s, 'seconds_per_20', '%.2f')} | "
               f"{f(s, 'from_below_pct[up=z]', '%.0f')} / {f(s, 'from_below_pct[up=none]', '%.0f')} |", file=sys.stderr)
     if per_class:
-        print("\n| class | method | objects | grasps | hold % [strict] | disp cm [gtta] | Q [dvq] | vol cm³ [exact] | contact % [dvq] | entropy |",
-              file=sys.stderr)
-        print("|---|---|---|---|---|---|---|---|---|---|", file=sys.stderr)
+        print("\n| class | method | objects | grasps | hold % [strict] | disp cm [gtta] | Q [dvq] | vol cm³ [exact] | contact % [dvq] | entropy "
+              "| claws over rims % | fingers in cavities % | off the handle % |", file=sys.stderr)
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|", file=sys.stderr)
         for cls, by in per_class.items():
             for m, s in by.items():
                 print(f"| {cls} | {m} | {s['objects']} | {s['n']} | {f(s, 'hold_rate_pct[strict]', '%.0f')} | {f(s, 'sim_displacement_cm[gtta]', '%.2f')} | "
                       f"{f(s, 'quality_index[dvq]', '%.2f')} | {f(s, 'penetration_volume_cm3[exact]', '%.2f')} | {f(s, 'contact_ratio_pct[dvq]', '%.1f')} | "
-                      f"{f(s, 'entropy_pooled', '%.2f')} |", file=sys.stderr)
+                      f"{f(s, 'entropy_pooled', '%.2f')} | {f(s, 'claw_over_rim_pct', '%.0f')} | {f(s, 'fingers_in_cavity_pct', '%.0f')} | "
+                      f"{f(s, 'off_handle_pct', '%.0f')} |", file=sys.stderr)
     for name, s in PAPER_ROWS.items():
         print(f"| {name} | - | {f(s, 'contact_ratio_pct[dvq]', '%.1f')} | {f(s, 'penetration_volume_cm3[dvq]', '%.2f')} | - | "
               f"{f(s, 'sim_displacement_cm[gtta]', '%.2f')} | {f(s, 'quality_index[dvq]', '%.2f')} | - | {f(s, 'entropy_pooled', '%.2f')} / - | "

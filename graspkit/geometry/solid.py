@@ -75,6 +75,13 @@ class Solid:
         t = self._o3d.core.Tensor(np.asarray(points, dtype=np.float32))
         return self.scene.compute_occupancy(t, nsamples=3).numpy().astype(bool)
 
+    def first_hit(self, origins: np.ndarray, direction) -> np.ndarray:
+        """(P,) distance, metres, from each of ``origins`` (P, 3) along the unit ``direction`` (3,) to the surface;
+        inf where the ray leaves without meeting it."""
+        o = np.asarray(origins, dtype=np.float32).reshape(-1, 3)
+        rays = np.concatenate([o, np.broadcast_to(np.asarray(direction, dtype=np.float32), o.shape)], axis=1)
+        return self.scene.cast_rays(self._o3d.core.Tensor(rays))["t_hit"].numpy().astype(np.float64)
+
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
         """(P,) metres, negative inside."""
         t = self._o3d.core.Tensor(np.asarray(points, dtype=np.float32))

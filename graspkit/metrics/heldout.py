@@ -189,7 +189,8 @@ def _shape(name: str):
         return bar + ring.translate([-0.1, 0, 0]) + jaw.translate([0.1, 0, 0])
     # --- small and thin
     if name == "pen":
-        return cyl(0.13, 0.0055, 0.0055, 32) + cyl(0.012, 0.0055, 0.001, 32).translate([0, 0, 0.13]) + cube([0.003, 0.006, 0.04]).translate([0.004, -0.003, 0.08])
+        clip = cube([0.003, 0.006, 0.04]).translate([0.004, -0.003, 0.08])
+        return cyl(0.13, 0.0055, 0.0055, 32) + cyl(0.012, 0.0055, 0.001, 32).translate([0, 0, 0.13]) + clip
     if name == "key":
         bow = cyl(0.0025, 0.013, 0.013, 48) - cyl(0.0025, 0.003, 0.003, 24).translate([0, 0.007, 0])
         blade = cube([0.04, 0.008, 0.0025]).translate([0.008, -0.004, 0])
@@ -260,4 +261,46 @@ def write_broad_set(folder: str | os.PathLike) -> dict[str, list[Path]]:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 save_mesh(build_broad(name), path)
             out.setdefault(cls, []).append(path)
+    return out
+
+
+#: Where a person holds a handled object or a tool: an axis-aligned box (lo, hi), metres, in the build frame of
+#: ``_shape`` (before ``build_broad`` centres it).
+_HANDLES = {
+    "saucepan": ((0.085, -0.02, 0.05), (0.275, 0.02, 0.105)),
+    "frying_pan": ((0.125, -0.02, 0.015), (0.315, 0.02, 0.07)),
+    "ladle": ((0.03, -0.02, 0.08), (0.115, 0.02, 0.27)),
+    "jug": ((0.055, -0.015, 0.05), (0.115, 0.015, 0.17)),
+    "kettle": ((-0.02, -0.08, 0.15), (0.02, 0.08, 0.215)),
+    "hammer": ((-0.02, -0.02, -0.015), (0.02, 0.02, 0.24)),
+    "screwdriver": ((-0.02, -0.02, -0.005), (0.02, 0.02, 0.105)),
+    "spatula": ((-0.015, -0.015, -0.015), (0.015, 0.015, 0.165)),
+    "pistol_drill": ((-0.04, -0.025, 0.02), (0.04, 0.025, 0.14)),
+    "wrench": ((-0.07, -0.015, -0.005), (0.07, 0.015, 0.005)),
+}
+#: Open-topped objects standing on their base: the rim's height and radius and the inside floor's height, metres,
+#: in the build frame (about the z axis), from the profiles in ``_shape``.
+_RIMS = {"wine_glass": (0.18, 0.034, 0.084), "flute": (0.215, 0.029, 0.089), "martini_glass": (0.15, 0.055, 0.094),
+         "goblet": (0.145, 0.044, 0.061), "snifter": (0.15, 0.033, 0.049), "soup_bowl": (0.065, 0.08, 0.012), "jug": (0.2, 0.055, 0.006),
+         "saucepan": (0.09, 0.08, 0.004), "frying_pan": (0.045, 0.12, 0.005), "ladle": (0.04, 0.045, 0.004)}
+
+
+def broad_annotations(name: str) -> dict:
+    """What the benchmark knows of an object of the set, in the centred frame of ``build_broad``, metres:
+    ``handle`` ((3,), (3,)) the box a person holds it by (handled objects and tools); ``rim`` (x, y, z, radius) of an
+    open top's opening and ``cavity`` (inner radius, floor height) of the space inside it (open-topped objects
+    standing up); empty for the others."""
+    import trimesh
+
+    shape = _shape(name)
+    raw = shape if isinstance(shape, trimesh.Trimesh) else _mesh(shape)
+    centre = (raw.bounds[0] + raw.bounds[1]) / 2
+    out: dict = {}
+    if name in _HANDLES:
+        lo, hi = (np.asarray(b, dtype=np.float64) - centre for b in _HANDLES[name])
+        out["handle"] = (lo, hi)
+    if name in _RIMS:
+        z, r, floor = _RIMS[name]
+        out["rim"] = (float(-centre[0]), float(-centre[1]), float(z - centre[2]), r)
+        out["cavity"] = (r - 0.003, float(floor - centre[2]))  # inside the wall: (radius, floor height)
     return out
