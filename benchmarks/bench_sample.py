@@ -175,8 +175,15 @@ def run_job(job: tuple) -> dict:
     out = {"method": method, "object": path.stem, "n": len(recs), "sample_seconds": sample_secs, "eval_seconds": time.perf_counter() - t0 - sample_secs}
     from graspkit.metrics.heldout import BROAD_CLASSES, broad_annotations
 
+    if len(params):  # what each grasp is (graspkit.grasp.taxonomy), from the links touching the object
+        from graspkit.geometry.solid import Solid
+        from graspkit.grasp.taxonomy import label_grasps, touching_links, type_counts
+        from graspkit.hand.asset import load_bundled_asset
+
+        touching = touching_links(hv, Solid(np.asarray(mesh.vertices), np.asarray(mesh.faces)), load_bundled_asset().weights)
+        out["types"] = type_counts(label_grasps(touching, kp))
     if len(params) and any(path.stem in names for names in BROAD_CLASSES.values()):  # grasps a person would not make
-        from graspkit.metrics.patterns import unnatural_patterns
+        from graspkit.grasp.patterns import unnatural_patterns
 
         found = unnatural_patterns(hv, kp, mesh, broad_annotations(path.stem))
         out["patterns_pct"] = {k: 100.0 * float(v.mean()) for k, v in found.items()}
@@ -305,6 +312,13 @@ def main() -> None:
             vals = [(r[k], r["n"]) for r in rs if r.get(k) is not None]
             if vals:
                 s[k] = sum(v * w for v, w in vals) / sum(w for _, w in vals) if not k.endswith("_object") else float(np.mean([v for v, _ in vals]))
+        types: dict[str, int] = {}
+        for r in rs:
+            for t, c in r.get("types", {}).items():
+                types[t or "none"] = types.get(t or "none", 0) + c
+        if types:
+            s["types"] = types
+            s["type_entropy_bits"] = float(-sum(c / n * np.log2(c / n) for c in types.values() if c)) if n else None
         for pattern in sorted({k for r in rs for k in r.get("patterns_pct", {})}):  # over the objects that can show it
             vals = [(r["patterns_pct"][pattern], r["n"]) for r in rs if pattern in r.get("patterns_pct", {})]
             s[f"{pattern}_pct"] = sum(v * w for v, w in vals) / sum(w for _, w in vals)

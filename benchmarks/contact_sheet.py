@@ -1,5 +1,6 @@
-"""A contact sheet of synthesized grasps: for each object, its first few grasps (one view each, the hand and the
-object), one row per object, written as a PNG. For looking at what ``bench_synth.py --grasps-dir DIR`` made.
+"""A contact sheet of grasps: for each object, its first few grasps (one view each, the hand and the object, labelled
+with the object's name and the grasp's type, ``graspkit.grasp.taxonomy``), one row per object, written as a PNG.
+For looking at what ``graspkit sample`` or ``bench_synth.py --grasps-dir DIR`` made.
 
     python benchmarks/contact_sheet.py OBJECT_DIR GRASPS_DIR -o docs/img/synth/ycb_grasps.png [--per-object 3] [--size 256]
 
@@ -40,13 +41,14 @@ def main() -> None:
         gs = GraspSet.load(gpath)
         p = torch.as_tensor(gs.params[: args.per_object], dtype=torch.float64)
         with torch.no_grad():
-            out = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61])
+            out = model.pose_grasps(p)
         tiles = []
         for k in range(args.per_object):
             if k < len(p):
                 hand = trimesh.Trimesh(out.vertices[k].numpy(), out.faces.numpy(), process=False)
                 az = (30.0 + 120.0 * k,)
-                tiles.append(render_views([obj, hand], RenderConfig(size=args.size, azimuths=az)))
+                tile = render_views([obj, hand], RenderConfig(size=args.size, azimuths=az))
+                tiles.append(_label(tile, f"{obj_path.stem} #{k} {gs.grasp_type[k] or '-'}"))
             else:
                 tiles.append(np.full((args.size, args.size, 3), 255, dtype=np.uint8))
         rows.append(np.concatenate(tiles, axis=1))
@@ -55,6 +57,15 @@ def main() -> None:
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_bytes(encode_png(np.concatenate(rows, axis=0)))
     print(f"{args.output}: {len(rows)} objects")
+
+
+def _label(tile: np.ndarray, text: str) -> np.ndarray:
+    """The tile (H, W, 3) uint8 with ``text`` written in its top-left corner."""
+    from PIL import Image, ImageDraw
+
+    im = Image.fromarray(tile)
+    ImageDraw.Draw(im).text((4, 2), text, fill=(0, 0, 0))
+    return np.asarray(im)
 
 
 if __name__ == "__main__":

@@ -129,7 +129,14 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
     if facts is not None:
         metrics["touching_links"] = facts["touching"][keep].sum(1).astype(np.float64)
         metrics["approach_m"] = np.asarray(facts["approach_m"], dtype=np.float64)[keep]
-    grasps = GraspSet(params[keep], hand_model_info(hand), [""] * len(keep), metrics)
+    types = [""] * len(keep)
+    if facts is not None and len(keep):  # what each grasp is (graspkit.grasp.taxonomy), from the links the closing found touching
+        from graspkit.grasp.taxonomy import TOUCH_MM, label_grasps
+
+        with torch.no_grad():
+            kp = hand.pose_grasps(torch.as_tensor(params[keep], dtype=torch.float32)).keypoints.double().numpy()
+        types = label_grasps(np.asarray(facts["depth_mm"])[keep] > TOUCH_MM, kp)
+    grasps = GraspSet(params[keep], hand_model_info(hand), types, metrics)
     info = {"name": cfg.model, "kind": kind, "weights": str(path), "card": card and {k: card.get(k) for k in ("model", "command", "seed", "epochs", "data")}}
     if cfg.refine and cfg.ranker and facts is not None:
         _, rcard, rpath = get_ranker(cfg.ranker)

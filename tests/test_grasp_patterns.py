@@ -1,12 +1,12 @@
-"""Grasps a person would not make (graspkit.metrics.patterns), on objects of the broad set whose handle and open
+"""Grasps a person would not make (graspkit.grasp.patterns), on objects of the broad set whose handle and open
 top are known: hands placed by hand, each pattern shown and not shown."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from graspkit.grasp.patterns import palm_normals, unnatural_patterns
 from graspkit.metrics.heldout import broad_annotations, build_broad
-from graspkit.metrics.patterns import palm_normals, unnatural_patterns
 
 
 def _hand(centre, fingers, across, tips, touch):

@@ -1,0 +1,60 @@
+"""The grasp type labeller (graspkit.grasp.taxonomy): Feix's coarse classes and types from the touching links and
+the posed hand, on hands posed with the bundled model's canonical grasps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from graspkit.grasp.taxonomy import COARSE, TYPES, coarse_class, label_grasps, type_counts
+from graspkit.hand.asset import FINGER_JOINTS
+
+
+def _touching(*parts: str) -> np.ndarray:
+    """(1, 16) links touching: "palm", a finger (all its links), or FINGER.N (its Nth link, 1 proximal)."""
+    t = np.zeros((1, 16), dtype=bool)
+    for p in parts:
+        if p == "palm":
+            t[0, 0] = True
+        elif "." in p:
+            f, n = p.split(".")
+            t[0, FINGER_JOINTS[f][int(n) - 1]] = True
+        else:
+            t[0, list(FINGER_JOINTS[p])] = True
+    return t
+
+
+@pytest.fixture(scope="module")
+def poses():
+    """Keypoints (1, 21, 3) of the bundled hand in some of its canonical grasps."""
+    from graspkit.hand import HandModel
+
+    model = HandModel(dtype=torch.float64)
+    out = {}
+    for name in ("medium_wrap", "power_sphere", "pinch", "tripod", "lateral_pinch"):
+        pose = model.canonical_pose(name).to(torch.float64).reshape(1, 45)
+        out[name] = model(hand_pose=pose).keypoints.numpy()
+    return out
+
+
+def test_every_type_has_a_coarse_class():
+    assert set(COARSE.values()) == {"power", "intermediate", "precision"} and coarse_class("wrap") == "power"
+    assert coarse_class("lateral") == "intermediate" and coarse_class("tripod") == "precision" and coarse_class("") == ""
+    assert set(type_counts(["wrap", "wrap", ""])) == {*TYPES, ""} and type_counts(["wrap", "wrap", ""])["wrap"] == 2
+
+
+def test_the_contacts_decide_the_class(poses):
+    kp = poses["medium_wrap"]
+    assert label_grasps(_touching("palm", "thumb", "index", "middle", "ring", "little"), kp) == ["wrap"]
+    assert label_grasps(_touching("palm", "index", "middle", "ring"), kp) == ["hook"]  # the thumb off
+    assert label_grasps(_touching("thumb.3", "index.3"), poses["pinch"]) == ["pinch"]
+    assert label_grasps(_touching("thumb.3", "index.3", "middle.3"), poses["tripod"]) == ["tripod"]
+    assert label_grasps(_touching("thumb.3", "index.2"), poses["lateral_pinch"]) == ["lateral"]  # the thumb on the index's side
+    assert label_grasps(_touching("index.3"), kp) == [""]  # one finger alone holds nothing
+
+
+def test_spread_fingers_make_a_sphere_and_parallel_ones_a_wrap(poses):
+    every = _touching("palm", "thumb", "index", "middle", "ring", "little")
+    assert label_grasps(every, poses["medium_wrap"]) == ["wrap"]
+    assert label_grasps(every, poses["power_sphere"]) in (["power_sphere"], ["power_disk"])
