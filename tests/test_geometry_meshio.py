@@ -230,3 +230,21 @@ def test_the_units_record_names_the_factor_applied(tmp_path):
     trimesh.creation.icosphere(subdivisions=2, radius=30.0).export(tmp_path / "ball_mm.obj")  # 60 mm across
     assert load_mesh(tmp_path / "ball_mm.obj").units_record() == {"file": "ball_mm.obj", "units": "mm", "scale_to_m": 0.001}
     assert load_mesh(tmp_path / "ball_mm.obj", units="cm").units_record()["units"] == "cm"
+
+
+def test_a_hole_pinched_at_a_vertex_is_widened_and_closed():
+    """Two holes meeting at one vertex (a scan's ragged open bottom): the rims are not simple loops until the faces
+    round that vertex go; then each is fanned, and the object is closed with about its volume."""
+    import trimesh
+
+    from graspkit.geometry.meshio import _pinched_vertices, close_holes
+
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+    v = 0
+    fan = np.flatnonzero((ball.faces == v).any(1))
+    a = fan[0]
+    b = next(f for f in fan[1:] if len(set(ball.faces[a]) & set(ball.faces[f])) == 1)  # shares only the vertex v
+    open_ball = trimesh.Trimesh(ball.vertices, np.delete(ball.faces, [a, b], axis=0), process=False)
+    assert list(_pinched_vertices(open_ball)) == [v]
+    closed, holes = close_holes(open_ball)
+    assert closed.is_watertight and holes >= 1 and abs(closed.volume - ball.volume) < 0.02 * ball.volume

@@ -207,9 +207,19 @@ def repair_mesh(mesh: "trimesh.Trimesh", repairs: list[str] | None = None) -> "t
     return m
 
 
-def close_holes(mesh: "trimesh.Trimesh", max_loop_vertices: int = 512) -> tuple["trimesh.Trimesh", int]:
+def _pinched_vertices(mesh: "trimesh.Trimesh") -> np.ndarray:
+    """Vertices two hole rims pass through (a ragged scan's edge: two boundary edges leave them)."""
+    _, inv, count = np.unique(mesh.edges_sorted, axis=0, return_inverse=True, return_counts=True)
+    starts = np.asarray(mesh.edges)[count[inv.reshape(-1)] == 1][:, 0]
+    v, c = np.unique(starts, return_counts=True)
+    return v[c > 1]
+
+
+def close_holes(mesh: "trimesh.Trimesh", max_loop_vertices: int = 4096) -> tuple["trimesh.Trimesh", int]:
     """A watertight copy of ``mesh`` (V, 3) metres with each hole closed by a fan from its boundary loop's centroid
     (one new vertex per hole; the mesh's own vertices and faces come first, unchanged), and the number of holes closed.
+    A hole whose rim passes twice through a vertex (the ragged open bottom of a scan) is first widened by the faces
+    around that vertex, a few rings at most, until its rims are simple loops (those faces are then not kept).
     Returns the mesh unchanged with 0 when it is already watertight, or when it is not a manifold with simple boundary
     loops of at most ``max_loop_vertices`` vertices (then the copy is not watertight and the caller refuses it).
 
@@ -221,6 +231,20 @@ def close_holes(mesh: "trimesh.Trimesh", max_loop_vertices: int = 512) -> tuple[
 
     if mesh.is_watertight:
         return mesh, 0
+    original = mesh
+    for _ in range(8):
+        pinched = _pinched_vertices(mesh)
+        if not len(pinched):
+            break
+        mesh = trimesh.Trimesh(mesh.vertices, np.asarray(mesh.faces)[~np.isin(mesh.faces, pinched).any(1)], process=False)
+    mesh, closed = _fan_holes(mesh, max_loop_vertices)
+    return (mesh, closed) if closed else (original, 0)
+
+
+def _fan_holes(mesh: "trimesh.Trimesh", max_loop_vertices: int) -> tuple["trimesh.Trimesh", int]:
+    """``close_holes``' fans, for a mesh whose rims are simple loops; (mesh, 0) unchanged otherwise."""
+    import trimesh
+
     f = np.asarray(mesh.faces)
     edges = np.asarray(mesh.edges)  # (3F, 2) directed edges (a, b) as the faces run
     _, inv, count = np.unique(mesh.edges_sorted, axis=0, return_inverse=True, return_counts=True)

@@ -275,9 +275,13 @@ def hull_planes(vertices: np.ndarray, merge_m: float = 0.0005) -> np.ndarray:
     inside when ``x @ n + offset < 0`` for every plane. Facets within ``merge_m`` of coplanar are merged (qhull's
     ``C-`` option): a scanned banana's hull of 6,554 triangles becomes 83 planes, whose signed distance inside differs
     from the full hull's by at most 1.1 mm (1.1-1.3 mm on four YCB objects, 20,000 points in their boxes)."""
-    from scipy.spatial import ConvexHull
+    from scipy.spatial import ConvexHull, QhullError
 
-    return np.unique(np.round(ConvexHull(np.asarray(vertices, dtype=np.float64), qhull_options=f"Qt C-{merge_m:g}").equations, 9), axis=0)
+    v = np.asarray(vertices, dtype=np.float64)
+    try:
+        return np.unique(np.round(ConvexHull(v, qhull_options=f"Qt C-{merge_m:g}").equations, 9), axis=0)
+    except QhullError:  # a dense noisy scan's merge can fail ("only 4 facets remain"): the exact hull, unmerged
+        return np.unique(np.round(ConvexHull(v, qhull_options="Qt").equations, 9), axis=0)
 
 
 def hull_volume_cm3(planes: np.ndarray, closer, params: np.ndarray, soft_m: float = 0.003) -> np.ndarray:
