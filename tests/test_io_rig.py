@@ -46,7 +46,7 @@ def test_rig_reproduces_the_hand_model(side):
     for i, r in enumerate(rigs):
         assert np.abs(r.skinned_vertices() - v[i]).max() < 1e-9
         assert np.allclose(np.linalg.det(r.rotations), 1.0)  # proper rotations, also for the mirrored hand
-        assert r.joint_names == rig_joint_names() and len(r.joint_names) == 21
+        assert r.joint_names == rig_joint_names("mano", side) and len(r.joint_names) == 21
         assert (r.parents[1:] < np.arange(1, 21)).all() and r.parents[0] == -1
         assert r.joint_weights.shape[1] == 4 and np.allclose(r.joint_weights.sum(1), 1)
         assert not np.isin(np.arange(16, 21), r.joint_indices[r.joint_weights > 0]).any()  # tips are end joints
@@ -90,7 +90,7 @@ def test_usd_rig_skinned_by_pxr_equals_the_model(tmp_path, side):
         cache.Populate(root, Usd.PrimDefaultPredicate)
         (binding,) = cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate)
         skel = binding.GetSkeleton()
-        assert list(skel.GetJointNamesAttr().Get()) == list(rig_joint_names())
+        assert list(skel.GetJointNamesAttr().Get()) == list(rig_joint_names("mano", side))
         query = cache.GetSkelQuery(skel)
         assert query.GetAnimQuery().GetPrim().GetName() == "Pose"
         xf = query.ComputeSkinningTransforms(Usd.TimeCode.Default())
@@ -108,7 +108,7 @@ def test_glb_rig_skinned_by_an_independent_reader_equals_the_model(tmp_path, sid
     path = export_scene(scene, tmp_path / "rig.glb")
     for i in range(2):
         (hand,) = skinned_meshes(path, scene=i)
-        assert hand["joint_names"] == list(rig_joint_names())
+        assert hand["joint_names"] == list(rig_joint_names("mano", side))
         assert np.abs(hand["vertices"] - v[i] @ Z_TO_Y.T).max() < 1e-4  # glTF's Y-up, metres
         assert (hand["weights"] >= 0).all() and np.allclose(hand["weights"].sum(1), 1, atol=1e-6)
         assert np.array_equal(hand["faces"], HandModel(side=side).faces.numpy())
@@ -179,7 +179,7 @@ def test_blender_imports_the_rigged_glb_as_an_armature(tmp_path):
     assert out.exists(), proc.stdout[-3000:] + proc.stderr[-3000:]
     rec = json.loads(out.read_text())
     assert rec["armatures"] == 1
-    assert set(rig_joint_names()) <= set(rec["bones"]) | {"wrist"}
+    assert set(rig_joint_names()) <= set(rec["bones"]) | {"wrist_r"}
     got = np.asarray(rec["vertices"])
     from scipy.spatial import cKDTree
 
@@ -189,9 +189,47 @@ def test_blender_imports_the_rigged_glb_as_an_armature(tmp_path):
     assert max(d1.max(), d2.max()) < 1e-3, (d1.max(), d2.max())
 
 
-def test_rig_joint_names_are_the_hand_joints():
+def test_rig_joint_names_are_the_hand_joints_with_their_side():
+    from graspkit.cli._common import BonesChoice
     from graspkit.hand.asset import JOINT_NAMES
+    from graspkit.io.rig import BONE_STYLES
 
     names = rig_joint_names()
-    assert names[:16] == tuple(JOINT_NAMES) and all(n.endswith("_tip") for n in names[16:])
+    assert names[:16] == tuple(f"{n}_r" for n in JOINT_NAMES) and all(n.endswith("_tip_r") for n in names[16:])
+    assert tuple(c.value for c in BonesChoice) == BONE_STYLES
+    for style in BONE_STYLES:
+        right, left = rig_joint_names(style, "right"), rig_joint_names(style, "left")
+        assert len(set(right)) == len(set(left)) == 21 and not set(right) & set(left)  # every bone says its side
+    assert rig_joint_names("unreal")[:2] == ("hand_r", "index_01_r") and rig_joint_names("blender", "left")[0] == "hand.L"
+    assert rig_joint_names("unity")[13] == "RightHandThumbProximal"
+    with pytest.raises(ExportError):
+        rig_joint_names("maya")
+
+
+@pytest.mark.parametrize("style", ["blender", "unity"])
+def test_each_bone_style_is_written_and_read_back(tmp_path, style):
+    from pxr import Usd, UsdSkel
+
+    p = _params(1)
+    scene = ExportScene(object=None, rigs=rig_grasps(HandModel(dtype=torch.float64), p, bones=style))
+    (hand,) = skinned_meshes(export_scene(scene, tmp_path / "rig.glb"), scene=0)
+    assert hand["joint_names"] == list(rig_joint_names(style))
+    stage = Usd.Stage.Open(str(export_scene(scene, tmp_path / "rig.usda")))
+    skel = next(UsdSkel.Skeleton(q) for q in stage.Traverse() if q.IsA(UsdSkel.Skeleton))
+    assert list(skel.GetJointNamesAttr().Get()) == list(rig_joint_names(style))
+    assert all("." not in j for j in skel.GetJointsAttr().Get())  # valid paths: Blender's hand.R is the path element hand_R
     assert Path(VALIDATOR).is_file()
+
+
+def test_export_and_hand_name_the_bones_as_asked(tmp_path):
+    from conftest import SAMPLES
+
+    res = run_cli(["export", SAMPLES / "toy.obj", "--grasps", SAMPLES / "hand_press.json", "--rig", "--bones", "unreal", "-f", "glb",
+                   "-o", tmp_path / "e", "-q"])
+    assert res.exit_code == 0
+    (hand,) = skinned_meshes(tmp_path / "e" / "toy.glb", scene=0)
+    assert hand["joint_names"][:2] == ["hand_r", "index_01_r"]
+    res = run_cli(["hand", SAMPLES / "hand_press.json", "--rig", "--bones", "unity", "-f", "glb", "-o", tmp_path / "h", "-q"])
+    assert res.exit_code == 0
+    (hand,) = skinned_meshes(next((tmp_path / "h").glob("*.glb")), scene=0)
+    assert hand["joint_names"][0] == "RightHand"

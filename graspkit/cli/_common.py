@@ -25,6 +25,7 @@ UpChoice = choices("UpChoice", ("none", "z", "y"))
 AxisChoice = choices("AxisChoice", ("z", "y"))
 SideChoice = choices("SideChoice", ("right", "left"))
 ExecutorChoice = choices("ExecutorChoice", ("local", "ray"))
+BonesChoice = choices("BonesChoice", ("mano", "blender", "unreal", "unity"))  # graspkit.io.rig.BONE_STYLES (a test checks)
 
 
 Inputs = Annotated[list[str], typer.Argument(help="Files, folders (searched recursively) or globs.", show_default=False, metavar="INPUTS...")]
@@ -40,6 +41,9 @@ Address = Annotated[Optional[str], typer.Option("--address", help="With --execut
                                                 metavar="HEAD", rich_help_panel=BATCH)]
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar or table.", rich_help_panel=BATCH)]
 AsJson = Annotated[bool, typer.Option("--json", help="Print the summary as JSON on stdout.", rich_help_panel=BATCH)]
+Bones = Annotated[BonesChoice, typer.Option("--bones", help="With --rig: bone names, each with the side: mano (wrist_r, index1_r), "
+                                            "blender (hand.R, f_index.01.R), unreal (hand_r, index_01_r), unity (RightHand, "
+                                            "RightHandIndexProximal).", case_sensitive=False)]
 Units = Annotated[UnitsChoice, typer.Option("--units", help="Input units; auto: cm/mm by size.", case_sensitive=False)]
 Up = Annotated[UpChoice, typer.Option("--up", help="Up axis: drop grasps from below.", case_sensitive=False)]
 Side = Annotated[SideChoice, typer.Option("--side", help="Hand: left mirrors right.",

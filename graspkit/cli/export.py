@@ -32,7 +32,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     names = [Path(h).stem for h in opts["hands"]] if len({Path(h).stem for h in opts["hands"]}) == len(opts["hands"]) else []
     rigs = []
     if opts["grasps"]:
-        hands, rigs, names = _grasp_hands(opts["grasps"], opts["rig"])
+        hands, rigs, names = _grasp_hands(opts["grasps"], opts["rig"], opts.get("bones", "mano"))
     scene = ExportScene(object=obj, hands=hands, deformed=deformed, up=opts["up"], hand_names=names, rigs=rigs, source_units=units)
     for out in outputs:
         export_scene(scene, out)
@@ -44,7 +44,7 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     return {"hands": scene.n_hands, "rigged": bool(rigs), "formats": ",".join(opts["formats"])}
 
 
-def _grasp_hands(path: str, rig: bool) -> tuple[list, list, list[str]]:
+def _grasp_hands(path: str, rig: bool, bones: str = "mano") -> tuple[list, list, list[str]]:
     """(hand meshes, rigs, names) of a grasp file's grasps on its own hand model (its recorded side)."""
     import torch
 
@@ -57,7 +57,7 @@ def _grasp_hands(path: str, rig: bool) -> tuple[list, list, list[str]]:
     if rig:
         from graspkit.io.rig import rig_grasps
 
-        return [], rig_grasps(model, gs.params, names), names
+        return [], rig_grasps(model, gs.params, names, bones), names
     with torch.no_grad():
         out = model.pose_grasps(torch.as_tensor(gs.params))
     return [model.to_trimesh(out, i) for i in range(len(gs))], [], names
@@ -69,6 +69,7 @@ def command(
     grasps: Annotated[Optional[str], typer.Option("--grasps", help="A grasp file (.grasps.json/.npz): its hands, posed by the hand model.")] = None,
     rig: Annotated[bool, typer.Option("--rig", help="With --grasps: rigged hands (skinned to their 16 joints + 5 tips, the grasp as joint "
                                       "rotations; glTF skin, UsdSkel).")] = False,
+    bones: c.Bones = c.BonesChoice.mano,
     deformed: Annotated[Optional[str], typer.Option("--deformed", help="Deformed object mesh to include as /World/ObjectDeformed.")] = None,
     formats: Annotated[Optional[list[str]], typer.Option("--format", "-f", help="usda, usdc, usdz or glb; repeat. Default usda and glb.")] = None,
     up: Annotated[c.AxisChoice, typer.Option("--up", help="Up axis of the data. USD records it; GLB is rotated to glTF's Y-up.", case_sensitive=False)] = c.AxisChoice.z,
@@ -100,7 +101,8 @@ def command(
             raise usage_error(f"{p}: no such file")
     code = run_batch(
         "export", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, "." + f) for f in fmts], _worker,
-        {"units": units.value, "hands": list(hands or []), "grasps": grasps, "rig": rig, "deformed": deformed, "formats": fmts, "up": up},
+        {"units": units.value, "hands": list(hands or []), "grasps": grasps, "rig": rig, "bones": c.value(bones), "deformed": deformed, "formats": fmts,
+         "up": up},
         **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address, threads=threads),
     )
     raise typer.Exit(code)

@@ -49,7 +49,7 @@ def _save(model, out, params, i: int, path: Path, opts: dict, name: str) -> None
     if opts["rig"]:
         from graspkit.io.rig import rig_grasps
 
-        export_scene(ExportScene(object=None, rigs=rig_grasps(model, params[i:i + 1], [name]), up="z"), path)
+        export_scene(ExportScene(object=None, rigs=rig_grasps(model, params[i:i + 1], [name], opts["bones"]), up="z"), path)
     elif path.suffix == ".usda":
         export_scene(ExportScene(object=None, hands=[_mesh(model, out, i, False)], hand_names=[name], up="z"), path)
     else:
@@ -106,6 +106,7 @@ def command(
     fmt: Annotated[str, typer.Option("--format", "-f", help="ply, obj, glb or usda.")] = "ply",
     rig: Annotated[bool, typer.Option("--rig", help="A rigged hand (glb or usda): the mesh skinned to its 16 joints + 5 tips, the grasp as "
                                       "joint rotations.")] = False,
+    bones: c.Bones = c.BonesChoice.mano,
     hand: Annotated[str, typer.Option("--hand", help="'bundled' or 'mano:PATH' to your own MANO_RIGHT.pkl.")] = "bundled",
     side: Annotated[c.SideChoice, typer.Option("--side", help="Of --grasp hands (left: mirrored); a grasp file's hands are of the side it records.", case_sensitive=False)] = c.SideChoice.right,
     list_grasps: Annotated[bool, typer.Option("--list", help="List the canonical grasp names and exit.")] = False,
@@ -128,7 +129,7 @@ def command(
     side = c.value(side)
     if rig and fmt not in RIG_FORMATS:
         raise usage_error(f"--rig writes {' or '.join(RIG_FORMATS)}, not {fmt!r}")
-    opts = {"hand": hand, "side": side, "parts": parts, "prior": prior, "rig": rig}
+    opts = {"hand": hand, "side": side, "parts": parts, "prior": prior, "rig": rig, "bones": c.value(bones)}
     if list_grasps or grasps:
         try:
             model = _hand(opts)

@@ -128,10 +128,14 @@ def _quaternions(rotations: np.ndarray) -> np.ndarray:
 
 
 def _joint_paths(rig: "HandRig") -> list[str]:
-    """UsdSkel joint paths: each joint's name under its parent's path ("wrist/index1/index2")."""
+    """UsdSkel joint paths: each joint's name under its parent's path ("wrist_r/index1_r/index2_r"), made a valid
+    path element (Blender's "hand.R" is "hand_R"; the skeleton's jointNames keep the names as they are)."""
+    import re
+
     paths: list[str] = []
     for j, p in enumerate(rig.parents):
-        paths.append(rig.joint_names[j] if p < 0 else f"{paths[p]}/{rig.joint_names[j]}")
+        name = re.sub(r"[^A-Za-z0-9_]", "_", rig.joint_names[j])
+        paths.append(name if p < 0 else f"{paths[p]}/{name}")
     return paths
 
 

@@ -94,17 +94,51 @@ class HandRig:
         return np.einsum("vij,vj->vi", blended[:, :3, :3], self.rest_vertices) + blended[:, :3, 3]
 
 
-def rig_joint_names() -> tuple[str, ...]:
-    """The 21 rig joint names: the hand's 16 joints (``JOINT_NAMES``), then ``thumb_tip``, ``index_tip``, ..."""
-    from graspkit.hand.asset import FINGERS, JOINT_NAMES
-
-    return tuple(JOINT_NAMES) + tuple(f"{f}_tip" for f in FINGERS)
+#: Bone naming conventions of ``rig_joint_names``: every name carries the hand's side.
+BONE_STYLES = ("mano", "blender", "unreal", "unity")
 
 
-def rig_grasps(model, params: np.ndarray, names: list[str] | None = None) -> list[HandRig]:
+def rig_joint_names(style: str = "mano", side: str = "right") -> tuple[str, ...]:
+    """The 21 rig joint names, the hand's 16 joints (``JOINT_NAMES`` order) then the five tips (``FINGERS`` order),
+    in one of ``BONE_STYLES``, each with the side:
+
+    * ``mano``: MANO's names with a suffix: ``wrist_r``, ``index1_r`` .. ``index3_r``, ``thumb_tip_r``;
+    * ``blender`` (Rigify's): ``hand.R``, ``f_index.01.R``, ``thumb.01.R``, ``f_pinky.tip.R``;
+    * ``unreal`` (the UE mannequin's): ``hand_r``, ``index_01_r``, ``thumb_01_r``, ``pinky_tip_r``;
+    * ``unity`` (Humanoid's): ``RightHand``, ``RightHandIndexProximal`` .. ``RightHandIndexDistal``,
+      ``RightHandThumbTip``."""
+    from graspkit.hand.asset import FINGER_JOINTS, FINGERS, JOINT_NAMES
+
+    if style not in BONE_STYLES:
+        raise ExportError(f"unknown bone naming {style!r}; use one of {', '.join(BONE_STYLES)}")
+    if side not in ("right", "left"):
+        raise ExportError(f"hand side {side!r}: use right or left")
+    r = side[0]
+    finger_of = {j: (f, k) for f, js in FINGER_JOINTS.items() for k, j in enumerate(js, 1)}
+    base = {"blender": {"thumb": "thumb", "index": "f_index", "middle": "f_middle", "ring": "f_ring", "little": "f_pinky"},
+            "unreal": {"thumb": "thumb", "index": "index", "middle": "middle", "ring": "ring", "little": "pinky"},
+            "unity": {f: f.capitalize() for f in FINGERS}}.get(style, {})
+    unity_seg = {1: "Proximal", 2: "Intermediate", 3: "Distal"}
+    names = []
+    for j in range(len(JOINT_NAMES)):
+        if style == "mano":
+            names.append(f"{JOINT_NAMES[j]}_{r}")
+        elif j == 0:
+            names.append({"blender": f"hand.{r.upper()}", "unreal": f"hand_{r}", "unity": f"{side.capitalize()}Hand"}[style])
+        else:
+            f, k = finger_of[j]
+            names.append({"blender": f"{base[f]}.0{k}.{r.upper()}", "unreal": f"{base[f]}_0{k}_{r}",
+                          "unity": f"{side.capitalize()}Hand{base[f]}{unity_seg[k]}"}[style])
+    for f in FINGERS:
+        names.append({"mano": f"{f}_tip_{r}", "blender": f"{base.get(f, f)}.tip.{r.upper()}", "unreal": f"{base.get(f, f)}_tip_{r}",
+                      "unity": f"{side.capitalize()}Hand{base.get(f, f)}Tip"}[style])
+    return tuple(names)
+
+
+def rig_grasps(model, params: np.ndarray, names: list[str] | None = None, bones: str = "mano") -> list[HandRig]:
     """One ``HandRig`` per grasp (G, 61) of a ``HandModel`` (its betas, global_orient, hand_pose, transl); a rig per
-    grasp because every grasp has its own hand shape. Raises ``ExportError`` for a hand the rig cannot carry
-    exactly (pose correctives, more than four influences)."""
+    grasp because every grasp has its own hand shape; its joints named in the ``bones`` style (``rig_joint_names``).
+    Raises ``ExportError`` for a hand the rig cannot carry exactly (pose correctives, more than four influences)."""
     import torch
 
     from graspkit.hand import lbs
@@ -113,6 +147,7 @@ def rig_grasps(model, params: np.ndarray, names: list[str] | None = None) -> lis
 
     params = np.asarray(params, dtype=np.float64).reshape(-1, 61)
     names = list(names) if names else [f"grasp_{i:03d}" for i in range(len(params))]
+    joint_names = rig_joint_names(bones, model.side)
     if model.posedirs is not None:
         raise ExportError(f"hand {model.asset.name!r} has pose-corrective blend shapes, which a skinned rig cannot carry; "
                           "rig the bundled hand (--hand bundled)")
@@ -145,6 +180,6 @@ def rig_grasps(model, params: np.ndarray, names: list[str] | None = None) -> lis
         rotations = np.concatenate([rot, np.tile(np.eye(3), (5, 1, 1))])
         root = j_rest[0] + transl
         # the mirror: x -> S x on the rest geometry, R -> S R S on the rotations (S S = I), S on the root's position
-        rigs.append(HandRig(name, v_rest @ S, faces, rig_joint_names(), parents, joints @ S, order.astype(np.int64), weights,
+        rigs.append(HandRig(name, v_rest @ S, faces, joint_names, parents, joints @ S, order.astype(np.int64), weights,
                             S @ rotations @ S, S @ root, model.side))
     return rigs
