@@ -91,3 +91,25 @@ def test_exports_record_the_inputs_units(tmp_path):
     assert record["source_units"] == units and record["units"] == "m"
     glb = pygltflib.GLTF2().load(str(export_scene(scene, tmp_path / "a.glb")))
     assert glb.asset.extras["graspkit"]["source_units"] == units
+
+
+def test_the_object_carries_the_assets_name_in_usd_and_gltf(tmp_path):
+    import trimesh as tm
+    from pxr import Usd, UsdGeom
+
+    scene = ExportScene(object=sphere(0.03), deformed=sphere(0.03), hands=[sphere(0.01)], object_name="mug v2")
+    assert scene.object_names() == ("mug_v2", "mug_v2_deformed")
+    stage = Usd.Stage.Open(str(export_scene(scene, tmp_path / "a.usda")))
+    assert UsdGeom.Mesh(stage.GetPrimAtPath("/World/mug_v2")) and UsdGeom.Mesh(stage.GetPrimAtPath("/World/mug_v2_deformed"))
+    back = tm.load(export_scene(scene, tmp_path / "a.glb"))
+    assert {"mug_v2", "mug_v2_deformed"} <= set(back.geometry)
+    assert ExportScene(object=None, object_name="3d-scan").object_names()[0] == "_3d_scan"  # a prim name starts with a letter or _
+
+
+def test_export_names_the_object_after_its_file(tmp_path):
+    from conftest import SAMPLES, run_cli
+    from pxr import Usd
+
+    res = run_cli(["export", SAMPLES / "mug.obj", "--hand", SAMPLES / "hand.ply", "-f", "usda", "-o", tmp_path, "-q"])
+    assert res.exit_code == 0
+    assert Usd.Stage.Open(str(tmp_path / "mug.usda")).GetPrimAtPath("/World/mug").IsValid()

@@ -33,7 +33,8 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     rigs = []
     if opts["grasps"]:
         hands, rigs, names = _grasp_hands(opts["grasps"], opts["rig"], opts.get("bones", "mano"))
-    scene = ExportScene(object=obj, hands=hands, deformed=deformed, up=opts["up"], hand_names=names, rigs=rigs, source_units=units)
+    scene = ExportScene(object=obj, hands=hands, deformed=deformed, up=opts["up"], hand_names=names, rigs=rigs, source_units=units,
+                        object_name=item.path.stem)
     for out in outputs:
         export_scene(scene, out)
     wall = time.perf_counter() - t0
@@ -70,7 +71,7 @@ def command(
     rig: Annotated[bool, typer.Option("--rig", help="With --grasps: rigged hands (skinned to their 16 joints + 5 tips, the grasp as joint "
                                       "rotations; glTF skin, UsdSkel).")] = False,
     bones: c.Bones = c.BonesChoice.mano,
-    deformed: Annotated[Optional[str], typer.Option("--deformed", help="Deformed object mesh to include as /World/ObjectDeformed.")] = None,
+    deformed: Annotated[Optional[str], typer.Option("--deformed", help="Deformed object mesh to include as /World/NAME_deformed.")] = None,
     formats: Annotated[Optional[list[str]], typer.Option("--format", "-f", help="usda, usdc, usdz or glb; repeat. Default usda and glb.")] = None,
     up: Annotated[c.AxisChoice, typer.Option("--up", help="Up axis of the data. USD records it; GLB is rotated to glTF's Y-up.", case_sensitive=False)] = c.AxisChoice.z,
     units: c.Units = c.UnitsChoice.auto,

@@ -11,8 +11,8 @@ specification, so for ``.glb`` a Z-up scene is rotated by -90 degrees about X (d
 USD layout::
 
     /World                    Xform (default prim)
-      /World/Object           Mesh: the object
-      /World/ObjectDeformed   Mesh: the deformed object, when given
+      /World/NAME             Mesh: the object (``ExportScene.object_name``: the asset's name; "Object" by default)
+      /World/NAME_deformed    Mesh: the deformed object, when given ("ObjectDeformed" by default)
       /World/Grasps           Xform with variant set "grasp": one variant per hand (grasp_000, ...), each
                               holding /World/Grasps/Hand (Mesh)
 
@@ -62,9 +62,20 @@ class ExportScene:
     hand_names: list[str] = field(default_factory=list)
     #: The hands as rigs (``graspkit.io.rig.rig_grasps``), written skinned instead of ``hands``' baked meshes.
     rigs: list["HandRig"] = field(default_factory=list)
+    #: The object's name on its node (glTF) and prim (USD, ``/World/NAME``; the deformed one ``NAME_deformed``): the
+    #: asset's own name (``graspkit export`` gives the file's stem), made valid for USD (letters, digits, "_").
+    object_name: str = "Object"
     #: The inputs' units as read ({"file", "units", "scale_to_m"}: ``LoadedMesh.units_record``), recorded in the file
     #: (USD: the layer's customLayerData["graspkit"], a JSON string; glTF: asset.extras["graspkit"]).
     source_units: list[dict] = field(default_factory=list)
+
+    def object_names(self) -> tuple[str, str]:
+        """(object, deformed object) names: ``object_name`` made a valid USD prim name (a leading digit gets "_")."""
+        import re
+
+        name = re.sub(r"[^A-Za-z0-9_]", "_", self.object_name) or "Object"
+        name = "_" + name if name[0].isdigit() else name
+        return name, ("ObjectDeformed" if name == "Object" else f"{name}_deformed")
 
     def record(self) -> dict:
         """What the file says of graspkit: its version and the inputs' units."""
@@ -198,10 +209,11 @@ def export_usd(scene: ExportScene, path: str | os.PathLike) -> Path:
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if scene.up == "z" else UsdGeom.Tokens.y)
         world = UsdGeom.Xform.Define(stage, "/World")
         stage.SetDefaultPrim(world.GetPrim())
+        obj_name, deformed_name = scene.object_names()
         if scene.object is not None:
-            _usd_mesh(stage, "/World/Object", scene.object, OBJECT_COLOR)
+            _usd_mesh(stage, f"/World/{obj_name}", scene.object, OBJECT_COLOR)
         if scene.deformed is not None:
-            _usd_mesh(stage, "/World/ObjectDeformed", scene.deformed, DEFORMED_COLOR)
+            _usd_mesh(stage, f"/World/{deformed_name}", scene.deformed, DEFORMED_COLOR)
         if scene.n_hands:
             grasps = UsdGeom.Xform.Define(stage, "/World/Grasps").GetPrim()
             vset = grasps.GetVariantSets().AddVariantSet("grasp")
@@ -289,8 +301,9 @@ def _export_glb_rigged(scene: ExportScene, path: Path) -> Path:
     b = _GltfBuilder()
     g = b.g
     root_rot = [0.0, 0.0, 0.0, 1.0] if scene.up == "y" else [-np.sqrt(0.5), 0.0, 0.0, np.sqrt(0.5)]
-    obj_mesh = None if scene.object is None else b.mesh("Object", np.asarray(scene.object.vertices), np.asarray(scene.object.faces),
-                                                        b.material("Object", OBJECT_COLOR))
+    obj_name = scene.object_names()[0]
+    obj_mesh = None if scene.object is None else b.mesh(obj_name, np.asarray(scene.object.vertices), np.asarray(scene.object.faces),
+                                                        b.material(obj_name, OBJECT_COLOR))
     def_mesh = None if scene.deformed is None else b.mesh("ObjectDeformed", np.asarray(scene.deformed.vertices), np.asarray(scene.deformed.faces),
                                                           b.material("ObjectDeformed", DEFORMED_COLOR))
     hand_mat = b.material("Hand", HAND_COLOR)
@@ -308,7 +321,7 @@ def _export_glb_rigged(scene: ExportScene, path: Path) -> Path:
         # column-major 4x4 matrices, as glTF stores them
         ibm = b.accessor(np.stack([m.T.reshape(-1) for m in rig.inverse_bind_matrices()]).astype(np.float32), g.MAT4)
         b.doc.skins.append(g.Skin(name=name, inverseBindMatrices=ibm, joints=joint_nodes, skeleton=joint_nodes[0]))
-        kids = [] if obj_mesh is None else [b.node(name="Object", mesh=obj_mesh)]
+        kids = [] if obj_mesh is None else [b.node(name=obj_name, mesh=obj_mesh)]
         if def_mesh is not None:
             kids.append(b.node(name="ObjectDeformed", mesh=def_mesh))
         root = b.node(name=name, rotation=root_rot, children=[*kids, joint_nodes[0]])
@@ -337,10 +350,11 @@ def export_glb(scene: ExportScene, path: str | os.PathLike) -> Path:
         m.visual = trimesh.visual.ColorVisuals(m, face_colors=np.array([*[int(c * 255) for c in color], 255], dtype=np.uint8))
         sc.add_geometry(m, node_name=name, geom_name=name)
 
+    obj_name, deformed_name = scene.object_names()
     if scene.object is not None:
-        add(scene.object, "Object", OBJECT_COLOR)
+        add(scene.object, obj_name, OBJECT_COLOR)
     if scene.deformed is not None:
-        add(scene.deformed, "ObjectDeformed", DEFORMED_COLOR)
+        add(scene.deformed, deformed_name, DEFORMED_COLOR)
     for name, hand in zip(scene.names(), scene.hands):
         add(hand, name, HAND_COLOR)
     record = scene.record()
