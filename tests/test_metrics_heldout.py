@@ -53,3 +53,18 @@ def test_the_set_is_written_once_per_folder(tmp_path):
     first = paths["tools"][0].stat().st_mtime_ns
     write_broad_set(tmp_path)
     assert paths["tools"][0].stat().st_mtime_ns == first
+
+
+def test_every_scan_closes_into_one_body_of_its_sources_volume(tmp_path):
+    """What graspkit sample reads of a scan (``load_closed_mesh``): one closed body, its volume that of the shape
+    it scans (the ragged open bottoms are widened and fanned; the crumbs that cuts off are not kept)."""
+    from graspkit.geometry.meshio import load_closed_mesh, save_mesh
+    from graspkit.metrics.heldout import _SCANNED
+
+    for name in BROAD_CLASSES["scans"]:
+        save_mesh(build_broad(name), tmp_path / f"{name}.obj")
+        closed = load_closed_mesh(tmp_path / f"{name}.obj").mesh
+        assert closed.is_watertight and len(closed.split(only_watertight=False)) == 1, name
+        if name in _SCANNED:
+            source = build_broad(_SCANNED[name])
+            assert abs(closed.volume - source.volume) < 0.08 * source.volume, (name, closed.volume, source.volume)

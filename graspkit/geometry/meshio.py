@@ -219,8 +219,8 @@ def close_holes(mesh: "trimesh.Trimesh", max_loop_vertices: int = 4096) -> tuple
     """A watertight copy of ``mesh`` (V, 3) metres with each hole closed by a fan from its boundary loop's centroid
     (one new vertex per hole; the mesh's own vertices and faces come first, unchanged), and the number of holes closed.
     A hole whose rim passes twice through a vertex (the ragged open bottom of a scan) is first widened by the faces
-    around that vertex, a few rings at most, until its rims are simple loops (those faces are then not kept, nor the
-    crumbs of under 1 % of the faces the widening cut off).
+    around that vertex, a few rings at most, until its rims are simple loops (those faces are then not kept), and open
+    crumbs (separate pieces of under 1 % of the faces with a hole of their own: a scan's debris) are dropped.
     Returns the mesh unchanged with 0 when it is already watertight, or when it is not a manifold with simple boundary
     loops of at most ``max_loop_vertices`` vertices (then the copy is not watertight and the caller refuses it).
 
@@ -233,17 +233,22 @@ def close_holes(mesh: "trimesh.Trimesh", max_loop_vertices: int = 4096) -> tuple
     if mesh.is_watertight:
         return mesh, 0
     original = mesh
-    widened = False
     for _ in range(8):
         pinched = _pinched_vertices(mesh)
         if not len(pinched):
             break
         mesh = trimesh.Trimesh(mesh.vertices, np.asarray(mesh.faces)[~np.isin(mesh.faces, pinched).any(1)], process=False)
-        widened = True
-    if widened:  # crumbs the widening cut off (a few faces each) are scan debris, not parts of the object
-        labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=len(mesh.faces))
-        sizes = np.bincount(labels)
-        mesh = trimesh.Trimesh(mesh.vertices, np.asarray(mesh.faces)[sizes[labels] >= 0.01 * len(mesh.faces)], process=False)
+    # open crumbs (a piece of under 1 % of the faces with a hole of its own: what a scan's ragged edge, or the
+    # widening, leaves apart) are debris, not parts of the object; small closed parts stay
+    labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=len(mesh.faces))
+    sizes = np.bincount(labels)
+    _, inv, count = np.unique(mesh.edges_sorted, axis=0, return_inverse=True, return_counts=True)
+    open_faces = np.zeros(len(mesh.faces), dtype=bool)
+    open_faces[mesh.edges_face[count[inv.reshape(-1)] == 1]] = True
+    open_piece = np.bincount(labels, weights=open_faces, minlength=len(sizes)) > 0
+    crumb = (sizes < 0.01 * len(mesh.faces)) & open_piece
+    if crumb.any():
+        mesh = trimesh.Trimesh(mesh.vertices, np.asarray(mesh.faces)[~crumb[labels]], process=False)
     mesh, closed = _fan_holes(mesh, max_loop_vertices)
     return (mesh, closed) if closed else (original, 0)
 
