@@ -50,3 +50,20 @@ def test_banded_sdf_ignores_zero_area_faces():
     messy = geometry.SDFGrid.from_mesh(v2, f2, resolution=32, margin=0.05, band_m=0.02).values.numpy()
     assert (clean < 0).sum() == 1000 and np.array_equal(np.sign(messy), np.sign(clean))
     assert np.abs(messy - clean).max() < 1e-6
+
+
+def test_a_noisy_scans_grid_has_the_right_sign_everywhere(tmp_path):
+    """A dense, noisy, closed scan (the broad set's bottle, its ragged bottom fanned): libigl's pseudonormal sign read
+    a third of its box as inside; the grid notices from the object's volume and signs by the winding number."""
+    import torch
+
+    from graspkit.geometry.meshio import load_closed_mesh, save_mesh
+    from graspkit.geometry.solid import Solid
+    from graspkit.metrics.heldout import build_broad
+
+    save_mesh(build_broad("scan_bottle"), tmp_path / "scan.obj")
+    m = load_closed_mesh(tmp_path / "scan.obj").mesh
+    grid = SDFGrid.from_mesh(np.asarray(m.vertices), np.asarray(m.faces), 48, 0.05, band_m=0.01)
+    pts = np.random.default_rng(0).uniform(m.bounds[0] - 0.05, m.bounds[1] + 0.05, (5000, 3))
+    inside = Solid(m.vertices, m.faces).inside(pts)
+    assert ((grid(torch.as_tensor(pts, dtype=torch.float32)).numpy() < 0) != inside).mean() < 0.01

@@ -45,6 +45,18 @@ def _dense_distance(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray,
     return dist
 
 
+def _signs_agree_with_volume(sd: np.ndarray, axes: list[np.ndarray], v: np.ndarray, f: np.ndarray) -> bool:
+    """Whether the nodes of a grid (``sd`` (C, C, C) signed distances on the coordinate ``axes``, metres) read as inside
+    hold about the mesh's own volume: within half its area times a node spacing (what a node count can be off by at
+    the surface) plus 10 %."""
+    tri = v[f]
+    volume = abs(float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum()) / 6.0)  # m³
+    area = float(np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()) / 2.0  # m²
+    spacing = [float(np.diff(a).mean()) for a in axes]
+    counted = float((sd < 0).sum()) * float(np.prod(spacing))
+    return abs(counted - volume) <= 0.5 * area * max(spacing) + 0.1 * volume
+
+
 def _banded_signed_distance(vertices: np.ndarray, faces: np.ndarray, axes: list[np.ndarray], pts: np.ndarray, band_m: float,
                             stride: int = 3) -> np.ndarray:
     """(R, R, R) signed distance (metres, negative inside) of a closed, outward-oriented mesh over the grid ``pts``
@@ -72,13 +84,20 @@ def _banded_signed_distance(vertices: np.ndarray, faces: np.ndarray, axes: list[
     if not len(f):
         raise MeshError(f"a mesh of {len(faces)} faces, none of them of non-zero area, has no signed distance; check the mesh")
 
+    sign = [igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL]
+
     def signed(points: np.ndarray) -> np.ndarray:  # (P,) metres
-        return igl.signed_distance(np.ascontiguousarray(points, dtype=np.float64), v, f, sign_type=igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)[0]
+        return igl.signed_distance(np.ascontiguousarray(points, dtype=np.float64), v, f, sign_type=sign[0])[0]
 
     res = len(axes[0])
     coarse = np.unique(np.r_[np.arange(0, res, stride), res - 1])
     nodes = np.stack(np.meshgrid(*[a[coarse] for a in axes], indexing="ij"), axis=-1)  # (C, C, C, 3)
     s_coarse = signed(nodes.reshape(-1, 3)).reshape(nodes.shape[:3])
+    if not _signs_agree_with_volume(s_coarse, [a[coarse] for a in axes], v, f):
+        # the pseudonormal's sign fails on noisy, folded surfaces (a scan's: a third of its box read as inside);
+        # the (fast) winding number's holds, at up to twice the cost, so only then
+        sign[0] = igl.SIGNED_DISTANCE_TYPE_FAST_WINDING_NUMBER
+        s_coarse = signed(nodes.reshape(-1, 3)).reshape(nodes.shape[:3])
     nearest = np.abs(np.arange(res)[:, None] - coarse[None, :]).argmin(1)  # (R,) the closest coarse index per axis
     ix = np.ix_(nearest, nearest, nearest)
     bound = np.abs(s_coarse[ix]) - np.linalg.norm(pts - nodes[ix], axis=-1)  # (R, R, R) metres
