@@ -238,7 +238,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("objects", nargs="*")
     ap.add_argument("--set", default="", help="ycb, broad or ycb,broad: the YCB objects and/or the broad held-out set of unseen kinds "
-                    "(graspkit.metrics.heldout, built into the cache folder), summarised per class beside the whole.")
+                    "(graspkit.metrics.heldout, built into the cache folder; broad:scans+plates: those classes), summarised per class "
+                    "beside the whole.")
     ap.add_argument("--per-object", type=int, default=100)
     ap.add_argument("--rotations", type=int, default=10)
     ap.add_argument("--methods", default=DEFAULT_METHODS)
@@ -274,11 +275,12 @@ def main() -> None:
             if name == "ycb":
                 found = sorted(Path(YCB).glob("*.obj"))
                 classes.update({q: "ycb" for q in found})
-            elif name == "broad":
-                found = [q for cls, paths in write_broad_set(Path(cache) / "broad_set").items() for q in paths]
+            elif name.partition(":")[0] == "broad":  # broad:scans,plates: those classes only
+                only = set(name.partition(":")[2].split("+")) - {""}
+                found = [q for cls, paths in write_broad_set(Path(cache) / "broad_set").items() if not only or cls in only for q in paths]
                 classes.update({q: q.parent.name for q in found})
                 messy = Path(YCB).parent / "messy" / "mustard_textured_seams.obj"  # the real scan joins the scans
-                if messy.is_file():
+                if messy.is_file() and (not only or "scans" in only):
                     found.append(messy)
                     classes[messy] = "scans"
             else:
@@ -343,7 +345,7 @@ def main() -> None:
         stems = {p.stem for p, c in classes.items() if c == cls}
         per_class[cls] = {m: summarise(m, [r for r in rows if r["method"] == m and r["object"] in stems],
                                        [u for u in up_rows if u["object"] in stems]) for m in methods}
-    if "broad" in args.set.split(","):  # the broad set as a whole, beside YCB
+    if any(n.startswith("broad") for n in args.set.split(",")):  # the broad set as a whole, beside YCB
         broad = {p.stem for p, c in classes.items() if c != "ycb"}
         per_class["broad (all)"] = {m: summarise(m, [r for r in rows if r["method"] == m and r["object"] in broad],
                                                  [u for u in up_rows if u["object"] in broad]) for m in methods}

@@ -41,8 +41,8 @@ def test_targets_lie_on_the_hand_and_arap_meets_them():
 def test_deform_command_each_method(tmp_path, monkeypatch):
     monkeypatch.setenv("GRASPKIT_CACHE_DIR", str(tmp_path / "cache"))
     for method in ("fem", "graph", "arap"):
-        res = run_cli(["deform", SAMPLES / "toy.obj", SAMPLES / "hand.ply", "--method", method, "-o", tmp_path / method, "-q"])
-        assert res.exit_code == 0
+        res = run_cli(["deform", SAMPLES / "toy.obj", SAMPLES / "hand.ply", "--method", method, "-o", tmp_path / method, "--json", "-q"])
+        assert res.exit_code == 0, (method, res.output[-3000:])  # once failed under a loaded full run, not alone: say why
         out = trimesh.load(tmp_path / method / "toy.deformed.obj", process=False)
         src = trimesh.load(SAMPLES / "toy.obj", process=False)
         assert out.vertices.shape == src.vertices.shape and np.array_equal(out.faces, src.faces)

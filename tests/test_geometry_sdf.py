@@ -63,7 +63,7 @@ def test_a_noisy_scans_grid_has_the_right_sign_everywhere(tmp_path):
 
     save_mesh(build_broad("scan_bottle"), tmp_path / "scan.obj")
     m = load_closed_mesh(tmp_path / "scan.obj").mesh
-    grid = SDFGrid.from_mesh(np.asarray(m.vertices), np.asarray(m.faces), 48, 0.05, band_m=0.01)
+    grid = geometry.SDFGrid.from_mesh(np.asarray(m.vertices), np.asarray(m.faces), 48, 0.05, band_m=0.01)
     pts = np.random.default_rng(0).uniform(m.bounds[0] - 0.05, m.bounds[1] + 0.05, (5000, 3))
     inside = Solid(m.vertices, m.faces).inside(pts)
     assert ((grid(torch.as_tensor(pts, dtype=torch.float32)).numpy() < 0) != inside).mean() < 0.01
