@@ -58,3 +58,39 @@ def test_spread_fingers_make_a_sphere_and_parallel_ones_a_wrap(poses):
     every = _touching("palm", "thumb", "index", "middle", "ring", "little")
     assert label_grasps(every, poses["medium_wrap"]) == ["wrap"]
     assert label_grasps(every, poses["power_sphere"]) in (["power_sphere"], ["power_disk"])
+
+
+def test_sample_keeps_only_the_type_asked_for(tmp_path):
+    import json
+
+    import trimesh
+    from conftest import SAMPLES, run_cli
+
+    from graspkit.errors import InputError, ResultError
+    from graspkit.grasp.learned.config import SampleConfig
+    from graspkit.grasp.learned.sampler import sample_grasps
+
+    mug = trimesh.load(SAMPLES / "mug.obj", process=False)
+    wraps = sample_grasps(mug, SampleConfig(n=4, grasp_type="wrap", seed=0)).grasps
+    assert 1 <= len(wraps) <= 4 and set(wraps.grasp_type) == {"wrap"}
+    precise = sample_grasps(mug, SampleConfig(n=4, grasp_type="precision", seed=0)).grasps
+    assert len(precise) and {coarse_class(t) for t in precise.grasp_type} == {"precision"}
+    with pytest.raises(ResultError, match="none of the .* is a hook grasp"):
+        sample_grasps(mug, SampleConfig(n=2, grasp_type="hook", seed=0, rank_oversample=2, type_oversample=1, retrieve=0))  # 4 candidates
+    with pytest.raises(InputError, match="refined"):
+        sample_grasps(mug, SampleConfig(n=2, grasp_type="wrap", refine=False))
+    res = run_cli(["sample", SAMPLES / "mug.obj", "-n", "3", "--type", "tripod", "-o", tmp_path, "-q"])
+    assert res.exit_code in (0, 1)
+    if res.exit_code == 0:
+        assert {g["grasp_type"] for g in json.loads((tmp_path / "mug.grasps.json").read_text())["grasps"]} == {"tripod"}
+    assert run_cli(["sample", SAMPLES / "mug.obj", "--type", "claw", "-o", tmp_path / "x"]).exit_code == 2
+
+
+def test_the_cli_knows_the_labellers_types():
+    import inspect
+
+    import graspkit.cli.sample as cli
+
+    src = inspect.getsource(cli.command)
+    for name in (*TYPES, "power", "intermediate", "precision"):
+        assert f'"{name}"' in src, name

@@ -39,7 +39,7 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     loaded = load_closed_mesh(item.path, opts["units"])
     mesh, repairs = loaded.mesh, loaded.repairs
     cfg = SampleConfig(n=opts["n"], model=opts["model"], refine=opts["refine"], up=opts["up"], temperature=opts["temperature"], seed=opts["seed"],
-                       side=opts["side"], ranker=opts["ranker"],
+                       side=opts["side"], ranker=opts["ranker"], grasp_type=opts.get("grasp_type", ""),
                        **{k: opts[o] for k, o in (("rank_oversample", "draws"), ("rank_hull_weight", "hull_weight"), ("rank_hull_gate", "hull_gate"),
                                                   ("retrieve", "retrieve"))
                           if opts[o] is not None})
@@ -47,7 +47,10 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     if opts["validate"]:
         res, counts = sample_validated(mesh, cfg, opts["max_rounds"], test_workers=opts["test_workers"])
     else:
-        res = sample_grasps(mesh, cfg)
+        try:
+            res = sample_grasps(mesh, cfg)
+        except ResultError as exc:  # the library's reason, with the file it is of
+            raise ResultError(f"{item.path}: {exc}") from None
     g = res.grasps
     if not len(g):  # --validate and nothing held: an empty grasp file is not an answer
         raise ResultError(f"{item.path}: none of {counts.get('drawn', 0)} refined grasps in {counts.get('rounds', 0)} round(s) held in the "
@@ -85,7 +88,8 @@ def command(
     max_rounds: Annotated[int, typer.Option("--max-rounds", help="Rounds at most (--validate).", min=1, metavar="R")] = 50,
     batch: Annotated[int, typer.Option("--batch", help="Synthesis: candidates per round.", min=1, hidden=True)] = 24,
     iterations: Annotated[int, typer.Option("--iterations", min=1, hidden=True)] = 300,
-    grasp_types: Annotated[Optional[list[str]], typer.Option("--type", hidden=True)] = None,
+    grasp_types: Annotated[Optional[list[str]], typer.Option("--type", metavar="TYPE", rich_help_panel=LEARNED_PANEL,
+                                                           help="Only this type: wrap, pinch, power, ...")] = None,
     no_hold: Annotated[bool, typer.Option("--no-hold", hidden=True)] = False,
     units: c.Units = c.UnitsChoice.auto,
     out_dir: c.OutDir = c.DEFAULT_OUT,
@@ -111,6 +115,15 @@ def command(
                              executor=executor, address=address, threads=threads))
     if not refine and ranker != "hold_ranker":
         raise usage_error("--ranker ranks refined grasps: it has no effect with --no-refine")
+    grasp_type = ""
+    if grasp_types:
+        known = ("wrap", "power_sphere", "power_disk", "hook", "lateral", "pinch", "tripod", "precision_sphere", "precision_disk", "power",
+                 "intermediate", "precision")  # graspkit.grasp.taxonomy's TYPES and coarse classes (a test checks)
+        if len(grasp_types) > 1 or grasp_types[0] not in known:
+            raise usage_error(f"--type {' '.join(grasp_types)}: give one of {', '.join(known)}")
+        if not refine:
+            raise usage_error("--type: a grasp's type is known once it is refined; drop --no-refine")
+        grasp_type = grasp_types[0]
     from graspkit.geometry.meshio import MESH_SUFFIXES
 
     # --validate's strict tests in processes of their own when the objects are not already run in parallel
@@ -119,5 +132,5 @@ def command(
                                {"units": units.value, "n": n, "model": model or method, "refine": refine, "validate": validate, "up": up,
                                 "temperature": temperature, "max_rounds": max_rounds, "seed": seed, "meshes": meshes, "side": side,
                                 "test_workers": test_workers, "ranker": None if ranker.lower() == "none" else ranker, "hull_weight": hull_weight,
-                                "hull_gate": hull_gate, "draws": draws, "retrieve": retrieve},
+                                "hull_gate": hull_gate, "draws": draws, "retrieve": retrieve, "grasp_type": grasp_type},
                                **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address, threads=threads)))

@@ -61,6 +61,11 @@ class SampleConfig:
     low_fraction: float = 0.15
     #: With ``up``: draws per wanted grasp.
     oversample: int = 2
+    #: Only grasps of this type (``graspkit.grasp.taxonomy.TYPES``) or coarse class (power, intermediate, precision),
+    #: as many of the n as the refined candidates hold; "": any type. Needs ``refine``.
+    grasp_type: str = ""
+    #: With ``grasp_type``: draws per wanted grasp, beyond the others (most candidates are of other types).
+    type_oversample: int = 4
     #: Sampling temperature of the prior (DVQ-VAE) or scale of the latent (CVAE).
     temperature: float = 1.0
     #: SDF grid resolution of the refinement, nodes a side.

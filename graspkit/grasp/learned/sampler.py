@@ -35,6 +35,7 @@ import time
 import numpy as np
 import torch
 
+from graspkit.errors import InputError, ResultError
 from graspkit.grasp.learned.config import SampleConfig, SampleResult
 from graspkit.grasp.learned.models import get_model
 from graspkit.grasp.learned.rank import get_ranker, hull_planes, hull_ranks, rank_refined
@@ -83,7 +84,7 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
     centred = trimesh.Trimesh(v - centre, np.asarray(mesh.faces), process=False)
     cloud = object_cloud(centred, DataConfig(points=cfg.points), cfg.seed)
     ob = ObjectBatch.from_clouds([cloud], need_hier=kind == "dvqvae2")
-    draws = cfg.n * (cfg.oversample if cfg.up != "none" else 1) * (cfg.rank_oversample if cfg.refine else 1)
+    draws = cfg.n * (cfg.oversample if cfg.up != "none" else 1) * (cfg.rank_oversample if cfg.refine else 1) * (cfg.type_oversample if cfg.grasp_type else 1)
     g = torch.Generator().manual_seed(cfg.seed)
     t1 = time.perf_counter()
     with torch.no_grad():
@@ -122,6 +123,22 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
         height = hv.mean(1)[:, UP_AXES[cfg.up]]
         ok, bad = keep[~low[keep]], keep[low[keep]]  # the ranking's order kept within each group
         keep = np.concatenate([ok, bad[np.argsort(-height[bad], kind="stable")]])
+    labels = np.full(len(params), "", dtype=object)
+    if facts is not None and len(keep):  # what each candidate is (graspkit.grasp.taxonomy), from the links the closing found touching
+        from graspkit.grasp.taxonomy import TOUCH_MM, coarse_class, label_grasps, type_counts
+
+        with torch.no_grad():
+            kp = hand.pose_grasps(torch.as_tensor(params[keep], dtype=torch.float32)).keypoints.double().numpy()
+        labels[keep] = label_grasps(np.asarray(facts["depth_mm"])[keep] > TOUCH_MM, kp)
+        if cfg.grasp_type:
+            match = np.array([t == cfg.grasp_type or coarse_class(t) == cfg.grasp_type for t in labels[keep]], dtype=bool)
+            if not match.any():
+                found = ", ".join(f"{t or 'none'} {c}" for t, c in type_counts(list(labels[keep])).items() if c)
+                raise ResultError(f"none of the {len(keep)} refined grasps is a {cfg.grasp_type} grasp (they are: {found}); the object may "
+                                  "not take one (a tripod on a wide box): try another --type, or more --draws")
+            keep = keep[match]
+    elif cfg.grasp_type:
+        raise InputError("a grasp type (--type) is known of refined grasps only: drop --no-refine")
     keep = keep[:cfg.n]
     metrics = {"from_below": low[keep].astype(np.float64)}
     if library is not None:
@@ -129,14 +146,7 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
     if facts is not None:
         metrics["touching_links"] = facts["touching"][keep].sum(1).astype(np.float64)
         metrics["approach_m"] = np.asarray(facts["approach_m"], dtype=np.float64)[keep]
-    types = [""] * len(keep)
-    if facts is not None and len(keep):  # what each grasp is (graspkit.grasp.taxonomy), from the links the closing found touching
-        from graspkit.grasp.taxonomy import TOUCH_MM, label_grasps
-
-        with torch.no_grad():
-            kp = hand.pose_grasps(torch.as_tensor(params[keep], dtype=torch.float32)).keypoints.double().numpy()
-        types = label_grasps(np.asarray(facts["depth_mm"])[keep] > TOUCH_MM, kp)
-    grasps = GraspSet(params[keep], hand_model_info(hand), types, metrics)
+    grasps = GraspSet(params[keep], hand_model_info(hand), [str(t) for t in labels[keep]], metrics)
     info = {"name": cfg.model, "kind": kind, "weights": str(path), "card": card and {k: card.get(k) for k in ("model", "command", "seed", "epochs", "data")}}
     if cfg.refine and cfg.ranker and facts is not None:
         _, rcard, rpath = get_ranker(cfg.ranker)
