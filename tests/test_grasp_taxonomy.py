@@ -86,11 +86,11 @@ def test_sample_keeps_only_the_type_asked_for(tmp_path):
     assert run_cli(["sample", SAMPLES / "mug.obj", "--type", "claw", "-o", tmp_path / "x"]).exit_code == 2
 
 
-def test_the_cli_knows_the_labellers_types():
-    import inspect
+def test_the_types_sample_takes_are_the_labellers():
+    from graspkit.errors import InputError
+    from graspkit.grasp.taxonomy import check_type
 
-    import graspkit.cli.sample as cli
-
-    src = inspect.getsource(cli.command)
     for name in (*TYPES, "power", "intermediate", "precision"):
-        assert f'"{name}"' in src, name
+        assert check_type(name) == name
+    with pytest.raises(InputError, match="claw.*give one of wrap"):
+        check_type("claw")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from graspkit.cli._signals import STOP, on_stop_signal
+from graspkit.cli._signals import STOP, on_stop_signal, stop_code
 
 
 def entry() -> None:
@@ -28,7 +28,7 @@ def entry() -> None:
     if STOP["sig"] is not None or code == -1:
         if not STOP.get("reported"):  # a batch says it itself, with what it kept; Typer turns an interrupt into a silent 130
             sys.stderr.write("interrupted\n")
-        code = 143 if STOP["sig"] == signal.SIGTERM else 130
+        code = stop_code()
         # an interrupt that C code swallowed ("Exception ignored ...") leaves CPython's unhandled-interrupt flag set,
         # and its normal exit would then kill the process with SIGINT (exit -2) whatever the code: leave directly
         import os

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -179,14 +178,11 @@ def run_batch(
         raise usage_error(str(exc)) from None
     if jobs < 1:
         raise usage_error(f"--jobs must be at least 1, got {jobs}")
-    if out_dir.exists() and not out_dir.is_dir():
-        raise usage_error(f"-o {out_dir}: is a file, not a folder; give a folder for the outputs")
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise usage_error(f"-o {out_dir}: cannot make the output folder ({exc.strerror or exc}); give a writable folder") from None
-    if not os.access(out_dir, os.W_OK):
-        raise usage_error(f"-o {out_dir}: the output folder is not writable; give a writable folder")
+    from graspkit.cache import folder_problem
+
+    problem = folder_problem(out_dir)
+    if problem:
+        raise usage_error(f"-o {out_dir}: the output folder {problem}; give a writable folder for the outputs")
     if address and executor != "ray":
         raise usage_error("--address is the Ray cluster's head: give it with --executor ray")
     if threads < 0:
@@ -224,7 +220,7 @@ def run_batch(
     import signal
     import threading
 
-    from graspkit.cli._signals import STOP, on_stop_signal
+    from graspkit.cli._signals import STOP, on_stop_signal, stop_code
 
     terminated = STOP
     if not STOP["entry"]:  # called in-process (tests, a notebook), not through the console script
@@ -277,5 +273,5 @@ def run_batch(
     if interrupted:
         err_console.print("[yellow]interrupted[/]: finished outputs are kept; rerun with --skip-existing to resume")
         STOP["reported"] = True
-        return 143 if terminated["sig"] == signal.SIGTERM else 130
+        return stop_code()
     return 1 if summary["counts"]["failed"] else 0

@@ -14,27 +14,36 @@ STOP: dict = {"sig": None, "entry": False, "count": 0, "reported": False}
 LEAVE_AFTER = 3
 
 
+def stop_code() -> int:
+    """The exit code of a command stopped by ``STOP["sig"]``: 143 for SIGTERM, else 130 (SIGINT)."""
+    import signal
+
+    return 143 if STOP["sig"] == signal.SIGTERM else 130
+
+
+def _count_stop(signum) -> bool:
+    """Count a stop signal, remember the first; whether this is the first. The ``LEAVE_AFTER``-th leaves at once."""
+    STOP["count"] = STOP.get("count", 0) + 1
+    if STOP["sig"] is None:
+        STOP["sig"] = signum
+        return True
+    if STOP["count"] >= LEAVE_AFTER:
+        os._exit(stop_code())
+    return False
+
+
 def on_stop_signal(signum, frame) -> None:
     """SIGINT/SIGTERM handler of graspkit's commands. The first stop signal is remembered and interrupts (raises
     KeyboardInterrupt); later ones are only counted, so a second Ctrl-C cannot break the clean-up the first began
     (stopping workers, removing half-written items, writing the summary); the third leaves at once."""
-    STOP["count"] = STOP.get("count", 0) + 1
-    if STOP["sig"] is not None:
-        if STOP["count"] >= LEAVE_AFTER:
-            os._exit(143 if STOP["sig"] == 15 else 130)
-        return
-    STOP["sig"] = signum
-    raise KeyboardInterrupt
+    if _count_stop(signum):
+        raise KeyboardInterrupt
 
 
 def on_late_signal(signum, frame) -> None:
     """The handler while a batch cleans up and writes its summary: a stop signal is remembered and counted, never
     raised (the third leaves at once, as ``on_stop_signal``)."""
-    STOP["count"] = STOP.get("count", 0) + 1
-    if STOP["sig"] is None:
-        STOP["sig"] = signum
-    elif STOP["count"] >= LEAVE_AFTER:
-        os._exit(143 if STOP["sig"] == 15 else 130)
+    _count_stop(signum)
 
 
 def worker_signals(parent: int) -> None:

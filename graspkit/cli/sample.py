@@ -117,10 +117,15 @@ def command(
         raise usage_error("--ranker ranks refined grasps: it has no effect with --no-refine")
     grasp_type = ""
     if grasp_types:
-        known = ("wrap", "power_sphere", "power_disk", "hook", "lateral", "pinch", "tripod", "precision_sphere", "precision_disk", "power",
-                 "intermediate", "precision")  # graspkit.grasp.taxonomy's TYPES and coarse classes (a test checks)
-        if len(grasp_types) > 1 or grasp_types[0] not in known:
-            raise usage_error(f"--type {' '.join(grasp_types)}: give one of {', '.join(known)}")
+        from graspkit.errors import InputError
+        from graspkit.grasp.taxonomy import check_type
+
+        try:
+            if len(grasp_types) > 1:
+                raise InputError(f"one grasp type, not {len(grasp_types)}")
+            check_type(grasp_types[0])
+        except InputError as exc:
+            raise usage_error(f"--type {' '.join(grasp_types)}: {exc}") from None
         if not refine:
             raise usage_error("--type: a grasp's type is known once it is refined; drop --no-refine")
         grasp_type = grasp_types[0]

@@ -76,16 +76,20 @@ class LoadedMesh:
         return self.mesh is None
 
     def units_record(self) -> dict:
-        """What outputs record of this input's units: {"file", "units" (m, cm, mm, or "x SCALE" for another
-        factor), "scale_to_m" (metres per file unit that was applied)}."""
-        unit = next((u for u, k in UNIT_SCALE.items() if abs(k - self.scale) <= 1e-12 * k), f"x {self.scale:g}")
-        return {"file": self.path.name, "units": unit, "scale_to_m": self.scale}
+        """What outputs record of this input's units: {"file", "units" (``unit_name``), "scale_to_m" (metres per
+        file unit that was applied)}."""
+        return {"file": self.path.name, "units": unit_name(self.scale), "scale_to_m": self.scale}
 
     def require_mesh(self) -> "trimesh.Trimesh":
         """Return the surface, or raise MeshError naming the file when this is a point cloud."""
         if self.mesh is None:
             raise MeshError(f"{self.path}: has no faces (a point cloud); this command needs a triangle mesh")
         return self.mesh
+
+
+def unit_name(scale: float) -> str:
+    """The unit (m, cm, mm: ``UNIT_SCALE``) whose metres per unit ``scale`` is, or "x SCALE" for another factor."""
+    return next((u for u, k in UNIT_SCALE.items() if abs(k - scale) <= 1e-12 * k), f"x {scale:g}")
 
 
 def resolve_scale(extent: float, units: Units, path: Path | str = "<mesh>") -> tuple[float, str | None]:
@@ -207,10 +211,16 @@ def repair_mesh(mesh: "trimesh.Trimesh", repairs: list[str] | None = None) -> "t
     return m
 
 
+def _edge_use(mesh: "trimesh.Trimesh") -> np.ndarray:
+    """(3F,) how many faces share each of ``mesh.edges`` (the directed edges as the faces run): 1 on a hole's rim,
+    2 inside a manifold surface, more at a non-manifold edge."""
+    _, inv, count = np.unique(mesh.edges_sorted, axis=0, return_inverse=True, return_counts=True)
+    return count[inv.reshape(-1)]
+
+
 def _pinched_vertices(mesh: "trimesh.Trimesh") -> np.ndarray:
     """Vertices two hole rims pass through (a ragged scan's edge: two boundary edges leave them)."""
-    _, inv, count = np.unique(mesh.edges_sorted, axis=0, return_inverse=True, return_counts=True)
-    starts = np.asarray(mesh.edges)[count[inv.reshape(-1)] == 1][:, 0]
+    starts = np.asarray(mesh.edges)[_edge_use(mesh) == 1][:, 0]
     v, c = np.unique(starts, return_counts=True)
     return v[c > 1]
 
@@ -242,9 +252,8 @@ def close_holes(mesh: "trimesh.Trimesh", max_loop_vertices: int = 4096) -> tuple
     # widening, leaves apart) are debris, not parts of the object; small closed parts stay
     labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=len(mesh.faces))
     sizes = np.bincount(labels)
-    _, inv, count = np.unique(mesh.edges_sorted, axis=0, return_inverse=True, return_counts=True)
     open_faces = np.zeros(len(mesh.faces), dtype=bool)
-    open_faces[mesh.edges_face[count[inv.reshape(-1)] == 1]] = True
+    open_faces[mesh.edges_face[_edge_use(mesh) == 1]] = True
     open_piece = np.bincount(labels, weights=open_faces, minlength=len(sizes)) > 0
     crumb = (sizes < 0.01 * len(mesh.faces)) & open_piece
     if crumb.any():
@@ -259,10 +268,10 @@ def _fan_holes(mesh: "trimesh.Trimesh", max_loop_vertices: int) -> tuple["trimes
 
     f = np.asarray(mesh.faces)
     edges = np.asarray(mesh.edges)  # (3F, 2) directed edges (a, b) as the faces run
-    _, inv, count = np.unique(mesh.edges_sorted, axis=0, return_inverse=True, return_counts=True)
-    if (count > 2).any():
+    use = _edge_use(mesh)
+    if (use > 2).any():
         return mesh, 0  # a non-manifold edge: no simple hole boundary to follow
-    boundary = edges[count[inv.reshape(-1)] == 1]  # (E, 2): each hole's rim, in the direction of the face it bounds
+    boundary = edges[use == 1]  # (E, 2): each hole's rim, in the direction of the face it bounds
     nxt: dict[int, int] = {}
     for a, b in boundary:
         if int(a) in nxt:

@@ -22,7 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from graspkit.hand.asset import FINGER_JOINTS
+from graspkit.grasp.patterns import TIPS
+from graspkit.hand.asset import FINGER_JOINTS, FINGERS
 
 #: Coarse class of each type.
 COARSE = {"wrap": "power", "power_sphere": "power", "power_disk": "power", "hook": "power", "lateral": "intermediate",
@@ -35,10 +36,21 @@ DISK_THICKNESS_M = 0.025
 #: A link whose deepest point is at most this far outside the object (mm; ``Closer.link_depth``'s sign: positive
 #: inside) touches it.
 TOUCH_MM = -2.0
-#: Keypoints (21-keypoint order) of each finger's MCP joint and tip.
-_MCP = {"thumb": 1, "index": 5, "middle": 9, "ring": 13, "little": 17}
-_TIP = {"thumb": 4, "index": 8, "middle": 12, "ring": 16, "little": 20}
+#: Keypoints (21-keypoint order: four a finger, its tip last) of each finger's tip and first joint.
+_TIP = dict(zip(FINGERS, TIPS))
+_MCP = {f: t - 3 for f, t in _TIP.items()}
 _FINGERS = ("index", "middle", "ring", "little")
+
+
+def check_type(name: str) -> str:
+    """``name`` when it is a type (``TYPES``) or a coarse class (power, intermediate, precision), else an
+    ``InputError`` listing them."""
+    from graspkit.errors import InputError
+
+    known = (*TYPES, *dict.fromkeys(COARSE.values()))
+    if name not in known:
+        raise InputError(f"grasp type {name!r}: give one of {', '.join(known)}")
+    return name
 
 
 def coarse_class(grasp_type: str) -> str:

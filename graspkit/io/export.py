@@ -71,9 +71,7 @@ class ExportScene:
 
     def object_names(self) -> tuple[str, str]:
         """(object, deformed object) names: ``object_name`` made a valid USD prim name (a leading digit gets "_")."""
-        import re
-
-        name = re.sub(r"[^A-Za-z0-9_]", "_", self.object_name) or "Object"
+        name = _usd_name(self.object_name) or "Object"
         name = "_" + name if name[0].isdigit() else name
         return name, ("ObjectDeformed" if name == "Object" else f"{name}_deformed")
 
@@ -138,14 +136,19 @@ def _quaternions(rotations: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(np.asarray(rotations, dtype=np.float64)).as_quat()
 
 
+def _usd_name(name: str) -> str:
+    """``name`` with what a USD path element cannot hold replaced by "_" (letters, digits and "_" stay)."""
+    import re
+
+    return re.sub(r"[^A-Za-z0-9_]", "_", name)
+
+
 def _joint_paths(rig: "HandRig") -> list[str]:
     """UsdSkel joint paths: each joint's name under its parent's path ("wrist_r/index1_r/index2_r"), made a valid
     path element (Blender's "hand.R" is "hand_R"; the skeleton's jointNames keep the names as they are)."""
-    import re
-
     paths: list[str] = []
     for j, p in enumerate(rig.parents):
-        name = re.sub(r"[^A-Za-z0-9_]", "_", rig.joint_names[j])
+        name = _usd_name(rig.joint_names[j])
         paths.append(name if p < 0 else f"{paths[p]}/{name}")
     return paths
 
@@ -301,11 +304,11 @@ def _export_glb_rigged(scene: ExportScene, path: Path) -> Path:
     b = _GltfBuilder()
     g = b.g
     root_rot = [0.0, 0.0, 0.0, 1.0] if scene.up == "y" else [-np.sqrt(0.5), 0.0, 0.0, np.sqrt(0.5)]
-    obj_name = scene.object_names()[0]
+    obj_name, deformed_name = scene.object_names()
     obj_mesh = None if scene.object is None else b.mesh(obj_name, np.asarray(scene.object.vertices), np.asarray(scene.object.faces),
                                                         b.material(obj_name, OBJECT_COLOR))
-    def_mesh = None if scene.deformed is None else b.mesh("ObjectDeformed", np.asarray(scene.deformed.vertices), np.asarray(scene.deformed.faces),
-                                                          b.material("ObjectDeformed", DEFORMED_COLOR))
+    def_mesh = None if scene.deformed is None else b.mesh(deformed_name, np.asarray(scene.deformed.vertices), np.asarray(scene.deformed.faces),
+                                                          b.material(deformed_name, DEFORMED_COLOR))
     hand_mat = b.material("Hand", HAND_COLOR)
     for name, rig in zip(scene.names(), scene.rigs):
         extra = {"JOINTS_0": b.accessor(rig.joint_indices.astype(np.uint16), g.VEC4, g.ARRAY_BUFFER),
@@ -323,7 +326,7 @@ def _export_glb_rigged(scene: ExportScene, path: Path) -> Path:
         b.doc.skins.append(g.Skin(name=name, inverseBindMatrices=ibm, joints=joint_nodes, skeleton=joint_nodes[0]))
         kids = [] if obj_mesh is None else [b.node(name=obj_name, mesh=obj_mesh)]
         if def_mesh is not None:
-            kids.append(b.node(name="ObjectDeformed", mesh=def_mesh))
+            kids.append(b.node(name=deformed_name, mesh=def_mesh))
         root = b.node(name=name, rotation=root_rot, children=[*kids, joint_nodes[0]])
         # a skinned mesh's node transform is ignored (its joints place it), so it is a root node of its own
         skinned = b.node(name=f"{name}_mesh", mesh=hand_mesh, skin=len(b.doc.skins) - 1)

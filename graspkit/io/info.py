@@ -14,18 +14,15 @@ from pathlib import Path
 import numpy as np
 
 from graspkit.errors import InputError, SchemaError
-from graspkit.geometry.meshio import MESH_SUFFIXES, UNIT_SCALE, load_mesh, resolve_scale
-
-#: The schema of grasp files (``graspkit.hand.params``): summarised, never printed raw.
-GRASP_SCHEMA = "graspkit.grasps"
+from graspkit.geometry.meshio import MESH_SUFFIXES, load_mesh, resolve_scale, unit_name
+from graspkit.hand.params import BETAS, GLOBAL_ORIENT, LAYOUT, TRANSL, GraspSet
+from graspkit.hand.params import SCHEMA as GRASP_SCHEMA
 
 
 def describe_grasps(path: Path) -> dict:
     """A grasp file's summary: the count, the hand model and side, the layout, the ranges of its parameters (betas,
     the wrist's rotation angle, the translation's box in metres), the grasp types and the metrics it carries; checked
     as graspkit reads it (``GraspSet.load``)."""
-    from graspkit.hand.params import BETAS, GLOBAL_ORIENT, LAYOUT, TRANSL, GraspSet
-
     g = GraspSet.load(path)
     p = g.params
     types, counts = np.unique(np.asarray(g.grasp_type, dtype=str), return_counts=True)
@@ -50,15 +47,12 @@ def describe(path: str | os.PathLike) -> dict:
     if name.endswith(".npz"):
         try:
             with np.load(path, allow_pickle=False) as z:
-                if "schema" in z.files and str(z["schema"]) == GRASP_SCHEMA:
-                    return describe_grasps(path)
+                grasps = "schema" in z.files and str(z["schema"]) == GRASP_SCHEMA
+                arrays = {} if grasps else {k: z[k] for k in z.files}  # a grasp file's arrays are read once, checked, below
         except (OSError, ValueError) as exc:
             raise SchemaError(f"{path}: not a readable .npz file ({exc})") from exc
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
-        except (OSError, ValueError) as exc:
-            raise SchemaError(f"{path}: not a readable .npz file ({exc})") from exc
+        if grasps:
+            return describe_grasps(path)
         out = {
             "file": str(path), "kind": "npz", "schema": str(arrays.get("schema", "unknown")),
             "schema_version": int(arrays["schema_version"]) if "schema_version" in arrays else None,
@@ -95,8 +89,7 @@ def describe(path: str | os.PathLike) -> dict:
         out["extent_m"] = [round(float(x), 6) for x in hi - lo]
         scale, note = resolve_scale(float((hi - lo).max()), "auto", path)
         if note:  # what the other commands' --units auto would read it as, said here too
-            unit = next(u for u, f in UNIT_SCALE.items() if f == scale)
-            out["units_auto"] = f"read as {unit} by --units auto: {note}"
+            out["units_auto"] = f"read as {unit_name(scale)} by --units auto: {note}"
         if lm.mesh is not None:
             m = lm.mesh
             out.update(faces=int(len(m.faces)), watertight=bool(m.is_watertight), winding_consistent=bool(m.is_winding_consistent),

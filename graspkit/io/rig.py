@@ -107,32 +107,25 @@ def rig_joint_names(style: str = "mano", side: str = "right") -> tuple[str, ...]
     * ``unreal`` (the UE mannequin's): ``hand_r``, ``index_01_r``, ``thumb_01_r``, ``pinky_tip_r``;
     * ``unity`` (Humanoid's): ``RightHand``, ``RightHandIndexProximal`` .. ``RightHandIndexDistal``,
       ``RightHandThumbTip``."""
-    from graspkit.hand.asset import FINGER_JOINTS, FINGERS, JOINT_NAMES
+    from graspkit.hand.asset import FINGER_JOINTS, FINGERS
 
     if style not in BONE_STYLES:
         raise ExportError(f"unknown bone naming {style!r}; use one of {', '.join(BONE_STYLES)}")
     if side not in ("right", "left"):
         raise ExportError(f"hand side {side!r}: use right or left")
-    r = side[0]
-    finger_of = {j: (f, k) for f, js in FINGER_JOINTS.items() for k, j in enumerate(js, 1)}
-    base = {"blender": {"thumb": "thumb", "index": "f_index", "middle": "f_middle", "ring": "f_ring", "little": "f_pinky"},
-            "unreal": {"thumb": "thumb", "index": "index", "middle": "middle", "ring": "ring", "little": "pinky"},
-            "unity": {f: f.capitalize() for f in FINGERS}}.get(style, {})
-    unity_seg = {1: "Proximal", 2: "Intermediate", 3: "Distal"}
-    names = []
-    for j in range(len(JOINT_NAMES)):
-        if style == "mano":
-            names.append(f"{JOINT_NAMES[j]}_{r}")
-        elif j == 0:
-            names.append({"blender": f"hand.{r.upper()}", "unreal": f"hand_{r}", "unity": f"{side.capitalize()}Hand"}[style])
-        else:
-            f, k = finger_of[j]
-            names.append({"blender": f"{base[f]}.0{k}.{r.upper()}", "unreal": f"{base[f]}_0{k}_{r}",
-                          "unity": f"{side.capitalize()}Hand{base[f]}{unity_seg[k]}"}[style])
-    for f in FINGERS:
-        names.append({"mano": f"{f}_tip_{r}", "blender": f"{base.get(f, f)}.tip.{r.upper()}", "unreal": f"{base.get(f, f)}_tip_{r}",
-                      "unity": f"{side.capitalize()}Hand{base.get(f, f)}Tip"}[style])
-    return tuple(names)
+    r, R, Side = side[0], side[0].upper(), side.capitalize()
+    seg = {1: "Proximal", 2: "Intermediate", 3: "Distal"}
+    # per style: the wrist, a finger's k-th joint (k = 1 proximal .. 3 distal), a finger's tip; FINGERS renamed
+    wrist, joint, tip, rename = {
+        "mano": (f"wrist_{r}", lambda f, k: f"{f}{k}_{r}", lambda f: f"{f}_tip_{r}", {}),
+        "blender": (f"hand.{R}", lambda f, k: f"{f}.0{k}.{R}", lambda f: f"{f}.tip.{R}",
+                    {"index": "f_index", "middle": "f_middle", "ring": "f_ring", "little": "f_pinky"}),
+        "unreal": (f"hand_{r}", lambda f, k: f"{f}_0{k}_{r}", lambda f: f"{f}_tip_{r}", {"little": "pinky"}),
+        "unity": (f"{Side}Hand", lambda f, k: f"{Side}Hand{f}{seg[k]}", lambda f: f"{Side}Hand{f}Tip", {f: f.capitalize() for f in FINGERS}),
+    }[style]
+    finger_of = {j: (f, k) for f, js in FINGER_JOINTS.items() for k, j in enumerate(js, 1)}  # JOINT_NAMES order
+    names = [wrist] + [joint(rename.get(f, f), k) for f, k in (finger_of[j] for j in range(1, len(finger_of) + 1))]
+    return tuple(names + [tip(rename.get(f, f)) for f in FINGERS])
 
 
 def rig_grasps(model, params: np.ndarray, names: list[str] | None = None, bones: str = "mano") -> list[HandRig]:

@@ -134,7 +134,9 @@ def own_outputs(command: str, suffixes: Iterable[str], outputs_for: Callable[[Ba
         name = q.name.lower()
         if any(name.endswith(t) and len(name) > len(t) for t in tails):
             return True
-        side = q.with_name(q.name + ".prov.json")
+        from graspkit.io.provenance import sidecar_path
+
+        side = sidecar_path(q)
         if not side.is_file():
             return False
         try:
@@ -215,17 +217,10 @@ def acquire_output_lock(outputs: Sequence[Path], run: str = "") -> str | None:
         try:
             fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
         except FileExistsError:
-            try:  # "PID HOSTTAG RUN"; an older graspkit wrote "PID" alone, on this machine
-                fields = lock.read_text().split()
-                pid = int(fields[0]) if fields else 0
-                age = time.time() - lock.stat().st_mtime
-            except (OSError, ValueError):
-                fields, pid, age = [], 0, LOCK_BIRTH_S
+            pid, tag, holder, age = _lock_record(lock, here) or (0, here, "", LOCK_BIRTH_S)
             if not pid and age < LOCK_BIRTH_S:  # its holder created it and has not yet written its pid
                 return "a run starting on it"
-            tag = fields[1] if len(fields) > 1 else here
-            same_run = bool(run) and len(fields) > 2 and fields[2] == run
-            if pid and not same_run:
+            if pid and not (run and holder == run):
                 if tag != here:
                     return f"pid {pid} on another machine (host tag {tag}; if that run is gone, delete {lock})"
                 if pid != os.getpid() and _pid_alive(pid):
@@ -255,21 +250,33 @@ def release_output_lock(outputs: Sequence[Path]) -> None:
 
 def release_stale_lock(outputs: Sequence[Path]) -> None:
     """Remove an item's output lock when its holder is this process or a dead process of this machine (a stopped
-    worker's); a live holder's, or another machine's, is left."""
+    worker's); a live holder's, one being created (``LOCK_BIRTH_S``), or another machine's, is left."""
     from graspkit.geometry.meshio import _pid_alive, host_tag
 
-    lock = lock_path(outputs)
-    try:
-        fields = lock.read_text().split()
-    except OSError:  # no lock (the item ended and released it), or an unreadable one: left as it is
+    lock, here = lock_path(outputs), host_tag()
+    record = _lock_record(lock, here)
+    if record is None:  # no lock (the item ended and released it), or an unreadable one: left as it is
         return
-    try:
-        pid = int(fields[0]) if fields else 0
-    except ValueError:
-        pid = 0
-    tag = fields[1] if len(fields) > 1 else host_tag()
-    if tag == host_tag() and (pid == os.getpid() or not pid or not _pid_alive(pid)):
+    pid, tag, _, age = record
+    if not pid and age < LOCK_BIRTH_S:
+        return
+    if tag == here and (pid == os.getpid() or not pid or not _pid_alive(pid)):
         try:
             lock.unlink()
         except FileNotFoundError:
             pass
+
+
+def _lock_record(lock: Path, here: str) -> tuple[int, str, str, float] | None:
+    """(pid, host tag, run id, age in seconds) of a lock file ("PID HOSTTAG RUN"; an older graspkit wrote "PID"
+    alone, on this machine: tag ``here``); pid 0 when none is written yet; None when it cannot be read."""
+    try:
+        fields = lock.read_text().split()
+        age = time.time() - lock.stat().st_mtime
+    except OSError:
+        return None
+    try:
+        pid = int(fields[0]) if fields else 0
+    except ValueError:
+        pid = 0
+    return pid, (fields[1] if len(fields) > 1 else here), (fields[2] if len(fields) > 2 else ""), age

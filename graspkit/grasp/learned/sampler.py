@@ -63,6 +63,10 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
     from graspkit.hand import HandModel, hand_model_info
     from graspkit.hand.params import GraspSet
     cfg = cfg or SampleConfig()
+    if cfg.grasp_type:
+        from graspkit.grasp.taxonomy import check_type
+
+        check_type(cfg.grasp_type)
     if cfg.side == "left":
         from dataclasses import replace
 
