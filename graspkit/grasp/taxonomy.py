@@ -53,6 +53,28 @@ def check_type(name: str) -> str:
     return name
 
 
+#: The widest the bundled hand's thumb and fingertips open (the thumb swung open), metres: a precision or
+#: intermediate grasp needs a part of the object at most this across.
+PRECISION_SPAN_M = 0.12
+#: A power grasp (the palm on the object) needs the object at least this long, metres.
+POWER_MIN_M = 0.02
+
+
+def type_misfit(name: str, extents) -> str:
+    """Why an object of oriented-box ``extents`` (3,) metres cannot take a grasp of type or class ``name`` ("" when
+    it can, as far as its size tells): precision and intermediate types need its narrowest side within the fingers'
+    span (``PRECISION_SPAN_M``), power ones its longest side at least ``POWER_MIN_M`` (the palm on it)."""
+    e = np.sort(np.asarray(extents, dtype=np.float64))
+    cls = COARSE.get(name, name)
+    if cls in ("precision", "intermediate") and e[0] > PRECISION_SPAN_M:
+        return (f"a {name} grasp holds the object between thumb and fingertips, which open {PRECISION_SPAN_M * 100:.0f} cm at most, and "
+                f"the object's narrowest side is {e[0] * 100:.1f} cm")
+    if cls == "power" and e[-1] < POWER_MIN_M:
+        return (f"a {name} grasp puts the palm on the object, which is {e[-1] * 100:.1f} cm long at most (under "
+                f"{POWER_MIN_M * 100:.0f} cm): take it with a pinch")
+    return ""
+
+
 def coarse_class(grasp_type: str) -> str:
     """"power", "intermediate" or "precision" of a type; "" for none or a name this labeller does not give."""
     return COARSE.get(grasp_type, "")

@@ -66,6 +66,22 @@ class SampleConfig:
     grasp_type: str = ""
     #: With ``grasp_type``: draws per wanted grasp, beyond the others (most candidates are of other types).
     type_oversample: int = 4
+    #: With a region (``sample_grasps(region=...)``): draws per wanted grasp, beyond the others; the draws nearest the
+    #: region before refinement go on to it.
+    region_oversample: int = 8
+    #: With a region: hands placed on opposed chords of the region and closed there, per wanted grasp, beside the draws.
+    region_placed: int = 3
+    #: With a region: rounds of placements at most, until ``region_candidates`` times n candidates hold the region.
+    region_rounds: int = 8
+    #: With a region: candidates in it per wanted grasp that end the placement rounds (the ranker picks among them).
+    region_candidates: int = 2
+    #: The direction the hand moves in to the object, the way its palm faces (x, y, z; or top, bottom, side with
+    #: ``up``, default z): only grasps whose palm normal is within ``approach_deg`` of it; "": any.
+    approach: str = ""
+    #: With ``approach``: the cone's half-angle, degrees.
+    approach_deg: float = 45.0
+    #: With ``approach``: draws per wanted grasp, beyond the others (a 45-degree cone is about 15 % of directions).
+    approach_oversample: int = 8
     #: Sampling temperature of the prior (DVQ-VAE) or scale of the latent (CVAE).
     temperature: float = 1.0
     #: SDF grid resolution of the refinement, nodes a side.
@@ -83,6 +99,10 @@ class SampleConfig:
         self.side, self.up = check_side(self.side), check_up(self.up)
         if self.retrieve < 0:
             raise InputError(f"retrieve must be 0 or more, not {self.retrieve}")
+        if self.approach:
+            from graspkit.grasp.region import approach_direction
+
+            approach_direction(self.approach, self.up)  # checked here, used by the sampler
         if self.n < 1 or self.oversample < 1:
             raise InputError(f"n and oversample must be at least 1, not {self.n} and {self.oversample}")
 

@@ -40,6 +40,8 @@ from graspkit.grasp.learned.config import SampleConfig, SampleResult
 from graspkit.grasp.learned.models import get_model
 from graspkit.grasp.learned.rank import get_ranker, hull_planes, hull_ranks, rank_refined
 from graspkit.grasp.learned.refine import object_sdf, refine_grasps
+from graspkit.grasp.patterns import CONTACT_M
+from graspkit.grasp.region import MIN_SHARE
 from graspkit.grasp.types import UP_AXES, from_below
 from graspkit.hand.params import TRANSL
 
@@ -55,24 +57,101 @@ def prescreen(mesh, params: np.ndarray, hand, cfg: SampleConfig, sdf, hull=None,
     return np.sort(order[:len(params) * cfg.finalists // cfg.rank_oversample if keep is None else keep])
 
 
-def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None) -> SampleResult:
+def _palm_normals(params: np.ndarray) -> np.ndarray:
+    """(K, 3) the way each hand's palm faces (the closing's approach direction) from params (K, 61)."""
+    from graspkit.hand.lbs import axis_angle_to_matrix
+    from graspkit.hand.params import GLOBAL_ORIENT
+
+    with torch.no_grad():
+        return -axis_angle_to_matrix(torch.as_tensor(params[:, GLOBAL_ORIENT], dtype=torch.float64))[:, :, 2].numpy()
+
+
+def _region_scores(params: np.ndarray, hand, sdf, region, near_m: float = 0.01, stride: int = 4) -> np.ndarray:
+    """(K,) how much of each unrefined hand (params (K, 61)) near the surface (within ``near_m``) is over the region:
+    the share of those points on it, plus one when the thumb's are (the draws to refine first)."""
+    from graspkit.hand.asset import FINGER_JOINTS
+
+    ids = torch.arange(0, hand.num_vertices, stride)
+    link = np.asarray(hand.asset.weights)[ids.numpy()].argmax(1)
+    thumb = np.isin(link, FINGER_JOINTS["thumb"])
+    out = np.zeros(len(params))
+    for a in range(0, len(params), 512):
+        with torch.no_grad():
+            hv = hand.pose_grasps(torch.as_tensor(params[a:a + 512], dtype=torch.float32), vertex_ids=ids).vertices
+            near = (sdf(hv.reshape(-1, 3)).reshape(hv.shape[:2]).abs() < near_m).numpy()  # (k, P)
+        on = region.contains(hv.double().numpy()) & near
+        out[a:a + 512] = on.sum(1) / np.maximum(near.sum(1), 1) + on[:, thumb].any(1)
+    return out
+
+
+def _region_fits(params: np.ndarray, hand, sdf, region, chunk: int = 256):
+    """``graspkit.grasp.region.region_fit`` of closed hands (params (K, 61)), contacts from the SDF grid."""
+    from graspkit.grasp.region import RegionFit, region_fit
+
+    parts = []
+    for a in range(0, len(params), chunk):
+        with torch.no_grad():
+            hv = hand.pose_grasps(torch.as_tensor(params[a:a + chunk], dtype=torch.float32)).vertices
+            touch = (sdf(hv.reshape(-1, 3)).reshape(hv.shape[:2]) < CONTACT_M).numpy()  # (k, V) within CONTACT_M, or inside
+        parts.append(region_fit(hv.double().numpy(), touch, np.asarray(hand.asset.weights), region))
+    if not parts:
+        return RegionFit(*(np.zeros(0, dtype=t) for t in (float, bool, bool, bool)))
+    return RegionFit(*(np.concatenate([getattr(p, k) for p in parts]) for k in ("share", "thumb", "finger", "ok")))
+
+
+def _region_placements(mesh, sdf, hand, region, n: int, seed: int, precision: bool = False) -> tuple[np.ndarray, dict]:
+    """Up to ``n`` hands placed on opposed chords with both ends in the region and closed there, by the
+    synthesizer's placement and closing (``graspkit.grasp.synth.placement``; the types the region's size takes, or
+    with ``precision`` the fingertip ones, whose contacts stay on a small part): (M, 61) params and the closing's
+    facts, ranked beside the refined draws. A small region (a mug's handle) is where few learned draws go."""
+    from graspkit.grasp.closing import Closer
+    from graspkit.grasp.synth.placement import PlaceConfig, antipodal_placements
+    from graspkit.grasp.types import types_for_object
+
+    closer = Closer(hand)
+    types = ("pinch", "lateral_pinch", "precision", "tripod") if precision else types_for_object(np.ptp(region.points, axis=0))
+    g, _ = antipodal_placements(mesh, sdf, closer, n, np.random.default_rng(seed), types, PlaceConfig(), where=region.contains)
+    return closer.close(sdf, g.params, g.grasp_type, g.metrics["thumb_open_rad"])
+
+
+def _mirrored(cfg: SampleConfig, region):
+    """The config and region of a left-hand request, for the right hand on the mirrored object."""
+    from dataclasses import replace
+
+    from graspkit.grasp.region import APPROACH_WORDS, approach_direction
+    from graspkit.hand.mirror import OBJECT_MIRROR
+
+    approach = cfg.approach
+    if approach and approach.strip().lower() not in APPROACH_WORDS:
+        approach = ",".join(f"{c:.9g}" for c in approach_direction(approach, cfg.up)[0] @ OBJECT_MIRROR)
+    if region is not None:
+        region = replace(region, points=region.points @ OBJECT_MIRROR)
+    return replace(cfg, side="right", approach=approach), region
+
+
+def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None, region=None) -> SampleResult:
     """K grasps of a closed mesh (metres) from a learned sampler; see the module docstring. ``sdf``: the object's
-    ``object_sdf`` when the caller has it (it does not depend on the seed)."""
+    ``object_sdf`` when the caller has it (it does not depend on the seed). ``region``: a
+    ``graspkit.grasp.region.Region`` of the object (asset frame): the draws nearest it are refined, and the grasps in
+    it (``region_fit``) come first, the others after them by their share of contacts on it; ``ResultError`` when
+    none reaches it."""
     from graspkit.grasp.learned.data import DataConfig, object_cloud
     from graspkit.grasp.learned.models import ObjectBatch
     from graspkit.hand import HandModel, hand_model_info
     from graspkit.hand.params import GraspSet
     cfg = cfg or SampleConfig()
     if cfg.grasp_type:
-        from graspkit.grasp.taxonomy import check_type
+        from graspkit.grasp.taxonomy import check_type, type_misfit
 
         check_type(cfg.grasp_type)
+        why = type_misfit(cfg.grasp_type, mesh.bounding_box_oriented.primitive.extents)
+        if why:
+            raise ResultError(f"--type {cfg.grasp_type} cannot fit this object: {why}; try another --type")
     if cfg.side == "left":
-        from dataclasses import replace
-
         from graspkit.hand.mirror import left_grasp_set, mirror_mesh
 
-        res = sample_grasps(mirror_mesh(mesh), replace(cfg, side="right"), progress)  # the mirrored mesh's own SDF
+        right_cfg, right_region = _mirrored(cfg, region)
+        res = sample_grasps(mirror_mesh(mesh), right_cfg, progress, region=right_region)  # the mirrored mesh's own SDF
         res.grasps = left_grasp_set(res.grasps)
         return res
     t0 = time.perf_counter()
@@ -88,7 +167,10 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
     centred = trimesh.Trimesh(v - centre, np.asarray(mesh.faces), process=False)
     cloud = object_cloud(centred, DataConfig(points=cfg.points), cfg.seed)
     ob = ObjectBatch.from_clouds([cloud], need_hier=kind == "dvqvae2")
-    draws = cfg.n * (cfg.oversample if cfg.up != "none" else 1) * (cfg.rank_oversample if cfg.refine else 1) * (cfg.type_oversample if cfg.grasp_type else 1)
+    if (region is not None or cfg.approach) and not cfg.refine:
+        raise InputError("a region or an approach (--near, --region, --part, --approach) is met by refined grasps only: drop --no-refine")
+    base = cfg.n * (cfg.oversample if cfg.up != "none" else 1) * (cfg.rank_oversample if cfg.refine else 1) * (cfg.type_oversample if cfg.grasp_type else 1)
+    draws = base * (cfg.region_oversample if region is not None else 1) * (cfg.approach_oversample if cfg.approach else 1)
     g = torch.Generator().manual_seed(cfg.seed)
     t1 = time.perf_counter()
     with torch.no_grad():
@@ -108,12 +190,44 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
     t2 = time.perf_counter()
     if cfg.refine and sdf is None:
         sdf = object_sdf(mesh, cfg, hand.v_template.dtype)
+    if cfg.approach:  # the palm's direction is the draw's own: the closing moves the hand along it
+        from graspkit.grasp.region import approach_ok
+
+        ok = approach_ok(_palm_normals(params), cfg.approach, cfg.up, cfg.approach_deg)
+        if not ok.any():
+            raise ResultError(f"none of {len(params)} draws approaches along {cfg.approach} (within {cfg.approach_deg:g} degrees); the "
+                              "object may not be reachable that way: try another --approach, or more --draws")
+        params, retrieved = params[ok], retrieved[ok]
+    if region is not None:  # the draws nearest the region, before any is refined, and hands placed on it
+        score = _region_scores(params, hand, sdf, region)
+        if not (score > 0).any():
+            raise ResultError(f"{region.label}: none of {len(params)} draws comes near the region; it may be out of a hand's reach "
+                              "(inside a cavity, under the object): try a larger or another region")
+        order = np.argsort(-score, kind="stable")
+        params, retrieved = params[order[:base]], retrieved[order[:base]]
+    elif cfg.approach:
+        sel = np.sort(np.concatenate([np.flatnonzero(~retrieved)[:base], np.flatnonzero(retrieved)]))
+        params, retrieved = params[sel], retrieved[sel]
+    drawn = int((~retrieved).sum())  # the model's draws that go on
     hull = hull_planes(v) if cfg.refine and hull_ranks(cfg) else None
     if cfg.refine and cfg.prescreen_stride > 1 and cfg.rank_oversample > cfg.finalists:
-        finalists = prescreen(mesh, params, hand, cfg, sdf, hull, keep=draws * cfg.finalists // cfg.rank_oversample)
+        finalists = prescreen(mesh, params, hand, cfg, sdf, hull, keep=max(1, min(drawn, base) * cfg.finalists // cfg.rank_oversample))
         params, retrieved = params[finalists], retrieved[finalists]
     if cfg.refine:
         params, facts = refine_grasps(mesh, params, hand, cfg, sdf)
+    placed = np.zeros(len(params), dtype=bool)
+    fits = None
+    if region is not None:  # hands placed on the region, in rounds until region_candidates * n of all candidates hold it
+        fits = _region_fits(params, hand, sdf, region)
+        for r in range(cfg.region_rounds):
+            if fits.ok.sum() >= cfg.region_candidates * cfg.n:
+                break
+            pp, pf = _region_placements(mesh, sdf, hand, region, max(cfg.n * cfg.region_placed, 24), cfg.seed + 7919 * r,
+                                         precision=r % 2 == 1)  # the region's size's types and the fingertip ones in turn
+            params, retrieved, placed = np.concatenate([params, pp]), np.r_[retrieved, np.zeros(len(pp), bool)], np.r_[placed, np.ones(len(pp), bool)]
+            facts = {k: np.concatenate([np.asarray(facts[k]), np.asarray(pf[k])]) for k in facts}
+            new = _region_fits(pp, hand, sdf, region)
+            fits = type(fits)(*(np.concatenate([getattr(fits, k), getattr(new, k)]) for k in ("share", "thumb", "finger", "ok")))
     t_refine = time.perf_counter() - t2
     keep = np.arange(len(params))
     if facts is not None and len(params) > cfg.n * (cfg.oversample if cfg.up != "none" else 1):
@@ -143,8 +257,22 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
             keep = keep[match]
     elif cfg.grasp_type:
         raise InputError("a grasp type (--type) is known of refined grasps only: drop --no-refine")
+    fit = None
+    if fits is not None and len(keep):  # the grasps in the region first, in the ranking's order; then by their share on it
+        ok, share = fits.ok[keep], fits.share[keep]
+        if not ok.any():
+            raise ResultError(f"{region.label}: none of the {len(keep)} refined grasps holds the region with the thumb and a finger and "
+                              f"{MIN_SHARE:.0%} of its contacts (the best had {share.max():.0%} of them there); the region may be too small "
+                              "or out of reach: try a larger one, or more --draws")
+        rest = np.flatnonzero(~ok)
+        order = np.concatenate([np.flatnonzero(ok), rest[np.argsort(-share[rest], kind="stable")]])
+        keep, fit = keep[order], {"share": share[order], "ok": ok[order]}
     keep = keep[:cfg.n]
     metrics = {"from_below": low[keep].astype(np.float64)}
+    if fit is not None:
+        metrics["placed"] = placed[keep].astype(np.float64)
+        metrics["region_share"] = fit["share"][:cfg.n].astype(np.float64)
+        metrics["in_region"] = fit["ok"][:cfg.n].astype(np.float64)
     if library is not None:
         metrics["retrieved"] = retrieved[keep].astype(np.float64)
     if facts is not None:
@@ -163,7 +291,7 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
 
 
 def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: str | None = None, progress=None,
-                     rank_oversample: int = 8, round_depth: int = 2, test_workers: int = 1) -> tuple[SampleResult, dict]:
+                     rank_oversample: int = 8, round_depth: int = 2, test_workers: int = 1, region=None) -> tuple[SampleResult, dict]:
     """``sample_grasps`` in rounds (seeds seed, seed + 1, ...) keeping only grasps that hold in the ``strict``
     six-direction test (``graspkit.metrics.simulate.strict_test``), until ``cfg.n`` hold or ``max_rounds`` are
     spent; a round's grasps are tested in the ranking's order and the testing stops once n have held. Each round
@@ -173,7 +301,8 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
     the next-best of a round, already refined, are tested before a new round is drawn and refined: on the sample
     mug (20 grasps, seeds 0 and 1) 35-39 s with depth 1, 29-31 s with 2, 28-31 s with 4. The object's SDF is built
     once for all rounds. ``test_workers``: processes running the strict tests (``StrictTester``: the same grasps
-    kept as with one, in the same order). Returns the result (at most n grasps, ``holds[strict]`` in its metrics) and
+    kept as with one, in the same order). ``region``: as ``sample_grasps``'s; only grasps in it are tested.
+    Returns the result (at most n grasps, ``holds[strict]`` in its metrics) and
     counts {"rounds", "drawn", "held"}."""
     from dataclasses import replace
 
@@ -188,15 +317,19 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
     faces = hand.faces.numpy()
     sdf = object_sdf(mesh, cfg, torch.float32) if cfg.refine and cfg.side == "right" else None  # once, not per round
     per_round = max(1, min(round_depth, rank_oversample))
-    kept_p, kept_m, drawn, r, first = [], [], 0, 0, None
+    kept_p, kept_m, kept_t, drawn, r, first = [], [], [], 0, 0, None
     with StrictTester(faces, dec, test_workers) as tester:
         while r < max_rounds and sum(len(p) for p in kept_p) < cfg.n:
             # the library's grasps in the first round only: they do not change with the seed, so later rounds would
             # rank the same ones again and keep duplicates
             res = sample_grasps(mesh, replace(cfg, n=cfg.n * per_round, seed=cfg.seed + r, retrieve=cfg.retrieve if r == 0 else 0,
-                                              rank_oversample=max(cfg.rank_oversample, rank_oversample) // per_round), sdf=sdf)
+                                              rank_oversample=max(cfg.rank_oversample, rank_oversample) // per_round), sdf=sdf, region=region)
             first = first or res
             g = res.grasps
+            if region is not None:  # the grasps in the region only
+                inside = np.asarray(g.metrics["in_region"]) > 0
+                g = GraspSet(g.params[inside], g.hand_model, [t for t, k in zip(g.grasp_type, inside) if k],
+                             {k: np.asarray(v)[inside] for k, v in g.metrics.items()})
             p = torch.as_tensor(g.params)
             with torch.no_grad():
                 hv = hand.pose_grasps(p).vertices.numpy()
@@ -204,6 +337,7 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
             ok, tested = tester.first_holding(hv, need)  # best ranked first
             drawn += tested
             kept_p.append(g.params[ok])
+            kept_t += [g.grasp_type[i] for i in np.flatnonzero(ok)]
             m = dict(g.metrics)
             if r > 0 and "retrieved" in first.grasps.metrics:  # a later round's grasps are all the model's
                 m.setdefault("retrieved", np.zeros(len(g)))
@@ -214,6 +348,6 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
     params = np.concatenate(kept_p)[:cfg.n]
     metrics = {k: np.concatenate([m[k] for m in kept_m])[:cfg.n] for k in kept_m[0]}
     metrics["holds[strict]"] = np.ones(len(params))
-    out = GraspSet(params, first.grasps.hand_model, [""] * len(params), metrics)
+    out = GraspSet(params, first.grasps.hand_model, kept_t[:cfg.n], metrics)
     seconds = {"total": time.perf_counter() - t0}
     return SampleResult(out, seconds, first.model), {"rounds": r, "drawn": drawn, "held": int(sum(len(q) for q in kept_p))}

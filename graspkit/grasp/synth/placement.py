@@ -106,13 +106,18 @@ def span_table(model, types, fractions, thumb_open_rad: float = 0.0) -> dict[str
     return table
 
 
-def opposed_chords(mesh, n: int, rng: np.random.Generator, cfg: PlaceConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def opposed_chords(mesh, n: int, rng: np.random.Generator, cfg: PlaceConfig, where=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Up to ``n`` opposed chords: (M, 2, 3) entry and exit points (metres) whose inward normals both lie within
     ``max(antipodal_deg, antipodal_deg_power)`` of the chord, cast inside a cone of ``cone_deg`` around the inward
-    normal; (M,) lengths, metres; (M,) the larger of the two normal-to-chord angles, degrees."""
+    normal; (M,) lengths, metres; (M,) the larger of the two normal-to-chord angles, degrees. ``where``: a test of
+    points (P, 3) -> (P,) bool that both ends must pass (a region of the surface, ``graspkit.grasp.region``)."""
     from graspkit.geometry.contact import HandScene
 
-    pts, fidx = mesh.sample(n, return_index=True, seed=int(rng.integers(2**31)))
+    pts, fidx = mesh.sample(n * (8 if where is not None else 1), return_index=True, seed=int(rng.integers(2**31)))
+    if where is not None:  # the entry points in the region, as many as asked at most
+        inside = np.flatnonzero(where(pts))[:n]
+        pts, fidx = pts[inside], fidx[inside]
+        n = len(pts)
     nrm = np.asarray(mesh.face_normals)[fidx]
     # random direction in the cone around -n
     u = rng.normal(size=(n, 3))
@@ -126,19 +131,23 @@ def opposed_chords(mesh, n: int, rng: np.random.Generator, cfg: PlaceConfig) -> 
     # the exit face's outward normal runs along the chord
     angle = np.degrees(np.arccos(np.clip(np.minimum(-(nrm * d).sum(1), (n2 * d).sum(1)), -1, 1)))
     ok &= angle <= max(cfg.antipodal_deg, cfg.antipodal_deg_power)
-    ends = np.stack([pts, origin + t[:, None] * d], axis=1)[ok]
+    ends = np.stack([pts, origin + t[:, None] * np.where(np.isfinite(t), 1.0, 0.0)[:, None] * d], axis=1)
+    if where is not None:
+        ok &= where(ends[:, 1])
+    ends = ends[ok]
     return ends, t[ok], angle[ok]
 
 
 def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Generator, types: tuple[str, ...], cfg: PlaceConfig | None = None,
-                         decomposition=None):
+                         decomposition=None, where=None):
     """``n`` pre-grasps (a GraspSet with the types' canonical poses; ``Closer`` opens and closes them): the thumb pad
     and the fingers' pads on the two ends of an opposed chord whose length the type's span covers, the chord's
     midpoint at the span's centre, rolled about the chord so that the palm has free space. Fewer than ``n`` when
     the object has few chords a hand spans; (N,) chord lengths as the second value. The GraspSet's
     ``thumb_open_rad`` metric (N,) is each pre-shape's thumb opening (``PlaceConfig.wide_thumb_open_deg`` on chords
     too wide for the closer's thumb), to be passed to ``Closer.close``. ``decomposition`` (an
-    ``ObjectDecomposition`` of ``mesh``) is needed for ``roll_choice="kick"``."""
+    ``ObjectDecomposition`` of ``mesh``) is needed for ``roll_choice="kick"``. ``where``: chords with both ends in a
+    region only (``opposed_chords``)."""
     from scipy.spatial.transform import Rotation
 
     from graspkit.hand import hand_model_info
@@ -148,7 +157,7 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
     if cfg.roll_choice == "kick" and decomposition is None:
         raise InputError("roll_choice 'kick' simulates closed hands: pass the object's decomposition")
     model = closer.model
-    ends, length, angle = opposed_chords(mesh, n * cfg.oversample, rng, cfg)
+    ends, length, angle = opposed_chords(mesh, n * cfg.oversample, rng, cfg, where)
     tol = np.array([cfg.antipodal_deg_power if t in POWER_TYPES else cfg.antipodal_deg for t in types])
 
     def fitting(table):  # (M, T) bool: the type's span covers the chord, which is opposed enough for the type

@@ -1,0 +1,180 @@
+"""graspkit.grasp.region and sample's --near/--region/--part/--approach: regions built from each kind of input, the
+fit of a grasp to a region, and the sampler's grasps in the region the user gave (checked by exact distances)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+from conftest import SAMPLES, run_cli
+
+from graspkit.errors import InputError, ResultError
+from graspkit.geometry.meshio import load_closed_mesh
+from graspkit.geometry.solid import Solid
+from graspkit.grasp.learned.config import SampleConfig
+from graspkit.grasp.learned.sampler import sample_grasps
+from graspkit.grasp.patterns import contact_points, palm_normals
+from graspkit.grasp.region import approach_direction, approach_ok, index_region, near_region, parse_near, part_names, part_region, region_fit
+from graspkit.hand import HandModel
+
+#: The sample mug's handle: faces whose centre is in this box (metres; the body is a cylinder of radius 4 cm).
+HANDLE = (np.array([0.042, -0.016, 0.012]), np.array([0.076, 0.016, 0.088]))
+
+
+@pytest.fixture(scope="module")
+def mug():
+    return load_closed_mesh(SAMPLES / "mug.obj").mesh
+
+
+def _handle_faces(mesh) -> np.ndarray:
+    c = np.asarray(mesh.triangles).mean(1)
+    return np.flatnonzero(((c >= HANDLE[0]) & (c <= HANDLE[1])).all(1))
+
+
+def _split_obj(mesh, faces: np.ndarray, path, scale: float = 1.0):
+    """The mug as an OBJ with the given faces in group "handle" (with a material) and the rest in "body"."""
+    lines = [f"v {x * scale:.9g} {y * scale:.9g} {z * scale:.9g}" for x, y, z in np.asarray(mesh.vertices)]
+    on = np.zeros(len(mesh.faces), bool)
+    on[faces] = True
+    for name, sel in (("body", ~on), ("handle", on)):
+        lines += [f"g {name}", f"usemtl {name}_mat"] + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in np.asarray(mesh.faces)[sel]]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _hands(params):
+    hand = HandModel(dtype=torch.float64)
+    with torch.no_grad():
+        out = hand.pose_grasps(torch.as_tensor(params))
+    return out.vertices.numpy(), out.keypoints.numpy(), np.asarray(hand.asset.weights)
+
+
+def test_near_region_is_the_surface_within_the_radius(mug):
+    reg = near_region(mug, [0.072, 0.0, 0.05], 0.02)  # the handle's outer side
+    assert (np.linalg.norm(reg.points - [0.072, 0, 0.05], axis=1) <= 0.02 + 1e-9).all()
+    assert reg.contains(np.array([[0.072, 0.0, 0.05], [-0.04, 0.0, 0.05]])).tolist() == [True, False]
+    assert 0 < reg.area_m2 < np.pi * 0.02 ** 2 * 2
+    with pytest.raises(InputError, match="no surface of the object lies within"):
+        near_region(mug, [0.3, 0.3, 0.3], 0.05)
+    assert parse_near("0.06,0,0.05")[1] == 0.03 and parse_near("0.06,0,0.05:0.01")[1] == 0.01
+    for bad in ("0.06,0", "a,b,c", "0,0,0:-1", "0,0,0:nan"):
+        with pytest.raises(InputError, match="--near"):
+            parse_near(bad)
+
+
+def test_index_and_part_regions_name_the_same_faces_in_file_order(mug, tmp_path):
+    faces = _handle_faces(mug)
+    obj = _split_obj(mug, faces, tmp_path / "mug_parts.obj", scale=100.0)  # centimetres: the region is scaled like the mesh
+    by_part = part_region(obj, "HANDLE", 0.01)
+    by_mat = part_region(obj, "handle_mat", 0.01)
+    # the split file's faces are body first, then handle: its face indices of the handle are the last ones
+    idx = tmp_path / "handle.faces.txt"
+    idx.write_text("# the handle\n" + ",".join(str(i) for i in range(len(mug.faces) - len(faces), len(mug.faces))) + "\n")
+    by_index = index_region(idx, obj, 0.01)
+    verts = np.unique(np.asarray(mug.faces)[faces])
+    np.save(tmp_path / "handle.npy", verts)
+    by_verts = index_region(tmp_path / "handle.npy", obj, 0.01)
+    for reg in (by_part, by_mat, by_index, by_verts):
+        assert reg.contains(np.array([[0.072, 0.0, 0.05]]))[0]  # on the handle, metres
+        assert not reg.contains(np.array([[-0.04, 0.0, 0.05], [0.0, 0.04, 0.05]])).any()  # on the body
+        assert reg.area_m2 == pytest.approx(by_part.area_m2, rel=0.35)
+    assert {"body", "handle", "handle_mat"} <= set(part_names(obj))
+    with pytest.raises(InputError, match="its parts are: .*handle"):
+        part_region(obj, "spout", 0.01)
+    bad = tmp_path / "bad.txt"
+    bad.write_text("1 2 x\n")
+    with pytest.raises(InputError, match="'x' is not an index"):
+        index_region(bad, obj, 0.01)
+    bad.write_text(f"{10 ** 6}\n")
+    with pytest.raises(InputError, match="past the"):
+        index_region(bad, obj, 0.01)
+
+
+def test_part_region_of_a_glb_node_in_its_scene_frame(mug, tmp_path):
+    faces = _handle_faces(mug)
+    rest = np.setdiff1d(np.arange(len(mug.faces)), faces)
+    scene = trimesh.Scene()
+    shift = np.eye(4)
+    shift[:3, 3] = [0.0, 0.0, 0.1]  # both parts moved up 10 cm by their nodes
+    scene.add_geometry(mug.submesh([rest], append=True), node_name="body", geom_name="body", transform=shift)
+    scene.add_geometry(mug.submesh([faces], append=True), node_name="handle", geom_name="handle_mesh", transform=shift)
+    path = tmp_path / "mug.glb"
+    scene.export(path)
+    for name in ("handle", "handle_mesh"):
+        reg = part_region(path, name, 1.0)
+        assert reg.contains(np.array([[0.072, 0.0, 0.15]]))[0] and not reg.contains(np.array([[0.072, 0.0, 0.05]]))[0]
+
+
+def test_region_fit_needs_thumb_finger_and_most_contacts(mug):
+    hv, _, w = _hands(np.zeros((1, 61)))
+    touch = np.ones(hv.shape[:2], bool)
+    everywhere = near_region(mug, [0, 0, 0.05], 1.0)
+    everywhere.points = hv[0]  # every hand vertex on the "region"
+    f = region_fit(hv, touch, w, everywhere)
+    assert f.ok.all() and f.share[0] == pytest.approx(1.0)
+    from graspkit.hand.asset import FINGER_JOINTS
+
+    link = w.argmax(1)
+    thumbless = everywhere.__class__(hv[0][~np.isin(link, FINGER_JOINTS["thumb"])], 1e-6, "no thumb", 1.0)
+    f = region_fit(hv, touch, w, thumbless)
+    assert not f.thumb[0] and f.finger[0] and not f.ok[0] and f.share[0] > 0.8
+
+
+def test_sampled_grasps_hold_the_handle_they_were_asked_for(mug):
+    reg = near_region(mug, [0.062, 0.0, 0.048], 0.03)
+    res = sample_grasps(mug, SampleConfig(n=6, seed=0), region=reg)
+    g = res.grasps
+    assert len(g) == 6 and g.metrics["in_region"].sum() >= 5
+    hv, _, w = _hands(g.params)
+    f = region_fit(hv, contact_points(hv, Solid(np.asarray(mug.vertices), np.asarray(mug.faces))), w, reg)  # exact distances
+    assert f.ok.mean() >= 5 / 6 and (f.thumb & f.finger).all()
+    body = near_region(mug, [-0.04, 0.0, 0.048], 0.02)  # the far side of the body
+    assert region_fit(hv, contact_points(hv, Solid(np.asarray(mug.vertices), np.asarray(mug.faces))), w, body).share.max() < 0.2
+    with pytest.raises(InputError, match="refined grasps only"):
+        sample_grasps(mug, SampleConfig(n=2, refine=False), region=reg)
+
+
+def test_approach_keeps_palms_within_the_cone(mug):
+    d, side = approach_direction("top", "z")
+    assert d.tolist() == [0, 0, -1] and not side
+    assert approach_direction("1,1,0")[0] == pytest.approx([2 ** -0.5, 2 ** -0.5, 0])
+    assert approach_ok(np.array([[0, 0, -1.0], [1, 0, 0], [0, 0.6, -0.8]]), "top", "z").tolist() == [True, False, True]
+    assert approach_ok(np.array([[0, 0, -1.0], [1, 0, 0]]), "side", "z").tolist() == [False, True]
+    with pytest.raises(InputError, match="--approach"):
+        approach_direction("sideways")
+    for way, up in (("top", "z"), ("+x", "none")):
+        g = sample_grasps(mug, SampleConfig(n=5, seed=1, approach=way, up=up)).grasps
+        _, kp, _ = _hands(g.params)
+        assert len(g) == 5 and approach_ok(palm_normals(kp), way, up).all()
+    left = sample_grasps(mug, SampleConfig(n=3, seed=1, approach="+x", side="left")).grasps
+    hand = HandModel(side="left", dtype=torch.float64)
+    with torch.no_grad():
+        kp = hand.pose_grasps(torch.as_tensor(left.params)).keypoints.numpy()
+    assert approach_ok(palm_normals(kp, "left"), "+x").all()
+
+
+def test_a_type_that_cannot_fit_is_refused_with_the_reason():
+    with pytest.raises(ResultError, match="tripod.*narrowest side is 20.0 cm"):
+        sample_grasps(trimesh.creation.box([0.2, 0.2, 0.2]), SampleConfig(n=2, grasp_type="tripod"))
+
+
+def test_cli_near_writes_grasps_in_the_region_and_refuses_bad_requests(tmp_path):
+    out = tmp_path / "o"
+    res = run_cli(["sample", SAMPLES / "mug.obj", "-n", "3", "--near", "0.062,0,0.048:0.03", "-o", out, "-q"])
+    assert res.exit_code == 0, res.output
+    g = json.loads((out / "mug.grasps.json").read_text())
+    assert sum(r["metrics"]["in_region"] for r in g["grasps"]) >= 2
+    prov = json.loads((out / "mug.grasps.json.prov.json").read_text())
+    assert prov["region"]["label"].startswith("--near 0.062,0,0.048:0.03")
+    for args, msg in ((["--near", "1,2"], "--near"), (["--near", "0,0,0", "--part", "handle"], "give one region"),
+                      (["--approach", "up-ish"], "--approach"), (["--near", "0,0,0", "--no-refine"], "drop --no-refine"),
+                      (["--region", tmp_path / "none.txt"], "no such file"), (["--near", "0,0,0", "--method", "close"], "learned")):
+        r = run_cli(["sample", SAMPLES / "mug.obj", *args, "-o", tmp_path / "x"])
+        assert r.exit_code == 2 and msg in r.output, (args, r.output)
+    r = run_cli(["sample", SAMPLES / "mug.obj", "--near", "0.5,0.5,0.5:0.01", "-o", tmp_path / "y", "-q"])
+    assert r.exit_code != 0 and "no surface of the object" in r.output
+    r = run_cli(["sample", SAMPLES / "mug.obj", "--part", "handle", "-o", tmp_path / "z", "-q"])
+    assert r.exit_code != 0 and "has no part of that name" in r.output
