@@ -108,24 +108,32 @@ def test_soft_press_recipe_with_a_grasp_file(tmp_path):
 
 
 def test_grasp_library_recipe(tmp_path):
+    """A folder of four objects and a broken file at N=4: every object gets at least 4 grasps that hold, its rigged,
+    animated exports (a GLB per grasp), a preview and a report row; the broken one fails and the batch goes on."""
     objects = tmp_path / "objects"
     objects.mkdir()
     trimesh.creation.box((0.03, 0.05, 0.09)).export(objects / "box.obj")
+    trimesh.creation.cylinder(radius=0.033, height=0.1, sections=48).export(objects / "can.obj")
+    trimesh.creation.icosphere(subdivisions=3, radius=0.035).export(objects / "ball.obj")
+    shutil.copy(SAMPLES / "mug.obj", objects / "mug.obj")
     (objects / "broken.stl").write_bytes(b"solid nothing\nendsolid nothing\n")
     out = tmp_path / "out"
-    cmd = ["bash", str(ROOT / "commands" / "grasp-library.sh"), str(objects), str(out), "12"]
-    res = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=600)
-    assert res.returncode == 1, res.stderr  # the broken asset fails, the box is done
-    grasps = json.loads((out / "grasps" / "box.grasps.json").read_text())
-    assert len(grasps["grasps"]) >= 1
-    for f in ("export/box.usda", "export/box.glb", "previews/box.png", "grasps/box.hand_000.ply"):
-        assert (out / f).is_file(), f
+    cmd = ["bash", str(ROOT / "commands" / "grasp-library.sh"), str(objects), str(out), "4"]
+    res = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=900)
+    assert res.returncode == 1, res.stderr  # the broken asset fails, the others are done
+    for name in ("box", "can", "ball", "mug"):
+        grasps = json.loads((out / "grasps" / f"{name}.grasps.json").read_text())
+        assert len(grasps["grasps"]) >= 4, name
+        assert all(g["metrics"]["holds[strict]"] == 1 for g in grasps["grasps"])
+        for f in (f"export/{name}.anim.usda", *(f"export/{name}.grasp_{i:03d}.anim.glb" for i in range(4)), f"previews/{name}.png"):
+            assert (out / f).is_file(), f
     res2 = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=600)  # resumable
     assert res2.returncode == 1  # the broken asset still fails
-    assert json.loads((out / "grasps" / "summary.json").read_text())["counts"]["skipped"] == 1
+    assert json.loads((out / "grasps" / "summary.json").read_text())["counts"]["skipped"] == 4
     assert json.loads((out / "export" / "summary.json").read_text())["counts"]["skipped"] == 1
     from graspkit.io.report import collect
 
     rows = {r.name: r for r in collect(out)}  # the recipe ends with graspkit report
-    assert (out / "report.html").is_file() and set(rows) == {"box", "broken"}
-    assert rows["broken"].status == "failed" and rows["box"].glbs and rows["box"].previews and rows["box"].metrics["grasps"] >= 1
+    assert (out / "report.html").is_file() and set(rows) == {"box", "can", "ball", "mug", "broken"}
+    assert rows["broken"].status == "failed"
+    assert len(rows["mug"].glbs) == 4 and rows["mug"].previews and rows["mug"].metrics["grasps"] >= 4

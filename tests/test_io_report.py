@@ -44,7 +44,7 @@ def test_collect_groups_by_asset_failures_first(run_dir):
     assert mug.status == "ok" and set(mug.stages) == {"sample", "export", "render"}
     assert mug.metrics["grasps"] == 2 and "grasp touching_links" in mug.metrics
     assert mug.metrics["sample grasps"] == 2 and mug.metrics["export hands"] == 2  # summary.json's per-file metrics
-    assert len(mug.glbs) == 1 and len(mug.previews) == 1
+    assert len(mug.glbs) == 2 and len(mug.previews) == 1  # a rigged GLB per grasp
 
 
 def test_report_writes_only_its_page_and_files(run_dir):
@@ -73,6 +73,17 @@ def test_browser_table_has_a_row_per_asset(run_dir):
                          capture_output=True, text=True, timeout=120).stdout
     assert re.findall(r'<tr data-asset="([^"]+)"', dom) == ["broken", "mug"]
     assert 'class="failures"' in dom and "1 failed" in dom
+
+
+def test_browser_page_fits_1400_px_and_switches_grasps(run_dir):
+    dom = subprocess.run([*_chromium(), "--virtual-time-budget=8000", "--dump-dom", (run_dir / "report.html").as_uri() + "#view=mug&grasp=1"],
+                         capture_output=True, text=True, timeout=120).stdout
+    width = re.search(r'data-scroll-width="(\d+)"', dom)
+    assert width and int(width.group(1)) <= 1400, width and width.group(1)  # no horizontal scrolling in a 1400 px window
+    nav = re.search(r'<nav id="viewer-grasps">(.*?)</nav>', dom).group(1)
+    assert re.findall(r"<button[^>]*>(grasp \d)</button>", nav) == ["grasp 1", "grasp 2"]
+    assert re.search(r'<button class="on">grasp 2</button>', nav)  # #view=mug&grasp=1 opened the second grasp
+    assert "width: 200px" in (run_dir / "report.html").read_text()  # previews at 200 px
 
 
 def test_browser_3d_view_renders(run_dir, tmp_path):

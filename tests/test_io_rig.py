@@ -134,7 +134,9 @@ def test_cli_export_and_hand_rigs(tmp_path):
     r = run_cli(["export", tmp_path / "box.obj", "--grasps", tmp_path / "g.grasps.json", "--rig", "-f", "glb", "-f", "usda", "-o", tmp_path / "out", "-q"])
     assert r.exit_code == 0, r.output
     v = _model_vertices("right", p)
-    (hand,) = skinned_meshes(tmp_path / "out" / "box.glb", scene=1)
+    assert sorted(q.name for q in (tmp_path / "out").iterdir() if not q.name.endswith(".json")) == [
+        "box.grasp_000.rig.glb", "box.grasp_001.rig.glb", "box.rig.usda"]  # a GLB per grasp: one hand each
+    (hand,) = skinned_meshes(tmp_path / "out" / "box.grasp_001.rig.glb", scene=0)
     assert np.abs(hand["vertices"] - v[1] @ Z_TO_Y.T).max() < 1e-4
     r = run_cli(["hand", tmp_path / "g.grasps.json", "-f", "usda", "--rig", "-o", tmp_path / "hands", "-q"])
     assert r.exit_code == 0, r.output
@@ -227,7 +229,7 @@ def test_export_and_hand_name_the_bones_as_asked(tmp_path):
     res = run_cli(["export", SAMPLES / "toy.obj", "--grasps", SAMPLES / "hand_press.json", "--rig", "--bones", "unreal", "-f", "glb",
                    "-o", tmp_path / "e", "-q"])
     assert res.exit_code == 0
-    (hand,) = skinned_meshes(tmp_path / "e" / "toy.glb", scene=0)
+    (hand,) = skinned_meshes(tmp_path / "e" / "toy.grasp_000.rig.glb", scene=0)
     assert hand["joint_names"][:2] == ["hand_r", "index_01_r"]
     res = run_cli(["hand", SAMPLES / "hand_press.json", "--rig", "--bones", "unity", "-f", "glb", "-o", tmp_path / "h", "-q"])
     assert res.exit_code == 0

@@ -29,20 +29,70 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     hands = [lm.require_mesh() for lm in loaded[1:1 + len(opts["hands"])]]
     deformed = loaded[-1].require_mesh() if opts["deformed"] else None
     units = [lm.units_record() for lm in loaded]
-    names = [Path(h).stem for h in opts["hands"]] if len({Path(h).stem for h in opts["hands"]}) == len(opts["hands"]) else []
+    names = [_hand_name(h) for h in opts["hands"]]
+    names = names if len(set(names)) == len(names) else []
     rigs = []
     if opts["grasps"]:
-        hands, rigs, names = _grasp_hands(opts["grasps"], opts["rig"], opts.get("bones", "mano"))
+        hands, rigs, names = _grasp_hands(opts["grasps"], opts["rig"] or opts["animate"], opts.get("bones", "mano"))
+    depth = []
+    if opts["animate"]:
+        rigs, depth = _animate(opts["grasps"], item.path, obj, opts)
     scene = ExportScene(object=obj, hands=hands, deformed=deformed, up=opts["up"], hand_names=names, rigs=rigs, source_units=units,
                         object_name=item.path.stem)
+    import re
+    from dataclasses import replace
+
     for out in outputs:
-        export_scene(scene, out)
+        one = re.search(r"\.grasp_(\d+)\.(rig|anim)\.glb$", out.name)  # one grasp's own file
+        export_scene(replace(scene, rigs=[scene.rigs[int(one.group(1))]], hand_names=[scene.names()[int(one.group(1))]]) if one else scene, out)
     wall = time.perf_counter() - t0
     inputs = [item.path, *opts["hands"], *([opts["grasps"]] if opts["grasps"] else []), *([opts["deformed"]] if opts["deformed"] else [])]
     for out in outputs:
-        write_sidecar(out, inputs, config={"up": opts["up"], "formats": opts["formats"], "rig": opts["rig"]}, wall_time_s=wall, command=opts["command"],
+        write_sidecar(out, inputs, config={"up": opts["up"], "formats": opts["formats"], "rig": opts["rig"], "animate": opts["animate"],
+                                           **({"frames": opts["frames"], "fps": opts["fps"]} if opts["animate"] else {})},
+                      wall_time_s=wall, command=opts["command"],
                       extra={"input_units": units})
-    return {"hands": scene.n_hands, "rigged": bool(rigs), "formats": ",".join(opts["formats"])}
+    out = {"hands": scene.n_hands, "rigged": bool(rigs), "formats": ",".join(opts["formats"])}
+    if depth:
+        out["frames"] = opts["frames"]
+        out["deepest_mm"] = round(max(depth), 2)
+    return out
+
+
+def _hand_name(path: str) -> str:
+    """A hand mesh's variant name: ``grasp_NNN`` for ``NAME.hand_NNN.ply`` (what ``sample --meshes`` and ``hand``
+    write: the same names as hands posed from the grasp file), else the file's stem."""
+    import re
+
+    m = re.search(r"\.hand_(\d+)$", Path(path).stem)
+    return f"grasp_{int(m.group(1)):03d}" if m else Path(path).stem
+
+
+def _animate(grasps: str, obj_path: Path, obj, opts: dict) -> tuple[list, list[float]]:
+    """Rigs of the grasp file's grasps, each carrying its reach-and-close (``graspkit.grasp.motion``), and each
+    motion's deepest frame, mm."""
+    import torch
+
+    from graspkit.errors import MeshError
+    from graspkit.geometry.meshio import load_closed_mesh
+    from graspkit.grasp.motion import MotionConfig, reach_and_close
+    from graspkit.hand import hand_for_grasps
+    from graspkit.hand.params import GraspSet
+    from graspkit.io.rig import rig_motion
+
+    gs = GraspSet.load(grasps)
+    model = hand_for_grasps(gs.hand_model, "bundled", grasps, dtype=torch.float64)
+    try:
+        solid = load_closed_mesh(obj_path, opts["units"]).mesh  # the frames are kept out of the closed object
+    except MeshError as exc:
+        raise MeshError(f"{exc} (--animate keeps every frame out of the object, which needs it closed)") from None
+    cfg = MotionConfig(frames=opts["frames"], fps=opts["fps"])
+    rigs, depth = [], []
+    for i, p in enumerate(gs.params):
+        m = reach_and_close(model, p, solid, cfg)
+        rigs.append(rig_motion(model, m.frames, m.times, f"grasp_{i:03d}", opts.get("bones", "mano")))
+        depth.append(float(m.depth_mm.max()))
+    return rigs, depth
 
 
 def _grasp_hands(path: str, rig: bool, bones: str = "mano") -> tuple[list, list, list[str]]:
@@ -71,6 +121,10 @@ def command(
     rig: Annotated[bool, typer.Option("--rig", help="With --grasps: rigged hands (skinned to their 16 joints + 5 tips, the grasp as joint "
                                       "rotations; glTF skin, UsdSkel).")] = False,
     bones: c.Bones = c.BonesChoice.mano,
+    animate: Annotated[bool, typer.Option("--animate", help="With --grasps: rigged hands that reach in open and close onto each grasp "
+                                          "(glTF animation, USD time samples).")] = False,
+    frames: Annotated[int, typer.Option("--frames", help="With --animate: frames of each motion.", min=2, metavar="N")] = 24,
+    fps: Annotated[float, typer.Option("--fps", help="With --animate: frames per second.", min=1.0, metavar="F")] = 24.0,
     deformed: Annotated[Optional[str], typer.Option("--deformed", help="Deformed object mesh to include as /World/NAME_deformed.")] = None,
     formats: Annotated[Optional[list[str]], typer.Option("--format", "-f", help="usda, usdc, usdz or glb; repeat. Default usda and glb.")] = None,
     up: Annotated[c.AxisChoice, typer.Option("--up", help="Up axis of the data. USD records it; GLB is rotated to glTF's Y-up.", case_sensitive=False)] = c.AxisChoice.z,
@@ -85,7 +139,8 @@ def command(
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
-    """Export each OBJECT with the --hand meshes: OUT/OBJECT.usda, OUT/OBJECT.glb, ... (metres)."""
+    """Export each OBJECT with its hands: OUT/OBJECT.usda, OUT/OBJECT.glb (metres); rigged: OBJECT.rig.usda and
+    OBJECT.grasp_000.rig.glb, ... (a GLB per grasp); animated: OBJECT.anim.usda, OBJECT.grasp_000.anim.glb, ..."""
     from graspkit.geometry.meshio import MESH_SUFFIXES
 
     fmts = [f.lower().lstrip(".") for f in (formats or ["usda", "glb"])]
@@ -93,17 +148,38 @@ def command(
     if bad:
         raise usage_error(f"unknown --format {', '.join(bad)}; use {', '.join(FORMATS)}")
     up = c.value(up)
-    if rig and not grasps:
-        raise usage_error("--rig needs --grasps FILE: a rig is posed by grasp parameters, which a hand mesh does not carry")
+    if (rig or animate) and not grasps:
+        raise usage_error(f"{'--animate' if animate else '--rig'} needs --grasps FILE: a rig is posed by grasp parameters, which a hand mesh "
+                          "does not carry")
     if grasps and hands:
         raise usage_error("give hands as --hand meshes or as --grasps FILE, not both")
     for p in [*(hands or []), *([deformed] if deformed else []), *([grasps] if grasps else [])]:
         if not Path(p).is_file():
             raise usage_error(f"{p}: no such file")
+    n_grasps = 0
+    if grasps and (rig or animate):  # a rigged GLB per grasp: the outputs are named before any work
+        from graspkit.errors import GraspkitError
+        from graspkit.hand.params import GraspSet
+
+        try:
+            n_grasps = len(GraspSet.load(grasps))
+        except GraspkitError as exc:
+            raise usage_error(f"--grasps {exc}") from None
+    kind = ".anim" if animate else ".rig" if rig else ""
+
+    def outputs(it: BatchInput) -> list[Path]:
+        out = []
+        for f in fmts:
+            if kind and f == "glb":
+                out += [it.output(out_dir, f".grasp_{i:03d}{kind}.glb") for i in range(n_grasps)]
+            else:
+                out.append(it.output(out_dir, f"{kind}.{f}"))
+        return out
+
     code = run_batch(
-        "export", inputs, MESH_SUFFIXES, lambda it: [it.output(out_dir, "." + f) for f in fmts], _worker,
+        "export", inputs, MESH_SUFFIXES, outputs, _worker,
         {"units": units.value, "hands": list(hands or []), "grasps": grasps, "rig": rig, "bones": c.value(bones), "deformed": deformed, "formats": fmts,
-         "up": up},
+         "up": up, "animate": animate, "frames": frames, "fps": fps},
         **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address, threads=threads),
     )
     raise typer.Exit(code)

@@ -170,10 +170,19 @@ def _usd_rig(stage, path: str, rig: "HandRig", color: tuple[float, float, float]
     skel.CreateRestTransformsAttr(Vt.Matrix4dArray([_gf_matrix(m) for m in rest]))
     anim = UsdSkel.Animation.Define(stage, f"{path}/Pose")
     anim.CreateJointsAttr(joints)
-    anim.CreateTranslationsAttr(Vt.Vec3fArray.FromNumpy(rig.local_translations().astype(np.float32)))
-    q = _quaternions(rig.rotations)
-    anim.CreateRotationsAttr(Vt.QuatfArray([Gf.Quatf(float(w), Gf.Vec3f(float(x), float(y), float(z))) for x, y, z, w in q]))
+
+    def quats(rotations: np.ndarray):
+        return Vt.QuatfArray([Gf.Quatf(float(w), Gf.Vec3f(float(x), float(y), float(z))) for x, y, z, w in _quaternions(rotations)])
+
+    translations = anim.CreateTranslationsAttr(Vt.Vec3fArray.FromNumpy(rig.local_translations().astype(np.float32)))
+    rotations = anim.CreateRotationsAttr(quats(rig.rotations))  # the default: the grasp
     anim.CreateScalesAttr(Vt.Vec3hArray([Gf.Vec3h(1, 1, 1)] * len(joints)))
+    if rig.animation is not None:  # time samples at frames 0, 1, ... (the stage's timeCodesPerSecond is the motion's fps)
+        a = rig.animation
+        local = a.local_translations(rig).astype(np.float32)
+        for f in range(len(a.times)):
+            translations.Set(Vt.Vec3fArray.FromNumpy(local[f]), float(f))
+            rotations.Set(quats(a.rotations[f]), float(f))
     UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
     mesh = _usd_mesh(stage, f"{path}/Mesh", trimesh.Trimesh(rig.rest_vertices, rig.faces, process=False), color)
     binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
@@ -212,6 +221,13 @@ def export_usd(scene: ExportScene, path: str | os.PathLike) -> Path:
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if scene.up == "z" else UsdGeom.Tokens.y)
         world = UsdGeom.Xform.Define(stage, "/World")
         stage.SetDefaultPrim(world.GetPrim())
+        animated = [r.animation for r in scene.rigs if r.animation is not None]
+        if animated:  # frames 0 .. T-1 at the motion's rate
+            fps = 1.0 / float(np.diff(animated[0].times[:2])[0]) if len(animated[0].times) > 1 else 24.0
+            stage.SetStartTimeCode(0.0)
+            stage.SetEndTimeCode(float(max(len(a.times) for a in animated) - 1))
+            stage.SetTimeCodesPerSecond(fps)
+            stage.SetFramesPerSecond(fps)
         obj_name, deformed_name = scene.object_names()
         if scene.object is not None:
             _usd_mesh(stage, f"/World/{obj_name}", scene.object, OBJECT_COLOR)
@@ -249,7 +265,7 @@ class _GltfBuilder:
 
         self.g, self.blob = g, bytearray()
         self.doc = g.GLTF2(asset=g.Asset(generator="graspkit", version="2.0"), buffers=[g.Buffer()], bufferViews=[], accessors=[],
-                           meshes=[], materials=[], nodes=[], scenes=[], skins=[])
+                           meshes=[], materials=[], nodes=[], scenes=[], skins=[], animations=[])
 
     def accessor(self, data: np.ndarray, kind: str, target: int | None = None, bounds: bool = False) -> int:
         """Append ``data`` (float32, uint16 or uint32; (n,) or (n, k)) as a buffer view and an accessor of ``kind``."""
@@ -327,6 +343,20 @@ def _export_glb_rigged(scene: ExportScene, path: Path) -> Path:
         kids = [] if obj_mesh is None else [b.node(name=obj_name, mesh=obj_mesh)]
         if def_mesh is not None:
             kids.append(b.node(name=deformed_name, mesh=def_mesh))
+        if rig.animation is not None:  # one animation per grasp: every joint's rotation and the root's translation
+            a = rig.animation
+            times = b.accessor(a.times.astype(np.float32), g.SCALAR)
+            b.doc.accessors[times].min, b.doc.accessors[times].max = [float(a.times.min())], [float(a.times.max())]
+            samplers, channels = [], []
+            moving = [j for j in range(len(rig.parents)) if np.ptp(a.rotations[:, j].reshape(len(a.times), -1), axis=0).max() > 0]
+            for j in moving:
+                out = b.accessor(np.stack([_quaternions(r) for r in a.rotations[:, [j]]])[:, 0].astype(np.float32), g.VEC4)
+                samplers.append(g.AnimationSampler(input=times, output=out, interpolation="LINEAR"))
+                channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=joint_nodes[j], path="rotation")))
+            root_j = int(np.flatnonzero(rig.parents < 0)[0])
+            samplers.append(g.AnimationSampler(input=times, output=b.accessor(a.root_translations.astype(np.float32), g.VEC3), interpolation="LINEAR"))
+            channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=joint_nodes[root_j], path="translation")))
+            b.doc.animations.append(g.Animation(name=name, samplers=samplers, channels=channels))
         root = b.node(name=name, rotation=root_rot, children=[*kids, joint_nodes[0]])
         # a skinned mesh's node transform is ignored (its joints place it), so it is a root node of its own
         skinned = b.node(name=f"{name}_mesh", mesh=hand_mesh, skin=len(b.doc.skins) - 1)

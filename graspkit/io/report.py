@@ -8,7 +8,8 @@ What it reads: every ``summary.json`` under the folder (one per subcommand and o
 ``export``, ``render``, ``eval``, ...; with the items of earlier runs into the same folder that the last one did
 not redo, ``earlier_items``), and the files those summaries name as outputs: grasp files
 (``*.grasps.json``: count and per-grasp metric means), evaluation files (``*.eval.json``: metric means), previews
-(``*.png``, shown as thumbnails) and GLB files (the 3D view). Items are grouped by asset: the stem of their input
+(``*.png``, shown at 200 px) and GLB files (the 3D view: one button per GLB of the asset, a grasp's own file
+each when the export was rigged; animated GLBs play). Items are grouped by asset: the stem of their input
 ("mug.obj", "mug.grasps.json" and "mug.hand_000.ply" are all "mug").
 
 What it writes: ``report.html`` (the table, with failures and their one-line reasons at the top, sortable by any
@@ -165,7 +166,9 @@ th {{ cursor: pointer; background: #f4f4f4; position: sticky; top: 0; user-selec
 th.sorted-asc::after {{ content: " \\25B2"; }} th.sorted-desc::after {{ content: " \\25BC"; }}
 td.num {{ text-align: right; font-variant-numeric: tabular-nums; }}
 .status-failed {{ color: #b00020; font-weight: bold; }} .status-ok {{ color: #1b7f3b; }} .status-skipped {{ color: #777; }}
-img.thumb {{ height: 64px; }}
+img.thumb {{ width: 200px; height: 200px; object-fit: contain; background: #fff; }}
+table.m td {{ border: 0; padding: 0 6px 0 0; font-size: 12px; }} table.m td.num {{ text-align: right; }}
+#viewer nav button.on {{ font-weight: bold; }}
 button.view {{ cursor: pointer; }}
 #viewer {{ position: fixed; right: 0; top: 0; width: 48vw; height: 100vh; background: #fafafa; border-left: 1px solid #ccc;
            display: none; box-shadow: -4px 0 12px rgba(0,0,0,.1); }}
@@ -178,11 +181,12 @@ button.view {{ cursor: pointer; }}
 <h1>graspkit report</h1>
 <div class="meta">{meta}</div>
 {failures}
+<div class="meta">sort by metric (largest first): <select onchange="sortByMetric(this.value)"><option value=""></option>{metric_options}</select></div>
 <table id="assets"><thead><tr>{head}</tr></thead><tbody>
 {rows}
 </tbody></table>
-<div id="viewer"><header><b id="viewer-title"></b><button onclick="closeViewer()">close</button></header>
-<model-viewer id="mv" camera-controls auto-rotate shadow-intensity="0.6" exposure="1.0" interaction-prompt="none"></model-viewer></div>
+<div id="viewer"><header><b id="viewer-title"></b><nav id="viewer-grasps"></nav><button onclick="closeViewer()">close</button></header>
+<model-viewer id="mv" camera-controls auto-rotate autoplay shadow-intensity="0.6" exposure="1.0" interaction-prompt="none"></model-viewer></div>
 <script>
 const GLB = {glb_map};
 window.__graspkitGlb = window.__graspkitGlb || {{}};
@@ -191,11 +195,21 @@ function glbUrl(b64) {{
   for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
   return URL.createObjectURL(new Blob([bytes], {{type: "model/gltf-binary"}}));
 }}
-function openViewer(name) {{
+function showGrasp(name, k) {{
+  const files = window.__graspkitGlb[name];
+  document.getElementById("mv").src = glbUrl(files[k].data);
+  document.querySelectorAll("#viewer-grasps button").forEach((b, i) => b.classList.toggle("on", i === k));
+}}
+function openViewer(name, k) {{
   const file = GLB[name]; if (!file) return;
   const show = () => {{
     document.getElementById("viewer-title").textContent = name;
-    document.getElementById("mv").src = glbUrl(window.__graspkitGlb[name]);
+    const nav = document.getElementById("viewer-grasps"); nav.innerHTML = "";
+    const files = window.__graspkitGlb[name];
+    if (files.length > 1) files.forEach((f, i) => {{
+      const b = document.createElement("button"); b.textContent = f.label; b.onclick = () => showGrasp(name, i); nav.appendChild(b);
+    }});
+    showGrasp(name, Math.min(k || 0, files.length - 1));
     document.getElementById("viewer").classList.add("open");
   }};
   if (window.__graspkitGlb[name]) return show();
@@ -216,10 +230,25 @@ function sortBy(th, col) {{
   rows.forEach(r => tbody.appendChild(r));
 }}
 document.querySelectorAll("#assets th").forEach((th, i) => th.addEventListener("click", () => sortBy(th, i)));
-const m = location.hash.match(/^#view=(.+)$/); if (m) openViewer(decodeURIComponent(m[1]));
+function sortByMetric(key) {{
+  if (!key) return;
+  const tbody = document.querySelector("#assets tbody");
+  const val = tr => {{ const c = tr.querySelector(`td[data-key="${{CSS.escape(key)}}"]`); return c ? parseFloat(c.dataset.sort) : -Infinity; }};
+  Array.from(tbody.rows).sort((a, b) => val(b) - val(a)).forEach(r => tbody.appendChild(r));
+}}
+addEventListener("load", () => {{ document.documentElement.dataset.scrollWidth = document.documentElement.scrollWidth; }});
+const m = location.hash.match(/^#view=([^&]+)(?:&grasp=(\\d+))?$/); if (m) openViewer(decodeURIComponent(m[1]), parseInt(m[2] || "0"));
 </script>
 </body></html>
 """
+
+
+def _glb_label(path: Path) -> str:
+    """The 3D view's button of one GLB: "grasp 1" for ``NAME.grasp_000.rig.glb``, else the file's name."""
+    import re
+
+    m = re.search(r"\.grasp_(\d+)\.", path.name)
+    return f"grasp {int(m.group(1)) + 1}" if m else path.name
 
 
 def write_report(out_dir: str | os.PathLike, title: str | None = None) -> Path:
@@ -238,7 +267,7 @@ def write_report(out_dir: str | os.PathLike, title: str | None = None) -> Path:
         shutil.copyfile(src, dst)
     metric_keys = sorted({k for r in rows for k in r.metrics})
     stages = sorted({s for r in rows for s in r.stages})
-    head = ["asset", "status", "preview", "3D", *stages, "s", *metric_keys]
+    head = ["asset", "status", "preview", "3D", *stages, "s", "metrics"]
     glb_map, body = {}, []
     for i, r in enumerate(rows):
         rank = STATUS_ORDER.index(r.status) if r.status in STATUS_ORDER else 0
@@ -248,8 +277,8 @@ def write_report(out_dir: str | os.PathLike, title: str | None = None) -> Path:
         cells.append(f"<td>{thumbs}</td>")
         if r.glbs:
             js = files / "glb" / f"{i}.js"
-            payload = base64.b64encode(r.glbs[0].read_bytes()).decode("ascii")
-            script = f"window.__graspkitGlb = window.__graspkitGlb || {{}};\nwindow.__graspkitGlb[{json.dumps(r.name)}] = \"{payload}\";\n"
+            payload = [{"label": _glb_label(p), "data": base64.b64encode(p.read_bytes()).decode("ascii")} for p in sorted(r.glbs)]
+            script = f"window.__graspkitGlb = window.__graspkitGlb || {{}};\nwindow.__graspkitGlb[{json.dumps(r.name)}] = {json.dumps(payload)};\n"
             write_bytes_atomic(js, script.encode())
             glb_map[r.name] = _rel(js, out_dir)
             cells.append(f'<td><button class="view" onclick=\'openViewer({html.escape(json.dumps(r.name), quote=True)})\'>3D</button></td>')
@@ -260,7 +289,10 @@ def write_report(out_dir: str | os.PathLike, title: str | None = None) -> Path:
             tip = html.escape(st["message"] if st else "", quote=True)
             cells.append(f'<td class="status-{st["status"] if st else ""}" title="{tip}">{st["status"] if st else ""}</td>')
         cells.append(f'<td class="num">{r.seconds:.1f}</td>')
-        cells += [f'<td class="num" data-sort="{r.metrics[k]}">{_fmt(r.metrics[k])}</td>' if k in r.metrics else '<td data-sort=""></td>' for k in metric_keys]
+        # the metrics in one cell (a small table): a row stays narrow however many metrics the run has
+        mrows = "".join(f'<tr><td>{html.escape(k)}</td><td class="num" data-key="{html.escape(k, quote=True)}" data-sort="{r.metrics[k]}">'
+                        f'{_fmt(r.metrics[k])}</td></tr>' for k in metric_keys if k in r.metrics)
+        cells.append(f'<td><table class="m">{mrows}</table></td>')
         body.append(f'<tr data-asset="{html.escape(r.name, quote=True)}">' + "".join(cells) + "</tr>")
     failed = [r for r in rows if r.status == "failed"]
     failures = ""
@@ -271,5 +303,6 @@ def write_report(out_dir: str | os.PathLike, title: str | None = None) -> Path:
     meta = f"{html.escape(str(out_dir.resolve()))}: {len(rows)} assets, " + ", ".join(f"{n} {s}" for s, n in counts.items() if n) + \
            f"; stages: {html.escape(', '.join(stages))}"
     page = PAGE.format(title=html.escape(title or out_dir.name), viewer=VIEWER_JS, meta=meta, failures=failures,
-                       head="".join(f"<th>{html.escape(h)}</th>" for h in head), rows="\n".join(body), glb_map=json.dumps(glb_map))
+                       head="".join(f"<th>{html.escape(h)}</th>" for h in head), rows="\n".join(body), glb_map=json.dumps(glb_map),
+                       metric_options="".join(f'<option value="{html.escape(k, quote=True)}">{html.escape(k)}</option>' for k in metric_keys))
     return write_bytes_atomic(out_dir / "report.html", page.encode("utf-8"))

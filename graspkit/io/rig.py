@@ -61,6 +61,8 @@ class HandRig:
     rotations: np.ndarray
     root_translation: np.ndarray
     side: str = "right"
+    #: A motion of the rig (``rig_motion``), its last frame this rig's pose; None: a static pose.
+    animation: "RigAnimation | None" = None
 
     def local_translations(self, rest: bool = False) -> np.ndarray:
         """(N, 3) metres: each joint's translation from its parent; the root's is ``root_translation`` (its rest
@@ -92,6 +94,36 @@ class HandRig:
         skin = self.world_transforms() @ self.inverse_bind_matrices()  # (N, 4, 4)
         blended = np.einsum("vk,vkij->vij", self.joint_weights, skin[self.joint_indices])  # (V, 4, 4)
         return np.einsum("vij,vj->vi", blended[:, :3, :3], self.rest_vertices) + blended[:, :3, 3]
+
+
+@dataclass
+class RigAnimation:
+    """A rig's joints over time: times (T,) seconds, rotations (T, N, 3, 3) each joint's rotation relative to its
+    parent, root_translations (T, 3) metres (the posed wrist); the joints' translations from their parents are the
+    rig's own (the hand's shape does not change)."""
+
+    times: np.ndarray
+    rotations: np.ndarray
+    root_translations: np.ndarray
+
+    def local_translations(self, rig: "HandRig") -> np.ndarray:
+        """(T, N, 3) metres: each frame's joint translations from their parents (the root's: its position)."""
+        t = np.repeat(rig.local_translations()[None], len(self.times), 0)
+        t[:, rig.parents < 0] = self.root_translations[:, None]
+        return t
+
+
+def rig_motion(model, frames: np.ndarray, times: np.ndarray, name: str, bones: str = "mano") -> HandRig:
+    """A ``HandRig`` posed as the last of ``frames`` (T, 61) (one grasp's motion, ``graspkit.grasp.motion``: the same
+    hand shape in every frame), carrying every frame as its ``animation`` at ``times`` (T,) seconds."""
+    frames = np.asarray(frames, dtype=np.float64).reshape(-1, 61)
+    if np.ptp(frames[:, BETAS], axis=0).max(initial=0.0) > 1e-9:
+        raise ExportError(f"{name}: the frames of a motion have different hand shapes (betas); a rig has one")
+    rigs = rig_grasps(model, frames, [name] * len(frames), bones)
+    last = rigs[-1]
+    last.animation = RigAnimation(np.asarray(times, dtype=np.float64), np.stack([r.rotations for r in rigs]),
+                                  np.stack([r.root_translation for r in rigs]))
+    return last
 
 
 #: Bone naming conventions of ``rig_joint_names``: every name carries the hand's side.
