@@ -190,3 +190,43 @@ def test_blender_imports_each_animated_glb_as_one_hand_with_one_action(mug_grasp
         d2, _ = cKDTree(want[i]).query(got)
         print(f"blender grasp {i}: action {rec['actions'][0]}, last frame within {max(d1.max(), d2.max()) * 1000:.4f} mm of the grasp")
         assert max(d1.max(), d2.max()) < 1e-4, (d1.max(), d2.max())
+
+
+def test_export_soft_deforms_the_object_along_the_frames(tmp_path):
+    """--soft: the toy pressed by the sample hand deforms over the frames (glTF morph targets and a weights
+    animation, USD time-sampled points); at rest before the hand reaches it, the learned dent of the grasp at the end."""
+    from graspkit.deform.api import DeformConfig, deform_object
+    from graspkit.geometry.meshio import load_mesh
+    from graspkit.hand.params import GraspSet
+
+    out = tmp_path / "o"
+    r = run_cli(["export", SAMPLES / "toy.obj", "--grasps", SAMPLES / "hand_press.json", "--animate", "--soft", "--frames", "8", "-o", out, "-q"])
+    assert r.exit_code == 0, r.output
+    toy = load_mesh(SAMPLES / "toy.obj").require_mesh()
+    rest = np.asarray(toy.vertices)
+    hand = HandModel(dtype=torch.float64)
+    g = GraspSet.load(SAMPLES / "hand_press.json")
+    with torch.no_grad():
+        hv = hand.pose_grasps(torch.as_tensor(g.params[:1])).vertices.numpy()[0]
+    dent = deform_object(rest, np.asarray(toy.faces), hv, hand.faces.numpy(), DeformConfig()).vertices
+    doc, blob = read_glb(out / "toy.grasp_000.anim.glb")
+    mesh = next(m for m in doc["meshes"] if m["name"] == "toy")
+    targets = mesh["primitives"][0]["targets"]
+    assert len(targets) == 8 and mesh["weights"] == [0.0] * 7 + [1.0]
+    first, last = (accessor(doc, blob, targets[k]["POSITION"]) for k in (0, 7))
+    assert np.abs(first).max() == 0  # the hand has not reached the toy
+    assert np.abs(rest + last - dent).max() < 1e-5  # the last frame is the grasp's own dent
+    anim = doc["animations"][0]
+    assert "weights" in {c["target"]["path"] for c in anim["channels"]}
+    if shutil.which("node") and VALIDATOR.is_file() and (ROOT / "js" / "node_modules" / "gltf-validator").is_dir():
+        rep = json.loads(subprocess.run(["node", str(VALIDATOR), str(out / "toy.grasp_000.anim.glb")], capture_output=True, text=True, timeout=60).stdout)
+        assert rep["errors"] == 0 and rep["warnings"] == 0, rep["messages"]
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(out / "toy.anim.usda"))
+    assert not stage.GetPrimAtPath("/World/toy")  # the soft object lives in each grasp's variant
+    pts = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Grasps/toy")).GetPointsAttr()
+    assert pts.GetNumTimeSamples() == 8
+    assert np.abs(np.asarray(pts.Get(7.0)) - dent).max() < 1e-5 and np.abs(np.asarray(pts.Get(0.0)) - rest).max() < 1e-6
+    r = run_cli(["export", SAMPLES / "toy.obj", "--grasps", SAMPLES / "hand_press.json", "--soft", "-o", tmp_path / "bad"])
+    assert r.exit_code == 2 and "--animate" in r.output

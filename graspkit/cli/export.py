@@ -34,22 +34,23 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     rigs = []
     if opts["grasps"]:
         hands, rigs, names = _grasp_hands(opts["grasps"], opts["rig"] or opts["animate"], opts.get("bones", "mano"))
-    depth = []
+    depth, soft = [], []
     if opts["animate"]:
-        rigs, depth = _animate(opts["grasps"], item.path, obj, opts)
+        rigs, depth, soft = _animate(opts["grasps"], item.path, obj, opts)
     scene = ExportScene(object=obj, hands=hands, deformed=deformed, up=opts["up"], hand_names=names, rigs=rigs, source_units=units,
-                        object_name=item.path.stem)
+                        object_name=item.path.stem, soft_frames=soft)
     import re
     from dataclasses import replace
 
     for out in outputs:
         one = re.search(r"\.grasp_(\d+)\.(rig|anim)\.glb$", out.name)  # one grasp's own file
-        export_scene(replace(scene, rigs=[scene.rigs[int(one.group(1))]], hand_names=[scene.names()[int(one.group(1))]]) if one else scene, out)
+        k = int(one.group(1)) if one else None
+        export_scene(replace(scene, rigs=[scene.rigs[k]], hand_names=[scene.names()[k]], soft_frames=scene.soft_frames[k:k + 1]) if one else scene, out)
     wall = time.perf_counter() - t0
     inputs = [item.path, *opts["hands"], *([opts["grasps"]] if opts["grasps"] else []), *([opts["deformed"]] if opts["deformed"] else [])]
     for out in outputs:
         write_sidecar(out, inputs, config={"up": opts["up"], "formats": opts["formats"], "rig": opts["rig"], "animate": opts["animate"],
-                                           **({"frames": opts["frames"], "fps": opts["fps"]} if opts["animate"] else {})},
+                                           **({"frames": opts["frames"], "fps": opts["fps"], "soft": opts["soft"]} if opts["animate"] else {})},
                       wall_time_s=wall, command=opts["command"],
                       extra={"input_units": units})
     out = {"hands": scene.n_hands, "rigged": bool(rigs), "formats": ",".join(opts["formats"])}
@@ -68,14 +69,14 @@ def _hand_name(path: str) -> str:
     return f"grasp_{int(m.group(1)):03d}" if m else Path(path).stem
 
 
-def _animate(grasps: str, obj_path: Path, obj, opts: dict) -> tuple[list, list[float]]:
-    """Rigs of the grasp file's grasps, each carrying its reach-and-close (``graspkit.grasp.motion``), and each
-    motion's deepest frame, mm."""
+def _animate(grasps: str, obj_path: Path, obj, opts: dict) -> tuple[list, list[float], list]:
+    """Rigs of the grasp file's grasps, each carrying its reach-and-close (``graspkit.grasp.motion``), each motion's
+    deepest frame, mm, and with ``opts["soft"]`` the object's shape at each frame (``soft_frames``)."""
     import torch
 
     from graspkit.errors import MeshError
     from graspkit.geometry.meshio import load_closed_mesh
-    from graspkit.grasp.motion import MotionConfig, reach_and_close
+    from graspkit.grasp.motion import MotionConfig, reach_and_close, soft_frames
     from graspkit.hand import hand_for_grasps
     from graspkit.hand.params import GraspSet
     from graspkit.io.rig import rig_motion
@@ -87,12 +88,14 @@ def _animate(grasps: str, obj_path: Path, obj, opts: dict) -> tuple[list, list[f
     except MeshError as exc:
         raise MeshError(f"{exc} (--animate keeps every frame out of the object, which needs it closed)") from None
     cfg = MotionConfig(frames=opts["frames"], fps=opts["fps"])
-    rigs, depth = [], []
+    rigs, depth, soft = [], [], []
     for i, p in enumerate(gs.params):
         m = reach_and_close(model, p, solid, cfg)
         rigs.append(rig_motion(model, m.frames, m.times, f"grasp_{i:03d}", opts.get("bones", "mano")))
         depth.append(float(m.depth_mm.max()))
-    return rigs, depth
+        if opts.get("soft"):
+            soft.append(soft_frames(model, m, obj))
+    return rigs, depth, soft
 
 
 def _grasp_hands(path: str, rig: bool, bones: str = "mano") -> tuple[list, list, list[str]]:
@@ -125,6 +128,8 @@ def command(
                                           "(glTF animation, USD time samples).")] = False,
     frames: Annotated[int, typer.Option("--frames", help="With --animate: frames of each motion.", min=2, metavar="N")] = 24,
     fps: Annotated[float, typer.Option("--fps", help="With --animate: frames per second.", min=1.0, metavar="F")] = 24.0,
+    soft: Annotated[bool, typer.Option("--soft", help="With --animate: the object is soft and deforms under each frame's hand (the learned "
+                                       "deformation; glTF morph targets, USD time-sampled points).")] = False,
     deformed: Annotated[Optional[str], typer.Option("--deformed", help="Deformed object mesh to include as /World/NAME_deformed.")] = None,
     formats: Annotated[Optional[list[str]], typer.Option("--format", "-f", help="usda, usdc, usdz or glb; repeat. Default usda and glb.")] = None,
     up: Annotated[c.AxisChoice, typer.Option("--up", help="Up axis of the data. USD records it; GLB is rotated to glTF's Y-up.", case_sensitive=False)] = c.AxisChoice.z,
@@ -156,6 +161,8 @@ def command(
     for p in [*(hands or []), *([deformed] if deformed else []), *([grasps] if grasps else [])]:
         if not Path(p).is_file():
             raise usage_error(f"{p}: no such file")
+    if soft and not animate:
+        raise usage_error("--soft deforms the object along an animation: add --animate (a static dent: graspkit deform, then --deformed)")
     n_grasps = 0
     if grasps and (rig or animate):  # a rigged GLB per grasp: the outputs are named before any work
         from graspkit.errors import GraspkitError
@@ -179,7 +186,7 @@ def command(
     code = run_batch(
         "export", inputs, MESH_SUFFIXES, outputs, _worker,
         {"units": units.value, "hands": list(hands or []), "grasps": grasps, "rig": rig, "bones": c.value(bones), "deformed": deformed, "formats": fmts,
-         "up": up, "animate": animate, "frames": frames, "fps": fps},
+         "up": up, "animate": animate, "frames": frames, "fps": fps, "soft": soft},
         **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address, threads=threads),
     )
     raise typer.Exit(code)

@@ -4,12 +4,13 @@
 A grasp as a motion (``export --animate``): the hand reaches in along its approach with the fingers open, then
 closes onto the grasp, the last frame being the grasp itself.
 
-* The approach is the way the palm faces (``graspkit.grasp.patterns.palm_normals``); the hand starts ``reach_m`` back along it, its fingers opened to ``open_fraction`` of the grasp's bend
-  (each joint's rotation scaled about the rest pose, by quaternion slerp; the thumb too).
+* The approach is the way the palm faces (``graspkit.grasp.patterns.palm_normals``); the hand starts ``reach_m``
+  back along it, its fingers opened to ``open_fraction`` of the grasp's bend (each joint's axis-angle rotation
+  scaled: the same axis, a share of the angle; the thumb too).
 * The first ``reach_share`` of the frames move the open hand in to a stand-off; the rest close the fingers and move
   the hand the stand-off's distance to the grasp, both eased (smoothstep).
 * No frame is deeper in the object than the grasp (the deepest hand vertex, exact signed distances,
-  ``graspkit.geometry.solid``): the stand-off is the shortest of ``STANDOFFS_M`` that keeps every frame within
+  ``graspkit.geometry.solid``): the stand-off is the first of ``STANDOFFS_M`` that keeps every frame within
   ``tolerance_mm`` of the grasp's own depth; where none does, a frame that goes deeper is backed off along the
   approach until it does not, and the hand's progress made monotone (it never moves back out).
 
@@ -25,8 +26,9 @@ import numpy as np
 from graspkit.errors import InputError
 from graspkit.hand.params import HAND_POSE, TRANSL
 
-#: Stand-offs tried, metres: the distance the closing fingers move the hand in over.
-STANDOFFS_M = (0.0, 0.005, 0.01, 0.02, 0.03, 0.05)
+#: Stand-offs tried in this order, metres: the distance the hand moves in while its fingers close (2 cm reads as a
+#: reach that settles into the grasp; nearer ones where a frame would otherwise go deeper, then farther ones).
+STANDOFFS_M = (0.02, 0.01, 0.005, 0.0, 0.03, 0.05)
 
 
 @dataclass
@@ -140,3 +142,24 @@ def reach_and_close(model, grasp: np.ndarray, mesh, cfg: MotionConfig | None = N
     back[-1] = 0.0
     frames[:-1, TRANSL] = grasp[TRANSL] - back[:-1, None] * approach
     return Motion(frames, np.arange(cfg.frames) / cfg.fps, depth_mm(frames), approach)
+
+
+def soft_frames(model, motion: Motion, mesh) -> np.ndarray:
+    """(T, V, 3) metres: a soft object (``mesh``, metres) pressed by each frame's hand of ``motion`` (the learned
+    deformation, ``graspkit.deform.api.deform_object``); a frame whose hand is nowhere inside the object leaves it at
+    rest."""
+    import torch
+
+    from graspkit.deform.api import DeformConfig, deform_object
+    from graspkit.geometry.solid import Solid
+
+    v, f = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces)
+    with torch.no_grad():
+        hv = model.pose_grasps(torch.as_tensor(motion.frames, dtype=model.v_template.dtype)).vertices.double().numpy()
+    hf = model.faces.numpy()
+    solid = Solid(v, f)
+    out = np.repeat(v[None], len(hv), 0)
+    for t, h in enumerate(hv):
+        if (solid.signed_distance(h) < 0).any():
+            out[t] = deform_object(v, f, h, hf, DeformConfig()).vertices
+    return out

@@ -68,6 +68,10 @@ class ExportScene:
     #: The inputs' units as read ({"file", "units", "scale_to_m"}: ``LoadedMesh.units_record``), recorded in the file
     #: (USD: the layer's customLayerData["graspkit"], a JSON string; glTF: asset.extras["graspkit"]).
     source_units: list[dict] = field(default_factory=list)
+    #: A soft object's shape over each rig's motion: per rig, (T, V, 3) metres, the object's vertices (its faces) at
+    #: the motion's frames (``graspkit.deform``); empty: the object is rigid. Written as USD time-sampled points (the
+    #: object inside each grasp's variant) and glTF morph targets with a weights animation.
+    soft_frames: list[np.ndarray] = field(default_factory=list)
 
     def object_names(self) -> tuple[str, str]:
         """(object, deformed object) names: ``object_name`` made a valid USD prim name (a leading digit gets "_")."""
@@ -194,6 +198,19 @@ def _usd_rig(stage, path: str, rig: "HandRig", color: tuple[float, float, float]
     root.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*posed.min(0).tolist()), Gf.Vec3f(*posed.max(0).tolist())]))
 
 
+def _usd_soft(stage, path: str, mesh: "trimesh.Trimesh", frames: np.ndarray) -> None:
+    """The object at ``path`` with its points time-sampled at frames 0 .. T-1 (``frames`` (T, V, 3) metres), its
+    default the last frame's shape."""
+    import trimesh
+    from pxr import Vt
+
+    frames = np.asarray(frames, dtype=np.float64)
+    prim = _usd_mesh(stage, path, trimesh.Trimesh(frames[-1], np.asarray(mesh.faces), process=False), OBJECT_COLOR)
+    points = prim.GetPointsAttr()
+    for t, v in enumerate(frames):
+        points.Set(Vt.Vec3fArray.FromNumpy(v.astype(np.float32)), float(t))
+
+
 #: The modification time stamped into a .usdz (2000-01-01 UTC: valid DOS time in every time zone).
 _USDZ_EPOCH = 946684800
 
@@ -229,7 +246,7 @@ def export_usd(scene: ExportScene, path: str | os.PathLike) -> Path:
             stage.SetTimeCodesPerSecond(fps)
             stage.SetFramesPerSecond(fps)
         obj_name, deformed_name = scene.object_names()
-        if scene.object is not None:
+        if scene.object is not None and not scene.soft_frames:  # a soft object is in each grasp's variant, moving
             _usd_mesh(stage, f"/World/{obj_name}", scene.object, OBJECT_COLOR)
         if scene.deformed is not None:
             _usd_mesh(stage, f"/World/{deformed_name}", scene.deformed, DEFORMED_COLOR)
@@ -242,6 +259,8 @@ def export_usd(scene: ExportScene, path: str | os.PathLike) -> Path:
                 with vset.GetVariantEditContext():
                     if scene.rigs:
                         _usd_rig(stage, "/World/Grasps/Hand", scene.rigs[i], HAND_COLOR)
+                        if scene.soft_frames and scene.object is not None:
+                            _usd_soft(stage, f"/World/Grasps/{obj_name}", scene.object, scene.soft_frames[i])
                     else:
                         _usd_mesh(stage, "/World/Grasps/Hand", scene.hands[i], HAND_COLOR)
             vset.SetVariantSelection(scene.names()[0])
@@ -321,12 +340,20 @@ def _export_glb_rigged(scene: ExportScene, path: Path) -> Path:
     g = b.g
     root_rot = [0.0, 0.0, 0.0, 1.0] if scene.up == "y" else [-np.sqrt(0.5), 0.0, 0.0, np.sqrt(0.5)]
     obj_name, deformed_name = scene.object_names()
-    obj_mesh = None if scene.object is None else b.mesh(obj_name, np.asarray(scene.object.vertices), np.asarray(scene.object.faces),
+    obj_mesh = None if scene.object is None or scene.soft_frames else b.mesh(obj_name, np.asarray(scene.object.vertices), np.asarray(scene.object.faces),
                                                         b.material(obj_name, OBJECT_COLOR))
     def_mesh = None if scene.deformed is None else b.mesh(deformed_name, np.asarray(scene.deformed.vertices), np.asarray(scene.deformed.faces),
                                                           b.material(deformed_name, DEFORMED_COLOR))
     hand_mat = b.material("Hand", HAND_COLOR)
-    for name, rig in zip(scene.names(), scene.rigs):
+    for r, (name, rig) in enumerate(zip(scene.names(), scene.rigs)):
+        soft = scene.soft_frames[r] if scene.soft_frames and scene.object is not None else None
+        if soft is not None:  # this grasp's object: the rest shape with a morph target per frame (the displacement)
+            soft = np.asarray(soft, dtype=np.float64)
+            rest = np.asarray(scene.object.vertices, dtype=np.float64)
+            obj_mesh = b.mesh(obj_name, rest, np.asarray(scene.object.faces), b.material(obj_name, OBJECT_COLOR))
+            prim = b.doc.meshes[obj_mesh].primitives[0]
+            prim.targets = [{"POSITION": b.accessor((v - rest).astype(np.float32), g.VEC3, g.ARRAY_BUFFER, bounds=True)} for v in soft]
+            b.doc.meshes[obj_mesh].weights = [0.0] * (len(soft) - 1) + [1.0]  # the node shows the last frame
         extra = {"JOINTS_0": b.accessor(rig.joint_indices.astype(np.uint16), g.VEC4, g.ARRAY_BUFFER),
                  "WEIGHTS_0": b.accessor(rig.joint_weights.astype(np.float32), g.VEC4, g.ARRAY_BUFFER)}
         hand_mesh = b.mesh(name, rig.rest_vertices, rig.faces, hand_mat, extra)
@@ -356,6 +383,10 @@ def _export_glb_rigged(scene: ExportScene, path: Path) -> Path:
             root_j = int(np.flatnonzero(rig.parents < 0)[0])
             samplers.append(g.AnimationSampler(input=times, output=b.accessor(a.root_translations.astype(np.float32), g.VEC3), interpolation="LINEAR"))
             channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=joint_nodes[root_j], path="translation")))
+            if soft is not None:  # frame k shows morph target k alone
+                samplers.append(g.AnimationSampler(input=times, output=b.accessor(np.eye(len(soft), dtype=np.float32).reshape(-1), g.SCALAR),
+                                                   interpolation="LINEAR"))
+                channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=kids[0], path="weights")))
             b.doc.animations.append(g.Animation(name=name, samplers=samplers, channels=channels))
         root = b.node(name=name, rotation=root_rot, children=[*kids, joint_nodes[0]])
         # a skinned mesh's node transform is ignored (its joints place it), so it is a root node of its own
