@@ -26,14 +26,13 @@ def main() -> None:
     a = ap.parse_args()
     import torch
     import trimesh
+    from contact_sheet import _label
 
     from graspkit.geometry.meshio import load_closed_mesh, load_mesh
     from graspkit.grasp.motion import MotionConfig, reach_and_close, soft_frames
     from graspkit.hand import hand_for_grasps
     from graspkit.hand.params import GraspSet
     from graspkit.io.render import RenderConfig, encode_png, render_views
-
-    from contact_sheet import _label
 
     gs = GraspSet.load(a.grasps)
     model = hand_for_grasps(gs.hand_model, "bundled", a.grasps, dtype=torch.float64)
