@@ -83,7 +83,7 @@ def test_browser_page_fits_1400_px_and_switches_grasps(run_dir):
     nav = re.search(r'<nav id="viewer-grasps">(.*?)</nav>', dom).group(1)
     assert re.findall(r"<button[^>]*>(grasp \d)</button>", nav) == ["grasp 1", "grasp 2"]
     assert re.search(r'<button class="on">grasp 2</button>', nav)  # #view=mug&grasp=1 opened the second grasp
-    assert "width: 200px" in (run_dir / "report.html").read_text()  # previews at 200 px
+    assert "height: 200px" in (run_dir / "report.html").read_text()  # previews 200 px high (each view of a tile)
 
 
 def test_browser_3d_view_renders(run_dir, tmp_path):

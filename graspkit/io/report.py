@@ -166,7 +166,7 @@ th {{ cursor: pointer; background: #f4f4f4; position: sticky; top: 0; user-selec
 th.sorted-asc::after {{ content: " \\25B2"; }} th.sorted-desc::after {{ content: " \\25BC"; }}
 td.num {{ text-align: right; font-variant-numeric: tabular-nums; }}
 .status-failed {{ color: #b00020; font-weight: bold; }} .status-ok {{ color: #1b7f3b; }} .status-skipped {{ color: #777; }}
-img.thumb {{ width: 200px; height: 200px; object-fit: contain; background: #fff; }}
+img.thumb {{ height: 200px; width: auto; max-width: 640px; }}
 table.m td {{ border: 0; padding: 0 6px 0 0; font-size: 12px; }} table.m td.num {{ text-align: right; }}
 #viewer nav button.on {{ font-weight: bold; }}
 button.view {{ cursor: pointer; }}
