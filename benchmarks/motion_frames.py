@@ -28,8 +28,9 @@ def main() -> None:
     import trimesh
     from contact_sheet import _label
 
+    from graspkit.deform.api import soft_frames
     from graspkit.geometry.meshio import load_closed_mesh, load_mesh
-    from graspkit.grasp.motion import MotionConfig, reach_and_close, soft_frames
+    from graspkit.grasp.motion import MotionConfig, reach_and_close
     from graspkit.hand import hand_for_grasps
     from graspkit.hand.params import GraspSet
     from graspkit.io.render import RenderConfig, encode_png, render_views

@@ -74,9 +74,10 @@ def _animate(grasps: str, obj_path: Path, obj, opts: dict) -> tuple[list, list[f
     deepest frame, mm, and with ``opts["soft"]`` the object's shape at each frame (``soft_frames``)."""
     import torch
 
+    from graspkit.deform.api import soft_frames
     from graspkit.errors import MeshError
     from graspkit.geometry.meshio import load_closed_mesh
-    from graspkit.grasp.motion import MotionConfig, reach_and_close, soft_frames
+    from graspkit.grasp.motion import MotionConfig, reach_and_close
     from graspkit.hand import hand_for_grasps
     from graspkit.hand.params import GraspSet
     from graspkit.io.rig import rig_motion
@@ -144,8 +145,10 @@ def command(
     quiet: c.Quiet = False,
     as_json: c.AsJson = False,
 ) -> None:
-    """Export each OBJECT with its hands: OUT/OBJECT.usda, OUT/OBJECT.glb (metres); rigged: OBJECT.rig.usda and
-    OBJECT.grasp_000.rig.glb, ... (a GLB per grasp); animated: OBJECT.anim.usda, OBJECT.grasp_000.anim.glb, ..."""
+    """Export each OBJECT with its hands: OUT/OBJECT.usda, OUT/OBJECT.glb, ... (metres).
+
+    Rigged (--rig): OBJECT.rig.usda and a GLB per grasp, OBJECT.grasp_000.rig.glb, ...; animated (--animate):
+    OBJECT.anim.usda, OBJECT.grasp_000.anim.glb, ... (docs/export.md)."""
     from graspkit.geometry.meshio import MESH_SUFFIXES
 
     fmts = [f.lower().lstrip(".") for f in (formats or ["usda", "glb"])]

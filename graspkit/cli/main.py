@@ -22,7 +22,7 @@ COMMANDS = {
                          "before/after."),
     "deform": ("deform", "Deform each OBJECT where HAND presses into it: OUT/NAME.deformed.EXT (same vertex order and faces as the input)."),
     "render": ("render", "Render each mesh (with --hand meshes) to OUT/MESH.png, views tiled left to right; works without a display (OSMesa)."),
-    "export": ("export", "Export each OBJECT with the --hand meshes: OUT/OBJECT.usda, OUT/OBJECT.glb, ... (metres)."),
+    "export": ("export", "Export each OBJECT with its hands: OUT/OBJECT.usda, OUT/OBJECT.glb, ... (metres)."),
     "hand": ("hand", "Write posed hands: each grasp file -> OUT/NAME.hand.FMT (one file per grasp), each --grasp NAME -> OUT/NAME.FMT."),
     "eval": ("eval", "Evaluate grasps on --object: OUT/NAME.eval.json per input, OUT/eval_grasps.csv and OUT/eval_summary.json for the run."),
     "eval-deform": ("eval_deform", "Contact distance, non-contact Chamfer, Laplacian objective, contact ratio and residual penetration of each "

@@ -242,3 +242,23 @@ def fem_unconverged(res: DeformResult, hand_v: np.ndarray, hand_f: np.ndarray, t
     if res.solver.get("min_j", 1.0) <= 0:
         why.append(f"inverted elements (smallest volume ratio {res.solver['min_j']:.3g})")
     return why
+
+
+def soft_frames(model, motion, mesh, config: DeformConfig | None = None) -> np.ndarray:
+    """(T, V, 3) metres: a soft object (``mesh``, metres) pressed by each frame's hand of ``motion`` (a
+    ``graspkit.grasp.motion.Motion`` of a ``HandModel``'s grasp) with ``deform_object`` (the learned deformation by
+    default); a frame whose hand is nowhere inside the object leaves it at rest."""
+    import torch
+
+    from graspkit.geometry.solid import Solid
+
+    v, f = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces)
+    with torch.no_grad():
+        hv = model.pose_grasps(torch.as_tensor(motion.frames, dtype=model.v_template.dtype)).vertices.double().numpy()
+    hf = model.faces.numpy()
+    solid = Solid(v, f)
+    out = np.repeat(v[None], len(hv), 0)
+    for t, h in enumerate(hv):
+        if (solid.signed_distance(h) < 0).any():
+            out[t] = deform_object(v, f, h, hf, config).vertices
+    return out

@@ -142,24 +142,3 @@ def reach_and_close(model, grasp: np.ndarray, mesh, cfg: MotionConfig | None = N
     back[-1] = 0.0
     frames[:-1, TRANSL] = grasp[TRANSL] - back[:-1, None] * approach
     return Motion(frames, np.arange(cfg.frames) / cfg.fps, depth_mm(frames), approach)
-
-
-def soft_frames(model, motion: Motion, mesh) -> np.ndarray:
-    """(T, V, 3) metres: a soft object (``mesh``, metres) pressed by each frame's hand of ``motion`` (the learned
-    deformation, ``graspkit.deform.api.deform_object``); a frame whose hand is nowhere inside the object leaves it at
-    rest."""
-    import torch
-
-    from graspkit.deform.api import DeformConfig, deform_object
-    from graspkit.geometry.solid import Solid
-
-    v, f = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces)
-    with torch.no_grad():
-        hv = model.pose_grasps(torch.as_tensor(motion.frames, dtype=model.v_template.dtype)).vertices.double().numpy()
-    hf = model.faces.numpy()
-    solid = Solid(v, f)
-    out = np.repeat(v[None], len(hv), 0)
-    for t, h in enumerate(hv):
-        if (solid.signed_distance(h) < 0).any():
-            out[t] = deform_object(v, f, h, hf, DeformConfig()).vertices
-    return out

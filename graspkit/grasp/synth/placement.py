@@ -131,7 +131,7 @@ def opposed_chords(mesh, n: int, rng: np.random.Generator, cfg: PlaceConfig, whe
     # the exit face's outward normal runs along the chord
     angle = np.degrees(np.arccos(np.clip(np.minimum(-(nrm * d).sum(1), (n2 * d).sum(1)), -1, 1)))
     ok &= angle <= max(cfg.antipodal_deg, cfg.antipodal_deg_power)
-    ends = np.stack([pts, origin + t[:, None] * np.where(np.isfinite(t), 1.0, 0.0)[:, None] * d], axis=1)
+    ends = np.stack([pts, origin + np.where(np.isfinite(t), t, 0.0)[:, None] * d], axis=1)  # a miss: the entry point
     if where is not None:
         ok &= where(ends[:, 1])
     ends = ends[ok]
