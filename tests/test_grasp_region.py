@@ -178,3 +178,45 @@ def test_cli_near_writes_grasps_in_the_region_and_refuses_bad_requests(tmp_path)
     assert r.exit_code != 0 and "no surface of the object" in r.output
     r = run_cli(["sample", SAMPLES / "mug.obj", "--part", "handle", "-o", tmp_path / "z", "-q"])
     assert r.exit_code != 0 and "has no part of that name" in r.output
+
+
+BAD_REGION_FILES = {
+    "empty.txt": (b"", "holds no index"), "words.txt": (b"handle please\n", "'handle' is not an index"),
+    "floats.txt": (b"1.5 2\n", "'1.5' is not an index"), "huge.txt": (b"99999999999999999999999\n", "too large to be an index"),
+    "binary.txt": (bytes(range(256)) * 4, "is not an index"), "garbage.npy": (b"\x93NUMPY garbage", "not a readable .npy"),
+    "x.csv": (b"1,2,3", "takes a .txt or .npy"), "noext": (b"1 2 3", "without an extension"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_REGION_FILES))
+def test_a_bad_region_file_is_refused_before_any_work(tmp_path, name):
+    from graspkit.grasp.region import read_indices
+
+    data, msg = BAD_REGION_FILES[name]
+    path = tmp_path / name
+    path.write_bytes(data)
+    with pytest.raises(InputError, match=msg):
+        read_indices(path)
+    r = run_cli(["sample", SAMPLES / "mug.obj", "--region", path, "-o", tmp_path / "o", "-q"])
+    assert r.exit_code == 2 and msg.split("'")[0] in r.output and "internal error" not in r.output, r.output
+
+
+def test_npy_region_files_of_other_kinds(tmp_path, mug):
+    from graspkit.grasp.region import read_indices
+
+    np.save(tmp_path / "objects.npy", np.array([{"a": 1}], dtype=object), allow_pickle=True)
+    np.save(tmp_path / "fracs.npy", np.array([1.5, 2.0]))
+    np.save(tmp_path / "strings.npy", np.array(["a"]))
+    for name, msg in (("objects.npy", "not a readable"), ("fracs.npy", "float64 values"), ("strings.npy", "<U1 values")):
+        with pytest.raises(InputError, match=msg):
+            read_indices(tmp_path / name)
+    np.save(tmp_path / "whole.npy", np.array([[3.0, 4.0]]))  # whole numbers as floats, any shape: indices
+    assert read_indices(tmp_path / "whole.npy").tolist() == [3, 4]
+    bad = tmp_path / "bad.obj"
+    bad.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\ng part\nf 1 2 9\n")
+    from graspkit.errors import MeshError
+
+    with pytest.raises(MeshError, match="corrupt"):
+        part_region(bad, "part", 1.0)
+    with pytest.raises(InputError, match="no named parts"):
+        part_region(SAMPLES / "hand.ply", "palm", 1.0)

@@ -167,8 +167,10 @@ def command(
             from graspkit.grasp.region import parse_near
 
             parse_near(near)
-        if region and not region.is_file():
-            raise InputError(f"{region}: no such file (--region takes a .txt or .npy of vertex or face indices)")
+        if region:  # the file's form is checked once here; its indices against each object's vertices or faces
+            from graspkit.grasp.region import read_indices
+
+            read_indices(region)
         if approach:
             from graspkit.grasp.region import approach_direction
 

@@ -127,8 +127,10 @@ def near_region(mesh, centre, radius_m: float, label: str | None = None) -> Regi
     return reg
 
 
-def _read_indices(path: Path) -> np.ndarray:
-    """(N,) int64 indices from a .txt (numbers separated by spaces, commas or newlines; # starts a comment) or .npy."""
+def read_indices(path: str | Path) -> np.ndarray:
+    """(N,) int64 indices from a .txt (numbers separated by spaces, commas or newlines; # starts a comment) or .npy;
+    ``InputError`` naming what is wrong with the file."""
+    path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such file (--region takes a .txt or .npy of vertex or face indices)")
     if path.suffix.lower() == ".npy":
@@ -138,16 +140,20 @@ def _read_indices(path: Path) -> np.ndarray:
             raise InputError(f"{path}: not a readable .npy array ({exc}); save the indices with numpy.save") from None
         if a.dtype.kind not in "iu" and not (a.dtype.kind == "f" and np.all(np.mod(a, 1) == 0)):
             raise InputError(f"{path}: holds {a.dtype} values, not integer indices")
+        if not a.size:
+            raise InputError(f"{path}: holds no index; write the vertex (or, in NAME.faces.npy, face) indices of the region")
         return np.asarray(a, dtype=np.int64).ravel()
     if path.suffix.lower() != ".txt":
         raise InputError(f"{path}: --region takes a .txt or .npy of indices, not {path.suffix or 'a file without an extension'}")
     text = re.sub(r"#[^\n]*", "", path.read_text(errors="replace"))
     tokens = [t for t in re.split(r"[\s,;]+", text) if t]
-    try:
-        return np.array([int(t) for t in tokens], dtype=np.int64)
-    except ValueError:
-        bad = next(t for t in tokens if not re.fullmatch(r"[+-]?\d+", t))
-        raise InputError(f"{path}: {bad!r} is not an index; write whole numbers separated by spaces, commas or newlines") from None
+    bad = next((t for t in tokens if not re.fullmatch(r"[+-]?\d{1,18}", t)), None)  # an int64, at most 18 digits
+    if bad is not None:
+        what = "is too large to be an index" if re.fullmatch(r"[+-]?\d+", bad) else "is not an index"
+        raise InputError(f"{path}: {bad[:40]!r} {what}; write whole numbers separated by spaces, commas or newlines")
+    if not tokens:
+        raise InputError(f"{path}: holds no index; write the vertex (or, in NAME.faces.txt, face) indices of the region")
+    return np.array([int(t) for t in tokens], dtype=np.int64)
 
 
 def _obj_faces(path: Path) -> tuple[np.ndarray, list[list[int]], list[tuple[str, str, str]]]:
@@ -179,10 +185,13 @@ def _obj_faces(path: Path) -> tuple[np.ndarray, list[list[int]], list[tuple[str,
     return np.asarray(verts, dtype=np.float64).reshape(-1, 3), faces, names
 
 
-def _fan(faces: list[list[int]], verts: np.ndarray) -> np.ndarray:
+def _fan(faces: list[list[int]], verts: np.ndarray, path: Path) -> np.ndarray:
     """(T, 3, 3) triangles of polygon faces (fans), in the vertices' units."""
-    tris = [(f[0], f[k], f[k + 1]) for f in faces for k in range(1, len(f) - 1)]
-    return verts[np.asarray(tris, dtype=np.int64).reshape(-1, 3)]
+    tris = np.asarray([(f[0], f[k], f[k + 1]) for f in faces for k in range(1, len(f) - 1)], dtype=np.int64).reshape(-1, 3)
+    if len(tris) and (tris.min() < 0 or tris.max() >= len(verts)):
+        raise MeshError(f"{path}: a face indexes vertex {int(tris.max()) + 1 if tris.max() >= len(verts) else int(tris.min()) + 1} "
+                        f"of {len(verts)}; the file is corrupt, re-export the asset")
+    return verts[tris]
 
 
 def _raw(path: Path):
@@ -204,10 +213,8 @@ def index_region(path: str | Path, mesh_path: str | Path, scale: float) -> Regio
     face indices. Vertex indices select every face whose corners are all selected (a single vertex or an edge: the
     faces around it)."""
     path, mesh_path = Path(path), Path(mesh_path)
-    idx = _read_indices(path)
+    idx = read_indices(path)
     label = f"--region {path}"
-    if not len(idx):
-        raise InputError(f"{path}: holds no index; write the vertex (or, in NAME.faces.txt, face) indices of the region")
     verts, faces, _ = _raw(mesh_path)
     by_faces = path.name.lower().endswith((".faces.txt", ".faces.npy"))
     count = len(faces) if by_faces else len(verts)
@@ -223,7 +230,7 @@ def index_region(path: str | Path, mesh_path: str | Path, scale: float) -> Regio
         chosen = [f for f in faces if sel[f].all()] or [f for f in faces if sel[f].any()]
     if not chosen:
         raise InputError(f"{path}: the vertices it names belong to no face of {mesh_path}")
-    return _triangles_region(_fan(chosen, verts) * scale, label)
+    return _triangles_region(_fan(chosen, verts, mesh_path) * scale, label)
 
 
 def part_names(mesh_path: str | Path) -> list[str]:
@@ -259,7 +266,7 @@ def part_region(mesh_path: str | Path, name: str, scale: float) -> Region:
         verts, faces, names = _raw(mesh_path)
         chosen = [f for f, triple in zip(faces, names) if want in (n.lower() for n in triple)]
         if chosen:
-            return _triangles_region(_fan(chosen, verts) * scale, label)
+            return _triangles_region(_fan(chosen, verts, mesh_path) * scale, label)
     elif suffix in (".glb", ".gltf"):
         scene = _scene(mesh_path)
         tris = []
