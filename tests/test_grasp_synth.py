@@ -197,3 +197,26 @@ def test_synthesize_up_turns_down_grasps_from_below():
     low = from_below(hv, np.asarray(box.vertices), "z")
     assert res.reject_reasons["from_below"] == int(low.sum()) >= 1  # seed 1 places one of six under the box
     assert not (every.metrics["accepted"][low] == 1).any()
+
+
+def test_a_wide_box_synthesis_validates_with_the_thumb_abducted(tmp_path):
+    """An 11 x 12 x 16 cm box is narrower than no chord but the widest tier of spans: the thumb swung open and
+    abducted to the joints' limits (PlaceConfig.wide_thumb_spread_deg) spans 12-14.6 cm within the anatomical limits,
+    and grasps of it validate in the strict test, where without that tier no chord had a placement."""
+    from graspkit.grasp.synth.placement import PlaceConfig, span_table, thumb_spread_pose
+    from graspkit.hand.anatomy import pose_to_angles
+
+    hand = HandModel(dtype=torch.float32)
+    widest = span_table(hand, ("medium_wrap",), (0.0, 0.2), np.radians(-20), np.radians(-30))["medium_wrap"]["width"]
+    usual = span_table(hand, ("medium_wrap",), (0.0, 0.2), np.radians(-20))["medium_wrap"]["width"]
+    assert widest[0] > 0.13 and widest[0] > usual[0] + 0.02, (widest, usual)
+    pose = thumb_spread_pose(hand, "medium_wrap", np.radians(-30)).double()
+    a = hand.asset
+    assert float(limit_violation(pose[None], a.joint_frames, a.limits)) < 1e-8  # at the spread's limit, not past it
+    assert np.degrees(float(pose_to_angles(pose[None], a.joint_frames)[0, 12, 1])) == pytest.approx(-30, abs=1e-3)
+    box = trimesh.creation.box((0.11, 0.12, 0.16))
+    res = synthesize(box, 24, seed=0, config=SynthConfig(), cache_dir=str(tmp_path))
+    assert res.grasps is not None and len(res.grasps) >= 1
+    assert all(res.grasps.metrics["holds[strict]"] == 1)
+    none = synthesize(box, 24, seed=0, config=SynthConfig(place=PlaceConfig(wide_thumb_spread_deg=None)), cache_dir=str(tmp_path))
+    assert none.grasps is None or len(none.grasps) < len(res.grasps)

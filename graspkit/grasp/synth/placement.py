@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from graspkit.errors import InputError
-from graspkit.grasp.closing import POWER_TYPES, Closer, angles_to_hand_pose, bent_angles
+from graspkit.grasp.closing import POWER_TYPES, THUMB_CMC, Closer, angles_to_hand_pose, bent_angles
 from graspkit.grasp.geometry import finger_pads
 from graspkit.grasp.types import TYPE_CONTACTS
 
@@ -71,6 +71,11 @@ class PlaceConfig:
     #: within noise; the thumb opened on every hand instead: 143 of 480, fewer on 4-6 cm bottles and capsules, more on
     #: 8 cm spheres); a 10 cm can 1 of 16 against 0 of 9, a 9x10x15 cm box 2 of 20 against 0 of 2.
     wide_thumb_open_deg: float | None = -20.0
+    #: The thumb CMC's spread, degrees, for chords longer than every type's span even with ``wide_thumb_open_deg``
+    #: (-30, the joint's limit: the thumb abducted away from the palm as well, spans of 12-14.6 cm instead of 10-12;
+    #: a 10-13 cm carton or can held across, a large-diameter wrap). The placed pose keeps that spread (the closing
+    #: bends the joints only). None: such chords are not used; they are checked after the wide ones.
+    wide_thumb_spread_deg: float | None = -30.0
     #: Power types placed palm-first (True, ``graspkit.grasp.synth.init``) or on opposed chords like the precision types
     #: (False; see ``antipodal_deg`` for what was measured).
     power_palm_first: bool = False
@@ -84,10 +89,24 @@ class PlaceConfig:
             raise InputError(f"kick_rolls and kick_steps must be at least 1, not {self.kick_rolls} and {self.kick_steps}")
 
 
-def span_table(model, types, fractions, thumb_open_rad: float = 0.0) -> dict[str, dict[str, np.ndarray]]:
+def thumb_spread_pose(model, grasp_type: str, spread_rad: float | None) -> torch.Tensor:
+    """(45,) the canonical pose of ``grasp_type`` with the thumb CMC's spread set to ``spread_rad`` (None: its own)."""
+    from graspkit.hand.anatomy import pose_to_angles
+
+    pose = model.canonical_pose(grasp_type)
+    if spread_rad is None:
+        return pose
+    frames = np.asarray(model.asset.joint_frames)
+    ang = pose_to_angles(pose[None], frames)
+    ang[0, THUMB_CMC, 1] = spread_rad
+    return angles_to_hand_pose(ang, torch.as_tensor(frames[1:], dtype=ang.dtype))[0]
+
+
+def span_table(model, types, fractions, thumb_open_rad: float = 0.0, thumb_spread_rad: float | None = None) -> dict[str, dict[str, np.ndarray]]:
     """Per grasp type and bend fraction (F,), in the hand's frame (no global rotation or translation), metres:
     ``width`` (F,) thumb pad to the other fingers' pads, ``axis`` (F, 3) unit thumb -> fingers, ``centre`` (F, 3) their
-    midpoint, ``palm`` (F, 3) the palm pads' centroid."""
+    midpoint, ``palm`` (F, 3) the palm pads' centroid. ``thumb_spread_rad``: the thumb CMC's spread
+    (``thumb_spread_pose``)."""
     a = model.asset
     pads = finger_pads(model)
     table = {}
@@ -95,7 +114,7 @@ def span_table(model, types, fractions, thumb_open_rad: float = 0.0) -> dict[str
     frames = torch.as_tensor(np.asarray(a.joint_frames)[1:], dtype=dt)
     frac = torch.as_tensor(fractions, dtype=dt)[:, None]
     for t in types:
-        pose = model.canonical_pose(t).to(dt)[None].expand(len(fractions), 45)
+        pose = thumb_spread_pose(model, t, thumb_spread_rad).to(dt)[None].expand(len(fractions), 45)
         with torch.no_grad():
             v = model(hand_pose=angles_to_hand_pose(bent_angles(pose, frac, a.joint_frames, thumb_open_rad), frames)).vertices.numpy().astype(np.float64)
         thumb = v[:, pads["thumb"]].mean(1)
@@ -174,16 +193,27 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
         fits_wide = fitting(tables[1])
         wide = ~fits.any(1) & fits_wide.any(1)
         fits = np.where(wide[:, None], fits_wide, fits)
+    spreads = [None, None]  # the thumb CMC's spread of each tier (None: the canonical pose's)
+    tier = wide.astype(np.int64)  # (M,) 0 the closer's thumb, 1 swung open, 2 swung open and abducted
+    if cfg.wide_thumb_open_deg is not None and cfg.wide_thumb_spread_deg is not None:
+        thumbs.append(thumbs[1])
+        spreads.append(float(np.radians(cfg.wide_thumb_spread_deg)))
+        tables.append(span_table(model, types, cfg.fractions, thumbs[2], spreads[2]))
+        fits_wider = fitting(tables[2])
+        wider = ~fits.any(1) & fits_wider.any(1)
+        fits = np.where(wider[:, None], fits_wider, fits)
+        tier[wider] = 2
+        wide = wide | wider
     # chords the closer's thumb spans first, in random order, then the wide ones: those fill in only where the others
     # leave fewer than n placements with room (opening every hand's thumb lost grasps on 4-6 cm bottles and capsules)
     usable = fits.any(1)
-    pick = np.concatenate([rng.permutation(np.flatnonzero(usable & ~wide)), rng.permutation(np.flatnonzero(usable & wide))])[:n * cfg.chords_checked]
+    pick = np.concatenate([rng.permutation(np.flatnonzero(usable & (tier == k))) for k in range(3)])[:n * cfg.chords_checked]
     j0 = model.j_template.numpy().astype(np.float64)[0]
     # every (chord, roll) pair as a hand; the roll whose open pre-shape penetrates least wins
     rows, meta, row_thumb = [], [], []
     for c in pick:
         t = types[rng.choice(np.flatnonzero(fits[c]))]
-        tb = tables[int(wide[c])][t]
+        tb = tables[int(tier[c])][t]
         k = int(np.argmin(np.abs(tb["width"] - length[c])))  # the bend at which the span matches the chord
         a_h, g_h, palm_h = tb["axis"][k], tb["centre"][k], tb["palm"][k]
         p_thumb, p_fing = (ends[c, 0], ends[c, 1]) if rng.uniform() < 0.5 else (ends[c, 1], ends[c, 0])
@@ -197,13 +227,13 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
         b1 = np.cross(u, ref)
         b1 /= np.linalg.norm(b1)
         b2 = np.cross(u, b1)
-        pose = model.canonical_pose(t).numpy().astype(np.float64)
+        pose = thumb_spread_pose(model, t, spreads[int(tier[c])]).numpy().astype(np.float64)
         for r in rng.uniform(0, 2 * np.pi) + np.arange(cfg.rolls) * 2 * np.pi / cfg.rolls:
             f2 = np.cos(r) * b1 + np.sin(r) * b2
             R = np.stack([u, f2, np.cross(u, f2)], axis=1) @ E.T
             transl = mid - (R @ (g_h - j0) + j0)
             rows.append(np.concatenate([np.zeros(10), Rotation.from_matrix(R).as_rotvec(), pose, transl]))
-            row_thumb.append(thumbs[int(wide[c])])
+            row_thumb.append(thumbs[int(tier[c])])
         meta.append((t, length[c]))
     params, out_types, widths, out_thumb = [], [], [], []
     if rows:
