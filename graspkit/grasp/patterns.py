@@ -82,3 +82,87 @@ def unnatural_patterns(hand_vertices: np.ndarray, keypoints: np.ndarray, mesh, n
 
         out["cupped_base"] = from_below(hv, np.asarray(mesh.vertices), up)
     return out
+
+
+#: Ray directions of the enclosure test: the six axes and the eight cube diagonals (unit).
+_RAYS = np.concatenate([np.eye(3), -np.eye(3), np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) / np.sqrt(3)])
+#: A fingertip is in a cavity when it is this far inside the object's convex hull, metres, and at least ``ENCLOSED_RAYS``
+#: of the 14 rays from it meet the object within ``ENCLOSED_M``.
+CAVITY_DEPTH_M = 0.015
+ENCLOSED_RAYS = 10
+ENCLOSED_M = 0.08
+#: A palm faces into an opening when the ray along its normal runs this far inside the convex hull, metres, before it
+#: meets the object.
+OPENING_RUN_M = 0.03
+#: A marched ray meets the object where the signed distance is below this, metres.
+HIT_M = 0.001
+
+
+def march(sdf, origins: np.ndarray, directions: np.ndarray, max_m: float) -> np.ndarray:
+    """(N,) metres from each origin (N, 3) along its unit direction (N, 3) to the object, by sphere tracing on its
+    signed-distance grid ``sdf`` (``graspkit.geometry.sdf.SDFGrid``: exact near the surface, a lower bound beyond, so a
+    step never passes the surface); inf where none is met within ``max_m``. No open3d: the sampler's own grid."""
+    import torch
+
+    o = torch.as_tensor(np.asarray(origins, dtype=np.float64), dtype=sdf.values.dtype)
+    d = torch.as_tensor(np.broadcast_to(np.asarray(directions, dtype=np.float64), o.shape).copy(), dtype=sdf.values.dtype)
+    t = torch.zeros(len(o), dtype=o.dtype)
+    hit = torch.full((len(o),), float("inf"), dtype=o.dtype)
+    todo = torch.arange(len(o))
+    with torch.no_grad():
+        for _ in range(200):
+            if not len(todo):
+                break
+            dist = sdf(o[todo] + t[todo, None] * d[todo])
+            met = dist < HIT_M
+            hit[todo[met]] = t[todo[met]]
+            t[todo] = t[todo] + dist.clamp(min=HIT_M)
+            todo = todo[~met & (t[todo] <= max_m)]
+    return hit.numpy().astype(np.float64)
+
+
+def _enclosed(sdf, points: np.ndarray) -> np.ndarray:
+    """(P,) bool: at least ``ENCLOSED_RAYS`` of 14 rays from each point (P, 3) meet the object within ``ENCLOSED_M``."""
+    p = np.repeat(np.asarray(points, dtype=np.float64), len(_RAYS), 0)
+    hits = march(sdf, p, np.tile(_RAYS, (len(points), 1)), ENCLOSED_M).reshape(len(points), len(_RAYS))
+    return (hits < ENCLOSED_M).sum(1) >= ENCLOSED_RAYS
+
+
+def cavity_patterns(keypoints: np.ndarray, sdf, planes: np.ndarray, side: str = "right") -> dict[str, np.ndarray]:
+    """What the object's shape alone tells of K hands (keypoints (K, 21, 3), metres), with no annotation and no up
+    axis: {"fingers_in_cavity": (K,) a fingertip outside the object, more than ``CAVITY_DEPTH_M`` inside its convex
+    hull (``planes``, ``graspkit.grasp.learned.rank.hull_planes``) and enclosed (``ENCLOSED_RAYS`` of 14 rays meet the
+    object within ``ENCLOSED_M``: the inside of a cup or a glass, not a handle's loop, which rays leave along its
+    axis); "palm_into_opening": a ray from the palm's centre or one of its knuckles along the palm's normal runs more
+    than ``OPENING_RUN_M`` inside the hull before it meets the object, into enclosed space (the enclosure test 2 cm
+    along it): the palm over an open top, a claw over a rim}. ``sdf``: the object's signed-distance grid
+    (``graspkit.geometry.sdf.SDFGrid``; rays are marched on it, ``march``)."""
+    import torch
+
+    kp = np.asarray(keypoints, dtype=np.float64)
+    K = len(kp)
+    planes = np.asarray(planes, dtype=np.float64)
+    tips = kp[:, TIPS].reshape(-1, 3)  # (K*5, 3)
+    inside_hull = (tips @ planes[:, :3].T + planes[:, 3]).max(1) < -CAVITY_DEPTH_M
+    with torch.no_grad():
+        outside = sdf(torch.as_tensor(tips, dtype=sdf.values.dtype)).numpy() > 0
+    cand = np.flatnonzero(inside_hull & outside)
+    cavity = np.zeros(len(tips), dtype=bool)
+    if len(cand):
+        cavity[cand] = _enclosed(sdf, tips[cand])
+    n = palm_normals(kp, side)
+    opening = np.zeros(K, dtype=bool)
+    for p in (kp[:, PALM].mean(1), *(kp[:, j] for j in PALM[1:])):  # the palm's centre and its four knuckles
+        hit = march(sdf, p, n, 0.3)  # (K,) metres to the object along the palm's normal
+        # where the ray is inside the hull: between its entry and exit, the planes' parameters along it
+        denom = n @ planes[:, :3].T  # (K, H)
+        num = -(p @ planes[:, :3].T + planes[:, 3])  # (K, H): t where the ray crosses each plane
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = num / denom
+        enter = np.where(denom < 0, t, -np.inf).max(1)
+        leave = np.where(denom > 0, t, np.inf).min(1)
+        run = np.minimum(hit, leave) - np.maximum(enter, 0.0)  # metres of the ray inside the hull before the object
+        cand = np.flatnonzero(np.isfinite(hit) & (enter < leave) & (run > OPENING_RUN_M))
+        if len(cand):  # and where it has gone 2 cm into the hull, the space is enclosed (a cup's inside, not beside a stem)
+            opening[cand] |= _enclosed(sdf, p[cand] + (np.maximum(enter[cand], 0.0) + 0.02)[:, None] * n[cand])
+    return {"fingers_in_cavity": cavity.reshape(K, 5).any(1), "palm_into_opening": opening}

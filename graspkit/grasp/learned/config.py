@@ -82,6 +82,10 @@ class SampleConfig:
     approach_deg: float = 45.0
     #: With ``approach``: draws per wanted grasp, beyond the others (a 45-degree cone is about 15 % of directions).
     approach_oversample: int = 8
+    #: Rank last the refined grasps with a fingertip inside an enclosed cavity (a cup's or a pan's inside) or the palm
+    #: facing into an opening (a claw over a rim), found from the object's shape alone
+    #: (``graspkit.grasp.patterns.cavity_patterns``), as ``up`` ranks hands from below last.
+    demote_cavity: bool = True
     #: Sampling temperature of the prior (DVQ-VAE) or scale of the latent (CVAE).
     temperature: float = 1.0
     #: SDF grid resolution of the refinement, nodes a side.

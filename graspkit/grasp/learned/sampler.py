@@ -241,6 +241,16 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
         height = hv.mean(1)[:, UP_AXES[cfg.up]]
         ok, bad = keep[~low[keep]], keep[low[keep]]  # the ranking's order kept within each group
         keep = np.concatenate([ok, bad[np.argsort(-height[bad], kind="stable")]])
+    flagged = np.zeros(len(params), dtype=bool)
+    if cfg.demote_cavity and facts is not None and len(keep):  # fingers in a cavity, palms into an opening: after the others
+        from graspkit.grasp.patterns import cavity_patterns
+
+        with torch.no_grad():
+            kp = hand.pose_grasps(torch.as_tensor(params[keep], dtype=torch.float32)).keypoints.double().numpy()
+        found = cavity_patterns(kp, sdf, hull if hull is not None else hull_planes(v))
+        flagged[keep] = found["fingers_in_cavity"] | found["palm_into_opening"]
+        first = ~flagged[keep] & ~low[keep]  # the up filter's own order kept: unflagged, flagged, then from below
+        keep = np.concatenate([keep[first], keep[flagged[keep] & ~low[keep]], keep[low[keep]]])
     labels = np.full(len(params), "", dtype=object)
     if facts is not None and len(keep):  # what each candidate is (graspkit.grasp.taxonomy), from the links the closing found touching
         from graspkit.grasp.taxonomy import TOUCH_MM, coarse_class, label_grasps, type_counts
@@ -269,6 +279,8 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
         keep, fit = keep[order], {"share": share[order], "ok": ok[order]}
     keep = keep[:cfg.n]
     metrics = {"from_below": low[keep].astype(np.float64)}
+    if cfg.demote_cavity and facts is not None:
+        metrics["cavity_or_opening"] = flagged[keep].astype(np.float64)
     if fit is not None:
         metrics["placed"] = placed[keep].astype(np.float64)
         metrics["region_share"] = fit["share"][:cfg.n].astype(np.float64)
