@@ -224,7 +224,7 @@ def test_validate_over_rounds_records_which_grasps_the_library_gave(mug, tmp_pat
     with a KeyError when a second round was needed)."""
     from graspkit.grasp.learned.sampler import sample_validated
 
-    res, counts = sample_validated(mug, SampleConfig(n=3, seed=5), max_rounds=10, cache_dir=str(tmp_path), round_depth=1)
+    res, counts = sample_validated(mug, SampleConfig(n=3, seed=0), max_rounds=10, cache_dir=str(tmp_path), round_depth=1)
     assert counts["rounds"] == 2 and counts["held"] == 3  # the first round's 3 best: 2 held
     got = res.grasps.metrics["retrieved"]
     assert len(got) == 3 and got[0] == 1 and got[-1] == 0  # the second round's grasp is the model's
