@@ -144,3 +144,15 @@ def test_grasps_of_another_hand_model_are_refused_when_posed(tmp_path):
         hand_for_grasps({"name": "mano", "side": "right"}, source="g.json")
     with pytest.raises(Refused, match="robot-gripper"):
         hand_for_grasps({"name": "robot-gripper"})
+
+
+def test_subset_keeps_each_grasp_with_its_type_metrics_and_source():
+    from graspkit.hand.params import GraspSet
+
+    rng = np.random.default_rng(0)
+    g = GraspSet(rng.normal(size=(4, 61)), {"name": "graspkit-hand", "version": "1.0", "side": "right"}, ["wrap", "pinch", "", "hook"],
+                 {"a": np.arange(4.0)}, {"file": "mug.obj", "units": "m", "scale_to_m": 1.0})
+    for index, want in ((np.array([True, False, True, False]), [0, 2]), ([3, 1], [3, 1]), (slice(2), [0, 1])):
+        s = g.subset(index)
+        assert np.array_equal(s.params, g.params[want]) and s.grasp_type == [g.grasp_type[i] for i in want]
+        assert s.metrics["a"].tolist() == [float(i) for i in want] and s.source == g.source

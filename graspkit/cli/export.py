@@ -31,12 +31,14 @@ def _worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     units = [lm.units_record() for lm in loaded]
     names = [_hand_name(h) for h in opts["hands"]]
     names = names if len(set(names)) == len(names) else []
-    rigs = []
+    rigs, depth, soft = [], [], []
     if opts["grasps"]:
-        hands, rigs, names = _grasp_hands(opts["grasps"], opts["rig"] or opts["animate"], opts.get("bones", "mano"))
-    depth, soft = [], []
-    if opts["animate"]:
-        rigs, depth, soft = _animate(opts["grasps"], item.path, obj, opts)
+        gs, model = _load_grasps(opts["grasps"])
+        names = [f"grasp_{i:03d}" for i in range(len(gs))]
+        if opts["animate"]:
+            rigs, depth, soft = _animate(gs, model, names, item.path, obj, opts)
+        else:
+            hands, rigs = _grasp_hands(gs, model, names, opts["rig"], opts.get("bones", "mano"))
     scene = ExportScene(object=obj, hands=hands, deformed=deformed, up=opts["up"], hand_names=names, rigs=rigs, source_units=units,
                         object_name=item.path.stem, soft_frames=soft)
     import re
@@ -69,53 +71,52 @@ def _hand_name(path: str) -> str:
     return f"grasp_{int(m.group(1)):03d}" if m else Path(path).stem
 
 
-def _animate(grasps: str, obj_path: Path, obj, opts: dict) -> tuple[list, list[float], list]:
-    """Rigs of the grasp file's grasps, each carrying its reach-and-close (``graspkit.grasp.motion``), each motion's
-    deepest frame, mm, and with ``opts["soft"]`` the object's shape at each frame (``soft_frames``)."""
-    import torch
-
-    from graspkit.deform.api import soft_frames
-    from graspkit.errors import MeshError
-    from graspkit.geometry.meshio import load_closed_mesh
-    from graspkit.grasp.motion import MotionConfig, reach_and_close
-    from graspkit.hand import hand_for_grasps
-    from graspkit.hand.params import GraspSet
-    from graspkit.io.rig import rig_motion
-
-    gs = GraspSet.load(grasps)
-    model = hand_for_grasps(gs.hand_model, "bundled", grasps, dtype=torch.float64)
-    try:
-        solid = load_closed_mesh(obj_path, opts["units"]).mesh  # the frames are kept out of the closed object
-    except MeshError as exc:
-        raise MeshError(f"{exc} (--animate keeps every frame out of the object, which needs it closed)") from None
-    cfg = MotionConfig(frames=opts["frames"], fps=opts["fps"])
-    rigs, depth, soft = [], [], []
-    for i, p in enumerate(gs.params):
-        m = reach_and_close(model, p, solid, cfg)
-        rigs.append(rig_motion(model, m.frames, m.times, f"grasp_{i:03d}", opts.get("bones", "mano")))
-        depth.append(float(m.depth_mm.max()))
-        if opts.get("soft"):
-            soft.append(soft_frames(model, m, obj))
-    return rigs, depth, soft
-
-
-def _grasp_hands(path: str, rig: bool, bones: str = "mano") -> tuple[list, list, list[str]]:
-    """(hand meshes, rigs, names) of a grasp file's grasps on its own hand model (its recorded side)."""
+def _load_grasps(path: str):
+    """(GraspSet, HandModel) of a grasp file: its grasps and its own hand model (its recorded side), float64."""
     import torch
 
     from graspkit.hand import hand_for_grasps
     from graspkit.hand.params import GraspSet
 
     gs = GraspSet.load(path)
-    model = hand_for_grasps(gs.hand_model, "bundled", path, dtype=torch.float64)  # export poses the bundled hand
-    names = [f"grasp_{i:03d}" for i in range(len(gs))]
+    return gs, hand_for_grasps(gs.hand_model, "bundled", path, dtype=torch.float64)  # export poses the bundled hand
+
+
+def _animate(gs, model, names: list[str], obj_path: Path, obj, opts: dict) -> tuple[list, list[float], list]:
+    """Rigs of the grasps, each carrying its reach-and-close (``graspkit.grasp.motion``), each motion's deepest
+    frame, mm, and with ``opts["soft"]`` the object's shape at each frame (``soft_frames``)."""
+    from graspkit.deform.api import soft_frames
+    from graspkit.errors import MeshError
+    from graspkit.geometry.meshio import load_closed_mesh
+    from graspkit.grasp.motion import MotionConfig, reach_and_close
+    from graspkit.io.rig import rig_motion
+
+    try:
+        solid = load_closed_mesh(obj_path, opts["units"]).mesh  # the frames are kept out of the closed object
+    except MeshError as exc:
+        raise MeshError(f"{exc} (--animate keeps every frame out of the object, which needs it closed)") from None
+    cfg = MotionConfig(frames=opts["frames"], fps=opts["fps"])
+    rigs, depth, soft = [], [], []
+    for name, p in zip(names, gs.params):
+        m = reach_and_close(model, p, solid, cfg)
+        rigs.append(rig_motion(model, m.frames, m.times, name, opts.get("bones", "mano")))
+        depth.append(float(m.depth_mm.max()))
+        if opts.get("soft"):
+            soft.append(soft_frames(model, m, obj))
+    return rigs, depth, soft
+
+
+def _grasp_hands(gs, model, names: list[str], rig: bool, bones: str = "mano") -> tuple[list, list]:
+    """(hand meshes, rigs) of the grasps posed by their hand model: rigs with ``rig``, else meshes."""
+    import torch
+
     if rig:
         from graspkit.io.rig import rig_grasps
 
-        return [], rig_grasps(model, gs.params, names, bones), names
+        return [], rig_grasps(model, gs.params, names, bones)
     with torch.no_grad():
         out = model.pose_grasps(torch.as_tensor(gs.params))
-    return [model.to_trimesh(out, i) for i in range(len(gs))], [], names
+    return [model.to_trimesh(out, i) for i in range(len(gs))], []
 
 
 def command(

@@ -122,7 +122,6 @@ def reach_and_close(model, grasp: np.ndarray, mesh, cfg: MotionConfig | None = N
 
     final = float(depth_mm(grasp[None])[0])
     limit = final + cfg.tolerance_mm
-    frames = None
     for standoff in STANDOFFS_M:
         frames, back = _path(grasp, approach, cfg, standoff)
         d = depth_mm(frames)

@@ -72,6 +72,13 @@ class RegionFit:
     finger: np.ndarray
     ok: np.ndarray
 
+    @classmethod
+    def concat(cls, parts: list["RegionFit"]) -> "RegionFit":
+        """The fits of several batches of grasps, in order (none: an empty fit)."""
+        if not parts:
+            return cls(np.zeros(0), *(np.zeros(0, dtype=bool) for _ in range(3)))
+        return cls(*(np.concatenate([getattr(p, k) for p in parts]) for k in ("share", "thumb", "finger", "ok")))
+
 
 def _triangles_region(tri: np.ndarray, label: str, seed: int = 0) -> Region:
     """A region of triangles (T, 3, 3) metres: area-weighted samples (seeded) and the corners."""

@@ -69,6 +69,12 @@ class GraspSet:
     def __len__(self) -> int:
         return len(self.params)
 
+    def subset(self, index) -> "GraspSet":
+        """The grasps at ``index`` (a (N,) bool mask, indices or a slice), with their types, metrics and source."""
+        idx = np.arange(len(self))[index]
+        return GraspSet(self.params[idx], self.hand_model, [self.grasp_type[i] for i in idx],
+                        {k: np.asarray(v)[idx] for k, v in self.metrics.items()}, dict(self.source))
+
     def part(self, name: str) -> np.ndarray:
         """(N, k) slice of the layout: "betas", "global_orient", "hand_pose" or "transl"."""
         a, b = LAYOUT[name]

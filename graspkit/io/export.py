@@ -377,7 +377,7 @@ def _export_glb_rigged(scene: ExportScene, path: Path) -> Path:
             samplers, channels = [], []
             moving = [j for j in range(len(rig.parents)) if np.ptp(a.rotations[:, j].reshape(len(a.times), -1), axis=0).max() > 0]
             for j in moving:
-                out = b.accessor(np.stack([_quaternions(r) for r in a.rotations[:, [j]]])[:, 0].astype(np.float32), g.VEC4)
+                out = b.accessor(_quaternions(a.rotations[:, j]).astype(np.float32), g.VEC4)
                 samplers.append(g.AnimationSampler(input=times, output=out, interpolation="LINEAR"))
                 channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=joint_nodes[j], path="rotation")))
             root_j = int(np.flatnonzero(rig.parents < 0)[0])

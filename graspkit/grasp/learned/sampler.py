@@ -94,9 +94,7 @@ def _region_fits(params: np.ndarray, hand, sdf, region, chunk: int = 256):
             hv = hand.pose_grasps(torch.as_tensor(params[a:a + chunk], dtype=torch.float32)).vertices
             touch = (sdf(hv.reshape(-1, 3)).reshape(hv.shape[:2]) < CONTACT_M).numpy()  # (k, V) within CONTACT_M, or inside
         parts.append(region_fit(hv.double().numpy(), touch, np.asarray(hand.asset.weights), region))
-    if not parts:
-        return RegionFit(*(np.zeros(0, dtype=t) for t in (float, bool, bool, bool)))
-    return RegionFit(*(np.concatenate([getattr(p, k) for p in parts]) for k in ("share", "thumb", "finger", "ok")))
+    return RegionFit.concat(parts)
 
 
 def _region_placements(mesh, sdf, hand, region, n: int, seed: int, precision: bool = False) -> tuple[np.ndarray, dict]:
@@ -226,8 +224,7 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
                                          precision=r % 2 == 1)  # the region's size's types and the fingertip ones in turn
             params, retrieved, placed = np.concatenate([params, pp]), np.r_[retrieved, np.zeros(len(pp), bool)], np.r_[placed, np.ones(len(pp), bool)]
             facts = {k: np.concatenate([np.asarray(facts[k]), np.asarray(pf[k])]) for k in facts}
-            new = _region_fits(pp, hand, sdf, region)
-            fits = type(fits)(*(np.concatenate([getattr(fits, k), getattr(new, k)]) for k in ("share", "thumb", "finger", "ok")))
+            fits = type(fits).concat([fits, _region_fits(pp, hand, sdf, region)])
     t_refine = time.perf_counter() - t2
     keep = np.arange(len(params))
     if facts is not None and len(params) > cfg.n * (cfg.oversample if cfg.up != "none" else 1):
@@ -242,22 +239,23 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
         ok, bad = keep[~low[keep]], keep[low[keep]]  # the ranking's order kept within each group
         keep = np.concatenate([ok, bad[np.argsort(-height[bad], kind="stable")]])
     flagged = np.zeros(len(params), dtype=bool)
-    if cfg.demote_cavity and facts is not None and len(keep):  # fingers in a cavity, palms into an opening: after the others
+    kp = None  # (K, 21, 3) metres: the keypoints of every ranked candidate, for the patterns and the labels
+    if facts is not None and len(keep):
+        kp = np.zeros((len(params), 21, 3))
+        with torch.no_grad():
+            kp[keep] = hand.pose_grasps(torch.as_tensor(params[keep], dtype=torch.float32)).keypoints.double().numpy()
+    if cfg.demote_cavity and kp is not None:  # fingers in a cavity, palms into an opening: after the others
         from graspkit.grasp.patterns import cavity_patterns
 
-        with torch.no_grad():
-            kp = hand.pose_grasps(torch.as_tensor(params[keep], dtype=torch.float32)).keypoints.double().numpy()
-        found = cavity_patterns(kp, sdf, hull if hull is not None else hull_planes(v))
+        found = cavity_patterns(kp[keep], sdf, hull if hull is not None else hull_planes(v))
         flagged[keep] = found["fingers_in_cavity"] | found["palm_into_opening"]
         first = ~flagged[keep] & ~low[keep]  # the up filter's own order kept: unflagged, flagged, then from below
         keep = np.concatenate([keep[first], keep[flagged[keep] & ~low[keep]], keep[low[keep]]])
     labels = np.full(len(params), "", dtype=object)
-    if facts is not None and len(keep):  # what each candidate is (graspkit.grasp.taxonomy), from the links the closing found touching
+    if kp is not None:  # what each candidate is (graspkit.grasp.taxonomy), from the links the closing found touching
         from graspkit.grasp.taxonomy import TOUCH_MM, coarse_class, label_grasps, type_counts
 
-        with torch.no_grad():
-            kp = hand.pose_grasps(torch.as_tensor(params[keep], dtype=torch.float32)).keypoints.double().numpy()
-        labels[keep] = label_grasps(np.asarray(facts["depth_mm"])[keep] > TOUCH_MM, kp)
+        labels[keep] = label_grasps(np.asarray(facts["depth_mm"])[keep] > TOUCH_MM, kp[keep])
         if cfg.grasp_type:
             match = np.array([t == cfg.grasp_type or coarse_class(t) == cfg.grasp_type for t in labels[keep]], dtype=bool)
             if not match.any():
@@ -339,9 +337,7 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
             first = first or res
             g = res.grasps
             if region is not None:  # the grasps in the region only
-                inside = np.asarray(g.metrics["in_region"]) > 0
-                g = GraspSet(g.params[inside], g.hand_model, [t for t, k in zip(g.grasp_type, inside) if k],
-                             {k: np.asarray(v)[inside] for k, v in g.metrics.items()})
+                g = g.subset(np.asarray(g.metrics["in_region"]) > 0)
             p = torch.as_tensor(g.params)
             with torch.no_grad():
                 hv = hand.pose_grasps(p).vertices.numpy()

@@ -211,10 +211,8 @@ def synthesize_rounds(mesh, want: int, batch: int, max_rounds: int, seed: int = 
             progress("rounds", min(n_acc, want), want)
     grasps = _concat(accepted)
     if grasps is not None and len(grasps) > want:
-        from graspkit.hand.params import GraspSet
-
         reasons["surplus"] = len(grasps) - want
-        grasps = GraspSet(grasps.params[:want], grasps.hand_model, grasps.grasp_type[:want], {k: v[:want] for k, v in grasps.metrics.items()})
+        grasps = grasps.subset(slice(want))
     every = _concat(everything)
     if every is not None and "accepted" in every.metrics:  # the surplus is not among the returned grasps: not accepted
         ok = np.flatnonzero(every.metrics["accepted"] == 1)
