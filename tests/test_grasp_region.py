@@ -19,6 +19,7 @@ from graspkit.grasp.learned.sampler import sample_grasps
 from graspkit.grasp.patterns import contact_points, palm_normals
 from graspkit.grasp.region import approach_direction, approach_ok, index_region, near_region, parse_near, part_names, part_region, region_fit
 from graspkit.hand import HandModel
+from graspkit.metrics.simulate import ObjectDecomposition, strict_test
 
 #: The sample mug's handle: faces whose centre is in this box (metres; the body is a cylinder of radius 4 cm).
 HANDLE = (np.array([0.042, -0.016, 0.012]), np.array([0.076, 0.016, 0.088]))
@@ -125,9 +126,17 @@ def test_region_fit_needs_thumb_finger_and_most_contacts(mug):
 
 def test_sampled_grasps_hold_the_handle_they_were_asked_for(mug):
     reg = near_region(mug, [0.062, 0.0, 0.048], 0.03)
-    res = sample_grasps(mug, SampleConfig(n=6, seed=0), region=reg)
-    g = res.grasps
-    assert len(g) == 6 and g.metrics["in_region"].sum() >= 5
+    # one round of the hold test at a seed where fewer than 6 of its ranked grasps in the region hold (all of them
+    # tested): those that held first, then those that dropped
+    res = sample_grasps(mug, SampleConfig(n=6, seed=1, region_hold_rounds=1), region=reg)
+    g, counts = res.grasps, res.model["hold_test"]
+    k = counts["held"]
+    assert len(g) == 6 and g.metrics["in_region"].all() and counts["rounds"] == 1 and 0 < k < 6
+    assert g.metrics["holds[strict]"].tolist() == [1] * k + [0] * (6 - k)
+    dec = ObjectDecomposition(np.asarray(mug.vertices), np.asarray(mug.faces))
+    hv64, _, _ = _hands(g.params)
+    faces = HandModel(dtype=torch.float64).faces.numpy()
+    assert [strict_test(v, faces, dec).holds for v in hv64] == [True] * k + [False] * (6 - k)  # real pybullet, the full test
     hv, _, w = _hands(g.params)
     f = region_fit(hv, contact_points(hv, Solid(np.asarray(mug.vertices), np.asarray(mug.faces))), w, reg)  # exact distances
     assert f.ok.mean() >= 5 / 6 and (f.thumb & f.finger).all()
@@ -135,6 +144,8 @@ def test_sampled_grasps_hold_the_handle_they_were_asked_for(mug):
     assert region_fit(hv, contact_points(hv, Solid(np.asarray(mug.vertices), np.asarray(mug.faces))), w, body).share.max() < 0.2
     with pytest.raises(InputError, match="refined grasps only"):
         sample_grasps(mug, SampleConfig(n=2, refine=False), region=reg)
+    plain = sample_grasps(mug, SampleConfig(n=3, seed=1, region_hold_rounds=0), region=reg).grasps  # the ranking alone
+    assert "holds[strict]" not in plain.metrics and plain.metrics["in_region"].sum() >= 2
 
 
 def test_approach_keeps_palms_within_the_cone(mug):
@@ -163,15 +174,18 @@ def test_a_type_that_cannot_fit_is_refused_with_the_reason():
 
 def test_cli_near_writes_grasps_in_the_region_and_refuses_bad_requests(tmp_path):
     out = tmp_path / "o"
-    res = run_cli(["sample", SAMPLES / "mug.obj", "-n", "3", "--near", "0.062,0,0.048:0.03", "-o", out, "-q"])
+    res = run_cli(["sample", SAMPLES / "mug.obj", "-n", "3", "--near", "0.062,0,0.048:0.03", "--max-rounds", "1", "-o", out, "-q"])
     assert res.exit_code == 0, res.output
     g = json.loads((out / "mug.grasps.json").read_text())
     assert sum(r["metrics"]["in_region"] for r in g["grasps"]) >= 2
+    summary = json.loads((out / "summary.json").read_text())["items"][0]["metrics"]
+    assert summary["held"] == sum(r["metrics"]["holds[strict]"] == 1 for r in g["grasps"]) and summary["rounds"] == 1
     prov = json.loads((out / "mug.grasps.json.prov.json").read_text())
     assert prov["region"]["label"].startswith("--near 0.062,0,0.048:0.03")
     for args, msg in ((["--near", "1,2"], "--near"), (["--near", "0,0,0", "--part", "handle"], "give one region"),
                       (["--approach", "up-ish"], "--approach"), (["--near", "0,0,0", "--no-refine"], "drop --no-refine"),
-                      (["--region", tmp_path / "none.txt"], "no such file"), (["--near", "0,0,0", "--method", "close"], "learned")):
+                      (["--region", tmp_path / "none.txt"], "no such file"), (["--near", "0,0,0", "--method", "close"], "learned"),
+                      (["--validate", "--max-rounds", "0"], "--max-rounds 0")):
         r = run_cli(["sample", SAMPLES / "mug.obj", *args, "-o", tmp_path / "x"])
         assert r.exit_code == 2 and msg in r.output, (args, r.output)
     r = run_cli(["sample", SAMPLES / "mug.obj", "--near", "0.5,0.5,0.5:0.01", "-o", tmp_path / "y", "-q"])

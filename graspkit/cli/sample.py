@@ -60,9 +60,12 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
 
             region = part_region(item.path, opts["part"], loaded.scale)
         if opts["validate"]:
-            res, counts = sample_validated(mesh, cfg, opts["max_rounds"], test_workers=opts["test_workers"], region=region)
+            res, counts = sample_validated(mesh, cfg, opts["max_rounds"] or 50, test_workers=opts["test_workers"], region=region)
         else:
+            if region is not None and opts["max_rounds"] is not None:
+                cfg.region_hold_rounds = opts["max_rounds"]
             res = sample_grasps(mesh, cfg, region=region)
+            counts = dict(res.model.get("hold_test", {}))  # a region's hold test: its rounds, tested and held
     except (ResultError, InputError) as exc:  # the library's reason, with the file it is of
         raise type(exc)(f"{item.path}: {exc}") from None
     g = res.grasps
@@ -82,6 +85,8 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         out["in_region"] = int(np.sum(g.metrics["in_region"]))
     if counts:
         out.update(counts)
+    if "holds[strict]" in g.metrics:  # --validate, or a region's hold test: how many of those written held
+        out["held"] = int(np.sum(np.asarray(g.metrics["holds[strict]"]) == 1))
     return out
 
 
@@ -102,7 +107,7 @@ def command(
     hull_weight: Annotated[Optional[float], typer.Option("--hull-weight", metavar="W", help="Per cm³ inside the convex hull \\[0.1].", min=0.0, hidden=True)] = None,
     hull_gate: Annotated[Optional[bool], typer.Option("--hull-gate/--no-hull-gate", help="Hull term times no-hold chance \\[on].", hidden=True)] = None,
     temperature: Annotated[float, typer.Option("--temperature", metavar="T", help="Sampling temperature.", min=0.0, rich_help_panel=LEARNED_PANEL)] = 1.0,
-    max_rounds: Annotated[int, typer.Option("--max-rounds", help="Rounds at most (--validate).", min=1, metavar="R")] = 50,
+    max_rounds: Annotated[Optional[int], typer.Option("--max-rounds", help="Physics rounds \\[50; region 3].", min=0, metavar="R")] = None,
     batch: Annotated[int, typer.Option("--batch", help="Synthesis: candidates per round.", min=1, hidden=True)] = 24,
     iterations: Annotated[int, typer.Option("--iterations", min=1, hidden=True)] = 300,
     near: Annotated[Optional[str], typer.Option("--near", metavar="X,Y,Z[:R]", rich_help_panel=WHERE_PANEL,
@@ -131,13 +136,15 @@ def command(
 
     Learned draws and retrieved grasps, refined and ranked, in seconds (docs/sample.md); --method close|optimize: synthesis, every grasp validated, in minutes (options: graspkit synth --help)."""
     method, up, side = c.value(method), c.value(up), c.value(side)
+    if max_rounds == 0 and (validate or method not in LEARNED):
+        raise usage_error("--max-rounds 0 turns off a region's hold test; --validate and synthesis need at least 1")
     where = [f"--{k}" for k, v in (("near", near), ("region", region), ("part", part)) if v]
     if method not in LEARNED:
         if where or approach:
             raise usage_error(f"{', '.join(where + (['--approach'] if approach else []))}: options of the learned methods")
         if model or validate or ranker != "hold_ranker" or hull_weight is not None or hull_gate is not None or draws or retrieve is not None:
             raise usage_error("--model, --ranker, --hull-weight, --hull-gate, --draws, --retrieve and --validate are options of the learned methods (synthesis always validates)")
-        raise typer.Exit(run("sample", inputs, n=batch, want=n, max_rounds=max_rounds, seed=seed, method=method, iterations=iterations,
+        raise typer.Exit(run("sample", inputs, n=batch, want=n, max_rounds=max_rounds or 50, seed=seed, method=method, iterations=iterations,
                              grasp_types=grasp_types, no_hold=no_hold, keep_failed=False, meshes=meshes, units=units, out_dir=out_dir, force=force,
                              skip_existing=skip_existing, jobs=jobs, quiet=quiet, as_json=as_json, up=up, side=side,
                              executor=executor, address=address, threads=threads))

@@ -75,6 +75,16 @@ class SampleConfig:
     region_rounds: int = 8
     #: With a region: candidates in it per wanted grasp that end the placement rounds (the ranker picks among them).
     region_candidates: int = 2
+    #: With a region: its grasps are tested in the strict six-direction hold test (``graspkit.metrics.simulate``,
+    #: stopping early), best ranked first, in rounds of sampling (``sample_validated``) until n hold or this many rounds
+    #: are spent; those that hold come first, then the untested, then those that dropped (``holds[strict]`` 1, NaN,
+    #: 0). 0: no physics, the ranking alone (in-region candidates hold 18-53 % on a drill's grip and a mug's handle).
+    region_hold_rounds: int = 3
+    #: With a region: how the hands placed on it are made. "even": each chord's roll whose closed hand surrounds the
+    #: object most evenly (all eight rolls closed), by the synthesizer's closing; "fast": the roll whose open
+    #: pre-shape penetrates least, closed once in the refinement's graded steps; "auto": "fast" when the hold test
+    #: judges the grasps, "even" when nothing does (more of them in the region: the drill's grip 90 against 70 %).
+    region_placement: str = "auto"
     #: The direction the hand moves in to the object, the way its palm faces (x, y, z; or top, bottom, side with
     #: ``up``, default z): only grasps whose palm normal is within ``approach_deg`` of it; "": any.
     approach: str = ""
@@ -107,6 +117,10 @@ class SampleConfig:
             from graspkit.grasp.region import approach_direction
 
             approach_direction(self.approach, self.up)  # checked here, used by the sampler
+        if self.region_placement not in ("auto", "even", "fast"):
+            raise InputError(f"region_placement must be auto, even or fast, not {self.region_placement!r}")
+        if self.region_hold_rounds < 0:
+            raise InputError(f"region_hold_rounds must be 0 or more, not {self.region_hold_rounds}")
         if self.n < 1 or self.oversample < 1:
             raise InputError(f"n and oversample must be at least 1, not {self.n} and {self.oversample}")
 

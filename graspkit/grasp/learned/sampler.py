@@ -31,6 +31,7 @@ object with.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 import torch
@@ -97,25 +98,25 @@ def _region_fits(params: np.ndarray, hand, sdf, region, chunk: int = 256):
     return RegionFit.concat(parts)
 
 
-def _region_placements(mesh, sdf, hand, region, n: int, seed: int, precision: bool = False) -> tuple[np.ndarray, dict]:
+def _region_placements(mesh, sdf, hand, region, n: int, seed: int, precision: bool = False, fast: bool = False) -> tuple[np.ndarray, dict]:
     """Up to ``n`` hands placed on opposed chords with both ends in the region and closed there, by the
     synthesizer's placement and closing (``graspkit.grasp.synth.placement``; the types the region's size takes, or
     with ``precision`` the fingertip ones, whose contacts stay on a small part): (M, 61) params and the closing's
-    facts, ranked beside the refined draws. A small region (a mug's handle) is where few learned draws go."""
-    from graspkit.grasp.closing import Closer
+    facts, ranked beside the refined draws. A small region (a mug's handle) is where few learned draws go. ``fast``:
+    each chord's least penetrating roll, closed once in graded steps (``SampleConfig.region_placement``)."""
+    from graspkit.grasp.closing import CloseConfig, Closer
     from graspkit.grasp.synth.placement import PlaceConfig, antipodal_placements
     from graspkit.grasp.types import types_for_object
 
-    closer = Closer(hand)
+    closer = Closer(hand, CloseConfig(graded=True, lever_steps=True, fast_factor=16, fast_clearance_mm=24.0) if fast else None)
     types = ("pinch", "lateral_pinch", "precision", "tripod") if precision else types_for_object(np.ptp(region.points, axis=0))
-    g, _ = antipodal_placements(mesh, sdf, closer, n, np.random.default_rng(seed), types, PlaceConfig(), where=region.contains)
+    place = PlaceConfig(roll_choice="penetration" if fast else "wrap")
+    g, _ = antipodal_placements(mesh, sdf, closer, n, np.random.default_rng(seed), types, place, where=region.contains)
     return closer.close(sdf, g.params, g.grasp_type, g.metrics["thumb_open_rad"])
 
 
 def _mirrored(cfg: SampleConfig, region):
     """The config and region of a left-hand request, for the right hand on the mirrored object."""
-    from dataclasses import replace
-
     from graspkit.grasp.region import APPROACH_WORDS, approach_direction
     from graspkit.hand.mirror import OBJECT_MIRROR
 
@@ -151,6 +152,15 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
         right_cfg, right_region = _mirrored(cfg, region)
         res = sample_grasps(mirror_mesh(mesh), right_cfg, progress, region=right_region)  # the mirrored mesh's own SDF
         res.grasps = left_grasp_set(res.grasps)
+        return res
+    if region is not None and cfg.region_hold_rounds > 0:  # the region's grasps that hold first
+        # the fast placements: with the test judging and the graded closing, the least penetrating roll against all
+        # eight closed gave the drill's grip 14 against 13 of 20 holding in 59 against 73 s, a hammer's handle 20 of 20
+        # in 25 against 36 s
+        how = "fast" if cfg.region_placement == "auto" else cfg.region_placement
+        res, counts = sample_validated(mesh, replace(cfg, region_placement=how), cfg.region_hold_rounds, region=region, fill=True, sdf=sdf,
+                                       round_depth=2)
+        res.model["hold_test"] = counts
         return res
     t0 = time.perf_counter()
     net, tcfg, card, path = get_model(cfg.model)
@@ -221,7 +231,8 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
             if fits.ok.sum() >= cfg.region_candidates * cfg.n:
                 break
             pp, pf = _region_placements(mesh, sdf, hand, region, max(cfg.n * cfg.region_placed, 24), cfg.seed + 7919 * r,
-                                         precision=r % 2 == 1)  # the region's size's types and the fingertip ones in turn
+                                         precision=r % 2 == 1,  # the region's size's types and the fingertip ones in turn
+                                         fast=cfg.region_placement == "fast")
             params, retrieved, placed = np.concatenate([params, pp]), np.r_[retrieved, np.zeros(len(pp), bool)], np.r_[placed, np.ones(len(pp), bool)]
             facts = {k: np.concatenate([np.asarray(facts[k]), np.asarray(pf[k])]) for k in facts}
             fits = type(fits).concat([fits, _region_fits(pp, hand, sdf, region)])
@@ -301,7 +312,8 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
 
 
 def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: str | None = None, progress=None,
-                     rank_oversample: int = 8, round_depth: int = 2, test_workers: int = 1, region=None) -> tuple[SampleResult, dict]:
+                     rank_oversample: int = 8, round_depth: int = 2, test_workers: int = 1, region=None, fill: bool = False,
+                     sdf=None) -> tuple[SampleResult, dict]:
     """``sample_grasps`` in rounds (seeds seed, seed + 1, ...) keeping only grasps that hold in the ``strict``
     six-direction test (``graspkit.metrics.simulate.strict_test``), until ``cfg.n`` hold or ``max_rounds`` are
     spent; a round's grasps are tested in the ranking's order and the testing stops once n have held. Each round
@@ -312,22 +324,25 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
     mug (20 grasps, seeds 0 and 1) 35-39 s with depth 1, 29-31 s with 2, 28-31 s with 4. The object's SDF is built
     once for all rounds. ``test_workers``: processes running the strict tests (``StrictTester``: the same grasps
     kept as with one, in the same order). ``region``: as ``sample_grasps``'s; only grasps in it are tested.
+    ``fill``: when fewer than n hold, the others of the rounds make up n: the untested ones in the ranking's order
+    (``holds[strict]`` NaN), then those that dropped (0). ``sdf``: the object's ``object_sdf`` when the caller has it.
     Returns the result (at most n grasps, ``holds[strict]`` in its metrics) and
     counts {"rounds", "drawn", "held"}."""
-    from dataclasses import replace
-
     from graspkit.cache import cache_dir as default_cache
     from graspkit.hand import HandModel
     from graspkit.hand.params import GraspSet
     from graspkit.metrics.simulate import ObjectDecomposition, StrictTester
 
     t0 = time.perf_counter()
+    cfg = replace(cfg, region_hold_rounds=0)  # these rounds test the region's grasps themselves
     dec = ObjectDecomposition(np.asarray(mesh.vertices), np.asarray(mesh.faces), cache_dir or str(default_cache("vhacd")))
     hand = HandModel(side=cfg.side, dtype=torch.float64)
     faces = hand.faces.numpy()
-    sdf = object_sdf(mesh, cfg, torch.float32) if cfg.refine and cfg.side == "right" else None  # once, not per round
+    if sdf is None and cfg.refine and cfg.side == "right":
+        sdf = object_sdf(mesh, cfg, torch.float32)  # once, not per round
     per_round = max(1, min(round_depth, rank_oversample))
     kept_p, kept_m, kept_t, drawn, r, first = [], [], [], 0, 0, None
+    spare = []  # with fill: (tested, GraspSet) of each round's grasps that did not hold
     with StrictTester(faces, dec, test_workers) as tester:
         while r < max_rounds and sum(len(p) for p in kept_p) < cfg.n:
             # the library's grasps in the first round only: they do not change with the seed, so later rounds would
@@ -350,12 +365,23 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
             if r > 0 and "retrieved" in first.grasps.metrics:  # a later round's grasps are all the model's
                 m.setdefault("retrieved", np.zeros(len(g)))
             kept_m.append({k: np.asarray(v)[ok] for k, v in m.items()})
+            if fill:
+                rest = np.flatnonzero(~ok)
+                spare.append((rest < tested, GraspSet(g.params, g.hand_model, g.grasp_type, m).subset(rest)))
             r += 1
             if progress:
                 progress(min(sum(len(q) for q in kept_p), cfg.n), cfg.n)
     params = np.concatenate(kept_p)[:cfg.n]
     metrics = {k: np.concatenate([m[k] for m in kept_m])[:cfg.n] for k in kept_m[0]}
     metrics["holds[strict]"] = np.ones(len(params))
+    held = len(params)
+    if fill and held < cfg.n:  # the untested of every round in order, then those that dropped
+        extra = [(s.subset(~tested), np.nan) for tested, s in spare] + [(s.subset(tested), 0.0) for tested, s in spare]
+        extra = [(s, h) for s, h in extra if len(s)]
+        params = np.concatenate([params] + [s.params for s, _ in extra])[:cfg.n]
+        kept_t = (kept_t + [t for s, _ in extra for t in s.grasp_type])[:cfg.n]
+        metrics = {k: np.concatenate([metrics[k]] + [np.asarray(s.metrics[k]) for s, _ in extra])[:cfg.n] for k in metrics if k != "holds[strict]"}
+        metrics["holds[strict]"] = np.concatenate([np.ones(held)] + [np.full(len(s), h) for s, h in extra])[:cfg.n]
     out = GraspSet(params, first.grasps.hand_model, kept_t[:cfg.n], metrics)
     seconds = {"total": time.perf_counter() - t0}
     return SampleResult(out, seconds, first.model), {"rounds": r, "drawn": drawn, "held": int(sum(len(q) for q in kept_p))}

@@ -209,35 +209,53 @@ def antipodal_placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Gen
     usable = fits.any(1)
     pick = np.concatenate([rng.permutation(np.flatnonzero(usable & (tier == k))) for k in range(3)])[:n * cfg.chords_checked]
     j0 = model.j_template.numpy().astype(np.float64)[0]
-    # every (chord, roll) pair as a hand; the roll whose open pre-shape penetrates least wins
-    rows, meta, row_thumb = [], [], []
+    # every (chord, roll) pair as a hand; the roll whose open pre-shape penetrates least wins. The random draws are
+    # made chord by chord in a fixed order (type, which end the thumb takes, the first roll), the geometry for all
+    # chords at once (a loop of 3x3 products per roll was most of a region's placement time)
+    meta, chord_tier, chord_k, swap, roll0 = [], [], [], [], []
     for c in pick:
         t = types[rng.choice(np.flatnonzero(fits[c]))]
         tb = tables[int(tier[c])][t]
-        k = int(np.argmin(np.abs(tb["width"] - length[c])))  # the bend at which the span matches the chord
-        a_h, g_h, palm_h = tb["axis"][k], tb["centre"][k], tb["palm"][k]
-        p_thumb, p_fing = (ends[c, 0], ends[c, 1]) if rng.uniform() < 0.5 else (ends[c, 1], ends[c, 0])
-        u = (p_fing - p_thumb) / np.linalg.norm(p_fing - p_thumb)
+        chord_k.append(int(np.argmin(np.abs(tb["width"] - length[c]))))  # the bend at which the span matches the chord
+        swap.append(not rng.uniform() < 0.5)
+        roll0.append(rng.uniform(0, 2 * np.pi))
+        chord_tier.append(int(tier[c]))
+        meta.append((t, length[c]))
+    rows, row_thumb = np.zeros((0, 61)), np.zeros(0)
+    if meta:
+        C = len(meta)
+        tbs = [tables[chord_tier[i]][meta[i][0]] for i in range(C)]
+        a_h = np.stack([tb["axis"][k] for tb, k in zip(tbs, chord_k)])  # (C, 3) in the hand's frame
+        g_h = np.stack([tb["centre"][k] for tb, k in zip(tbs, chord_k)])
+        palm_h = np.stack([tb["palm"][k] for tb, k in zip(tbs, chord_k)])
+        e = ends[pick[:C]]  # (C, 2, 3)
+        sw = np.asarray(swap)[:, None]
+        p_thumb, p_fing = np.where(sw, e[:, 1], e[:, 0]), np.where(sw, e[:, 0], e[:, 1])
+        u = (p_fing - p_thumb) / np.linalg.norm(p_fing - p_thumb, axis=1, keepdims=True)
         mid = 0.5 * (p_thumb + p_fing)
         pd_h = palm_h - g_h  # hand basis: the span axis, the palm direction orthogonal to it, their cross product
-        e2 = pd_h - (pd_h @ a_h) * a_h
-        e2 /= np.linalg.norm(e2)
-        E = np.stack([a_h, e2, np.cross(a_h, e2)], axis=1)
-        ref = np.array([1.0, 0, 0]) if abs(u[0]) < 0.9 else np.array([0, 1.0, 0])
+        e2 = pd_h - (pd_h * a_h).sum(1, keepdims=True) * a_h
+        e2 /= np.linalg.norm(e2, axis=1, keepdims=True)
+        E = np.stack([a_h, e2, np.cross(a_h, e2)], axis=2)  # (C, 3, 3) columns
+        ref = np.where((np.abs(u[:, 0]) < 0.9)[:, None], np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))
         b1 = np.cross(u, ref)
-        b1 /= np.linalg.norm(b1)
+        b1 /= np.linalg.norm(b1, axis=1, keepdims=True)
         b2 = np.cross(u, b1)
-        pose = thumb_spread_pose(model, t, spreads[int(tier[c])]).numpy().astype(np.float64)
-        for r in rng.uniform(0, 2 * np.pi) + np.arange(cfg.rolls) * 2 * np.pi / cfg.rolls:
-            f2 = np.cos(r) * b1 + np.sin(r) * b2
-            R = np.stack([u, f2, np.cross(u, f2)], axis=1) @ E.T
-            transl = mid - (R @ (g_h - j0) + j0)
-            rows.append(np.concatenate([np.zeros(10), Rotation.from_matrix(R).as_rotvec(), pose, transl]))
-            row_thumb.append(thumbs[int(tier[c])])
-        meta.append((t, length[c]))
+        r = np.asarray(roll0)[:, None] + np.arange(cfg.rolls)[None] * 2 * np.pi / cfg.rolls  # (C, rolls)
+        f2 = np.cos(r)[..., None] * b1[:, None] + np.sin(r)[..., None] * b2[:, None]  # (C, rolls, 3)
+        uu = np.broadcast_to(u[:, None], f2.shape)
+        R = np.stack([uu, f2, np.cross(uu, f2)], axis=3) @ np.swapaxes(E, 1, 2)[:, None]  # (C, rolls, 3, 3)
+        transl = mid[:, None] - (np.einsum("crij,cj->cri", R, g_h - j0) + j0)
+        poses = {}
+        for t, tr in {(m[0], chord_tier[i]) for i, m in enumerate(meta)}:
+            poses[t, tr] = thumb_spread_pose(model, t, spreads[tr]).numpy().astype(np.float64)
+        pose = np.stack([poses[m[0], chord_tier[i]] for i, m in enumerate(meta)])  # (C, 45)
+        rows = np.concatenate([np.zeros((C, cfg.rolls, 10)), Rotation.from_matrix(R.reshape(-1, 3, 3)).as_rotvec().reshape(C, cfg.rolls, 3),
+                               np.broadcast_to(pose[:, None], (C, cfg.rolls, 45)), transl], axis=2).reshape(-1, 61)
+        row_thumb = np.repeat([thumbs[tr] for tr in chord_tier], cfg.rolls).astype(np.float64)
     params, out_types, widths, out_thumb = [], [], [], []
-    if rows:
-        allp, row_thumb = np.asarray(rows), np.asarray(row_thumb)
+    if len(rows):
+        allp = rows
         row_types = [t for t, _ in meta for _ in range(cfg.rolls)]
         depth = closer.preshape_depth(sdf, allp, row_types, thumb_open=row_thumb).reshape(len(meta), cfg.rolls)  # (C, rolls) mm
         room = np.flatnonzero((depth <= cfg.max_preshape_depth_mm).any(1))[:n]  # the first n chords with room (random order)
@@ -319,3 +337,4 @@ def placements(mesh, sdf, closer: "Closer", n: int, rng: np.random.Generator, ty
     thumb = np.concatenate([p.metrics.get("thumb_open_rad", np.full(len(p), closer.thumb_open)) for p in parts])
     return GraspSet(np.concatenate([p.params for p in parts]), parts[0].hand_model, [t for p in parts for t in p.grasp_type],
                     {"thumb_open_rad": thumb})
+
