@@ -4,13 +4,15 @@ do what was asked, and do they hold?
 Regions: the sample mug's handle, the YCB power drill's pistol grip, and the handles of two handled objects of the
 broad held-out set (a hammer, a saucepan), each as the faces inside a box (the way ``--region NAME.faces.npy``
 takes them), and the mug's handle again as ``--near`` (a point and radius). Per case, 20 grasps (default
-sampling, no physics filter): the share of returned grasps whose thumb and another finger touch the region and
+sampling: a region's grasps ranked by the hold test, ``SampleConfig.region_hold_rounds``; ``--config
+region_hold_rounds=0`` for the ranking alone): the share of returned grasps whose thumb and another finger touch the region and
 whose contacts lie at least 80 % on it, by exact distances (``graspkit.geometry.solid``); the mean share of
 contact points on it; the strict six-direction hold rate. ``--type`` cases: the share of returned grasps the
 labeller gives the asked type; ``--approach`` cases: the share whose palm faces within 45 degrees of the asked
 direction. Prints a table and writes JSON (``--out``).
 
     python benchmarks/bench_region.py --out docs/results/sample/bench_region.json
+    python benchmarks/bench_region.py --only region,near --config region_hold_rounds=0 --out docs/results/sample/bench_region_no_hold.json
 """
 
 from __future__ import annotations

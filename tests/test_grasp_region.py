@@ -136,7 +136,8 @@ def test_sampled_grasps_hold_the_handle_they_were_asked_for(mug):
     dec = ObjectDecomposition(np.asarray(mug.vertices), np.asarray(mug.faces))
     hv64, _, _ = _hands(g.params)
     faces = HandModel(dtype=torch.float64).faces.numpy()
-    assert [strict_test(v, faces, dec).holds for v in hv64] == [True] * k + [False] * (6 - k)  # real pybullet, the full test
+    # real pybullet: the full test for those that held, the test stopping early (the sampler's) for the others
+    assert [strict_test(v, faces, dec, stop_early=i >= k).holds for i, v in enumerate(hv64)] == [True] * k + [False] * (6 - k)
     hv, _, w = _hands(g.params)
     f = region_fit(hv, contact_points(hv, Solid(np.asarray(mug.vertices), np.asarray(mug.faces))), w, reg)  # exact distances
     assert f.ok.mean() >= 5 / 6 and (f.thumb & f.finger).all()
@@ -146,6 +147,23 @@ def test_sampled_grasps_hold_the_handle_they_were_asked_for(mug):
         sample_grasps(mug, SampleConfig(n=2, refine=False), region=reg)
     plain = sample_grasps(mug, SampleConfig(n=3, seed=1, region_hold_rounds=0), region=reg).grasps  # the ranking alone
     assert "holds[strict]" not in plain.metrics and plain.metrics["in_region"].sum() >= 2
+
+
+def test_left_hands_in_a_region_hold_as_their_mirror_images_did(mug):
+    # the left hands are tested as themselves on the mug (a mirrored mug's convex decomposition differs)
+    reg = near_region(mug, [0.062, 0.0, 0.048], 0.03)
+    g = sample_grasps(mug, SampleConfig(n=3, seed=0, side="left", region_hold_rounds=1), region=reg).grasps
+    held = g.metrics["holds[strict]"]
+    assert g.hand_model["side"] == "left" and held[0] == 1 and np.isin(held, [0, 1]).all()
+    hand = HandModel(side="left", dtype=torch.float64)
+    with torch.no_grad():
+        hv = hand.pose_grasps(torch.as_tensor(g.params)).vertices.numpy()
+    dec = ObjectDecomposition(np.asarray(mug.vertices), np.asarray(mug.faces))
+    # those that held hold in the full test; those dropped were dropped by the test stopping early (a displacement past
+    # 2 cm at a check ends it, where the full second can end back under 2 cm)
+    assert [strict_test(v, hand.faces.numpy(), dec, stop_early=h == 0).holds for v, h in zip(hv, held)] == (held == 1).tolist()
+    solid = Solid(np.asarray(mug.vertices), np.asarray(mug.faces))
+    assert region_fit(hv, contact_points(hv, solid), np.asarray(hand.asset.weights), reg).ok.all()
 
 
 def test_approach_keeps_palms_within_the_cone(mug):

@@ -146,21 +146,22 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
         why = type_misfit(cfg.grasp_type, mesh.bounding_box_oriented.primitive.extents)
         if why:
             raise ResultError(f"--type {cfg.grasp_type} cannot fit this object: {why}; try another --type")
+    if region is not None and cfg.region_hold_rounds > 0:
+        # the region's grasps that hold first; left hands are tested as themselves on the object (the convex
+        # decomposition of a mirrored object is not the mirror of the object's). The fast placements: with the test
+        # judging and the graded closing, the least penetrating roll against all eight closed gave the drill's grip 14
+        # against 13 of 20 holding in 59 against 73 s, a hammer's handle 20 of 20 in 25 against 36 s
+        how = "fast" if cfg.region_placement == "auto" else cfg.region_placement
+        res, counts = sample_validated(mesh, replace(cfg, region_placement=how), cfg.region_hold_rounds, region=region, fill=True, sdf=sdf,
+                                       round_depth=2)
+        res.model["hold_test"] = counts
+        return res
     if cfg.side == "left":
         from graspkit.hand.mirror import left_grasp_set, mirror_mesh
 
         right_cfg, right_region = _mirrored(cfg, region)
         res = sample_grasps(mirror_mesh(mesh), right_cfg, progress, region=right_region)  # the mirrored mesh's own SDF
         res.grasps = left_grasp_set(res.grasps)
-        return res
-    if region is not None and cfg.region_hold_rounds > 0:  # the region's grasps that hold first
-        # the fast placements: with the test judging and the graded closing, the least penetrating roll against all
-        # eight closed gave the drill's grip 14 against 13 of 20 holding in 59 against 73 s, a hammer's handle 20 of 20
-        # in 25 against 36 s
-        how = "fast" if cfg.region_placement == "auto" else cfg.region_placement
-        res, counts = sample_validated(mesh, replace(cfg, region_placement=how), cfg.region_hold_rounds, region=region, fill=True, sdf=sdf,
-                                       round_depth=2)
-        res.model["hold_test"] = counts
         return res
     t0 = time.perf_counter()
     net, tcfg, card, path = get_model(cfg.model)
