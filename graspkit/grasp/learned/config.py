@@ -77,8 +77,8 @@ class SampleConfig:
     region_candidates: int = 2
     #: With a region: its grasps are tested in the strict six-direction hold test (``graspkit.metrics.simulate``,
     #: stopping early), best ranked first, in rounds of sampling (``sample_validated``) until n hold or this many rounds
-    #: are spent; those that hold come first, then the untested, then those that dropped (``holds[strict]`` 1, NaN,
-    #: 0). 0: no physics, the ranking alone (in-region candidates hold 18-53 % on a drill's grip and a mug's handle).
+    #: are spent; those that hold come first, then those that dropped (``holds[strict]`` 1, 0). 0: no physics, the
+    #: ranking alone (in-region candidates hold 18-53 % on a drill's grip and a mug's handle).
     region_hold_rounds: int = 3
     #: With a region: how the hands placed on it are made. "even": each chord's roll whose closed hand surrounds the
     #: object most evenly (all eight rolls closed), by the synthesizer's closing; "fast": the roll whose open

@@ -17,7 +17,8 @@ object with.
   least three links touch the object, then those the learned hold ranker (``ranker``, ``graspkit.grasp.learned.rank``: a
   small MLP on physics-free features of the closed hand, trained on the strict test's verdicts of this sampler's
   draws on training-library objects) scores most likely to hold; with ``ranker=None``, those whose contacts surround
-  it most evenly (the synthesizer's checks before its physics test). No physics at sampling time. With more draws
+  it most evenly (the synthesizer's checks before its physics test). No physics at sampling time, except for a
+  region (below). With more draws
   than ``finalists`` per grasp, a prescreen first closes every draw coarsely (every ``prescreen_stride``-th vertex,
   ``prescreen_steps`` steps) and ranks them (the ranker's "coarse" head); only the best ``finalists`` per grasp are
   closed on the full hand and ranked again (its "full" head). Whether a draw can hold is a property of
@@ -26,6 +27,9 @@ object with.
 * Upright assets (``up`` "z" or "y"): grasps whose hand centroid lies in the lowest ``low_fraction`` of the object's
   height (or below it) cup the base from below; a person lifts a carton by its side or top. ``oversample`` times as many
   grasps are drawn and the first K that pass are kept (the rest, if too few pass, are the highest ones).
+* A region (``sample_grasps(region=...)``, ``graspkit.grasp.region``): the draws nearest it are refined, hands are
+  placed on opposed chords in it, those in it come first; by default they are then tested in the strict hold test
+  in rounds (``region_hold_rounds``, ``sample_validated(fill=True)``) and those that hold come first.
 """
 
 from __future__ import annotations
@@ -325,8 +329,8 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
     mug (20 grasps, seeds 0 and 1) 35-39 s with depth 1, 29-31 s with 2, 28-31 s with 4. The object's SDF is built
     once for all rounds. ``test_workers``: processes running the strict tests (``StrictTester``: the same grasps
     kept as with one, in the same order). ``region``: as ``sample_grasps``'s; only grasps in it are tested.
-    ``fill``: when fewer than n hold, the others of the rounds make up n: the untested ones in the ranking's order
-    (``holds[strict]`` NaN), then those that dropped (0). ``sdf``: the object's ``object_sdf`` when the caller has it.
+    ``fill``: when fewer than n hold, those that dropped make up n, round by round in the ranking's order
+    (``holds[strict]`` 0; a round that is not the last had all its grasps tested). ``sdf``: the object's ``object_sdf`` when the caller has it.
     Returns the result (at most n grasps, ``holds[strict]`` in its metrics) and
     counts {"rounds", "drawn", "held"}."""
     from graspkit.cache import cache_dir as default_cache
@@ -343,7 +347,7 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
         sdf = object_sdf(mesh, cfg, torch.float32)  # once, not per round
     per_round = max(1, min(round_depth, rank_oversample))
     kept_p, kept_m, kept_t, drawn, r, first = [], [], [], 0, 0, None
-    spare = []  # with fill: (tested, GraspSet) of each round's grasps that did not hold
+    dropped = []  # with fill: each round's tested grasps that did not hold
     with StrictTester(faces, dec, test_workers) as tester:
         while r < max_rounds and sum(len(p) for p in kept_p) < cfg.n:
             # the library's grasps in the first round only: they do not change with the seed, so later rounds would
@@ -367,8 +371,7 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
                 m.setdefault("retrieved", np.zeros(len(g)))
             kept_m.append({k: np.asarray(v)[ok] for k, v in m.items()})
             if fill:
-                rest = np.flatnonzero(~ok)
-                spare.append((rest < tested, GraspSet(g.params, g.hand_model, g.grasp_type, m).subset(rest)))
+                dropped.append(GraspSet(g.params, g.hand_model, g.grasp_type, m).subset(np.flatnonzero(~ok[:tested])))
             r += 1
             if progress:
                 progress(min(sum(len(q) for q in kept_p), cfg.n), cfg.n)
@@ -376,13 +379,11 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
     metrics = {k: np.concatenate([m[k] for m in kept_m])[:cfg.n] for k in kept_m[0]}
     metrics["holds[strict]"] = np.ones(len(params))
     held = len(params)
-    if fill and held < cfg.n:  # the untested of every round in order, then those that dropped
-        extra = [(s.subset(~tested), np.nan) for tested, s in spare] + [(s.subset(tested), 0.0) for tested, s in spare]
-        extra = [(s, h) for s, h in extra if len(s)]
-        params = np.concatenate([params] + [s.params for s, _ in extra])[:cfg.n]
-        kept_t = (kept_t + [t for s, _ in extra for t in s.grasp_type])[:cfg.n]
-        metrics = {k: np.concatenate([metrics[k]] + [np.asarray(s.metrics[k]) for s, _ in extra])[:cfg.n] for k in metrics if k != "holds[strict]"}
-        metrics["holds[strict]"] = np.concatenate([np.ones(held)] + [np.full(len(s), h) for s, h in extra])[:cfg.n]
+    if fill and held < cfg.n:
+        params = np.concatenate([params] + [s.params for s in dropped])[:cfg.n]
+        kept_t = (kept_t + [t for s in dropped for t in s.grasp_type])[:cfg.n]
+        metrics = {k: np.concatenate([metrics[k]] + [np.asarray(s.metrics[k]) for s in dropped])[:cfg.n] for k in metrics if k != "holds[strict]"}
+        metrics["holds[strict]"] = np.r_[np.ones(held), np.zeros(len(params) - held)]
     out = GraspSet(params, first.grasps.hand_model, kept_t[:cfg.n], metrics)
     seconds = {"total": time.perf_counter() - t0}
     return SampleResult(out, seconds, first.model), {"rounds": r, "drawn": drawn, "held": int(sum(len(q) for q in kept_p))}
