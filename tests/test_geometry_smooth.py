@@ -6,7 +6,7 @@ import trimesh
 from conftest import sphere
 
 from graspkit.errors import InputError
-from graspkit.geometry.smooth import TaubinConfig, displaced_mask, laplacian_objective, taubin_smooth
+from graspkit.geometry.smooth import TaubinConfig, displaced_mask, laplacian_objective, smooth_field, taubin_smooth, uniform_laplacian
 
 
 def _noisy_sphere(rng, sigma=0.0005):
@@ -56,3 +56,28 @@ def test_laplacian_objective_of_flat_grid_is_zero_inside():
 def test_bad_parameters():
     with pytest.raises(InputError):
         taubin_smooth(sphere(0.05, subdivisions=1), TaubinConfig(lamb=0.5, mu=0.4))
+
+
+def test_smooth_field_removes_noise_holds_pins_and_keeps_seams_joined(rng):
+    s = sphere(0.05, subdivisions=3)
+    v, f = np.asarray(s.vertices), np.asarray(s.faces)
+    smooth = 0.002 * v[:, :1] / 0.05 * np.array([[0.0, 0.0, 1.0]])  # (V, 3) metres: a smooth dent-like field
+    noisy = smooth + rng.normal(scale=0.0003, size=v.shape)
+    pinned = v[:, 2] > 0.045  # a cap held, as a press's contact vertices are
+    out = smooth_field(v, f, noisy, pinned, iterations=10)
+    assert np.array_equal(out[pinned], noisy[pinned])
+    free = ~pinned
+    assert np.abs(out - smooth)[free].mean() < 0.5 * np.abs(noisy - smooth)[free].mean()
+    lap = uniform_laplacian(s)
+    assert np.linalg.norm(lap @ out - out, axis=1).mean() < 0.3 * np.linalg.norm(lap @ noisy - noisy, axis=1).mean()
+    # a constant field is a fixed point, and the object's positions are never touched
+    assert np.allclose(smooth_field(v, f, np.full(v.shape, 0.001), pinned, 10), 0.001)
+    assert np.array_equal(smooth_field(v, f, noisy, pinned, 0), noisy)
+    # a UV seam: vertex 0 split into a copy that the faces on one side use; both copies end with one value
+    vs = np.vstack([v, v[:1]])
+    fs = f.copy()
+    side = np.flatnonzero((f == 0).any(1))[:2]
+    fs[side] = np.where(fs[side] == 0, len(v), fs[side])
+    xs = np.vstack([noisy, noisy[:1] + 0.001])
+    out = smooth_field(vs, fs, xs, np.r_[pinned, pinned[:1]], 5)
+    assert np.allclose(out[0], out[-1])

@@ -118,3 +118,39 @@ def taubin_smooth(mesh: "trimesh.Trimesh", config: TaubinConfig | None = None, m
 
         vol_a = float(trimesh.Trimesh(x, mesh.faces, process=False).volume)
     return SmoothResult(x, before, laplacian_objective(mesh, x, lap), vol_b, vol_a, int(m.sum()))
+
+
+def smooth_field(vertices: np.ndarray, faces: np.ndarray, values: np.ndarray, pinned: np.ndarray, iterations: int,
+                 lamb: float = 0.5) -> np.ndarray:
+    """A per-vertex field smoothed over the mesh: ``iterations`` umbrella steps ``x_i += lamb (mean_{j in N(i)} x_j
+    - x_i)`` of every vertex not ``pinned``, the pinned ones held. vertices (V, 3) metres, faces (F, 3), values (V, C)
+    (a displacement field: metres), pinned (V,) bool; returns (V, C). Vertices at one position (a UV seam's copies) are
+    one vertex here, so the field stays continuous across seams: a pinned copy's value is theirs, else their mean.
+
+    For a deformation, smoothing the displacement instead of the positions leaves the object's own shape alone
+    (Taubin smoothing of positions rounds its edges and creases too)."""
+    import trimesh
+
+    v = np.asarray(vertices, dtype=np.float64)
+    x = np.asarray(values, dtype=np.float64)
+    pinned = np.asarray(pinned, dtype=bool)
+    if iterations <= 0 or not len(v):
+        return x.copy()
+    _, first, inv = np.unique(v, axis=0, return_index=True, return_inverse=True)
+    inv = inv.ravel()
+    n = len(first)
+    count = np.bincount(inv, minlength=n).astype(np.float64)
+    xw = np.zeros((n, x.shape[1]))
+    np.add.at(xw, inv, x)
+    xw /= count[:, None]
+    pw = np.zeros(n, dtype=bool)
+    np.logical_or.at(pw, inv, pinned)
+    held = np.flatnonzero(pinned)
+    xw[inv[held]] = x[held]  # a pinned copy's value
+    fw = inv[np.asarray(faces, dtype=np.int64)]
+    fw = fw[(fw[:, 0] != fw[:, 1]) & (fw[:, 1] != fw[:, 2]) & (fw[:, 0] != fw[:, 2])]
+    lap = uniform_laplacian(trimesh.Trimesh(v[first], fw, process=False))
+    free = ~pw & (np.bincount(fw.ravel(), minlength=n) > 0)  # a vertex in no face has no neighbours to take
+    for _ in range(iterations):
+        xw[free] += lamb * (lap @ xw - xw)[free]
+    return xw[inv]

@@ -494,6 +494,11 @@ SMOOTH_RINGS = 2
 #: *training* pairs of data/deform2, per-pair max / mean / Laplacian, mm, UFormer 3.67 / 0.874 / 0.667 with 10,
 #: 3.53 / 0.867 / 0.676 with 2, 3.62 / 0.864 / 0.691 unsmoothed, the FEM's Laplacian 0.689; PointNet 3.85 -> 3.76 with 2)
 SMOOTH_ITERATIONS = 2
+#: predict_deformation first smooths the predicted displacement field with this many umbrella steps (lambda 0.5),
+#: the contact vertices held (``graspkit.geometry.smooth.smooth_field``). Held-back pairs, error to the FEM mean /
+#: per-pair max, mm: all 931 of data/deform2 1.045 / 3.98 unsmoothed, 1.043 / 3.94 with 3, 1.046 / 4.03 with 10;
+#: 60 of data/deform 1.402 / 6.46, 1.389 / 6.40, 1.385 / 6.46; 30 steps 1.401, 100 1.467 (docs/deform.md).
+FIELD_ITERATIONS = 3
 
 
 def push_out(vertices: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray, rounds: int = 2, normals: np.ndarray | None = None) -> tuple[np.ndarray, int]:
@@ -559,9 +564,10 @@ class DeformPrediction:
 
 def predict_deformation(model: DeformNet, vertices: np.ndarray, faces: np.ndarray, hand_v: np.ndarray, hand_f: np.ndarray,
                         smooth: bool = True, geometry: dict | None = None, poisson: float | None = None,
-                        anchor_fraction: float | None = None) -> DeformPrediction:
-    """One press of the hand (H, 3)/(G, 3) into the object (V, 3)/(F, 3), metres: features, one forward pass, Taubin
-    smoothing of the imprint's rim (``smooth``), vertices left inside the hand pushed out. ``poisson`` and
+                        anchor_fraction: float | None = None, field_iterations: int = FIELD_ITERATIONS) -> DeformPrediction:
+    """One press of the hand (H, 3)/(G, 3) into the object (V, 3)/(F, 3), metres: features, one forward pass, the
+    displacement field smoothed (``field_iterations`` umbrella steps), Taubin smoothing of the imprint's rim
+    (``smooth``), vertices left inside the hand pushed out. ``poisson`` and
     ``anchor_fraction``: the material a conditioned model is told (``vertex_features``)."""
     import time
 
@@ -572,6 +578,12 @@ def predict_deformation(model: DeformNet, vertices: np.ndarray, faces: np.ndarra
     with torch.inference_mode():
         disp = model(DeformBatch.collate([inp])).double().numpy()
     t2 = time.perf_counter()
+    if field_iterations and inp.constrained.any():
+        from graspkit.geometry.smooth import smooth_field
+
+        # the predicted displacement smoothed over the surface, the contact vertices held on their targets (the
+        # object's own shape is not smoothed: FIELD_ITERATIONS)
+        disp = smooth_field(inp.vertices, inp.faces, disp, inp.constrained, field_iterations)
     x = inp.vertices + disp
     if smooth and inp.constrained.any():
         import trimesh
