@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 import trimesh
-from conftest import SAMPLES, run_cli
+from conftest import SAMPLES, YCB, requires_shared, run_cli
 
 from graspkit.errors import InputError, ResultError
 from graspkit.geometry.meshio import load_closed_mesh
@@ -252,3 +252,38 @@ def test_npy_region_files_of_other_kinds(tmp_path, mug):
         part_region(bad, "part", 1.0)
     with pytest.raises(InputError, match="no named parts"):
         part_region(SAMPLES / "hand.ply", "palm", 1.0)
+
+
+#: #43's region targets: (object, box lo, box hi), metres, the region the faces whose centre is inside the box; "broad:"
+#: objects are built by graspkit.metrics.heldout (their handle annotation). The cases of benchmarks/bench_region.py.
+HOLD_CASES = {"mug handle": ("mug", HANDLE[0], HANDLE[1]),
+              "drill grip": ("powerdrill", np.array([-0.046, -0.024, 0.03]), np.array([0.036, 0.04, 0.13])),
+              "hammer handle": ("broad:hammer", None, None)}
+
+
+@pytest.mark.slow
+@requires_shared()
+@pytest.mark.parametrize("case", sorted(HOLD_CASES))
+def test_twenty_grasps_in_a_handle_region_mostly_hold(case, tmp_path):
+    """Of 20 default grasps in the region, >= 90 % in it (thumb, a finger, >= 80 % of contacts, exact distances) and
+    >= 60 % holding in the full strict test (about 25-60 s a case)."""
+    from graspkit.geometry.meshio import save_mesh
+    from graspkit.metrics.heldout import broad_annotations, build_broad
+
+    name, lo, hi = HOLD_CASES[case]
+    if name.startswith("broad:"):
+        mesh = build_broad(name[6:])
+        lo, hi = (np.asarray(b) for b in broad_annotations(name[6:])["handle"])
+    else:
+        mesh = load_closed_mesh(SAMPLES / "mug.obj" if name == "mug" else YCB / f"{name}.obj").mesh
+    centres = np.asarray(mesh.triangles).mean(1)
+    np.save(tmp_path / "m.faces.npy", np.flatnonzero(((centres >= lo) & (centres <= hi)).all(1)))
+    save_mesh(mesh, tmp_path / "m.obj")
+    reg = index_region(tmp_path / "m.faces.npy", tmp_path / "m.obj", 1.0)
+    g = sample_grasps(mesh, SampleConfig(n=20, seed=0), region=reg).grasps
+    hv, _, w = _hands(g.params)
+    solid = Solid(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+    assert len(g) == 20 and region_fit(hv, contact_points(hv, solid), w, reg).ok.mean() >= 0.9
+    dec = ObjectDecomposition(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+    faces = HandModel(dtype=torch.float64).faces.numpy()
+    assert np.mean([strict_test(v, faces, dec).holds for v in hv]) >= 0.6
