@@ -42,7 +42,7 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     cfg = SampleConfig(n=opts["n"], model=opts["model"], refine=opts["refine"], up=opts["up"], temperature=opts["temperature"], seed=opts["seed"],
                        side=opts["side"], ranker=opts["ranker"], grasp_type=opts.get("grasp_type", ""), approach=opts.get("approach", ""),
                        **{k: opts[o] for k, o in (("rank_oversample", "draws"), ("rank_hull_weight", "hull_weight"), ("rank_hull_gate", "hull_gate"),
-                                                  ("retrieve", "retrieve"))
+                                                  ("retrieve", "retrieve"), ("region_hold_rounds", "max_rounds"))
                           if opts[o] is not None})
     counts = {}
     region = None
@@ -62,8 +62,6 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
         if opts["validate"]:
             res, counts = sample_validated(mesh, cfg, opts["max_rounds"] or 50, test_workers=opts["test_workers"], region=region)
         else:
-            if region is not None and opts["max_rounds"] is not None:
-                cfg.region_hold_rounds = opts["max_rounds"]
             res = sample_grasps(mesh, cfg, region=region)
             counts = dict(res.model.get("hold_test", {}))  # a region's hold test: its rounds, tested and held
     except (ResultError, InputError) as exc:  # the library's reason, with the file it is of

@@ -60,20 +60,6 @@ class DeformResult:
     solver: dict = field(default_factory=dict)
 
 
-def _weld(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Merge vertices at the same position (UV seams split them), for the tet mesh: (welded (W, 3), faces (F', 3),
-    map (V,) from input vertex to welded vertex)."""
-    _, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
-    order = np.argsort(first)  # welded vertices in order of first appearance: without seams, the input itself
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    inverse = rank[inverse.ravel()]
-    welded = v[first[order]]
-    wf = inverse[f]
-    ok = (wf[:, 0] != wf[:, 1]) & (wf[:, 1] != wf[:, 2]) & (wf[:, 0] != wf[:, 2])
-    return welded, wf[ok], inverse
-
-
 def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = None, fem_solver=None) -> DeformResult:
     """Press the hand (H, 3)/(G, 3) into the object (V, 3)/(F, 3), metres; ``fem_solver``: a NeoHookeanSolver already
     built on this object's tet mesh (reused across presses), for method "fem"."""
@@ -98,8 +84,9 @@ def deform_object(obj_v, obj_f, hand_v, hand_f, config: DeformConfig | None = No
     if cfg.method == "fem":
         from graspkit.deform.fem import FemConfig, NeoHookeanSolver
         from graspkit.deform.tetmesh import tetrahedralize
+        from graspkit.geometry.meshio import weld_vertices
 
-        wv, wf, weld = _weld(v, f)
+        wv, wf, weld = weld_vertices(v, f)
         if fem_solver is not None:
             if fem_solver.mesh.n_surface != len(wv):
                 raise InputError(f"the FEM solver's mesh has {fem_solver.mesh.n_surface} surface vertices, the object {len(wv)}")

@@ -211,6 +211,20 @@ def repair_mesh(mesh: "trimesh.Trimesh", repairs: list[str] | None = None) -> "t
     return m
 
 
+def weld_vertices(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Merge vertices at the same position (UV seams split them): welded (W, 3) in order of first appearance (without
+    seams, the input itself), faces (F', 3) on them without the ones that collapsed, and the map (V,) from input
+    vertex to welded vertex."""
+    _, first, inverse = np.unique(v, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    inverse = rank[inverse.ravel()]
+    wf = inverse[np.asarray(f)]
+    ok = (wf[:, 0] != wf[:, 1]) & (wf[:, 1] != wf[:, 2]) & (wf[:, 0] != wf[:, 2])
+    return np.asarray(v)[first[order]], wf[ok], inverse
+
+
 def _edge_use(mesh: "trimesh.Trimesh") -> np.ndarray:
     """(3F,) how many faces share each of ``mesh.edges`` (the directed edges as the faces run): 1 on a hole's rim,
     2 inside a manifold surface, more at a non-manifold edge."""

@@ -131,25 +131,23 @@ def smooth_field(vertices: np.ndarray, faces: np.ndarray, values: np.ndarray, pi
     (Taubin smoothing of positions rounds its edges and creases too)."""
     import trimesh
 
+    from graspkit.geometry.meshio import weld_vertices
+
     v = np.asarray(vertices, dtype=np.float64)
     x = np.asarray(values, dtype=np.float64)
     pinned = np.asarray(pinned, dtype=bool)
     if iterations <= 0 or not len(v):
         return x.copy()
-    _, first, inv = np.unique(v, axis=0, return_index=True, return_inverse=True)
-    inv = inv.ravel()
-    n = len(first)
-    count = np.bincount(inv, minlength=n).astype(np.float64)
+    vw, fw, inv = weld_vertices(v, faces)
+    n = len(vw)
     xw = np.zeros((n, x.shape[1]))
     np.add.at(xw, inv, x)
-    xw /= count[:, None]
+    xw /= np.bincount(inv, minlength=n)[:, None]  # seam copies: their mean ...
     pw = np.zeros(n, dtype=bool)
     np.logical_or.at(pw, inv, pinned)
     held = np.flatnonzero(pinned)
-    xw[inv[held]] = x[held]  # a pinned copy's value
-    fw = inv[np.asarray(faces, dtype=np.int64)]
-    fw = fw[(fw[:, 0] != fw[:, 1]) & (fw[:, 1] != fw[:, 2]) & (fw[:, 0] != fw[:, 2])]
-    lap = uniform_laplacian(trimesh.Trimesh(v[first], fw, process=False))
+    xw[inv[held]] = x[held]  # ... or a pinned copy's value
+    lap = uniform_laplacian(trimesh.Trimesh(vw, fw, process=False))
     free = ~pw & (np.bincount(fw.ravel(), minlength=n) > 0)  # a vertex in no face has no neighbours to take
     for _ in range(iterations):
         xw[free] += lamb * (lap @ xw - xw)[free]

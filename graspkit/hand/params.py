@@ -75,6 +75,16 @@ class GraspSet:
         return GraspSet(self.params[idx], self.hand_model, [self.grasp_type[i] for i in idx],
                         {k: np.asarray(v)[idx] for k, v in self.metrics.items()}, dict(self.source))
 
+    @classmethod
+    def concat(cls, sets: list["GraspSet"]) -> "GraspSet | None":
+        """One GraspSet of several of the same hand, in order (metrics: the names every set has), or None for none."""
+        sets = [g for g in sets if g is not None and len(g)]
+        if not sets:
+            return None
+        keys = [k for k in sets[0].metrics if all(k in g.metrics for g in sets)]
+        return cls(np.concatenate([g.params for g in sets]), sets[0].hand_model, [t for g in sets for t in g.grasp_type],
+                   {k: np.concatenate([np.asarray(g.metrics[k], dtype=np.float64) for g in sets]) for k in keys})
+
     def part(self, name: str) -> np.ndarray:
         """(N, k) slice of the layout: "betas", "global_orient", "hand_pose" or "transl"."""
         a, b = LAYOUT[name]

@@ -371,19 +371,15 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
                 m.setdefault("retrieved", np.zeros(len(g)))
             kept_m.append({k: np.asarray(v)[ok] for k, v in m.items()})
             if fill:
-                dropped.append(GraspSet(g.params, g.hand_model, g.grasp_type, m).subset(np.flatnonzero(~ok[:tested])))
+                dropped.append(GraspSet(g.params, g.hand_model, g.grasp_type, m | {"holds[strict]": np.zeros(len(g))}).subset(np.flatnonzero(~ok[:tested])))
             r += 1
             if progress:
                 progress(min(sum(len(q) for q in kept_p), cfg.n), cfg.n)
     params = np.concatenate(kept_p)[:cfg.n]
     metrics = {k: np.concatenate([m[k] for m in kept_m])[:cfg.n] for k in kept_m[0]}
     metrics["holds[strict]"] = np.ones(len(params))
-    held = len(params)
-    if fill and held < cfg.n:
-        params = np.concatenate([params] + [s.params for s in dropped])[:cfg.n]
-        kept_t = (kept_t + [t for s in dropped for t in s.grasp_type])[:cfg.n]
-        metrics = {k: np.concatenate([metrics[k]] + [np.asarray(s.metrics[k]) for s in dropped])[:cfg.n] for k in metrics if k != "holds[strict]"}
-        metrics["holds[strict]"] = np.r_[np.ones(held), np.zeros(len(params) - held)]
     out = GraspSet(params, first.grasps.hand_model, kept_t[:cfg.n], metrics)
+    if fill and len(out) < cfg.n:
+        out = GraspSet.concat([out, *dropped]).subset(slice(0, cfg.n))
     seconds = {"total": time.perf_counter() - t0}
     return SampleResult(out, seconds, first.model), {"rounds": r, "drawn": drawn, "held": int(sum(len(q) for q in kept_p))}

@@ -162,18 +162,6 @@ def synthesize(mesh, n: int, seed: int = 0, config: SynthConfig | None = None, m
     return SynthResult(accepted, n, int(keep.sum()), reasons, t_opt, t_val, everything)
 
 
-def _concat(sets: list) -> object | None:
-    """One GraspSet of several of the same hand (metrics: the names every set has), or None for none."""
-    from graspkit.hand.params import GraspSet
-
-    sets = [g for g in sets if g is not None and len(g)]
-    if not sets:
-        return None
-    keys = [k for k in sets[0].metrics if all(k in g.metrics for g in sets)]
-    return GraspSet(np.concatenate([g.params for g in sets]), sets[0].hand_model, [t for g in sets for t in g.grasp_type],
-                    {k: np.concatenate([np.asarray(g.metrics[k], dtype=np.float64) for g in sets]) for k in keys})
-
-
 def synthesize_rounds(mesh, want: int, batch: int, max_rounds: int, seed: int = 0, config: SynthConfig | None = None, model=None,
                       cache_dir: str | None = None, progress=None, patience: int | None = 10) -> SynthResult:
     """``synthesize`` in rounds of ``batch`` candidates (seeds ``seed``, ``seed + 1``, ...) until ``want`` grasps are
@@ -190,6 +178,7 @@ def synthesize_rounds(mesh, want: int, batch: int, max_rounds: int, seed: int = 
     if want < 1 or batch < 1 or max_rounds < 1:
         raise InputError(f"want, batch and max_rounds must be at least 1, not {want}, {batch} and {max_rounds}")
     from graspkit.hand import HandModel
+    from graspkit.hand.params import GraspSet
 
     model = model or HandModel(dtype=torch.float32)
     accepted, everything, reasons = [], [], {}
@@ -209,11 +198,11 @@ def synthesize_rounds(mesh, want: int, batch: int, max_rounds: int, seed: int = 
         everything.append(res.all_grasps)
         if progress:
             progress("rounds", min(n_acc, want), want)
-    grasps = _concat(accepted)
+    grasps = GraspSet.concat(accepted)
     if grasps is not None and len(grasps) > want:
         reasons["surplus"] = len(grasps) - want
         grasps = grasps.subset(slice(want))
-    every = _concat(everything)
+    every = GraspSet.concat(everything)
     if every is not None and "accepted" in every.metrics:  # the surplus is not among the returned grasps: not accepted
         ok = np.flatnonzero(every.metrics["accepted"] == 1)
         every.metrics["accepted"][ok[want:]] = 0
