@@ -37,6 +37,9 @@ REGIONS = {
     "hammer handle": ("broad:hammer", None, None),
     "saucepan handle": ("broad:saucepan", None, None),
 }
+#: Every handle the broad set annotates (``--only handles``): the oracle of what a found handle can give.
+HANDLES = {f"{n} handle": (f"broad:{n}", None, None) for n in ("saucepan", "kettle", "jug", "frying_pan", "ladle", "hammer", "screwdriver",
+                                                                  "spatula", "pistol_drill", "wrench")}
 NEAR = {"mug handle (--near)": ("samples/mug.obj", (0.062, 0.0, 0.048), 0.03)}
 TYPES = {"mug, --type pinch": ("samples/mug.obj", "pinch"), "soup can, --type wrap": (str(YCB / "tomatosoupcan.obj"), "wrap"),
          "cracker box, --type power": (str(YCB / "crackerbox.obj"), "power")}
@@ -95,7 +98,7 @@ def run_case(job: tuple) -> dict:
     extra = config_fields(options)
     path, mesh = _mesh(spec[0], Path(folder))
     region, cfg = None, SampleConfig(n=n, seed=seed, **extra)
-    if kind == "region":
+    if kind in ("region", "handles"):
         lo, hi = spec[1], spec[2]
         if lo is None:  # the broad set's handle annotation, in the object's frame
             from graspkit.metrics.heldout import broad_annotations
@@ -124,6 +127,7 @@ def run_case(job: tuple) -> dict:
     out = {"case": name, "kind": kind, "object": path.stem, "n": len(g), "seconds": round(secs, 2)}
     solid = Solid(np.asarray(mesh.vertices), np.asarray(mesh.faces))
     if region is not None:
+        out["region_points"] = int(len(region.points))
         f = region_fit(hv, contact_points(hv, solid), w, region)
         out["in_region_pct"] = 100.0 * float(f.ok.mean())
         out["thumb_and_finger_pct"] = 100.0 * float((f.thumb & f.finger).mean())
@@ -149,7 +153,7 @@ def main() -> None:
     ap.add_argument("-n", type=int, default=20, help="grasps per case")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=max(1, min(2, os.cpu_count() or 1)))
-    ap.add_argument("--only", default="", help="comma-separated kinds: region,near,type,approach")
+    ap.add_argument("--only", default="", help="comma-separated kinds: region,near,type,approach,handles (not in the default run)")
     ap.add_argument("--config", default="", help='SampleConfig fields, "k=v+k=v" (as bench_sample.py)')
     ap.add_argument("--out", default="")
     a = ap.parse_args()
@@ -158,7 +162,7 @@ def main() -> None:
     folder = tempfile.mkdtemp(prefix="bench_region_")
     cache = str(cache_dir("vhacd"))
     kinds = set(a.only.split(",")) if a.only else {"region", "near", "type", "approach"}
-    tables = (("region", REGIONS), ("near", NEAR), ("type", TYPES), ("approach", APPROACHES))
+    tables = (("region", REGIONS), ("handles", HANDLES), ("near", NEAR), ("type", TYPES), ("approach", APPROACHES))
     jobs = [(k, name, spec, a.n, a.seed, folder, cache, a.config) for k, table in tables if k in kinds for name, spec in table.items()]
     ctx = multiprocessing.get_context("spawn")
     with concurrent.futures.ProcessPoolExecutor(a.jobs, mp_context=ctx) as pool:

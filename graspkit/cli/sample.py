@@ -41,6 +41,7 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
     mesh, repairs = loaded.mesh, loaded.repairs
     cfg = SampleConfig(n=opts["n"], model=opts["model"], refine=opts["refine"], up=opts["up"], temperature=opts["temperature"], seed=opts["seed"],
                        side=opts["side"], ranker=opts["ranker"], grasp_type=opts.get("grasp_type", ""), approach=opts.get("approach", ""),
+                       handles=opts.get("handles", "auto"),
                        **{k: opts[o] for k, o in (("rank_oversample", "draws"), ("rank_hull_weight", "hull_weight"), ("rank_hull_gate", "hull_gate"),
                                                   ("retrieve", "retrieve"), ("region_hold_rounds", "max_rounds"))
                           if opts[o] is not None})
@@ -79,6 +80,8 @@ def _learned_worker(item: BatchInput, outputs: list[Path], opts: dict) -> dict:
                   extra={"mesh_repairs": repairs, "input_units": [loaded.units_record()], "model": res.model, "seconds": res.seconds, **counts,
                          **({"region": {"label": region.label, "area_cm2": round(region.area_m2 * 1e4, 3)}} if region is not None else {})})
     out = {"grasps": len(g), "from_below": int(np.sum(g.metrics.get("from_below", 0))), "s": round(res.seconds["total"], 2)}
+    if res.model.get("handle", {}).get("used"):  # the handle found on the object is where the grasps are
+        out["handle_cm"] = res.model["handle"]["length_cm"]
     if "in_region" in g.metrics:
         out["in_region"] = int(np.sum(g.metrics["in_region"]))
     if counts:
@@ -118,6 +121,7 @@ def command(
                                                            help="Only this type: wrap, pinch, power, ...")] = None,
     approach: Annotated[Optional[str], typer.Option("--approach", metavar="DIR", rich_help_panel=WHERE_PANEL,
                                                     help="Palm facing +x..-z, top, side, X,Y,Z.")] = None,
+    no_handle: Annotated[bool, typer.Option("--no-handle", rich_help_panel=WHERE_PANEL, help="Anywhere, not by a handle it finds.")] = False,
     no_hold: Annotated[bool, typer.Option("--no-hold", hidden=True)] = False,
     units: c.Units = c.UnitsChoice.auto,
     out_dir: c.OutDir = c.DEFAULT_OUT,
@@ -191,5 +195,6 @@ def command(
                                 "temperature": temperature, "max_rounds": max_rounds, "seed": seed, "meshes": meshes, "side": side,
                                 "test_workers": test_workers, "ranker": None if ranker.lower() == "none" else ranker, "hull_weight": hull_weight,
                                 "hull_gate": hull_gate, "draws": draws, "retrieve": retrieve, "grasp_type": grasp_type,
-                                "near": near or "", "region": str(region) if region else "", "part": part or "", "approach": approach or ""},
+                                "near": near or "", "region": str(region) if region else "", "part": part or "", "approach": approach or "",
+                                "handles": "off" if no_handle else "auto"},
                                **c.batch_kwargs(out_dir, force, skip_existing, jobs, quiet, as_json, executor, address, threads=threads)))

@@ -85,6 +85,10 @@ class SampleConfig:
     #: pre-shape penetrates least, closed once in the refinement's graded steps; "auto": "fast" when the hold test
     #: judges the grasps, "even" when nothing does (more of them in the region: the drill's grip 90 against 70 %).
     region_placement: str = "auto"
+    #: "auto": with no region, type or approach asked, look for a handle (``graspkit.grasp.handles.find_handle``: a
+    #: bar a hand wraps, long enough, that is not the whole object: a hammer's, a pan's, a jug's) and grasp it as a
+    #: region (its hold test included); the whole object when none is found or no grasp reaches it. "off": do not look.
+    handles: str = "auto"
     #: The direction the hand moves in to the object, the way its palm faces (x, y, z; or top, bottom, side with
     #: ``up``, default z): only grasps whose palm normal is within ``approach_deg`` of it; "": any.
     approach: str = ""
@@ -117,6 +121,8 @@ class SampleConfig:
             from graspkit.grasp.region import approach_direction
 
             approach_direction(self.approach, self.up)  # checked here, used by the sampler
+        if self.handles not in ("auto", "off"):
+            raise InputError(f"handles must be auto or off, not {self.handles!r}")
         if self.region_placement not in ("auto", "even", "fast"):
             raise InputError(f"region_placement must be auto, even or fast, not {self.region_placement!r}")
         if self.region_hold_rounds < 0:

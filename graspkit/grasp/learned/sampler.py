@@ -132,6 +132,22 @@ def _mirrored(cfg: SampleConfig, region):
     return replace(cfg, side="right", approach=approach), region
 
 
+def find_object_handle(mesh, cfg: SampleConfig, region=None):
+    """With ``cfg.handles == "auto"``, no region, no ``grasp_type`` and no ``approach``: the handle
+    ``graspkit.grasp.handles.find_handle`` finds on the object (a ``Handle``; None when it does not look or finds
+    none). The caller grasps ``handle.region`` as a region."""
+    if cfg.handles != "auto" or region is not None or cfg.grasp_type or cfg.approach:
+        return None
+    from graspkit.grasp.handles import find_handle
+
+    h = find_handle(mesh, seed=cfg.seed)
+    return h if h.found else None
+
+
+def _handle_info(h, used: bool) -> dict:
+    return {"found": h.reason, "length_cm": round(h.length_m * 100, 1), "width_cm": round(h.width_m * 100, 1), "used": used}
+
+
 def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None, region=None) -> SampleResult:
     """K grasps of a closed mesh (metres) from a learned sampler; see the module docstring. ``sdf``: the object's
     ``object_sdf`` when the caller has it (it does not depend on the seed). ``region``: a
@@ -143,6 +159,16 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
     from graspkit.hand import HandModel, hand_model_info
     from graspkit.hand.params import GraspSet
     cfg = cfg or SampleConfig()
+    handle = find_object_handle(mesh, cfg, region)
+    if handle is not None:  # grasp the handle found as a region; the whole object when no grasp reaches it
+        try:
+            res = sample_grasps(mesh, replace(cfg, handles="off"), progress, sdf, handle.region)
+        except ResultError:
+            res = sample_grasps(mesh, replace(cfg, handles="off"), progress, sdf)
+            res.model["handle"] = _handle_info(handle, False)
+            return res
+        res.model["handle"] = _handle_info(handle, True)
+        return res
     if cfg.grasp_type:
         from graspkit.grasp.taxonomy import check_type, type_misfit
 
@@ -339,7 +365,19 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
     from graspkit.metrics.simulate import ObjectDecomposition, StrictTester
 
     t0 = time.perf_counter()
-    cfg = replace(cfg, region_hold_rounds=0)  # these rounds test the region's grasps themselves
+    handle = find_object_handle(mesh, cfg, region)
+    if handle is not None:  # only grasps on the handle found are tested (the whole object when none reaches it)
+        try:
+            res, counts = sample_validated(mesh, replace(cfg, handles="off"), max_rounds, cache_dir, progress, rank_oversample,
+                                           round_depth, test_workers, handle.region, fill, sdf)
+        except ResultError:
+            res, counts = sample_validated(mesh, replace(cfg, handles="off"), max_rounds, cache_dir, progress, rank_oversample,
+                                           round_depth, test_workers, None, fill, sdf)
+            res.model["handle"] = _handle_info(handle, False)
+            return res, counts
+        res.model["handle"] = _handle_info(handle, True)
+        return res, counts
+    cfg = replace(cfg, region_hold_rounds=0, handles="off")  # these rounds test the region's grasps themselves
     dec = ObjectDecomposition(np.asarray(mesh.vertices), np.asarray(mesh.faces), cache_dir or str(default_cache("vhacd")))
     hand = HandModel(side=cfg.side, dtype=torch.float64)
     faces = hand.faces.numpy()
