@@ -7,7 +7,7 @@ table.
 
 Protocol (the DVQ-VAE code release's HO-3D evaluation script, with its bugs left out; ``docs/metrics.md``): per object
 ``--per-object`` grasps under ``--rotations`` random object rotations (uniform on SO(3), seeded; the same rotations
-for every method), ``--per-object / --rotations`` grasps per rotation. Each grasp is mapped back with its rotation to
+for every method), ``--per-object / --rotations`` grasps per rotation (``--rotations 0``: the objects unrotated). Each grasp is mapped back with its rotation to
 the object's own frame and measured there by ``graspkit.metrics.evaluate`` (what ``graspkit eval`` runs): penetration volume
 [dvq] and [exact], contact ratio [dvq] (dvq volume > 0) and [gtta] (within 5 mm), displacement [gtta] (35 steps,
 gravity -z of the object's frame: in the rotated scene, gravity is a random direction relative to the object, as in
@@ -158,8 +158,8 @@ def run_job(job: tuple) -> dict:
         rotated_params.append(p)
         sample_secs = secs
     else:
-        Rs = _rotations(n_rot, seed)
-        k = per_object // n_rot
+        Rs = _rotations(n_rot, seed) if n_rot else np.eye(3)[None]  # --rotations 0: the object as its file gives it
+        k = per_object // max(n_rot, 1)
         sample_secs = 0.0
         for i, R in enumerate(Rs):
             rot = trimesh.Trimesh(np.asarray(mesh.vertices) @ R.T, np.asarray(mesh.faces), process=False)
@@ -241,7 +241,7 @@ def main() -> None:
                     "(graspkit.metrics.heldout, built into the cache folder; broad:scans+plates: those classes), summarised per class "
                     "beside the whole.")
     ap.add_argument("--per-object", type=int, default=100)
-    ap.add_argument("--rotations", type=int, default=10)
+    ap.add_argument("--rotations", type=int, default=10, help="Random object rotations (0: the object as its file gives it).")
     ap.add_argument("--methods", default=DEFAULT_METHODS)
     ap.add_argument("--close-per-object", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
@@ -261,7 +261,7 @@ def main() -> None:
 
     from graspkit.metrics.diversity import kmeans_diversity
 
-    if args.per_object % args.rotations:
+    if args.rotations and args.per_object % args.rotations:
         ap.error("--per-object must be a multiple of --rotations")
     cache = args.cache_dir or str(Path(tempfile.gettempdir()) / "graspkit-bench-sample")
     classes: dict[Path, str] = {}

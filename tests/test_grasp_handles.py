@@ -90,3 +90,24 @@ def test_the_sampler_grasps_a_found_handle():
     assert np.mean(res.grasps.metrics["in_region"]) >= 0.75  # on the rod
     off = sample_grasps(pan, SampleConfig(n=4, seed=0, region_hold_rounds=0, handles="off"))
     assert "handle" not in off.model and "in_region" not in off.grasps.metrics
+
+
+def test_cli_says_where_the_handle_was_and_no_handle_turns_it_off(tmp_path):
+    import json
+
+    from conftest import run_cli
+
+    from graspkit.geometry.meshio import save_mesh
+
+    save_mesh(_pan(), tmp_path / "pan.obj")
+    res = run_cli(["sample", tmp_path / "pan.obj", "-n", "2", "--max-rounds", "1", "-o", tmp_path / "a", "-q"])
+    assert res.exit_code == 0, res.output
+    item = json.loads((tmp_path / "a" / "summary.json").read_text())["items"][0]["metrics"]
+    assert item["handle_cm"] > 12 and item["rounds"] == 1
+    prov = json.loads((tmp_path / "a" / "pan.grasps.json.prov.json").read_text())
+    assert prov["model"]["handle"]["used"] and prov["config"]["handles"] == "auto"
+    res = run_cli(["sample", tmp_path / "pan.obj", "-n", "2", "--no-handle", "-o", tmp_path / "b", "-q"])
+    assert res.exit_code == 0, res.output
+    item = json.loads((tmp_path / "b" / "summary.json").read_text())["items"][0]["metrics"]
+    assert "handle_cm" not in item and "rounds" not in item
+    assert json.loads((tmp_path / "b" / "pan.grasps.json.prov.json").read_text())["config"]["handles"] == "off"

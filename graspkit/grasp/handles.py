@@ -40,7 +40,7 @@ SPACING_M = 0.004
 #: The neighbours whose normals give a sample's axis: within this, metres; the second eigenvalue of their normals'
 #: scatter is at least ``MIN_TURN`` of the sum on a bar (its normals turn round the axis).
 AXIS_RADIUS_M = 0.015
-MIN_TURN = 0.05
+MIN_TURN = 0.08
 #: A cross-section is the samples within this of the sample (metres) and within ``SLAB_M`` of its plane.
 SLICE_RADIUS_M = 0.07
 SLAB_M = 0.005
