@@ -85,7 +85,7 @@ class SampleConfig:
     #: pre-shape penetrates least, closed once in the refinement's graded steps; "auto": "fast" when the hold test
     #: judges the grasps, "even" when nothing does (more of them in the region: the drill's grip 90 against 70 %).
     region_placement: str = "auto"
-    #: "auto": with no region, type or approach asked, look for a handle (``graspkit.grasp.handles.find_handle``: a
+    #: "auto": with refined grasps and no region, type or approach asked, look for a handle (``graspkit.grasp.handles.find_handle``: a
     #: bar a hand wraps, long enough, that is not the whole object: a hammer's, a pan's, a jug's) and grasp it as a
     #: region (its hold test included); the whole object when none is found or no grasp reaches it. "off": do not look.
     handles: str = "auto"

@@ -133,10 +133,10 @@ def _mirrored(cfg: SampleConfig, region):
 
 
 def find_object_handle(mesh, cfg: SampleConfig, region=None):
-    """With ``cfg.handles == "auto"``, no region, no ``grasp_type`` and no ``approach``: the handle
+    """With ``cfg.handles == "auto"``, refined grasps, no region, no ``grasp_type`` and no ``approach``: the handle
     ``graspkit.grasp.handles.find_handle`` finds on the object (a ``Handle``; None when it does not look or finds
     none). The caller grasps ``handle.region`` as a region."""
-    if cfg.handles != "auto" or region is not None or cfg.grasp_type or cfg.approach:
+    if cfg.handles != "auto" or not cfg.refine or region is not None or cfg.grasp_type or cfg.approach:
         return None
     from graspkit.grasp.handles import find_handle
 
