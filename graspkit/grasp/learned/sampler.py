@@ -30,6 +30,8 @@ object with.
 * A region (``sample_grasps(region=...)``, ``graspkit.grasp.region``): the draws nearest it are refined, hands are
   placed on opposed chords in it, those in it come first; by default they are then tested in the strict hold test
   in rounds (``region_hold_rounds``, ``sample_validated(fill=True)``) and those that hold come first.
+* A handle (``handles="auto"``, ``find_object_handle``): with no region, type or approach asked, a handle found on
+  the object (``graspkit.grasp.handles``) is the region; the whole object when none is found or reached.
 """
 
 from __future__ import annotations
