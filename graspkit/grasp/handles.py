@@ -21,7 +21,7 @@ surface wraps it: a box's edge or a sheet's patch does not). Bar samples next to
 ``find_handle`` returns the handle as a ``graspkit.grasp.region.Region`` (the sampler then grasps it as it does
 ``--region``) and the measurements that decided it (``Handle.reason`` says why none was found). Why our own
 code: no shape-segmentation library among our dependencies finds handles, and no learned part segmenter ships with
-weights we may use offline; this is scipy and numpy, 0.1-1 s an object.
+weights we may use offline; this is scipy and numpy, 0.2-0.6 s an object.
 """
 
 from __future__ import annotations
