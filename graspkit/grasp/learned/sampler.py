@@ -146,8 +146,17 @@ def find_object_handle(mesh, cfg: SampleConfig, region=None):
     return h if h.found else None
 
 
-def _handle_info(h, used: bool) -> dict:
-    return {"found": h.reason, "length_cm": round(h.length_m * 100, 1), "width_cm": round(h.width_m * 100, 1), "used": used}
+def _on_handle(handle, run):
+    """``run(region)`` with the handle's region, or with none when no grasp reaches it (``ResultError``); what was
+    found and whether it was used go into the result's ``model["handle"]``. Returns what ``run`` returned."""
+    try:
+        out, used = run(handle.region), True
+    except ResultError:
+        out, used = run(None), False
+    res = out[0] if isinstance(out, tuple) else out
+    res.model["handle"] = {"found": handle.reason, "length_cm": round(handle.length_m * 100, 1),
+                           "width_cm": round(handle.width_m * 100, 1), "used": used}
+    return out
 
 
 def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None, region=None) -> SampleResult:
@@ -163,14 +172,7 @@ def sample_grasps(mesh, cfg: SampleConfig | None = None, progress=None, sdf=None
     cfg = cfg or SampleConfig()
     handle = find_object_handle(mesh, cfg, region)
     if handle is not None:  # grasp the handle found as a region; the whole object when no grasp reaches it
-        try:
-            res = sample_grasps(mesh, replace(cfg, handles="off"), progress, sdf, handle.region)
-        except ResultError:
-            res = sample_grasps(mesh, replace(cfg, handles="off"), progress, sdf)
-            res.model["handle"] = _handle_info(handle, False)
-            return res
-        res.model["handle"] = _handle_info(handle, True)
-        return res
+        return _on_handle(handle, lambda where: sample_grasps(mesh, replace(cfg, handles="off"), progress, sdf, where))
     if cfg.grasp_type:
         from graspkit.grasp.taxonomy import check_type, type_misfit
 
@@ -369,16 +371,8 @@ def sample_validated(mesh, cfg: SampleConfig, max_rounds: int = 10, cache_dir: s
     t0 = time.perf_counter()
     handle = find_object_handle(mesh, cfg, region)
     if handle is not None:  # only grasps on the handle found are tested (the whole object when none reaches it)
-        try:
-            res, counts = sample_validated(mesh, replace(cfg, handles="off"), max_rounds, cache_dir, progress, rank_oversample,
-                                           round_depth, test_workers, handle.region, fill, sdf)
-        except ResultError:
-            res, counts = sample_validated(mesh, replace(cfg, handles="off"), max_rounds, cache_dir, progress, rank_oversample,
-                                           round_depth, test_workers, None, fill, sdf)
-            res.model["handle"] = _handle_info(handle, False)
-            return res, counts
-        res.model["handle"] = _handle_info(handle, True)
-        return res, counts
+        return _on_handle(handle, lambda where: sample_validated(mesh, replace(cfg, handles="off"), max_rounds, cache_dir, progress,
+                                                                  rank_oversample, round_depth, test_workers, where, fill, sdf))
     cfg = replace(cfg, region_hold_rounds=0, handles="off")  # these rounds test the region's grasps themselves
     dec = ObjectDecomposition(np.asarray(mesh.vertices), np.asarray(mesh.faces), cache_dir or str(default_cache("vhacd")))
     hand = HandModel(side=cfg.side, dtype=torch.float64)
