@@ -274,3 +274,32 @@ def test_finger_depth_is_link_depth_on_the_fingers_asked_for(model):
         want_link = torch.cat([torch.zeros(len(rows), 1, dtype=torch.bool), fingers[:, closer.joint_finger]], dim=1)  # (3, 16)
         assert torch.allclose(got[want_link], ref[rows][want_link], atol=1e-9)
         assert torch.isinf(got[~want_link]).all() and (got[~want_link] < 0).all()
+
+
+@pytest.mark.parametrize("thickness_mm,thin", [(2.3, True), (6.0, False)])
+def test_fingers_stop_in_a_wall_thinner_than_the_squeeze_instead_of_closing_through_it(model, thickness_mm, thin):
+    """A flat hand lowered onto a slab and closed: on a 2.3 mm slab (a coin's thickness; on the grid it reads at most
+    0.34 mm deep, under the 0.75 mm squeeze) the fingers close through it without ``stop_on_exit`` and stop inside
+    it with it; on a 6 mm slab both stop by the squeeze, at the same pose."""
+    t = thickness_mm / 1000.0
+    p = torch.zeros(1, 61, dtype=torch.float64)  # identity orientation: the palm faces -z
+    with torch.no_grad():
+        v = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61]).vertices[0].numpy()
+    centre = (v.min(0) + v.max(0)) / 2
+    p[0, 58:61] = torch.as_tensor([-centre[0], -centre[1], t / 2 + 0.01 - v[:, 2].min()])  # 1 cm above the slab
+    slab = trimesh.creation.box((0.25, 0.25, t))
+    sdf = SDFGrid.from_mesh(slab.vertices, slab.faces, 64, 0.05, dtype=torch.float64, band_m=0.02)
+    out = {}
+    for exit_ in (False, True):
+        closer = Closer(model, CloseConfig(squeeze_mm=0.75, graded=True, fast_factor=16, fast_clearance_mm=24.0, lever_steps=True,
+                                           stop_on_exit=exit_))
+        params, facts = closer.close(sdf, p.numpy(), ["precision"])
+        q = torch.as_tensor(params)
+        with torch.no_grad():
+            w = model(hand_pose=q[:, 13:58], betas=q[:, :10], global_orient=q[:, 10:13], transl=q[:, 58:61]).vertices[0].numpy()
+        out[exit_] = (params, facts["touching"][0].sum(), int((w[:, 2] < -t / 2).sum()))
+    if thin:
+        assert out[False][1] == 0  # the fingers went through and curled past it: nothing touches
+        assert out[True][1] >= 3 and out[True][2] == 0  # three fingertips rest in the slab, no point beyond its far face
+    else:
+        assert np.allclose(out[False][0], out[True][0]) and out[True][1] >= 3

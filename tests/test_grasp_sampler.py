@@ -61,6 +61,25 @@ def test_refinement_touches_without_sinking_in(mug):
     assert (res.grasps.metrics["touching_links"] >= 1).mean() >= 0.75
 
 
+def test_refined_fingers_rest_on_a_coin_instead_of_closing_through_it():
+    """A 2.3 mm coin lying flat (its faces between two planes of the refinement's grid, so no link ever reads the
+    0.75 mm squeeze): with ``close_exit`` the links stop in it, and little of the coin is inside the hand; without,
+    fingers close through it, the coin ends up inside them (up to all of its 1.13 cm³)."""
+    import trimesh
+
+    from graspkit.metrics.penetration import exact_volume
+
+    coin = trimesh.creation.cylinder(radius=0.0125, height=0.0023, sections=48)
+    inside = {}
+    for exit_ in (True, False):
+        res = sample_grasps(coin, SampleConfig(n=8, seed=0, close_exit=exit_, handles="off"))
+        hv, hf = _hands(res.grasps.params)
+        inside[exit_] = np.array([exact_volume(v, hf, coin.vertices, coin.faces) for v in hv])  # (8,) cm³ of the coin in the hand
+        assert (res.grasps.metrics["touching_links"] >= 2).all()
+    assert (inside[True] < 0.45).all() and inside[True].mean() < 0.25
+    assert inside[False].mean() > 2 * inside[True].mean()
+
+
 def test_refinement_swings_the_thumb_open_before_closing(mug):
     from graspkit.grasp.closing import CloseConfig, Closer
     from graspkit.grasp.learned.refine import refine_grasps

@@ -67,6 +67,11 @@ def bent_angles(hand_pose: torch.Tensor, fraction: torch.Tensor, frames: np.ndar
     return ang
 
 
+#: ``CloseConfig.stop_on_exit``: a link inside the object that gets less than this much deeper in one step, mm, is at
+#: the deepest a thin wall allows (a step at contact moves a fingertip up to about 1 mm).
+EXIT_MM = 0.01
+
+
 @dataclass
 class CloseConfig:
     """Approach and closing; lengths in metres unless named otherwise."""
@@ -108,6 +113,12 @@ class CloseConfig:
     lever_steps: bool = False
     #: A link stops closing once its deepest point is this far inside the object, mm (the squeeze).
     squeeze_mm: float = 1.0
+    #: Also stop a link that is inside the object and got no deeper (by ``EXIT_MM``) in one step: it has reached the
+    #: middle of a wall thinner than twice the squeeze (a coin, a key, a plate's rim, a glass's wall), which it
+    #: would otherwise cross, the finger closing through the object. On the signed-distance grid such a wall is
+    #: shallower still (a 2.3 mm coin whose faces lie between two grid planes reads at most 0.34 mm deep on a 1.6 mm
+    #: grid). False: squeeze only, with which ``data/grasps`` was synthesized (its recipe reproduces it).
+    stop_on_exit: bool = False
     #: Hand vertices used (every k-th vertex of each link).
     stride: int = 1
 
@@ -375,6 +386,7 @@ class Closer:
         scale = torch.ones(B, 15, dtype=dt)  # fast_factor where a joint's links are clear of the object
         if cfg.graded and cfg.lever_steps:
             lever_step = self.levers(rest) * 1000.0 * step  # (B, 15) mm a point can move in one step of each joint
+        last = torch.full((B, 16), -float("inf"), dtype=dt)  # (B, 16) mm each link's depth one step before
         for _ in range(cfg.close_steps):
             a = ang[todo]
             a[..., 2] = torch.minimum(a[..., 2] + step[todo] * scale[todo] * active[todo], end[todo])
@@ -388,6 +400,9 @@ class Closer:
                     scale[todo] = torch.where(nearest < -cfg.fast_clearance_mm, float(cfg.fast_factor), 1.0).to(dt)
             ang[todo] = a
             pressing = depth > cfg.squeeze_mm  # (b, 16) links pressed in by the squeeze
+            if cfg.stop_on_exit:  # or past the middle of a thin wall: inside, and shallower than one step before
+                pressing |= (last[todo] > 0.0) & (depth < last[todo] + EXIT_MM)
+                last[todo] = depth
             stop = (pressing[:, None, :] & self.stop_links[None]).any(-1)  # (b, 15)
             act = active[todo] & ~stop & (a[..., 2] < end[todo] - 1e-6)
             active[todo] = act

@@ -32,6 +32,7 @@ def refine_grasps(mesh, params: np.ndarray, model, cfg: SampleConfig, sdf=None, 
     closer = Closer(model, CloseConfig(open_fraction=cfg.refine_open, open_fraction_power=cfg.refine_open, squeeze_mm=cfg.squeeze_mm,
                                        fast_factor=cfg.close_fast, fast_clearance_mm=1.5 * cfg.close_fast, graded=cfg.close_graded,
                                        lever_steps=cfg.close_lever and close_steps is None, stride=stride,
+                                       stop_on_exit=cfg.close_exit,
                                        **({} if close_steps is None else {"close_steps": close_steps})))
     thumb = np.full(len(params), np.radians(cfg.refine_thumb_open_deg))  # (K,) the pre-shape's thumb CMC bend, radians
     return closer.close(sdf, params, ["precision"] * len(params), thumb)
