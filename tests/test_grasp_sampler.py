@@ -106,26 +106,27 @@ def test_refinement_swings_the_thumb_open_before_closing(mug):
 
 def test_prescreen_passes_on_the_draws_the_full_closing_ranks_best(mug):
     """The coarse closing (the defaults: every 6th vertex, 40 steps) is a proxy for the full one: the finalists it passes on rank,
-    among all draws closed on the full hand, well above the middle; and the grasps kept touch. Checked at the previous 1 mm
-    squeeze: with the default 0.75 mm the coarse closing agrees less (the finalists' mean rank on the mug, seeds 3-6:
-    0.29-0.42 of the draws against 0.24-0.38 at 1 mm; a random pick 0.5), though the whole ranking holds more
-    (``SampleConfig.squeeze_mm``)."""
+    among all draws closed on the full hand, well above the middle (a random pick: 0.5), over four seeds (one seed alone
+    swings: 0.27-0.37 of the draws on the mug at the defaults); and the grasps kept touch."""
     from dataclasses import replace
 
     from graspkit.grasp.learned.rank import rank_refined
     from graspkit.grasp.learned.refine import object_sdf, refine_grasps
     from graspkit.grasp.learned.sampler import prescreen
 
-    cfg = SampleConfig(n=10, seed=3, squeeze_mm=1.0)
     hand = HandModel(dtype=torch.float32)
-    sdf = object_sdf(mug, cfg)
-    raw = sample_grasps(mug, replace(cfg, n=cfg.n * cfg.rank_oversample, refine=False), sdf=sdf).grasps.params  # (80, 61)
-    full, facts = refine_grasps(mug, raw, hand, cfg, sdf)
-    rank_full = np.empty(len(raw), dtype=np.int64)
-    rank_full[rank_refined(mug, full, facts, hand, cfg, sdf)] = np.arange(len(raw))  # 0 best
-    passed = prescreen(mug, raw, hand, cfg, sdf)
-    assert len(passed) == cfg.n * cfg.finalists
-    assert rank_full[passed].mean() < 0.35 * len(raw)  # a random pick: 0.5
+    means = []
+    for seed in (3, 4, 5, 6):
+        cfg = SampleConfig(n=10, seed=seed)
+        sdf = object_sdf(mug, cfg)
+        raw = sample_grasps(mug, replace(cfg, n=cfg.n * cfg.rank_oversample, refine=False), sdf=sdf).grasps.params  # (120, 61)
+        full, facts = refine_grasps(mug, raw, hand, cfg, sdf)
+        rank_full = np.empty(len(raw), dtype=np.int64)
+        rank_full[rank_refined(mug, full, facts, hand, cfg, sdf)] = np.arange(len(raw))  # 0 best
+        passed = prescreen(mug, raw, hand, cfg, sdf)
+        assert len(passed) == cfg.n * cfg.finalists
+        means.append(rank_full[passed].mean() / len(raw))
+    assert np.mean(means) < 0.35 and max(means) < 0.42
     res = sample_grasps(mug, cfg, sdf=sdf)
     assert len(res.grasps.params) == cfg.n and (res.grasps.metrics["touching_links"] >= 3).mean() >= 0.8
 
