@@ -284,7 +284,7 @@ def test_fingers_stop_in_a_wall_thinner_than_the_squeeze_instead_of_closing_thro
     t = thickness_mm / 1000.0
     p = torch.zeros(1, 61, dtype=torch.float64)  # identity orientation: the palm faces -z
     with torch.no_grad():
-        v = model(hand_pose=p[:, 13:58], betas=p[:, :10], global_orient=p[:, 10:13], transl=p[:, 58:61]).vertices[0].numpy()
+        v = model.pose_grasps(p).vertices[0].numpy()
     centre = (v.min(0) + v.max(0)) / 2
     p[0, 58:61] = torch.as_tensor([-centre[0], -centre[1], t / 2 + 0.01 - v[:, 2].min()])  # 1 cm above the slab
     slab = trimesh.creation.box((0.25, 0.25, t))
@@ -294,9 +294,8 @@ def test_fingers_stop_in_a_wall_thinner_than_the_squeeze_instead_of_closing_thro
         closer = Closer(model, CloseConfig(squeeze_mm=0.75, graded=True, fast_factor=16, fast_clearance_mm=24.0, lever_steps=True,
                                            stop_on_exit=exit_))
         params, facts = closer.close(sdf, p.numpy(), ["precision"])
-        q = torch.as_tensor(params)
         with torch.no_grad():
-            w = model(hand_pose=q[:, 13:58], betas=q[:, :10], global_orient=q[:, 10:13], transl=q[:, 58:61]).vertices[0].numpy()
+            w = model.pose_grasps(params).vertices[0].numpy()
         out[exit_] = (params, facts["touching"][0].sum(), int((w[:, 2] < -t / 2).sum()))
     if thin:
         assert out[False][1] == 0  # the fingers went through and curled past it: nothing touches

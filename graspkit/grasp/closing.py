@@ -400,7 +400,7 @@ class Closer:
                     scale[todo] = torch.where(nearest < -cfg.fast_clearance_mm, float(cfg.fast_factor), 1.0).to(dt)
             ang[todo] = a
             pressing = depth > cfg.squeeze_mm  # (b, 16) links pressed in by the squeeze
-            if cfg.stop_on_exit:  # or past the middle of a thin wall: inside, and shallower than one step before
+            if cfg.stop_on_exit:  # or at the middle of a thin wall: inside, and no deeper (by EXIT_MM) than one step before
                 pressing |= (last[todo] > 0.0) & (depth < last[todo] + EXIT_MM)
                 last[todo] = depth
             stop = (pressing[:, None, :] & self.stop_links[None]).any(-1)  # (b, 15)

@@ -29,8 +29,8 @@ class SampleConfig:
     refine_thumb_open_deg: float = -20.0
     #: The refinement's squeeze, mm: a link stops closing this far inside the object.
     squeeze_mm: float = 0.75
-    #: Stop a link that has passed the middle of a wall thinner than twice the squeeze (``CloseConfig.stop_on_exit``):
-    #: without it fingers close through coins, cards and thin rims.
+    #: Stop a link that has reached the middle of a wall thinner than twice the squeeze (``CloseConfig.stop_on_exit``):
+    #: without it fingers close through coins, keys and glasses' walls.
     close_exit: bool = True
     #: The closing's fast steps for fingers clear of the object, at most (``CloseConfig.fast_factor``; 1: all small).
     close_fast: int = 16
